@@ -26,8 +26,9 @@ from runtime.learning.threads import single_threaded
 
 OUT = Path(__file__).resolve().parent / "out"
 PERF = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "perf_datasets"
-SYSTEMS = {"Apache": "Apache", "BDBC": "BDBC", "BDBJ": "BDBJ", "LLVM": "LLVM", "SQL": "SQL", "x264": "x264"}
-LEARNERS = ("sparse", "lasso", "stepwise", "cart")
+#: Slowest first, so two workers finish together.
+SYSTEMS = ("SQL", "BDBC", "x264", "LLVM", "BDBJ", "Apache")
+LEARNERS = ("ensemble", "sparse", "stepwise", "cart")
 
 
 def _published(system: str) -> list[tuple[int, float, float]]:
@@ -40,33 +41,29 @@ def _published(system: str) -> list[tuple[int, float, float]]:
     return rows
 
 
-def _cell(args: tuple[str, int, int]) -> list[dict[str, object]]:
-    system, size, reps = args
+def _cell(args: tuple[str, int, str, int]) -> dict[str, object]:
+    system, size, name, reps = args
     table: PerfTable = load_table(PERF / f"{system}.csv")
-    out = []
-    for name in LEARNERS:
-        errors, seconds = [], []
-        for rep in range(reps):
-            configs = sample("uniform", len(table.options), size, rep, table.configs)
-            # The extremes the sampler puts first are kept: they are two of the size, like any other row.
-            rows = np.searchsorted(table.configs, configs)
-            with single_threaded():
-                started = time.perf_counter()
-                model = learner(name).fit(configs, table.values[rows], table.options, rep)
-                seconds.append(time.perf_counter() - started)
-            test = np.setdiff1d(np.arange(len(table.configs)), rows)
-            errors.append(mre(table.values[test], model.predict(table.configs[test])))
-        out.append(
-            {
-                "system": system,
-                "size": size,
-                "learner": name,
-                "mre_mean": float(np.mean(errors)),
-                "mre_ci95": float(1.96 * np.std(errors, ddof=1) / np.sqrt(reps)) if reps > 1 else 0.0,
-                "seconds_mean": float(np.mean(seconds)),
-            }
-        )
-    return out
+    errors, seconds = [], []
+    for rep in range(reps):
+        configs = sample("uniform", len(table.options), size, rep, table.configs)
+        # The extremes the sampler puts first are kept: they are two of the size, like any other row.
+        rows = np.searchsorted(table.configs, configs)
+        with single_threaded():
+            started = time.perf_counter()
+            model = learner(name).fit(configs, table.values[rows], table.options, rep)
+            seconds.append(time.perf_counter() - started)
+        test = np.setdiff1d(np.arange(len(table.configs)), rows)
+        errors.append(mre(table.values[test], model.predict(table.configs[test])))
+    return {
+        "system": system,
+        "size": size,
+        "learner": name,
+        "mre_mean": float(np.mean(errors)),
+        "mre_ci95": float(1.96 * np.std(errors, ddof=1) / np.sqrt(reps)) if reps > 1 else 0.0,
+        "seconds_mean": float(np.mean(seconds)),
+        "seconds_max": float(np.max(seconds)),
+    }
 
 
 def main() -> None:
@@ -80,11 +77,10 @@ def main() -> None:
         raise SystemExit(f"needs the perf datasets at {PERF}")
     systems = args.systems.split(",") if args.systems else list(SYSTEMS)
     published = {s: _published(s) for s in systems}
-    cells = [(s, n, args.reps) for s in systems for n, _, _ in published[s]]
-    rows: list[dict[str, object]] = []
+    # The ensemble on the widest systems first, so the workers finish together.
+    cells = [(s, n, k, args.reps) for k in LEARNERS for s in systems for n, _, _ in published[s]]
     with ProcessPoolExecutor(args.jobs) as pool:
-        for part in pool.map(_cell, cells):
-            rows.extend(part)
+        rows = list(pool.map(_cell, cells))
     for row in rows:
         ref = {n: (m, e) for n, m, e in published[str(row["system"])]}[int(str(row["size"]))]
         row["deepperf_mre"], row["deepperf_ci95"] = ref
@@ -95,6 +91,7 @@ def main() -> None:
         writer.writerows(rows)
     print(f"MRE % (mean of {args.reps} samples; lower is better); * marks at or below DeepPerf's published mean")
     print(f"{'system':<7} {'n':>4} {'DeepPerf':>9} " + " ".join(f"{n:>9}" for n in LEARNERS))
+    wins = 0
     for system in systems:
         for n, mean, _ in published[system]:
             cells_here = {
@@ -102,6 +99,13 @@ def main() -> None:
             }
             shown = " ".join(f"{cells_here[k]:>8.2f}{'*' if cells_here[k] <= mean else ' '}" for k in LEARNERS)
             print(f"{system:<7} {n:>4} {mean:>9.2f} {shown}")
+            wins += cells_here[LEARNERS[0]] <= mean
+    total = sum(len(published[s]) for s in systems)
+    print(f"{LEARNERS[0]} (the default for tables) at or below DeepPerf: {wins} of {total} sizes")
+    for name in LEARNERS:
+        secs = [float(str(r["seconds_mean"])) for r in rows if r["learner"] == name]
+        most = max(float(str(r["seconds_max"])) for r in rows if r["learner"] == name)
+        print(f"{name}: {np.mean(secs):.2f} s per model on average, at most {most:.2f} s")
 
 
 if __name__ == "__main__":

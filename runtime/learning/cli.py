@@ -35,7 +35,10 @@ def register(sub: Any) -> None:
     )
     learn.add_argument("--budget", type=int, required=True, help="most configurations to measure (at least 2)")
     learn.add_argument("--seed", type=int, default=0, help="seeds sampling, noise and the learner (default 0)")
-    learn.add_argument("--learner", default="sparse", help="sparse (default), lasso, stepwise or cart")
+    learn.add_argument(
+        "--learner",
+        help="sparse, ensemble, lasso, stepwise or cart (default: sparse for models, ensemble for --data)",
+    )
     learn.add_argument("--sampler", help="uniform or pairwise (default: the learner's own)")
     learn.add_argument("--noise", type=float, default=0.0, help="relative measurement noise sigma (default 0)")
     learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
@@ -93,7 +96,7 @@ def _speed_ref(ref: str) -> PolynomialModel:
 
 def _describe(name: str, model: Predictor) -> list[str]:
     from runtime.domain.power import PolynomialModel
-    from runtime.learning.predictor import CartModel
+    from runtime.learning.predictor import CartModel, ExpModel, KernelModel, SumModel
 
     if isinstance(model, PolynomialModel):
         lines = [f"{name}: {len(model.terms)} terms, intercept {model.intercept:.4f}"]
@@ -104,6 +107,20 @@ def _describe(name: str, model: Predictor) -> list[str]:
         leaves = sum(1 for v in model.left if v == -1)
         used = ", ".join(model.options[i] for i in model.used())
         return [f"{name}: regression tree, {len(model.left)} nodes, {leaves} leaves, splits on {used or 'nothing'}"]
+    if isinstance(model, ExpModel):
+        inner = _describe(name, model.inner)
+        return [f"{name}: exp of (fitted on the log scale)", *("  " + line for line in inner)]
+    if isinstance(model, SumModel):
+        if all(isinstance(p, CartModel) for p in model.parts):
+            return [f"{name}: {len(model.parts)} trees, offset {model.offset:.4f}"]
+        lines = [f"{name}: blend of {len(model.parts)}"]
+        for w, part in zip(model.weights, model.parts, strict=True):
+            lines.extend("  " + line for line in _describe(f"weight {w:.3f}", part))
+        return lines
+    if isinstance(model, KernelModel):
+        shortest = sorted(range(len(model.options)), key=lambda i: model.length[i])[:5]
+        relevant = ", ".join(model.options[i] for i in shortest)
+        return [f"{name}: Gaussian process over {len(model.points)} points; most relevant options {relevant}"]
     return [f"{name}: {type(model).__name__}"]
 
 
@@ -112,6 +129,7 @@ def _learn(args: argparse.Namespace) -> int:
 
     from runtime.domain.cp1 import power_model
     from runtime.errors import InputError
+    from runtime.learning.learners import default_learner
     from runtime.learning.metrics import Accuracy, front_quality, mape, mre, spearman
     from runtime.learning.oracle import ModelOracle, TableOracle, load_table
     from runtime.learning.pareto import pareto_front
@@ -119,7 +137,8 @@ def _learn(args: argparse.Namespace) -> int:
     from runtime.learning.runner import learn
     from runtime.learning.space import space_values
 
-    meta: dict[str, object] = {"learner": args.learner, "budget": args.budget, "seed": args.seed}
+    learner_name = args.learner or default_learner(table=bool(args.data))
+    meta: dict[str, object] = {"learner": learner_name, "budget": args.budget, "seed": args.seed}
     if args.data:
         if args.speed_model:
             raise InputError("learn", "--speed-model", "a table has one measured target; drop --speed-model")
@@ -134,7 +153,7 @@ def _learn(args: argparse.Namespace) -> int:
         speed = _speed_ref(speed_ref)
         oracle = ModelOracle(power, speed, args.budget, args.noise, args.seed)
         meta["truth"] = {"power_model": args.power_model, "speed_model": speed_ref}
-    result = learn(oracle, args.learner, args.sampler, args.seed)
+    result = learn(oracle, learner_name, args.sampler, args.seed)
     meta.update({"sampler": result.sampler, "noise": args.noise, "queries": oracle.used})
     print(
         f"learned {', '.join(result.models)} with {result.learner} from {oracle.used} measurements "

@@ -10,6 +10,12 @@
 - ``lasso``: the signed relaxed lasso alone.
 - ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``uniform``.
 - ``cart``: scikit-learn's ``DecisionTreeRegressor`` with its defaults (the paper's baseline), sampler ``uniform``.
+- ``ensemble`` (the default for measured tables): a cross-validated blend of polynomial, boosted-tree, forest and
+  Gaussian-process families (:mod:`runtime.learning.ensemble`), sampler ``uniform``.
+
+The default depends on what is learned: ``sparse`` for a robot's power and speed models (polynomials the front
+evaluates over all 2^20 configurations in milliseconds, and the truths are sums of option contributions),
+``ensemble`` for a table of measured configurations (:func:`default_learner`).
 """
 
 from __future__ import annotations
@@ -28,7 +34,17 @@ from runtime.learning.features import TINY, bits, pairwise_terms, to_polynomial
 from runtime.learning.predictor import CartModel, Predictor
 from runtime.learning.stepwise import fit_stepwise
 
-__all__ = ["DEFAULT_LEARNER", "LEARNERS", "Learner", "fit_cart", "fit_lasso", "fit_sparse", "learner"]
+__all__ = [
+    "DEFAULT_LEARNER",
+    "DEFAULT_TABLE_LEARNER",
+    "LEARNERS",
+    "Learner",
+    "default_learner",
+    "fit_cart",
+    "fit_lasso",
+    "fit_sparse",
+    "learner",
+]
 
 #: ``(configs, measurements, option names, seed) -> model``
 FitFn = Callable[[npt.NDArray[np.int64], npt.NDArray[np.float64], tuple[str, ...], int], Predictor]
@@ -37,6 +53,7 @@ FitFn = Callable[[npt.NDArray[np.int64], npt.NDArray[np.float64], tuple[str, ...
 FitCoef = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64], int], tuple[float, npt.NDArray[np.float64]]]
 
 DEFAULT_LEARNER = "sparse"
+DEFAULT_TABLE_LEARNER = "ensemble"
 FOLDS = 5
 #: Cross-validated error (relative to the variance) below which a fit counts as exact.
 EXACT_CV = 1e-12
@@ -239,6 +256,14 @@ def fit_cart(
     )
 
 
+def _fit_ensemble(
+    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
+) -> Predictor:
+    from runtime.learning.ensemble import fit_ensemble
+
+    return fit_ensemble(configs, y, options, seed)
+
+
 LEARNERS: dict[str, Learner] = {
     "sparse": Learner(
         "sparse",
@@ -250,7 +275,18 @@ LEARNERS: dict[str, Learner] = {
     "lasso": Learner("lasso", fit_lasso, "pairwise", "lasso (CV alpha) refitted by least squares"),
     "stepwise": Learner("stepwise", fit_stepwise, "uniform", "forward/backward stepwise, F-test at 0.05"),
     "cart": Learner("cart", fit_cart, "uniform", "DecisionTreeRegressor with defaults"),
+    "ensemble": Learner(
+        "ensemble",
+        _fit_ensemble,
+        "uniform",
+        "5-fold CV blend of the best 3 of polynomial, boosted trees, forest and Gaussian processes (log scale)",
+    ),
 }
+
+
+def default_learner(table: bool) -> str:
+    """Return the default learner's name: ``ensemble`` for a measured table, ``sparse`` for power and speed models."""
+    return DEFAULT_TABLE_LEARNER if table else DEFAULT_LEARNER
 
 
 def learner(name: str) -> Learner:

@@ -4,7 +4,17 @@ The Pareto step, the evaluator and the planner use models only through :class:`P
 ``predict(config_ids) -> np.ndarray``. Two forms implement it:
 
 - :class:`~runtime.domain.power.PolynomialModel`, Arcus's JSON model form (truths and polynomial learners), and
-- :class:`CartModel`, a regression tree (``{"kind": "cart", "options": [...], "tree": {...}}``).
+- :class:`CartModel`, a regression tree (``{"kind": "cart", "options": [...], "tree": {...}}``),
+
+and two that combine models, so ensembles and fits on a log scale have a file form too:
+
+- :class:`SumModel`, ``offset + sum(weight * part)`` (``{"kind": "sum", "options", "offset", "parts":
+  [{"weight", "model"}, ...]}``): a boosted or bagged ensemble of trees, or a blend of learners, and
+- :class:`ExpModel`, ``exp(inner)`` (``{"kind": "exp", "model": M}``): a model fitted to the logarithm of the
+  measurements,
+
+and :class:`KernelModel`, a Gaussian-process posterior mean over its training configurations (``{"kind":
+"kernel", ...}``).
 
 ``arcus learn`` writes a *bundle*: ``{"kind": "arcus-learned", "learner": ..., "models": {"power": M, "speed": M}}``
 where each ``M`` is one of the two forms, so ``PolynomialModel.from_json(bundle["models"]["power"])`` reads a
@@ -28,7 +38,10 @@ from runtime.errors import InputError
 __all__ = [
     "BUNDLE_KIND",
     "CartModel",
+    "ExpModel",
+    "KernelModel",
     "Predictor",
+    "SumModel",
     "load_bundle",
     "load_predictor",
     "predictor_from_json",
@@ -135,21 +148,223 @@ class CartModel:
         return cls(tuple(options), feature, left, right, tuple(float(v) for v in arrays["value"]))
 
 
+@dataclass(frozen=True, slots=True)
+class SumModel:
+    """``offset + sum(weight * part)``: a boosted or bagged tree ensemble, or a weighted blend of models."""
+
+    options: tuple[str, ...]
+    offset: float
+    weights: tuple[float, ...]
+    parts: tuple[Model, ...]
+
+    def predict(self, configs: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Return the weighted sum of the parts' predictions plus the offset."""
+        ids = np.asarray(configs, dtype=np.int64)
+        out = np.full(ids.shape, self.offset, dtype=np.float64)
+        for w, part in zip(self.weights, self.parts, strict=True):
+            out += w * part.predict(ids)
+        return out
+
+    def to_json(self) -> dict[str, object]:
+        """Return the sum in Arcus's JSON form."""
+        return {
+            "kind": "sum",
+            "options": list(self.options),
+            "offset": self.offset,
+            "parts": [{"weight": w, "model": p.to_json()} for w, p in zip(self.weights, self.parts, strict=True)],
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, object], source: str = "model") -> SumModel:
+        """Read the sum form; every part must be over the same options.
+
+        Raises:
+            InputError: naming the field that is missing or wrong.
+        """
+        options = data.get("options")
+        if not isinstance(options, list) or not options or not all(isinstance(o, str) for o in options):
+            raise InputError(source, "options", "expected a non-empty list of option names")
+        offset = _finite(data.get("offset", 0.0), source, "offset")
+        raw = data.get("parts")
+        if not isinstance(raw, list) or not raw:
+            raise InputError(source, "parts", "expected a non-empty list of {weight, model}")
+        weights: list[float] = []
+        parts: list[Model] = []
+        for k, item in enumerate(raw):
+            if not isinstance(item, dict) or "model" not in item:
+                raise InputError(source, f"parts[{k}]", "expected an object with weight and model")
+            weights.append(_finite(item.get("weight", 1.0), source, f"parts[{k}].weight"))
+            part = predictor_from_json(item["model"], f"{source}: parts[{k}].model")
+            if part.options != tuple(options):
+                raise InputError(source, f"parts[{k}].model", "is over different options than the sum")
+            parts.append(part)
+        return cls(tuple(options), offset, tuple(weights), tuple(parts))
+
+
+@dataclass(frozen=True, slots=True)
+class ExpModel:
+    """``exp(inner)``: a model of the measurements' logarithm, predicting on their own scale."""
+
+    inner: Model
+
+    @property
+    def options(self) -> tuple[str, ...]:
+        """The inner model's options."""
+        return self.inner.options
+
+    def predict(self, configs: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Return ``exp`` of the inner model's prediction."""
+        return np.exp(self.inner.predict(configs))
+
+    def to_json(self) -> dict[str, object]:
+        """Return the form ``{"kind": "exp", "model": ...}``."""
+        return {"kind": "exp", "model": self.inner.to_json()}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, object], source: str = "model") -> ExpModel:
+        """Read the exp form.
+
+        Raises:
+            InputError: when the inner model is missing or does not parse.
+        """
+        if "model" not in data:
+            raise InputError(source, "model", "expected the inner model (fitted on the log scale)")
+        return cls(predictor_from_json(data["model"], f"{source}: model"))
+
+
+@dataclass(frozen=True, slots=True)
+class KernelModel:
+    """A Gaussian process's posterior mean: ``offset + scale * sum_i alpha_i * k(x, x_i)`` over training points.
+
+    ``k(x, x') = amplitude * exp(-0.5 * sum_j ((x_j - x'_j) / length_j) ** 2) + bias + slope * x . x'``, an
+    automatic-relevance RBF plus an optional dot-product part (``bias = slope = 0`` leaves it out); ``x`` is the
+    0/1 vector of a configuration's options.
+    """
+
+    options: tuple[str, ...]
+    points: tuple[int, ...]
+    alpha: tuple[float, ...]
+    length: tuple[float, ...]
+    amplitude: float
+    bias: float
+    slope: float
+    offset: float
+    scale: float
+
+    #: Configurations evaluated per block (bounds the kernel matrix held at once).
+    BLOCK = 8192
+
+    def predict(self, configs: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Return the posterior mean for each configuration id, in blocks."""
+        from runtime.learning.features import bits
+
+        ids = np.asarray(configs, dtype=np.int64)
+        flat = ids.reshape(-1)
+        n = len(self.options)
+        inv = 1.0 / np.asarray(self.length, dtype=np.float64)
+        train = bits(self.points, n)
+        train_scaled = train * inv
+        alpha = np.asarray(self.alpha, dtype=np.float64)
+        out = np.empty(flat.shape, dtype=np.float64)
+        for start in range(0, flat.size, self.BLOCK):
+            x = bits(flat[start : start + self.BLOCK], n)
+            xs = x * inv
+            sq = (xs**2).sum(axis=1)[:, None] + (train_scaled**2).sum(axis=1)[None, :] - 2.0 * xs @ train_scaled.T
+            k = self.amplitude * np.exp(-0.5 * np.maximum(sq, 0.0))
+            if self.bias or self.slope:
+                k += self.bias + self.slope * (x @ train.T)
+            out[start : start + self.BLOCK] = k @ alpha
+        return (self.offset + self.scale * out).reshape(ids.shape)
+
+    def used(self) -> tuple[int, ...]:
+        """Every option: a kernel gives each one a finite length, so none is provably unused."""
+        return tuple(range(len(self.options)))
+
+    def to_json(self) -> dict[str, object]:
+        """Return the kernel form."""
+        return {
+            "kind": "kernel",
+            "options": list(self.options),
+            "points": list(self.points),
+            "alpha": list(self.alpha),
+            "length": list(self.length),
+            "amplitude": self.amplitude,
+            "bias": self.bias,
+            "slope": self.slope,
+            "offset": self.offset,
+            "scale": self.scale,
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, object], source: str = "model") -> KernelModel:
+        """Read the kernel form.
+
+        Raises:
+            InputError: naming the field that is missing or wrong.
+        """
+        options = data.get("options")
+        if not isinstance(options, list) or not options or not all(isinstance(o, str) for o in options):
+            raise InputError(source, "options", "expected a non-empty list of option names")
+        lists: dict[str, list[float]] = {}
+        for key in ("points", "alpha", "length"):
+            raw = data.get(key)
+            if not isinstance(raw, list) or not raw:
+                raise InputError(source, key, "expected a non-empty list")
+            lists[key] = [_finite(v, source, key) for v in raw]
+        if len(lists["points"]) != len(lists["alpha"]):
+            raise InputError(source, "alpha", "needs one coefficient per point")
+        if len(lists["length"]) != len(options) or min(lists["length"]) <= 0.0:
+            raise InputError(source, "length", f"expected {len(options)} positive length scales, one per option")
+        points = tuple(int(v) for v in lists["points"])
+        if any(p != v or not 0 <= p < 2 ** len(options) for p, v in zip(points, lists["points"], strict=True)):
+            raise InputError(source, "points", f"expected configuration ids from 0 to {2 ** len(options) - 1}")
+        return cls(
+            tuple(options),
+            points,
+            tuple(lists["alpha"]),
+            tuple(lists["length"]),
+            _finite(data.get("amplitude"), source, "amplitude"),
+            _finite(data.get("bias", 0.0), source, "bias"),
+            _finite(data.get("slope", 0.0), source, "slope"),
+            _finite(data.get("offset", 0.0), source, "offset"),
+            _finite(data.get("scale", 1.0), source, "scale"),
+        )
+
+
+#: Every model form Arcus reads and writes.
+Model = PolynomialModel | CartModel | SumModel | ExpModel | KernelModel
+
+
+def _finite(value: object, source: str, field: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise InputError(source, field, f"expected a finite number, got {value!r}")
+    return float(value)
+
+
 def predictor_to_json(model: Predictor) -> dict[str, object]:
-    """Return a learned model's JSON form (polynomial or CART)."""
-    if isinstance(model, PolynomialModel | CartModel):
+    """Return a learned model's JSON form (polynomial, CART, sum, exp or kernel)."""
+    if isinstance(model, PolynomialModel | CartModel | SumModel | ExpModel | KernelModel):
         return model.to_json()
     raise TypeError(f"no JSON form for {type(model).__name__}")
 
 
-def predictor_from_json(data: object, source: str = "model") -> PolynomialModel | CartModel:
-    """Read either JSON form: a CART object has ``"kind": "cart"``, anything else is a polynomial.
+def predictor_from_json(data: object, source: str = "model") -> Model:
+    """Read any JSON form: ``"kind"`` is ``cart``, ``sum``, ``exp`` or ``kernel``; without a kind it is a polynomial.
 
     Raises:
-        InputError: when the data is neither form.
+        InputError: when the data is no form.
     """
-    if isinstance(data, dict) and data.get("kind") == "cart":
+    kind = data.get("kind") if isinstance(data, dict) else None
+    if isinstance(data, dict) and kind == "cart":
         return CartModel.from_json(data, source)
+    if isinstance(data, dict) and kind == "sum":
+        return SumModel.from_json(data, source)
+    if isinstance(data, dict) and kind == "exp":
+        return ExpModel.from_json(data, source)
+    if isinstance(data, dict) and kind == "kernel":
+        return KernelModel.from_json(data, source)
+    if kind is not None:
+        raise InputError(source, "kind", f"unknown model kind {kind!r}; expected cart, sum, exp, kernel or none")
     return PolynomialModel.from_json(data, source)
 
 
@@ -167,6 +382,10 @@ def used_options(model: Predictor) -> tuple[int, ...]:
         return tuple(sorted({i for t in model.terms if t.coef != 0.0 for i in t.indices}))
     if isinstance(model, CartModel):
         return model.used()
+    if isinstance(model, ExpModel):
+        return used_options(model.inner)
+    if isinstance(model, SumModel):
+        return tuple(sorted({i for p in model.parts for i in used_options(p)}))
     return tuple(range(len(predictor_options(model))))
 
 
@@ -181,7 +400,7 @@ def _read_json(path: Path) -> object:
         raise InputError(str(path), f"line {exc.lineno} column {exc.colno}", exc.msg) from exc
 
 
-def load_bundle(path: str | Path) -> dict[str, PolynomialModel | CartModel]:
+def load_bundle(path: str | Path) -> dict[str, Model]:
     """Load every model of a learned bundle, by target name (``power``, ``speed`` or ``perf``).
 
     Raises:
@@ -197,7 +416,7 @@ def load_bundle(path: str | Path) -> dict[str, PolynomialModel | CartModel]:
     return {str(k): predictor_from_json(v, f"{path}: models.{k}") for k, v in models.items()}
 
 
-def load_predictor(path: str | Path, target: str | None = None) -> PolynomialModel | CartModel:
+def load_predictor(path: str | Path, target: str | None = None) -> Model:
     """Load one model from a bundle (choosing ``target``), a model JSON file, or a CP1 text model.
 
     Raises:

@@ -2,7 +2,8 @@
 
 A polynomial over binary options is a sum over the subsets ``T`` of the options that are on of a coefficient
 ``c[T]``, so its values over all ``2 ** n`` configurations are the subset-sum transform of the coefficient
-vector: ``n`` vectorised passes, about 20 ms for 2^20 configurations, whatever the number of terms.
+vector: ``n`` vectorised passes, about 20 ms for 2^20 configurations, whatever the number of terms. Sums and exp
+forms are evaluated part by part, so a log-scale polynomial costs the same.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from runtime.domain.power import PolynomialModel
-from runtime.learning.predictor import Predictor, predictor_options
+from runtime.learning.predictor import ExpModel, Predictor, SumModel, predictor_options
 
 __all__ = ["FAST_LIMIT", "space_values"]
 
@@ -24,6 +25,13 @@ def space_values(model: Predictor) -> npt.NDArray[np.float64]:
     n = len(predictor_options(model))
     if n > FAST_LIMIT:
         raise ValueError(f"{n} options are too many to enumerate")
+    if isinstance(model, ExpModel):
+        return np.exp(space_values(model.inner))
+    if isinstance(model, SumModel):
+        out = np.full(2**n, model.offset, dtype=np.float64)
+        for w, part in zip(model.weights, model.parts, strict=True):
+            out += w * space_values(part)
+        return out
     if not isinstance(model, PolynomialModel):
         return model.predict(np.arange(2**n, dtype=np.int64))
     coef = np.zeros(2**n, dtype=np.float64)

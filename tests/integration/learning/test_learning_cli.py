@@ -81,14 +81,25 @@ class TestLearn:
         assert code == EXIT_INPUT
         assert "--speed-model" in err
 
-    def test_table(self, capsys: pytest.CaptureFixture[str]) -> None:
-        """``--data`` learns from a measured table and reports MRE on the unmeasured rows."""
+    def test_table(self, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+        """``--data`` learns with the ensemble, reports MRE on the unmeasured rows, and ``predict`` reads it back."""
         if not (PERF / "x264.csv").is_file():
             pytest.skip("shared/reference/perf_datasets is not beside this checkout")
-        code, out, _ = _run(capsys, "learn", "--data", str(PERF / "x264.csv"), "--budget", "64", "--seed", "1")
+        bundle = tmp_path / "x264.json"
+        code, out, _ = _run(
+            capsys, "learn", "--data", str(PERF / "x264.csv"), "--budget", "64", "--seed", "1", "-o", str(bundle)
+        )
         assert code == 0
-        assert "MRE" in out
-        assert "1088 unmeasured rows" in out
+        assert "with ensemble from 64 measurements" in out
+        line = next(x for x in out.splitlines() if "1088 unmeasured rows" in x)
+        assert float(line.split("MRE ")[1].split(" %")[0]) < 3.0
+        assert json.loads(bundle.read_text())["learner"] == "ensemble"
+        code, out, _ = _run(capsys, "predict", str(bundle), str(PERF / "x264.csv"))
+        assert code == 0
+        predicted = np.asarray([float(v) for v in out.split()])
+        measured = np.loadtxt(PERF / "x264.csv", delimiter=",", skiprows=1)[:, -1]
+        assert predicted.shape == measured.shape
+        assert np.mean(np.abs(predicted - measured) / measured) < 0.03
 
 
 class TestParetoAndPredict:
@@ -128,6 +139,23 @@ class TestParetoAndPredict:
         code, out, _ = _run(capsys, "predict", str(model), str(rows))
         assert code == 0
         assert float(out) == 3.0
+
+    def test_reader_closing_the_pipe_is_quiet(self, learned: Path, tmp_path: Path) -> None:
+        """``arcus predict ... | head -1``: the first line arrives and no traceback follows."""
+        ids = tmp_path / "ids.csv"
+        ids.write_text("config\n" + "\n".join(str(i) for i in range(0, 2**20, 7)) + "\n")
+        arcus = subprocess.Popen(
+            [sys.executable, "-m", "runtime.cli", "predict", str(learned), str(ids), "--target", "power"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        assert arcus.stdout is not None
+        assert arcus.stderr is not None
+        assert float(arcus.stdout.readline()) == pytest.approx(0.0, abs=1e-6)
+        arcus.stdout.close()
+        with arcus.stderr:
+            assert arcus.wait(timeout=60) == 0
+            assert "Traceback" not in arcus.stderr.read().decode()
 
 
 def test_models_generate(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

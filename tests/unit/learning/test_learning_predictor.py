@@ -13,10 +13,14 @@ from runtime.errors import InputError
 from runtime.learning.learners import fit_cart
 from runtime.learning.predictor import (
     CartModel,
+    ExpModel,
+    KernelModel,
     Predictor,
+    SumModel,
     load_bundle,
     load_predictor,
     predictor_from_json,
+    used_options,
     write_bundle,
 )
 from runtime.learning.space import space_values
@@ -92,3 +96,74 @@ class TestSpace:
         """The subset-sum transform gives the same values as evaluating every configuration."""
         model = PolynomialModel(OPTIONS, 0.5, (Term((0,), 2.0), Term((1, 3), -0.5), Term((0, 1, 2), 4.0)))
         assert space_values(model) == pytest.approx(model.predict(np.arange(16)))
+
+
+class TestCombinedForms:
+    """Sums, exp and kernel models: what ensembles and log-scale fits are written as."""
+
+    def _kernel(self) -> KernelModel:
+        return KernelModel(OPTIONS, (0, 5, 15), (0.5, -1.0, 2.0), (1.0, 2.0, 0.5, 3.0), 1.5, 0.1, 0.2, 3.0, 2.0)
+
+    def test_kernel_matches_its_formula(self) -> None:
+        """The posterior mean is offset + scale * sum alpha_i k(x, x_i), with the RBF and dot-product parts."""
+        model = self._kernel()
+        configs = np.arange(16, dtype=np.int64)
+        x = ((configs[:, None] >> np.arange(4)) & 1).astype(float)
+        train = ((np.asarray(model.points)[:, None] >> np.arange(4)) & 1).astype(float)
+        expected = []
+        for row in x:
+            k = [
+                1.5 * np.exp(-0.5 * np.sum(((row - t) / np.asarray(model.length)) ** 2)) + 0.1 + 0.2 * row @ t
+                for t in train
+            ]
+            expected.append(3.0 + 2.0 * np.dot(k, model.alpha))
+        assert model.predict(configs) == pytest.approx(expected)
+
+    def test_round_trips_and_whole_space(self) -> None:
+        """exp(sum of a polynomial, a tree and a kernel) reads back and evaluates over the space as it predicts."""
+        configs = np.arange(16, dtype=np.int64)
+        tree = fit_cart(configs, configs % 5, OPTIONS, seed=0)
+        model = ExpModel(SumModel(OPTIONS, 0.25, (0.5, 0.3, 0.2), (_poly(), tree, self._kernel())))
+        again = predictor_from_json(json.loads(json.dumps(model.to_json())))
+        assert again == model
+        expected = np.exp(0.25 + 0.5 * _poly().predict(configs) + 0.3 * tree.predict(configs))
+        expected = expected * np.exp(0.2 * self._kernel().predict(configs))
+        assert model.predict(configs) == pytest.approx(expected)
+        assert space_values(model) == pytest.approx(expected)
+        assert used_options(model) == (0, 1, 2, 3)
+
+    @pytest.mark.parametrize(
+        ("data", "field"),
+        [
+            ({"kind": "forest", "options": ["a"]}, "kind"),
+            ({"kind": "sum", "options": ["a"], "parts": []}, "parts"),
+            ({"kind": "sum", "options": ["a"], "parts": [{"weight": float("nan"), "model": {}}]}, r"parts\[0\].weight"),
+            ({"kind": "exp"}, "model"),
+            (
+                {
+                    "kind": "kernel",
+                    "options": ["a"],
+                    "points": [0],
+                    "alpha": [1.0],
+                    "length": [1.0, 2.0],
+                    "amplitude": 1.0,
+                },
+                "length",
+            ),
+            (
+                {"kind": "kernel", "options": ["a"], "points": [7], "alpha": [1.0], "length": [1.0], "amplitude": 1.0},
+                "points",
+            ),
+        ],
+    )
+    def test_bad_input_named(self, data: dict[str, object], field: str) -> None:
+        """Each bad field is refused, naming it."""
+        with pytest.raises(InputError, match=field):
+            predictor_from_json(data)
+
+    def test_parts_over_other_options_refused(self) -> None:
+        """Every part of a sum is over the sum's options."""
+        other = PolynomialModel(("x", "y", "z", "w"), 0.0, ())
+        data = {"kind": "sum", "options": list(OPTIONS), "parts": [{"weight": 1.0, "model": other.to_json()}]}
+        with pytest.raises(InputError, match="different options"):
+            predictor_from_json(data)

@@ -1,0 +1,223 @@
+"""The ``ensemble`` learner: a cross-validated blend of several model families, for measured tables.
+
+No single family wins on real systems (measured on six of them, ``benchmarks/learning_realsystems.py``): sparse
+polynomials win where options add up, boosted trees where a few options switch the regime, forests on small
+noisy spaces, Gaussian processes where the response is smooth in many options. So every family is fitted and
+scored by 5-fold cross-validated mean relative error, the three best are refitted on all samples and blended with
+weights ``1 / cv_error ** 2``. Measurements that are all positive are modelled on the log scale (performance
+varies multiplicatively across options, and relative error is what is scored); the blend is then
+``exp(sum w_i * log_model_i)``. With any zero or negative measurement, everything is on the measured scale.
+
+The families (all deterministic for a seed):
+
+- ``polynomial``: the relaxed lasso over every option and pair (``sparse``'s basis pursuit is left out: its linear
+  programs cost seconds per fit on 20 options, six fits per family, and tables are not sums of non-negative parts);
+- ``boost-shallow``: gradient boosting, 500 trees of depth 2, learning rate 0.04, row subsample 0.7;
+- ``boost-deep``: gradient boosting, 300 trees of depth 5, learning rate 0.04;
+- ``forest``: a random forest of 100 trees;
+- ``gp`` and ``gp-linear``: a Gaussian process with an automatic-relevance RBF kernel and white noise, and the same
+  plus a dot-product kernel, hyperparameters by marginal likelihood.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from runtime.learning.features import bits
+from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, SumModel
+
+__all__ = ["FAMILIES", "fit_ensemble", "score_families"]
+
+FOLDS = 5
+#: How many of the best families are blended.
+BLEND = 3
+
+#: ``(0/1 matrix, targets, seed) -> fitted estimator with predict(matrix)``
+Fit = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64], int], Any]
+
+
+def _boost(depth: int, trees: int, subsample: float) -> Fit:
+    def fit(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> Any:
+        from sklearn.ensemble import GradientBoostingRegressor
+
+        return GradientBoostingRegressor(
+            n_estimators=trees, learning_rate=0.04, max_depth=depth, subsample=subsample, random_state=seed
+        ).fit(x, z)
+
+    return fit
+
+
+def _forest(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> Any:
+    from sklearn.ensemble import RandomForestRegressor
+
+    return RandomForestRegressor(100, random_state=seed).fit(x, z)
+
+
+class _Gp:
+    """A GP on standardised targets (so the posterior mean is ``mean + sd * K @ alpha`` from public attributes)."""
+
+    def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int, linear: bool) -> None:
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, DotProduct, WhiteKernel
+
+        self.mean = float(z.mean())
+        self.sd = float(z.std()) or 1.0
+        kernel = ConstantKernel() * RBF(np.full(x.shape[1], 3.0)) + WhiteKernel(1e-3)
+        if linear:
+            kernel = ConstantKernel() * RBF(np.full(x.shape[1], 3.0)) + DotProduct() + WhiteKernel(1e-3)
+        with warnings.catch_warnings():
+            # A length scale at its bound (an option with no influence) is a result, not a failure.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            self.gp = GaussianProcessRegressor(kernel, random_state=seed).fit(x, (z - self.mean) / self.sd)
+
+    def predict(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.asarray(self.mean + self.sd * self.gp.predict(x), dtype=np.float64)
+
+
+class _Poly:
+    """The polynomial family on 0/1 rows: the relaxed lasso over every option and pair."""
+
+    def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> None:
+        from runtime.learning.learners import fit_lasso
+
+        n = x.shape[1]
+        options = tuple(f"o{i}" for i in range(n))
+        ids = (x.astype(np.int64) << np.arange(n, dtype=np.int64)).sum(axis=1)
+        self.model = fit_lasso(ids, z, options, seed)
+        self.shifts = np.arange(n, dtype=np.int64)
+
+    def predict(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        ids = (x.astype(np.int64) << self.shifts).sum(axis=1)
+        return self.model.predict(ids)
+
+
+#: Each family's fit, the same on either scale (the caller passes log or measured values).
+FAMILIES: dict[str, Fit] = {
+    "polynomial": _Poly,
+    "boost-shallow": _boost(2, 500, 0.7),
+    "boost-deep": _boost(5, 300, 1.0),
+    "forest": _forest,
+    "gp": lambda x, z, s: _Gp(x, z, s, linear=False),
+    "gp-linear": lambda x, z, s: _Gp(x, z, s, linear=True),
+}
+
+
+def _relative_error(y: npt.NDArray[np.float64], p: npt.NDArray[np.float64]) -> float:
+    """Mean relative error over the non-zero measurements (the absolute error's mean when all are zero)."""
+    nz = y != 0.0
+    if not nz.any():
+        return float(np.mean(np.abs(p - y)))
+    return float(np.mean(np.abs(p[nz] - y[nz]) / np.abs(y[nz])))
+
+
+def score_families(
+    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], n_options: int, seed: int
+) -> tuple[bool, dict[str, float]]:
+    """Return whether the log scale is used, and each family's cross-validated mean relative error."""
+    from sklearn.model_selection import KFold
+
+    x = bits(configs, n_options)
+    log = bool(np.all(y > 0.0))
+    z = np.log(y) if log else y
+    scores: dict[str, float] = {}
+    folds = list(KFold(min(FOLDS, len(y)), shuffle=True, random_state=seed).split(x))
+    for name, fit in FAMILIES.items():
+        errors = []
+        for train, test in folds:
+            p = fit(x[train], z[train], seed).predict(x[test])
+            errors.append(_relative_error(y[test], np.exp(p) if log else p))
+        scores[name] = float(np.mean(errors))
+    return log, scores
+
+
+def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
+    """Turn a fitted family estimator into one of Arcus's model forms."""
+    from sklearn.ensemble import GradientBoostingRegressor, RandomForestRegressor
+
+    if isinstance(estimator, _Poly):
+        model = estimator.model
+        return type(model)(options, model.intercept, model.terms)
+    if isinstance(estimator, GradientBoostingRegressor):
+        trees = [_cart(t.tree_, options) for t in estimator.estimators_[:, 0]]
+        rate = float(estimator.learning_rate)
+        # The constant the boosting starts from: the prediction of all-off minus what the trees add to it.
+        offset = float(estimator.predict(np.zeros((1, len(options))))[0]) - rate * sum(
+            float(t.predict(np.zeros((1, len(options))))[0]) for t in estimator.estimators_[:, 0]
+        )
+        return SumModel(options, offset, (rate,) * len(trees), tuple(trees))
+    if isinstance(estimator, RandomForestRegressor):
+        trees = [_cart(t.tree_, options) for t in estimator.estimators_]
+        return SumModel(options, 0.0, (1.0 / len(trees),) * len(trees), tuple(trees))
+    if isinstance(estimator, _Gp):
+        return _kernel(estimator, options)
+    raise TypeError(f"no model form for {type(estimator).__name__}")
+
+
+def _cart(tree: Any, options: tuple[str, ...]) -> CartModel:
+    left = [int(v) for v in tree.children_left]
+    return CartModel(
+        options,
+        tuple(int(f) if lt != -1 else -1 for f, lt in zip(tree.feature, left, strict=True)),
+        tuple(left),
+        tuple(int(v) for v in tree.children_right),
+        tuple(float(v) for v in tree.value[:, 0, 0]),
+    )
+
+
+def _kernel(estimator: _Gp, options: tuple[str, ...]) -> KernelModel:
+    gp = estimator.gp
+    params = gp.kernel_.get_params()
+    if "k1__k1__k1__constant_value" in params:  # (C * RBF + DotProduct) + White
+        amplitude = params["k1__k1__k1__constant_value"]
+        length = params["k1__k1__k2__length_scale"]
+        bias, slope = float(params["k1__k2__sigma_0"]) ** 2, 1.0
+    else:  # C * RBF + White
+        amplitude = params["k1__k1__constant_value"]
+        length = params["k1__k2__length_scale"]
+        bias = slope = 0.0
+    n = len(options)
+    points = (gp.X_train_.astype(np.int64) << np.arange(n, dtype=np.int64)).sum(axis=1)
+    return KernelModel(
+        options,
+        tuple(int(p) for p in points),
+        tuple(float(a) for a in np.ravel(gp.alpha_)),
+        tuple(float(v) for v in np.broadcast_to(np.asarray(length, dtype=np.float64), (n,))),
+        float(amplitude),
+        bias,
+        slope,
+        estimator.mean,
+        estimator.sd,
+    )
+
+
+def fit_ensemble(
+    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
+) -> Model:
+    """Score every family by cross-validation, refit the best three on all samples and blend them.
+
+    Fewer than 6 samples are too few to cross-validate six families: the polynomial family alone is fitted.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    configs = np.asarray(configs, dtype=np.int64)
+    log = bool(np.all(y > 0.0))
+    x = bits(configs, len(options))
+    if len(y) < 6:
+        single = _to_model(_Poly(x, np.log(y) if log else y, seed), options)
+        return ExpModel(single) if log else single
+    log, scores = score_families(configs, y, len(options), seed)
+    best = sorted(scores, key=lambda k: (scores[k], k))[:BLEND]
+    z = np.log(y) if log else y
+    if scores[best[0]] == 0.0:
+        best = best[:1]
+    weights = np.asarray([1.0 / scores[k] ** 2 if scores[k] > 0 else 1.0 for k in best])
+    weights /= weights.sum()
+    parts = tuple(_to_model(FAMILIES[k](x, z, seed), options) for k in best)
+    blend: Model = parts[0] if len(parts) == 1 else SumModel(options, 0.0, tuple(float(w) for w in weights), parts)
+    return ExpModel(blend) if log else blend
