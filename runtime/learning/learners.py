@@ -215,6 +215,10 @@ def fit_sparse(
         intercept, coef = _nnls(x, y, seed)
         return to_polynomial(options, candidates, intercept, coef)
     lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
+    if not np.any(lasso_coef):
+        # A lasso that keeps no term predicts the mean: it says nothing about any option, so it never wins (with
+        # ten samples of CP1's 210 candidates its folds often prefer the mean to any term).
+        lasso_cv = np.inf
     intercept, coef = _nnls(x, y, seed)
     if float(np.mean((x @ coef + intercept - y) ** 2)) <= exact:
         # Some non-negative model interpolates the samples: take the sparsest such, unless the lasso is far

@@ -11,7 +11,7 @@ from runtime.domain.power import PolynomialModel, Term
 from runtime.errors import InputError
 from runtime.learning import DEFAULT_LEARNER, LEARNERS, ModelOracle, learn, learner
 from runtime.learning.generate import shipped_speed_model
-from runtime.learning.metrics import mape
+from runtime.learning.metrics import mape, spearman
 from runtime.learning.sampling import sample
 from runtime.learning.space import space_values
 
@@ -114,3 +114,13 @@ def test_stepwise_is_not_front_first() -> None:
     oracle = ModelOracle(power_model(3), shipped_speed_model(3), 60, seed=3)
     result = learn(oracle, "stepwise", seed=3)
     assert np.array_equal(result.configs, sample("uniform", 20, 60, seed=3))
+
+
+def test_ten_samples_still_rank_configurations() -> None:
+    """With 10 measurements of a 210-candidate space the default learns terms, not a constant (the mean)."""
+    oracle = ModelOracle(power_model(77), shipped_speed_model(77), 10, seed=77)
+    power = learn(oracle, DEFAULT_LEARNER, seed=77).models["power"]
+    assert isinstance(power, PolynomialModel)
+    assert power.terms
+    ids = np.arange(0, 2**20, 101)
+    assert spearman(power_model(77).predict(ids), power.predict(ids)) > 0.3
