@@ -10,11 +10,20 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from runtime.learning.learners import DEFAULT_LEARNER, LEARNERS, learner
+    from runtime.learning.learners import DEFAULT_LEARNER, DEFAULT_TABLE_LEARNER, LEARNERS, default_learner, learner
     from runtime.learning.metrics import Accuracy, FrontQuality, front_quality, hypervolume, mape, mre, spearman
     from runtime.learning.oracle import BudgetExhausted, ModelOracle, PerfTable, TableOracle, load_table
     from runtime.learning.pareto import Front, front_records, nondominated, pareto_front
-    from runtime.learning.predictor import CartModel, Predictor, load_bundle, load_predictor, write_bundle
+    from runtime.learning.predictor import (
+        CartModel,
+        ExpModel,
+        KernelModel,
+        Predictor,
+        SumModel,
+        load_bundle,
+        load_predictor,
+        write_bundle,
+    )
     from runtime.learning.runner import LearnResult, learn
     from runtime.learning.sampling import SAMPLERS, sample
     from runtime.learning.space import space_values
@@ -22,11 +31,20 @@ if TYPE_CHECKING:
 
 _HOME = {
     "runner": ("LearnResult", "learn"),
-    "learners": ("DEFAULT_LEARNER", "LEARNERS", "learner"),
+    "learners": ("DEFAULT_LEARNER", "DEFAULT_TABLE_LEARNER", "LEARNERS", "default_learner", "learner"),
     "metrics": ("Accuracy", "FrontQuality", "front_quality", "hypervolume", "mape", "mre", "spearman"),
     "oracle": ("BudgetExhausted", "ModelOracle", "PerfTable", "TableOracle", "load_table"),
     "pareto": ("Front", "front_records", "nondominated", "pareto_front"),
-    "predictor": ("CartModel", "Predictor", "load_bundle", "load_predictor", "write_bundle"),
+    "predictor": (
+        "CartModel",
+        "ExpModel",
+        "KernelModel",
+        "Predictor",
+        "SumModel",
+        "load_bundle",
+        "load_predictor",
+        "write_bundle",
+    ),
     "sampling": ("SAMPLERS", "sample"),
     "space": ("space_values",),
     "stepwise": ("fit_stepwise", "stepwise_select"),
@@ -35,18 +53,23 @@ _WHERE = {name: module for module, names in _HOME.items() for name in names}
 
 __all__ = [
     "DEFAULT_LEARNER",
+    "DEFAULT_TABLE_LEARNER",
     "LEARNERS",
     "SAMPLERS",
     "Accuracy",
     "BudgetExhausted",
     "CartModel",
+    "ExpModel",
     "Front",
     "FrontQuality",
+    "KernelModel",
     "LearnResult",
     "ModelOracle",
     "PerfTable",
     "Predictor",
+    "SumModel",
     "TableOracle",
+    "default_learner",
     "fit_stepwise",
     "front_quality",
     "front_records",

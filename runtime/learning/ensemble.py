@@ -1,9 +1,9 @@
 """The ``ensemble`` learner: a cross-validated blend of several model families, for measured tables.
 
-No single family wins on real systems (measured on six of them, ``benchmarks/learning_realsystems.py``): sparse
-polynomials win where options add up, boosted trees where a few options switch the regime, forests on small
-noisy spaces, Gaussian processes where the response is smooth in many options. So every family is fitted and
-scored by 5-fold cross-validated mean relative error, the three best are refitted on all samples and blended with
+No single family wins on real systems (measured on six, ``benchmarks/learning_realsystems.py`` and
+``docs/learning.md``): boosting does best overall, the forest on Berkeley DB Java, the Gaussian process on x264
+and Berkeley DB C, the polynomial on small samples of LLVM. So every family is fitted and scored by 5-fold
+cross-validated mean relative error, the three best are refitted on all samples and blended with
 weights ``1 / cv_error ** 2``. Measurements that are all positive are modelled on the log scale (performance
 varies multiplicatively across options, and relative error is what is scored); the blend is then
 ``exp(sum w_i * log_model_i)``. With any zero or negative measurement, everything is on the measured scale.
@@ -21,6 +21,7 @@ The families (all deterministic for a seed):
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -69,9 +70,8 @@ class _Gp:
 
         self.mean = float(z.mean())
         self.sd = float(z.std()) or 1.0
-        kernel = ConstantKernel() * RBF(np.full(x.shape[1], 3.0)) + WhiteKernel(1e-3)
-        if linear:
-            kernel = ConstantKernel() * RBF(np.full(x.shape[1], 3.0)) + DotProduct() + WhiteKernel(1e-3)
+        rbf = ConstantKernel() * RBF(np.full(x.shape[1], 3.0))
+        kernel = (rbf + DotProduct() if linear else rbf) + WhiteKernel(1e-3)
         with warnings.catch_warnings():
             # A length scale at its bound (an option with no influence) is a result, not a failure.
             warnings.simplefilter("ignore", ConvergenceWarning)
@@ -142,8 +142,7 @@ def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
     from sklearn.ensemble import GradientBoostingRegressor, RandomForestRegressor
 
     if isinstance(estimator, _Poly):
-        model = estimator.model
-        return type(model)(options, model.intercept, model.terms)
+        return dataclasses.replace(estimator.model, options=options)
     if isinstance(estimator, GradientBoostingRegressor):
         trees = [_cart(t.tree_, options) for t in estimator.estimators_[:, 0]]
         rate = float(estimator.learning_rate)
