@@ -1,11 +1,14 @@
 """Arcus's learners on six real measured systems, the way DeepPerf (ICSE 2019) measured itself.
 
 For each system of ``shared/reference/perf_datasets`` and each of DeepPerf's sample sizes, ``--reps`` random
-samples (uniform over the measured rows, seeds 0..reps-1; DeepPerf used 30); each learner fits the sample and is
-scored by the mean relative error (MRE, %) on every other measured configuration. Prints the mean MRE per learner
-beside DeepPerf's published mean, writes ``benchmarks/out/learning_realsystems.csv``.
+samples (uniform over the measured rows, seeds from ``--first-seed`` on; DeepPerf used 30); each learner fits the
+sample and is scored by the mean relative error (MRE, %) on every other measured configuration. Prints the mean
+MRE per learner beside DeepPerf's published mean, writes ``benchmarks/out/learning_realsystems.csv``.
 
-    .venv/bin/python benchmarks/learning_realsystems.py [--reps 30] [--systems x264,SQL] [--jobs 2]
+    .venv/bin/python benchmarks/learning_realsystems.py [--reps 30] [--first-seed 100] [--systems x264,SQL] [--jobs 2]
+
+The ensemble's design was chosen on exploratory runs with seeds 0-9; the published table uses seeds 100-129
+(``--first-seed 100``), samples it was not tuned on.
 """
 
 from __future__ import annotations
@@ -41,11 +44,11 @@ def _published(system: str) -> list[tuple[int, float, float]]:
     return rows
 
 
-def _cell(args: tuple[str, int, str, int]) -> dict[str, object]:
-    system, size, name, reps = args
+def _cell(args: tuple[str, int, str, int, int]) -> dict[str, object]:
+    system, size, name, first, reps = args
     table: PerfTable = load_table(PERF / f"{system}.csv")
     errors, seconds = [], []
-    for rep in range(reps):
+    for rep in range(first, first + reps):
         configs = sample("uniform", len(table.options), size, rep, table.configs)
         # The extremes the sampler puts first are kept: they are two of the size, like any other row.
         rows = np.searchsorted(table.configs, configs)
@@ -70,6 +73,7 @@ def main() -> None:
     """Run the comparison and write its table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=30)
+    parser.add_argument("--first-seed", type=int, default=100, help="samples use seeds from here on (default 100)")
     parser.add_argument("--systems", help="comma-separated (default all six)")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
@@ -78,7 +82,7 @@ def main() -> None:
     systems = args.systems.split(",") if args.systems else list(SYSTEMS)
     published = {s: _published(s) for s in systems}
     # The ensemble on the widest systems first, so the workers finish together.
-    cells = [(s, n, k, args.reps) for k in LEARNERS for s in systems for n, _, _ in published[s]]
+    cells = [(s, n, k, args.first_seed, args.reps) for k in LEARNERS for s in systems for n, _, _ in published[s]]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(_cell, cells))
     for row in rows:
@@ -89,7 +93,8 @@ def main() -> None:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    print(f"MRE % (mean of {args.reps} samples; lower is better); * marks at or below DeepPerf's published mean")
+    seeds = f"seeds {args.first_seed}-{args.first_seed + args.reps - 1}"
+    print(f"MRE % (mean of {args.reps} samples, {seeds}; lower is better); * marks at or below DeepPerf's mean")
     print(f"{'system':<7} {'n':>4} {'DeepPerf':>9} " + " ".join(f"{n:>9}" for n in LEARNERS))
     wins = 0
     for system in systems:

@@ -3,8 +3,8 @@
 No single family wins on real systems (measured on six, ``benchmarks/learning_realsystems.py`` and
 ``docs/learning.md``): boosting does best overall, the forest on Berkeley DB Java, the Gaussian process on x264
 and Berkeley DB C, the polynomial on small samples of LLVM. So every family is fitted and scored by 5-fold
-cross-validated mean relative error, the three best are refitted on all samples and blended with
-weights ``1 / cv_error ** 2``. Measurements that are all positive are modelled on the log scale (performance
+cross-validated mean relative error, the four best are refitted on all samples and blended with weights
+``1 / cv_error ** 4`` (normalised). Measurements that are all positive are modelled on the log scale (performance
 varies multiplicatively across options, and relative error is what is scored); the blend is then
 ``exp(sum w_i * log_model_i)``. With any zero or negative measurement, everything is on the measured scale.
 
@@ -34,8 +34,9 @@ from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, 
 __all__ = ["FAMILIES", "fit_ensemble", "score_families"]
 
 FOLDS = 5
-#: How many of the best families are blended.
-BLEND = 3
+#: How many of the best families are blended, and the power of the inverse CV error that weights them.
+BLEND = 4
+SHARPNESS = 4
 
 #: ``(0/1 matrix, targets, seed) -> fitted estimator with predict(matrix)``
 Fit = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64], int], Any]
@@ -199,7 +200,7 @@ def _kernel(estimator: _Gp, options: tuple[str, ...]) -> KernelModel:
 def fit_ensemble(
     configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
 ) -> Model:
-    """Score every family by cross-validation, refit the best three on all samples and blend them.
+    """Score every family by cross-validation, refit the best four on all samples and blend them.
 
     Fewer than 6 samples are too few to cross-validate six families: the polynomial family alone is fitted.
     """
@@ -215,7 +216,7 @@ def fit_ensemble(
     z = np.log(y) if log else y
     if scores[best[0]] == 0.0:
         best = best[:1]
-    weights = np.asarray([1.0 / scores[k] ** 2 if scores[k] > 0 else 1.0 for k in best])
+    weights = np.asarray([1.0 / scores[k] ** SHARPNESS if scores[k] > 0 else 1.0 for k in best])
     weights /= weights.sum()
     parts = tuple(_to_model(FAMILIES[k](x, z, seed), options) for k in best)
     blend: Model = parts[0] if len(parts) == 1 else SumModel(options, 0.0, tuple(float(w) for w in weights), parts)
