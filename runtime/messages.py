@@ -40,6 +40,7 @@ __all__ = [
     "ModelOp",
     "ObstacleReport",
     "OpBlockEdge",
+    "OpFront",
     "OpInstruction",
     "OpMission",
     "OpObstacleSeen",
@@ -555,6 +556,15 @@ class OpPlan(BaseModel):
     front: list[FrontEntry] = Field(default_factory=list, description="a re-learned front, if the plan brought one")
 
 
+class OpFront(BaseModel):
+    """A re-learned front replaces the mission's, while the running plan stays (it is still the best one)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    op: Literal["front"] = "front"
+    trigger: str
+    front: list[FrontEntry]
+
+
 class OpBlockEdge(BaseModel):
     """An edge of the map cannot be driven (an obstacle on it)."""
 
@@ -584,7 +594,16 @@ class OpOutcome(BaseModel):
 
 
 Operation = Annotated[
-    OpSetCharge | OpSetPose | OpObstacleSeen | OpInstruction | OpMission | OpPlan | OpBlockEdge | OpTask | OpOutcome,
+    OpSetCharge
+    | OpSetPose
+    | OpObstacleSeen
+    | OpInstruction
+    | OpMission
+    | OpPlan
+    | OpFront
+    | OpBlockEdge
+    | OpTask
+    | OpOutcome,
     Field(discriminator="op"),
 ]
 

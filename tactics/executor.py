@@ -36,6 +36,7 @@ from runtime.messages import (
     ModelChange,
     ModelOp,
     Operation,
+    OpFront,
     OpMission,
     OpOutcome,
     OpPlan,
@@ -202,6 +203,9 @@ class MissionExecutor:
                 return
             if plan.status == "unchanged":
                 log.info("plan_unchanged", graph=plan.graph_id, for_graph=plan.for_graph)
+                if plan.front:
+                    # The plan stays, but what was re-learned is knowledge: later checks use the new front.
+                    await self._emit(self._replica.sim_time, OpFront(trigger=plan.trigger, front=plan.front))
                 return
             if plan.status == "infeasible":
                 await self._emit(

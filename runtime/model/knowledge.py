@@ -15,6 +15,7 @@ from runtime.messages import (
     LearningState,
     OpBlockEdge,
     Operation,
+    OpFront,
     OpInstruction,
     OpMission,
     OpObstacleSeen,
@@ -181,6 +182,8 @@ def apply(model: Knowledge, operation: Operation, sim_time: float) -> Knowledge:
                 plans=mission.plans + 1,
                 front=tuple(operation.front) or mission.front,
             )
+        case OpFront():
+            mission = replace(mission, front=tuple(operation.front))
         case OpBlockEdge():
             edge = (min(operation.a, operation.b), max(operation.a, operation.b))
             # Kept in the order found, the last the latest: an edge found blocked again moves to the end.

@@ -156,10 +156,18 @@ class TestOnlineLearning:
             )
         )
         assert summary.outcome == "at-goal", summary.reason
-        assert "drift" in [a["trigger"] for a in summary.adaptations]
         recording = read_recording(summary.recording)
         changes = [json.loads(m.data) for m in recording.messages if m.topic.endswith("model/changes")]
-        relearned = [c for c in changes if c["operation"]["op"] == "plan" and c["operation"]["front"]]
-        assert relearned, "no plan carried a re-learned front into the model"
+        # The re-learned front reaches the model with a new plan, or on its own when the plan running is still the
+        # best over it (which of the two depends on where the robot is when the re-learned plan is made).
+        relearned = [
+            c["operation"]["front"]
+            for c in changes
+            if c["operation"]["op"] in ("plan", "front") and c["operation"].get("front")
+        ]
+        assert relearned, "no re-learned front reached the model"
+        offline = {e.config: e.power_w for e in front}
+        assert {e["config"]: e["power_w"] for e in relearned[-1]} != offline, "re-learning left the front as it was"
+        assert all(a["trigger"] in ("new-mission", "drift") for a in summary.adaptations)
         report = regress(recording, cp1.default_map(), ArcusSettings())
         assert report.ok, report.differences

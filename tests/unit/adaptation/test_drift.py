@@ -8,7 +8,16 @@ import pytest
 from analyzers.drift import DriftAnalyzer
 from runtime.domain.options import CP1_OPTIONS
 from runtime.domain.power import PolynomialModel, Term
-from runtime.messages import FrontEntry, LearningState, ModelChange, OpMission, OpPlan, OpSetCharge, PlanStep
+from runtime.messages import (
+    FrontEntry,
+    LearningState,
+    ModelChange,
+    OpFront,
+    OpMission,
+    OpPlan,
+    OpSetCharge,
+    PlanStep,
+)
 from runtime.model.knowledge import Knowledge, apply
 from tactics.planner import relearn
 
@@ -93,3 +102,16 @@ class TestRelearn:
         t = np.array([1 / f.speed for f in front])
         for i in range(len(front)):
             assert not np.any((e <= e[i]) & (t <= t[i]) & ((e < e[i]) | (t < t[i])))
+
+
+def test_relearned_front_replaces_the_mission_front_and_keeps_the_plan() -> None:
+    """``OpFront`` (a re-learned front whose best plan is the running one) changes the front, not the plan."""
+    model = _model([FrontEntry(config=BOTH, power_w=60.0, speed=1.0)])
+    relearned = [FrontEntry(config=BOTH, power_w=75.0, speed=1.0), FrontEntry(config=1, power_w=50.0, speed=0.8)]
+    after = apply(model, OpFront(trigger="drift", front=relearned), 5.0)
+    assert after.mission.front == tuple(relearned)
+    assert after.mission.graph_id == "p1"
+    assert after.mission.steps == model.mission.steps
+    assert after.mission.plans == model.mission.plans
+    report = OpSetCharge(charge_mwh=900.0, charging=False, power_w=75.0, config=BOTH)
+    assert DriftAnalyzer().on_change(apply(after, report, 6.0), _change(4, report)) == []
