@@ -283,7 +283,7 @@ LEARNERS: dict[str, Learner] = {
         "ensemble",
         _fit_ensemble,
         "uniform",
-        "5-fold CV blend of the best 3 of polynomial, boosted trees, forest and Gaussian processes (log scale)",
+        "5-fold CV blend of the best 4 of polynomial, boosted trees, forest and Gaussian processes (log scale)",
     ),
 }
 
