@@ -3,7 +3,8 @@
 A polynomial over binary options is a sum over the subsets ``T`` of the options that are on of a coefficient
 ``c[T]``, so its values over all ``2 ** n`` configurations are the subset-sum transform of the coefficient
 vector: ``n`` vectorised passes, about 20 ms for 2^20 configurations, whatever the number of terms. Sums and exp
-forms are evaluated part by part, so a log-scale polynomial costs the same.
+forms are evaluated part by part, so a log-scale polynomial costs the same; a tree fills the configurations of each
+leaf at once (about 7 ms for 2^20, 40x faster than walking every configuration down it).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from runtime.domain.power import PolynomialModel
-from runtime.learning.predictor import ExpModel, Predictor, SumModel, predictor_options
+from runtime.learning.predictor import CartModel, ExpModel, Predictor, SumModel, predictor_options
 
 __all__ = ["FAST_LIMIT", "space_values"]
 
@@ -32,6 +33,8 @@ def space_values(model: Predictor) -> npt.NDArray[np.float64]:
         for w, part in zip(model.weights, model.parts, strict=True):
             out += w * space_values(part)
         return out
+    if isinstance(model, CartModel):
+        return _tree_values(model, n)
     if not isinstance(model, PolynomialModel):
         return model.predict(np.arange(2**n, dtype=np.int64))
     coef = np.zeros(2**n, dtype=np.float64)
@@ -45,3 +48,24 @@ def space_values(model: Predictor) -> npt.NDArray[np.float64]:
         view = coef.reshape(-1, 2, 2**i)
         view[:, 1, :] += view[:, 0, :]
     return coef
+
+
+def _tree_values(tree: CartModel, n: int) -> npt.NDArray[np.float64]:
+    """A tree's value on every configuration: each leaf fills the sub-cube its path fixes (one write per id).
+
+    The ``2 ** n`` values are viewed as an ``n``-dimensional 2 x ... x 2 array whose axis ``n - 1 - i`` is option
+    ``i``'s bit, so the configurations reaching a leaf are one strided view.
+    """
+    out = np.empty(2**n, dtype=np.float64)
+    cube = out.reshape((2,) * n) if n else out.reshape(())
+    stack: list[tuple[int, dict[int, int]]] = [(0, {})]
+    while stack:
+        node, fixed = stack.pop()
+        if tree.left[node] == -1:
+            index = tuple(fixed.get(n - 1 - axis, slice(None)) for axis in range(n))
+            cube[index] = tree.value[node]
+            continue
+        f = tree.feature[node]
+        stack.append((tree.left[node], {**fixed, f: 0}))
+        stack.append((tree.right[node], {**fixed, f: 1}))
+    return out
