@@ -145,7 +145,7 @@ def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
     if isinstance(estimator, _Poly):
         return dataclasses.replace(estimator.model, options=options)
     if isinstance(estimator, GradientBoostingRegressor):
-        trees = [_cart(t.tree_, options) for t in estimator.estimators_[:, 0]]
+        trees = [CartModel.from_sklearn(t.tree_, options) for t in estimator.estimators_[:, 0]]
         rate = float(estimator.learning_rate)
         # The constant the boosting starts from: the prediction of all-off minus what the trees add to it.
         offset = float(estimator.predict(np.zeros((1, len(options))))[0]) - rate * sum(
@@ -153,22 +153,11 @@ def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
         )
         return SumModel(options, offset, (rate,) * len(trees), tuple(trees))
     if isinstance(estimator, RandomForestRegressor):
-        trees = [_cart(t.tree_, options) for t in estimator.estimators_]
+        trees = [CartModel.from_sklearn(t.tree_, options) for t in estimator.estimators_]
         return SumModel(options, 0.0, (1.0 / len(trees),) * len(trees), tuple(trees))
     if isinstance(estimator, _Gp):
         return _kernel(estimator, options)
     raise TypeError(f"no model form for {type(estimator).__name__}")
-
-
-def _cart(tree: Any, options: tuple[str, ...]) -> CartModel:
-    left = [int(v) for v in tree.children_left]
-    return CartModel(
-        options,
-        tuple(int(f) if lt != -1 else -1 for f, lt in zip(tree.feature, left, strict=True)),
-        tuple(left),
-        tuple(int(v) for v in tree.children_right),
-        tuple(float(v) for v in tree.value[:, 0, 0]),
-    )
 
 
 def _kernel(estimator: _Gp, options: tuple[str, ...]) -> KernelModel:

@@ -250,14 +250,7 @@ def fit_cart(
     from sklearn.tree import DecisionTreeRegressor
 
     tree = DecisionTreeRegressor(random_state=seed).fit(bits(configs, len(options)), y).tree_
-    left = [int(v) for v in tree.children_left]
-    return CartModel(
-        options,
-        tuple(int(f) if lt != -1 else -1 for f, lt in zip(tree.feature, left, strict=True)),
-        tuple(left),
-        tuple(int(v) for v in tree.children_right),
-        tuple(float(v) for v in tree.value[:, 0, 0]),
-    )
+    return CartModel.from_sklearn(tree, options)
 
 
 def _fit_ensemble(

@@ -27,7 +27,7 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -93,6 +93,18 @@ class CartModel:
             active = left[node] != -1
         return np.asarray(self.value, dtype=np.float64)[node].reshape(ids.shape)
 
+    @classmethod
+    def from_sklearn(cls, tree: Any, options: tuple[str, ...]) -> CartModel:
+        """Take a fitted scikit-learn tree's node arrays (``estimator.tree_``), over 0/1 columns in option order."""
+        left = [int(v) for v in tree.children_left]
+        return cls(
+            options,
+            tuple(int(f) if lt != -1 else -1 for f, lt in zip(tree.feature, left, strict=True)),
+            tuple(left),
+            tuple(int(v) for v in tree.children_right),
+            tuple(float(v) for v in tree.value[:, 0, 0]),
+        )
+
     def used(self) -> tuple[int, ...]:
         """Return the option indices the tree splits on."""
         return tuple(sorted({f for f, lt in zip(self.feature, self.left, strict=True) if lt != -1}))
@@ -117,9 +129,7 @@ class CartModel:
         Raises:
             InputError: when a field is missing, the arrays disagree in length or a node points outside the tree.
         """
-        options = data.get("options")
-        if not isinstance(options, list) or not options or not all(isinstance(o, str) for o in options):
-            raise InputError(source, "options", "expected a non-empty list of option names")
+        options = _options(data, source)
         tree = data.get("tree")
         if not isinstance(tree, dict):
             raise InputError(source, "tree", "expected an object with feature, left, right and value")
@@ -145,7 +155,7 @@ class CartModel:
                 raise InputError(source, f"tree.left[{k}]", "child index outside the tree")
             if not 0 <= feature[k] < len(options):
                 raise InputError(source, f"tree.feature[{k}]", f"no option {feature[k]}")
-        return cls(tuple(options), feature, left, right, tuple(float(v) for v in arrays["value"]))
+        return cls(options, feature, left, right, tuple(float(v) for v in arrays["value"]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -181,9 +191,7 @@ class SumModel:
         Raises:
             InputError: naming the field that is missing or wrong.
         """
-        options = data.get("options")
-        if not isinstance(options, list) or not options or not all(isinstance(o, str) for o in options):
-            raise InputError(source, "options", "expected a non-empty list of option names")
+        options = _options(data, source)
         offset = _finite(data.get("offset", 0.0), source, "offset")
         raw = data.get("parts")
         if not isinstance(raw, list) or not raw:
@@ -195,10 +203,10 @@ class SumModel:
                 raise InputError(source, f"parts[{k}]", "expected an object with weight and model")
             weights.append(_finite(item.get("weight", 1.0), source, f"parts[{k}].weight"))
             part = predictor_from_json(item["model"], f"{source}: parts[{k}].model")
-            if part.options != tuple(options):
+            if part.options != options:
                 raise InputError(source, f"parts[{k}].model", "is over different options than the sum")
             parts.append(part)
-        return cls(tuple(options), offset, tuple(weights), tuple(parts))
+        return cls(options, offset, tuple(weights), tuple(parts))
 
 
 @dataclass(frozen=True, slots=True)
@@ -302,9 +310,7 @@ class KernelModel:
         Raises:
             InputError: naming the field that is missing or wrong.
         """
-        options = data.get("options")
-        if not isinstance(options, list) or not options or not all(isinstance(o, str) for o in options):
-            raise InputError(source, "options", "expected a non-empty list of option names")
+        options = _options(data, source)
         lists: dict[str, list[float]] = {}
         for key in ("points", "alpha", "length"):
             raw = data.get(key)
@@ -319,7 +325,7 @@ class KernelModel:
         if any(p != v or not 0 <= p < 2 ** len(options) for p, v in zip(points, lists["points"], strict=True)):
             raise InputError(source, "points", f"expected configuration ids from 0 to {2 ** len(options) - 1}")
         return cls(
-            tuple(options),
+            options,
             points,
             tuple(lists["alpha"]),
             tuple(lists["length"]),
@@ -333,6 +339,13 @@ class KernelModel:
 
 #: Every model form Arcus reads and writes.
 Model = PolynomialModel | CartModel | SumModel | ExpModel | KernelModel
+
+
+def _options(data: Mapping[str, object], source: str) -> tuple[str, ...]:
+    options = data.get("options")
+    if not isinstance(options, list) or not options or not all(isinstance(o, str) for o in options):
+        raise InputError(source, "options", "expected a non-empty list of option names")
+    return tuple(options)
 
 
 def _finite(value: object, source: str, field: str) -> float:
