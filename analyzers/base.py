@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from runtime.messages import ModelChange, Operation, ProblemKind
+from runtime.messages import ModelChange, Operation, Problem, ProblemKind
 from runtime.model.knowledge import Knowledge
 
 __all__ = ["Analyzer", "Finding"]
@@ -29,6 +29,18 @@ class Finding:
     kind: ProblemKind
     detail: str
     operations: tuple[Operation, ...] = field(default=())
+
+    def problem(self, model: Knowledge, sim_time: float, seen_wall_ns: int = 0) -> Problem:
+        """The problem this finding raises on ``model`` (the live loop and the replay build it the same way)."""
+        return Problem(
+            sim_time=sim_time,
+            kind=self.kind,
+            graph_id=model.mission.graph_id,
+            detail=self.detail,
+            version=model.version,
+            operations=list(self.operations),
+            seen_wall_ns=seen_wall_ns,
+        )
 
 
 class Analyzer(Protocol):

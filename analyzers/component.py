@@ -9,7 +9,7 @@ from collections.abc import Sequence
 import structlog
 
 from analyzers.base import Analyzer
-from runtime.messages import ModelChange, ModelOp, Problem
+from runtime.messages import ModelChange, ModelOp
 from runtime.model.knowledge import Knowledge
 from runtime.model.replica import follow_model
 from runtime.ports import Bus
@@ -34,15 +34,7 @@ class AnalysisComponent:
                 for operation in finding.operations:
                     op = ModelOp(sim_time=change.sim_time, operation=operation)
                     await self._bus.publish(keys.key("analysis", "ops"), op, analyzer.name)
-                problem = Problem(
-                    sim_time=change.sim_time,
-                    kind=finding.kind,
-                    graph_id=model.mission.graph_id,
-                    detail=finding.detail,
-                    version=model.version,
-                    operations=list(finding.operations),
-                    seen_wall_ns=time.time_ns(),
-                )
+                problem = finding.problem(model, change.sim_time, seen_wall_ns=time.time_ns())
                 log.info("symptom_detected", analyzer=analyzer.name, kind=finding.kind, detail=finding.detail)
                 await self._bus.publish(keys.key("analysis", "problems"), problem, analyzer.name)
 

@@ -144,16 +144,7 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings) -> Regre
         for analyzer in analyzers:
             for finding in analyzer.on_change(replica, change):
                 pending_analysis[analyzer.name] += finding.operations
-                found[analyzer.name].append(
-                    Problem(
-                        sim_time=change.sim_time,
-                        kind=finding.kind,
-                        graph_id=replica.mission.graph_id,
-                        detail=finding.detail,
-                        version=replica.version,
-                        operations=list(finding.operations),
-                    )
-                )
+                found[analyzer.name].append(finding.problem(replica, change.sim_time))
         pending_tracker += tracker.on_change(replica, op)
     report.compared["model/changes"] = len(changes)
 
