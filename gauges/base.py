@@ -8,10 +8,12 @@ the stage runner counts and logs without applying anything. Heartbeats with thos
 
 from __future__ import annotations
 
+import math
+
 from runtime.errors import InputError
 from runtime.messages import Message, ModelOp, Operation
 
-__all__ = ["OPS_KEY", "op", "require"]
+__all__ = ["OPS_KEY", "op", "require", "require_finite"]
 
 OPS_KEY = "gauge/ops"
 
@@ -25,3 +27,9 @@ def require(ok: bool, source: str, field: str, message: str) -> None:
     """Raise InputError unless ``ok``."""
     if not ok:
         raise InputError(source, field, message)
+
+
+def require_finite(message: Message, source: str, *fields: str) -> None:
+    """Raise InputError naming the first of ``fields`` of ``message`` that is not a finite number."""
+    for field in fields:
+        require(math.isfinite(getattr(message, field)), source, field, "not finite")

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import math
-
-from gauges.base import op, require
+from gauges.base import op, require, require_finite
 from runtime.messages import BatteryReport, Message, OpSetCharge
 
 __all__ = ["BatteryGauge"]
@@ -21,7 +19,7 @@ class BatteryGauge:
     def step(self, message: Message) -> list[tuple[str, Message]]:
         """Validate and translate one report."""
         assert isinstance(message, BatteryReport)
-        require(math.isfinite(message.charge_mwh), "probe/battery", "charge_mwh", "not finite")
+        require_finite(message, "probe/battery", "charge_mwh")
         require(
             0.0 <= message.charge_mwh <= message.capacity_mwh,
             "probe/battery",

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import math
-
-from gauges.base import op, require
+from gauges.base import op, require_finite
 from runtime.messages import LocationReport, Message, OpSetPose
 
 __all__ = ["LocationGauge"]
@@ -21,8 +19,7 @@ class LocationGauge:
     def step(self, message: Message) -> list[tuple[str, Message]]:
         """Validate and translate one report."""
         assert isinstance(message, LocationReport)
-        for field in ("x", "y", "yaw"):
-            require(math.isfinite(getattr(message, field)), "probe/location", field, "not finite")
+        require_finite(message, "probe/location", "x", "y", "yaw")
         operation = OpSetPose(
             x=message.x, y=message.y, yaw=message.yaw, nearest=message.nearest, distance_m=message.distance_m
         )

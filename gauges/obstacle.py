@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import math
-
-from gauges.base import op, require
+from gauges.base import op, require, require_finite
 from runtime.messages import Message, ObstacleReport, OpObstacleSeen
 
 __all__ = ["ObstacleGauge"]
@@ -21,7 +19,6 @@ class ObstacleGauge:
     def step(self, message: Message) -> list[tuple[str, Message]]:
         """Validate and translate one report."""
         assert isinstance(message, ObstacleReport)
-        for field in ("x", "y", "range_m"):
-            require(math.isfinite(getattr(message, field)), "probe/obstacle", field, "not finite")
+        require_finite(message, "probe/obstacle", "x", "y", "range_m")
         require(message.range_m >= 0, "probe/obstacle", "range_m", "negative")
         return op(message.sim_time, OpObstacleSeen(x=message.x, y=message.y, range_m=message.range_m))
