@@ -122,10 +122,14 @@ def score_families(
     configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], n_options: int, seed: int
 ) -> tuple[bool, dict[str, float]]:
     """Return whether the log scale is used, and each family's cross-validated mean relative error."""
+    y = np.asarray(y, dtype=np.float64)
+    log = bool(np.all(y > 0.0))
+    return log, _scores(bits(configs, n_options), y, log, seed)
+
+
+def _scores(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], log: bool, seed: int) -> dict[str, float]:
     from sklearn.model_selection import KFold
 
-    x = bits(configs, n_options)
-    log = bool(np.all(y > 0.0))
     z = np.log(y) if log else y
     scores: dict[str, float] = {}
     folds = list(KFold(min(FOLDS, len(y)), shuffle=True, random_state=seed).split(x))
@@ -135,7 +139,7 @@ def score_families(
             p = fit(x[train], z[train], seed).predict(x[test])
             errors.append(_relative_error(y[test], np.exp(p) if log else p))
         scores[name] = float(np.mean(errors))
-    return log, scores
+    return scores
 
 
 def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
@@ -197,12 +201,12 @@ def fit_ensemble(
     configs = np.asarray(configs, dtype=np.int64)
     log = bool(np.all(y > 0.0))
     x = bits(configs, len(options))
-    if len(y) < 6:
-        single = _to_model(_Poly(x, np.log(y) if log else y, seed), options)
-        return ExpModel(single) if log else single
-    log, scores = score_families(configs, y, len(options), seed)
-    best = sorted(scores, key=lambda k: (scores[k], k))[:BLEND]
     z = np.log(y) if log else y
+    if len(y) < 6:
+        single = _to_model(_Poly(x, z, seed), options)
+        return ExpModel(single) if log else single
+    scores = _scores(x, y, log, seed)
+    best = sorted(scores, key=lambda k: (scores[k], k))[:BLEND]
     if scores[best[0]] == 0.0:
         best = best[:1]
     weights = np.asarray([1.0 / scores[k] ** SHARPNESS if scores[k] > 0 else 1.0 for k in best])
