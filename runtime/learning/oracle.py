@@ -52,7 +52,7 @@ class _Budgeted:
     def __init__(self, budget: int, space: int, noise: float, seed: int) -> None:
         if not (math.isfinite(noise) and 0.0 <= noise < 1.0):
             raise InputError("oracle", "noise", f"relative sigma must be in [0, 1), got {noise!r}")
-        self.budget = check_budget(budget, space)
+        self.budget = check_budget(budget, space, "oracle")
         self.noise = noise
         self.used = 0
         self._rng = np.random.default_rng(seed)
