@@ -1,14 +1,18 @@
 """Arcus's learners on six real measured systems, the way DeepPerf (ICSE 2019) measured itself.
 
-For each system of ``shared/reference/perf_datasets`` and each of DeepPerf's sample sizes, ``--reps`` random
-samples (uniform over the measured rows, seeds from ``--first-seed`` on; DeepPerf used 30); each learner fits the
-sample and is scored by the mean relative error (MRE, %) on every other measured configuration. Prints the mean
-MRE per learner beside DeepPerf's published mean, writes ``benchmarks/out/learning_realsystems.csv``.
+For each system of ``shared/reference/perf_datasets`` and each of DeepPerf's sample sizes, 30 random samples of
+the measured rows; each learner fits the sample and is scored by the mean relative error (MRE, %) on every other
+measured configuration. Prints the mean MRE per learner beside DeepPerf's published mean, writes
+``benchmarks/out/learning_realsystems.csv``.
 
-    .venv/bin/python benchmarks/learning_realsystems.py [--reps 30] [--first-seed 100] [--systems x264,SQL] [--jobs 2]
+    .venv/bin/python benchmarks/learning_realsystems.py [--samples deepperf|arcus] [--systems x264,SQL] [--jobs 2]
 
-The ensemble's design was chosen on exploratory runs with seeds 0-9; the published table uses seeds 100-129
-(``--first-seed 100``), samples it was not tuned on.
+``--samples deepperf`` (the default) draws exactly the training sets DeepPerf's published numbers were measured on:
+its ``AutoDeepPerf.py`` seeds numpy's legacy generator with ``size_index * 30 + m`` for experiment ``m`` = 1..30
+and trains on the first ``n`` rows of ``np.random.permutation(rows)``, the rows in the CSV's order (the files here
+are DeepPerf's, row for row). Both methods then see the same samples and are tested on the same rows, so the
+comparison is paired. ``--samples arcus`` draws with Arcus's own uniform sampler instead (seeds from
+``--first-seed``, 100 by default: the ensemble's design was explored on seeds 0-29, and on neither sample set).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from runtime.learning.learners import learner
 from runtime.learning.metrics import mre
@@ -44,14 +49,37 @@ def _published(system: str) -> list[tuple[int, float, float]]:
     return rows
 
 
-def _cell(args: tuple[str, int, str, int, int]) -> dict[str, object]:
-    system, size, name, first, reps = args
+def deepperf_rows(n_rows: int, size_index: int, experiment: int, size: int) -> npt.NDArray[np.int64]:
+    """Return the file rows DeepPerf trained on in ``experiment`` (1..30) of its ``size_index``-th sample size."""
+    # np.random.seed(s); np.random.permutation(n) in DeepPerf: the legacy generator, stable across numpy versions.
+    return np.asarray(np.random.RandomState(size_index * 30 + experiment).permutation(n_rows)[:size], dtype=np.int64)
+
+
+def _training_rows(
+    table: PerfTable, file_order: npt.NDArray[np.int64], samples: str, *, size_index: int, size: int, rep: int
+) -> npt.NDArray[np.int64]:
+    """Return the indices into ``table`` of one training sample."""
+    if samples == "deepperf":
+        return np.searchsorted(table.configs, file_order[deepperf_rows(len(file_order), size_index, rep, size)])
+    # Arcus's sampler; the extremes it puts first are kept: they are two of the size, like any other row.
+    return np.searchsorted(table.configs, sample("uniform", len(table.options), size, rep, table.configs))
+
+
+def _file_order(table: PerfTable, system: str) -> npt.NDArray[np.int64]:
+    """Return each CSV row's configuration id, in the file's order."""
+    bits = np.loadtxt(PERF / f"{system}.csv", delimiter=",", skiprows=1, usecols=range(len(table.options)))
+    return np.asarray((bits.astype(np.int64) << np.arange(len(table.options), dtype=np.int64)).sum(axis=1))
+
+
+def _cell(args: tuple[str, int, int, str, str, int, int]) -> dict[str, object]:
+    system, size_index, size, name, samples, first, reps = args
     table: PerfTable = load_table(PERF / f"{system}.csv")
+    file_order = _file_order(table, system)
     errors, seconds = [], []
-    for rep in range(first, first + reps):
-        configs = sample("uniform", len(table.options), size, rep, table.configs)
-        # The extremes the sampler puts first are kept: they are two of the size, like any other row.
-        rows = np.searchsorted(table.configs, configs)
+    reps_range = range(1, 31) if samples == "deepperf" else range(first, first + reps)
+    for rep in reps_range:
+        rows = _training_rows(table, file_order, samples, size_index=size_index, size=size, rep=rep)
+        configs = table.configs[rows]
         with single_threaded():
             started = time.perf_counter()
             model = learner(name).fit(configs, table.values[rows], table.options, rep)
@@ -63,7 +91,7 @@ def _cell(args: tuple[str, int, str, int, int]) -> dict[str, object]:
         "size": size,
         "learner": name,
         "mre_mean": float(np.mean(errors)),
-        "mre_ci95": float(1.96 * np.std(errors, ddof=1) / np.sqrt(reps)) if reps > 1 else 0.0,
+        "mre_ci95": float(1.96 * np.std(errors, ddof=1) / np.sqrt(len(errors))) if len(errors) > 1 else 0.0,
         "seconds_mean": float(np.mean(seconds)),
         "seconds_max": float(np.max(seconds)),
     }
@@ -72,8 +100,9 @@ def _cell(args: tuple[str, int, str, int, int]) -> dict[str, object]:
 def main() -> None:
     """Run the comparison and write its table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reps", type=int, default=30)
-    parser.add_argument("--first-seed", type=int, default=100, help="samples use seeds from here on (default 100)")
+    parser.add_argument("--samples", choices=("deepperf", "arcus"), default="deepperf")
+    parser.add_argument("--reps", type=int, default=30, help="with --samples arcus (deepperf has its 30)")
+    parser.add_argument("--first-seed", type=int, default=100, help="with --samples arcus: seeds from here on")
     parser.add_argument("--systems", help="comma-separated (default all six)")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
@@ -82,7 +111,12 @@ def main() -> None:
     systems = args.systems.split(",") if args.systems else list(SYSTEMS)
     published = {s: _published(s) for s in systems}
     # The ensemble on the widest systems first, so the workers finish together.
-    cells = [(s, n, k, args.first_seed, args.reps) for k in LEARNERS for s in systems for n, _, _ in published[s]]
+    cells = [
+        (s, i, n, k, args.samples, args.first_seed, args.reps)
+        for k in LEARNERS
+        for s in systems
+        for i, (n, _, _) in enumerate(published[s])
+    ]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(_cell, cells))
     for row in rows:
@@ -93,8 +127,11 @@ def main() -> None:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    seeds = f"seeds {args.first_seed}-{args.first_seed + args.reps - 1}"
-    print(f"MRE % (mean of {args.reps} samples, {seeds}; lower is better); * marks at or below DeepPerf's mean")
+    if args.samples == "deepperf":
+        drawn = "DeepPerf's own 30 training samples per size"
+    else:
+        drawn = f"{args.reps} samples by Arcus's sampler, seeds {args.first_seed}-{args.first_seed + args.reps - 1}"
+    print(f"MRE % (mean over {drawn}; lower is better); * marks at or below DeepPerf's mean")
     print(f"{'system':<7} {'n':>4} {'DeepPerf':>9} " + " ".join(f"{n:>9}" for n in LEARNERS))
     wins = 0
     for system in systems:

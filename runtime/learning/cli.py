@@ -96,7 +96,7 @@ def _speed_ref(ref: str) -> PolynomialModel:
 
 def _describe(name: str, model: Predictor) -> list[str]:
     from runtime.domain.power import PolynomialModel
-    from runtime.learning.predictor import CartModel, ExpModel, KernelModel, SumModel
+    from runtime.learning.predictor import CartModel, ExpModel, KernelModel, NetworkModel, SumModel
 
     if isinstance(model, PolynomialModel):
         lines = [f"{name}: {len(model.terms)} terms, intercept {model.intercept:.4f}"]
@@ -113,6 +113,8 @@ def _describe(name: str, model: Predictor) -> list[str]:
     if isinstance(model, SumModel):
         if all(isinstance(p, CartModel) for p in model.parts):
             return [f"{name}: {len(model.parts)} trees, offset {model.offset:.4f}"]
+        if all(isinstance(p, NetworkModel) for p in model.parts):
+            return [f"{name}: average of {len(model.parts)} neural networks"]
         lines = [f"{name}: blend of {len(model.parts)}"]
         for w, part in zip(model.weights, model.parts, strict=True):
             lines.extend("  " + line for line in _describe(f"weight {w:.3f}", part))
@@ -121,6 +123,9 @@ def _describe(name: str, model: Predictor) -> list[str]:
         shortest = sorted(range(len(model.options)), key=lambda i: model.length[i])[:5]
         relevant = ", ".join(model.options[i] for i in shortest)
         return [f"{name}: Gaussian process over {len(model.points)} points; most relevant options {relevant}"]
+    if isinstance(model, NetworkModel):
+        hidden = " x ".join(str(len(b)) for _, b in model.layers[:-1]) or "no"
+        return [f"{name}: neural network, {hidden} hidden {model.activation} units"]
     return [f"{name}: {type(model).__name__}"]
 
 

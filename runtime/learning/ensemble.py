@@ -2,11 +2,13 @@
 
 No single family wins on real systems (measured on six, ``benchmarks/learning_realsystems.py`` and
 ``docs/learning.md``): boosting does best overall, the forest on Berkeley DB Java, the Gaussian process on x264
-and Berkeley DB C, the polynomial on small samples of LLVM. So every family is fitted and scored by 5-fold
-cross-validated mean relative error, the four best are refitted on all samples and blended with weights
-``1 / cv_error ** 4`` (normalised). Measurements that are all positive are modelled on the log scale (performance
-varies multiplicatively across options, and relative error is what is scored); the blend is then
-``exp(sum w_i * log_model_i)``. With any zero or negative measurement, everything is on the measured scale.
+and Berkeley DB C, networks and trees on LLVM, the polynomial on small samples. So every family is fitted and
+scored by 5-fold cross-validated mean relative error, the seven best of the eight are refitted on all samples and
+blended with weights ``1 / cv_error ** 2`` (normalised): on few samples the CV errors are too noisy to trust one
+family, and averaging good families of different kinds cancels part of each one's error. Measurements that are all
+positive are modelled on the log scale (performance varies multiplicatively across options, and relative error is
+what is scored); the blend is then ``exp(sum w_i * log_model_i)``. With any zero or negative measurement,
+everything is on the measured scale.
 
 The families (all deterministic for a seed):
 
@@ -14,9 +16,11 @@ The families (all deterministic for a seed):
   programs cost seconds per fit on 20 options, six fits per family, and tables are not sums of non-negative parts);
 - ``boost-shallow``: gradient boosting, 500 trees of depth 2, learning rate 0.04, row subsample 0.7;
 - ``boost-deep``: gradient boosting, 300 trees of depth 5, learning rate 0.04;
-- ``forest``: a random forest of 100 trees;
+- ``forest``: a random forest of 100 trees; ``extra-trees``: 200 extremely randomised trees, half the options
+  tried at each split;
 - ``gp`` and ``gp-linear``: a Gaussian process with an automatic-relevance RBF kernel and white noise, and the same
-  plus a dot-product kernel, hyperparameters by marginal likelihood.
+  plus a dot-product kernel, hyperparameters by marginal likelihood;
+- ``networks``: the average of five small ReLU networks with a strong weight penalty.
 """
 
 from __future__ import annotations
@@ -29,14 +33,14 @@ import numpy as np
 import numpy.typing as npt
 
 from runtime.learning.features import bits
-from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, SumModel
+from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, NetworkModel, SumModel
 
 __all__ = ["FAMILIES", "fit_ensemble", "score_families"]
 
 FOLDS = 5
 #: How many of the best families are blended, and the power of the inverse CV error that weights them.
-BLEND = 4
-SHARPNESS = 4
+BLEND = 7
+SHARPNESS = 2
 
 #: ``(0/1 matrix, targets, seed) -> fitted estimator with predict(matrix)``
 Fit = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64], int], Any]
@@ -57,6 +61,12 @@ def _forest(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -
     from sklearn.ensemble import RandomForestRegressor
 
     return RandomForestRegressor(100, random_state=seed).fit(x, z)
+
+
+def _extra_trees(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> Any:
+    from sklearn.ensemble import ExtraTreesRegressor
+
+    return ExtraTreesRegressor(200, max_features=0.5, random_state=seed).fit(x, z)
 
 
 class _Gp:
@@ -82,6 +92,38 @@ class _Gp:
         return np.asarray(self.mean + self.sd * self.gp.predict(x), dtype=np.float64)
 
 
+class _Nets:
+    """Five small ReLU networks (two hidden layers of 64) on standardised targets, averaged.
+
+    scikit-learn's ``MLPRegressor`` with L-BFGS, a strong weight penalty (``alpha = 1``) and at most 150
+    iterations (stopping early is as accurate as 2,000 iterations on LLVM and SQLite, and 3-12 times faster): on a
+    few dozen samples one network's fit depends on its initial weights, the average of five much less.
+    """
+
+    NETS = 5
+
+    def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> None:
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.neural_network import MLPRegressor
+
+        self.mean = float(z.mean())
+        self.sd = float(z.std()) or 1.0
+        target = (z - self.mean) / self.sd
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            self.nets = [
+                MLPRegressor(
+                    hidden_layer_sizes=(64, 64), alpha=1.0, solver="lbfgs", max_iter=150, random_state=seed + k
+                ).fit(x, target)
+                for k in range(self.NETS)
+            ]
+
+    def predict(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.asarray(self.mean + self.sd * np.mean([n.predict(x) for n in self.nets], axis=0), dtype=np.float64)
+
+
 class _Poly:
     """The polynomial family on 0/1 rows: the relaxed lasso over every option and pair."""
 
@@ -105,8 +147,10 @@ FAMILIES: dict[str, Fit] = {
     "boost-shallow": _boost(2, 500, 0.7),
     "boost-deep": _boost(5, 300, 1.0),
     "forest": _forest,
+    "extra-trees": _extra_trees,
     "gp": lambda x, z, s: _Gp(x, z, s, linear=False),
     "gp-linear": lambda x, z, s: _Gp(x, z, s, linear=True),
+    "networks": _Nets,
 }
 
 
@@ -144,7 +188,7 @@ def _scores(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], log: bool, s
 
 def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
     """Turn a fitted family estimator into one of Arcus's model forms."""
-    from sklearn.ensemble import GradientBoostingRegressor, RandomForestRegressor
+    from sklearn.ensemble import ExtraTreesRegressor, GradientBoostingRegressor, RandomForestRegressor
 
     if isinstance(estimator, _Poly):
         return dataclasses.replace(estimator.model, options=options)
@@ -156,12 +200,23 @@ def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
             float(t.predict(np.zeros((1, len(options))))[0]) for t in estimator.estimators_[:, 0]
         )
         return SumModel(options, offset, (rate,) * len(trees), tuple(trees))
-    if isinstance(estimator, RandomForestRegressor):
+    if isinstance(estimator, RandomForestRegressor | ExtraTreesRegressor):
         trees = [CartModel.from_sklearn(t.tree_, options) for t in estimator.estimators_]
         return SumModel(options, 0.0, (1.0 / len(trees),) * len(trees), tuple(trees))
     if isinstance(estimator, _Gp):
         return _kernel(estimator, options)
+    if isinstance(estimator, _Nets):
+        nets = tuple(_network(n, options, estimator.mean, estimator.sd) for n in estimator.nets)
+        return SumModel(options, 0.0, (1.0 / len(nets),) * len(nets), nets)
     raise TypeError(f"no model form for {type(estimator).__name__}")
+
+
+def _network(net: Any, options: tuple[str, ...], offset: float, scale: float) -> NetworkModel:
+    layers = tuple(
+        (tuple(tuple(float(v) for v in row) for row in w), tuple(float(v) for v in b))
+        for w, b in zip(net.coefs_, net.intercepts_, strict=True)
+    )
+    return NetworkModel(options, layers, str(net.activation), offset, scale)
 
 
 def _kernel(estimator: _Gp, options: tuple[str, ...]) -> KernelModel:
@@ -193,9 +248,9 @@ def _kernel(estimator: _Gp, options: tuple[str, ...]) -> KernelModel:
 def fit_ensemble(
     configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
 ) -> Model:
-    """Score every family by cross-validation, refit the best four on all samples and blend them.
+    """Score every family by cross-validation, refit the best seven on all samples and blend them.
 
-    Fewer than 6 samples are too few to cross-validate six families: the polynomial family alone is fitted.
+    Fewer than 6 samples are too few to cross-validate the families: the polynomial family alone is fitted.
     """
     y = np.asarray(y, dtype=np.float64)
     configs = np.asarray(configs, dtype=np.int64)

@@ -276,7 +276,7 @@ LEARNERS: dict[str, Learner] = {
         "ensemble",
         _fit_ensemble,
         "uniform",
-        "5-fold CV blend of the best 4 of polynomial, boosted trees, forest and Gaussian processes (log scale)",
+        "5-fold CV blend of the best 7 of polynomial, boosted trees, forests, Gaussian processes, networks (log)",
     ),
 }
 

@@ -14,7 +14,7 @@ and two that combine models, so ensembles and fits on a log scale have a file fo
   measurements,
 
 and :class:`KernelModel`, a Gaussian-process posterior mean over its training configurations (``{"kind":
-"kernel", ...}``).
+"kernel", ...}``), and :class:`NetworkModel`, a feed-forward neural network (``{"kind": "network", ...}``).
 
 ``arcus learn`` writes a *bundle*: ``{"kind": "arcus-learned", "learner": ..., "models": {"power": M, "speed": M}}``
 where each ``M`` is one of the two forms, so ``PolynomialModel.from_json(bundle["models"]["power"])`` reads a
@@ -40,6 +40,7 @@ __all__ = [
     "CartModel",
     "ExpModel",
     "KernelModel",
+    "NetworkModel",
     "Predictor",
     "SumModel",
     "load_bundle",
@@ -337,8 +338,95 @@ class KernelModel:
         )
 
 
+@dataclass(frozen=True, slots=True)
+class NetworkModel:
+    """A feed-forward network on the 0/1 option vector: ``offset + scale * f(x)``.
+
+    ``layers`` are ``(weights, bias)`` with ``weights[i][j]`` from input ``i`` to unit ``j``; every layer but the
+    last applies ``activation`` (``relu`` or ``tanh``), the last has one unit and none.
+    """
+
+    options: tuple[str, ...]
+    layers: tuple[tuple[tuple[tuple[float, ...], ...], tuple[float, ...]], ...]
+    activation: str
+    offset: float
+    scale: float
+
+    ACTIVATIONS = ("relu", "tanh")
+    #: Configurations evaluated per block (bounds the hidden activations held at once).
+    BLOCK = 65536
+
+    def predict(self, configs: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Return the network's output for each configuration id, in blocks."""
+        from runtime.learning.features import bits
+
+        ids = np.asarray(configs, dtype=np.int64)
+        flat = ids.reshape(-1)
+        weights = [(np.asarray(w, dtype=np.float64), np.asarray(b, dtype=np.float64)) for w, b in self.layers]
+        out = np.empty(flat.shape, dtype=np.float64)
+        for start in range(0, flat.size, self.BLOCK):
+            h = bits(flat[start : start + self.BLOCK], len(self.options))
+            for k, (w, b) in enumerate(weights):
+                h = h @ w + b
+                if k < len(weights) - 1:
+                    h = np.maximum(h, 0.0) if self.activation == "relu" else np.tanh(h)
+            out[start : start + self.BLOCK] = h[:, 0]
+        return (self.offset + self.scale * out).reshape(ids.shape)
+
+    def to_json(self) -> dict[str, object]:
+        """Return the network form."""
+        return {
+            "kind": "network",
+            "options": list(self.options),
+            "activation": self.activation,
+            "layers": [{"weights": [list(row) for row in w], "bias": list(b)} for w, b in self.layers],
+            "offset": self.offset,
+            "scale": self.scale,
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, object], source: str = "model") -> NetworkModel:
+        """Read the network form.
+
+        Raises:
+            InputError: naming the field that is missing or wrong (a layer whose shape does not follow).
+        """
+        options = _options(data, source)
+        activation = data.get("activation")
+        if activation not in cls.ACTIVATIONS:
+            raise InputError(source, "activation", f"expected one of {list(cls.ACTIVATIONS)}, got {activation!r}")
+        raw = data.get("layers")
+        if not isinstance(raw, list) or not raw:
+            raise InputError(source, "layers", "expected a non-empty list")
+        layers = []
+        inputs = len(options)
+        for k, layer in enumerate(raw):
+            field = f"layers[{k}]"
+            rows = layer.get("weights") if isinstance(layer, dict) else None
+            if not isinstance(rows, list) or len(rows) != inputs or not all(isinstance(r, list) for r in rows):
+                raise InputError(source, f"{field}.weights", f"expected {inputs} rows, one per input")
+            units = len(rows[0])
+            if not units or any(len(r) != units for r in rows):
+                raise InputError(source, f"{field}.weights", "expected rows of one non-zero length")
+            bias = layer.get("bias") if isinstance(layer, dict) else None
+            if not isinstance(bias, list) or len(bias) != units:
+                raise InputError(source, f"{field}.bias", f"expected {units} numbers, one per unit")
+            weights = tuple(tuple(_finite(v, source, f"{field}.weights") for v in r) for r in rows)
+            layers.append((weights, tuple(_finite(v, source, f"{field}.bias") for v in bias)))
+            inputs = units
+        if inputs != 1:
+            raise InputError(source, f"layers[{len(raw) - 1}]", f"the last layer needs 1 unit, has {inputs}")
+        return cls(
+            options,
+            tuple(layers),
+            str(activation),
+            _finite(data.get("offset", 0.0), source, "offset"),
+            _finite(data.get("scale", 1.0), source, "scale"),
+        )
+
+
 #: Every model form Arcus reads and writes.
-Model = PolynomialModel | CartModel | SumModel | ExpModel | KernelModel
+Model = PolynomialModel | CartModel | SumModel | ExpModel | KernelModel | NetworkModel
 
 
 def _options(data: Mapping[str, object], source: str) -> tuple[str, ...]:
@@ -355,14 +443,14 @@ def _finite(value: object, source: str, field: str) -> float:
 
 
 def predictor_to_json(model: Predictor) -> dict[str, object]:
-    """Return a learned model's JSON form (polynomial, CART, sum, exp or kernel)."""
-    if isinstance(model, PolynomialModel | CartModel | SumModel | ExpModel | KernelModel):
+    """Return a learned model's JSON form (polynomial, CART, sum, exp, kernel or network)."""
+    if isinstance(model, PolynomialModel | CartModel | SumModel | ExpModel | KernelModel | NetworkModel):
         return model.to_json()
     raise TypeError(f"no JSON form for {type(model).__name__}")
 
 
 def predictor_from_json(data: object, source: str = "model") -> Model:
-    """Read any JSON form: ``"kind"`` is ``cart``, ``sum``, ``exp`` or ``kernel``; without a kind it is a polynomial.
+    """Read any JSON form: ``"kind"`` is ``cart``, ``sum``, ``exp``, ``kernel`` or ``network``; none: a polynomial.
 
     Raises:
         InputError: when the data is no form.
@@ -376,8 +464,11 @@ def predictor_from_json(data: object, source: str = "model") -> Model:
         return ExpModel.from_json(data, source)
     if isinstance(data, dict) and kind == "kernel":
         return KernelModel.from_json(data, source)
+    if isinstance(data, dict) and kind == "network":
+        return NetworkModel.from_json(data, source)
     if kind is not None:
-        raise InputError(source, "kind", f"unknown model kind {kind!r}; expected cart, sum, exp, kernel or none")
+        expected = "cart, sum, exp, kernel, network or none"
+        raise InputError(source, "kind", f"unknown model kind {kind!r}; expected {expected}")
     return PolynomialModel.from_json(data, source)
 
 

@@ -56,16 +56,17 @@ def test_same_seed_same_model() -> None:
     assert json.dumps(first.to_json()) == json.dumps(fit_ensemble(configs, y, OPTIONS, seed=5).to_json())
 
 
-def test_blends_the_four_best_by_cross_validation() -> None:
-    """Noisy data no family fits exactly: four parts weighted by the inverse fourth power of CV error, best first."""
+def test_blends_the_best_by_cross_validation() -> None:
+    """Noisy data no family fits exactly: the best seven, weighted by the inverse square of CV error, best first."""
     configs = _sample(48, 6)
     y = np.exp(LOG_TRUTH.predict(configs)) * (1 + 0.05 * np.random.default_rng(7).standard_normal(48))
     model = fit_ensemble(configs, y, OPTIONS, seed=8)
     assert isinstance(model, ExpModel)
     assert isinstance(model.inner, SumModel)
     _, scores = score_families(configs, y, len(OPTIONS), 8)
-    best = sorted(scores, key=lambda k: scores[k])[:4]
-    expected = np.asarray([1 / scores[k] ** 4 for k in best])
+    best = sorted(scores, key=lambda k: scores[k])[:7]
+    assert len(model.inner.parts) == 7 < len(scores)
+    expected = np.asarray([1 / scores[k] ** 2 for k in best])
     assert model.inner.weights == pytest.approx(tuple(expected / expected.sum()))
     assert sum(model.inner.weights) == pytest.approx(1.0)
 
@@ -81,7 +82,7 @@ def test_zero_measurements_stay_on_the_measured_scale() -> None:
 
 
 def test_few_samples_fit_the_polynomial_alone() -> None:
-    """Five samples are too few to cross-validate six families: the log-scale polynomial alone."""
+    """Five samples are too few to cross-validate the families: the log-scale polynomial alone."""
     configs = _sample(5, 3)
     model = fit_ensemble(configs, np.exp(LOG_TRUTH.predict(configs)), OPTIONS)
     assert isinstance(model, ExpModel)

@@ -15,6 +15,7 @@ from runtime.learning.predictor import (
     CartModel,
     ExpModel,
     KernelModel,
+    NetworkModel,
     Predictor,
     SumModel,
     load_bundle,
@@ -131,6 +132,39 @@ class TestCombinedForms:
         assert model.predict(configs) == pytest.approx(expected)
         assert space_values(model) == pytest.approx(expected)
         assert used_options(model) == (0, 1, 2, 3)
+
+    def _network(self) -> NetworkModel:
+        hidden = (((0.5, -1.0), (1.0, 0.25), (-0.5, 2.0), (0.0, 1.0)), (0.1, -0.3))
+        out = (((1.5,), (-2.0,)), (0.2,))
+        return NetworkModel(OPTIONS, (hidden, out), "relu", 3.0, 2.0)
+
+    def test_network_matches_its_formula_and_round_trips(self) -> None:
+        """offset + scale * (relu(x W1 + b1) W2 + b2), the same after JSON and over the whole space."""
+        model = self._network()
+        configs = np.arange(16, dtype=np.int64)
+        x = ((configs[:, None] >> np.arange(4)) & 1).astype(float)
+        (w1, b1), (w2, b2) = ((np.asarray(w), np.asarray(b)) for w, b in model.layers)
+        expected = 3.0 + 2.0 * (np.maximum(x @ w1 + b1, 0.0) @ w2 + b2)[:, 0]
+        assert model.predict(configs) == pytest.approx(expected)
+        again = predictor_from_json(json.loads(json.dumps(model.to_json())))
+        assert again == model
+        assert space_values(again) == pytest.approx(expected)
+
+    @pytest.mark.parametrize(
+        ("change", "field"),
+        [
+            ({"activation": "sigmoid"}, "activation"),
+            ({"layers": []}, "layers"),
+            ({"layers": [{"weights": [[1.0]] * 3, "bias": [0.0]}]}, r"layers\[0\].weights"),
+            ({"layers": [{"weights": [[1.0, 2.0]] * 4, "bias": [0.0]}]}, r"layers\[0\].bias"),
+            ({"layers": [{"weights": [[1.0, 2.0]] * 4, "bias": [0.0, 0.0]}]}, "needs 1 unit"),
+            ({"layers": [{"weights": [[float("inf")]] * 4, "bias": [0.0]}]}, "finite"),
+        ],
+    )
+    def test_bad_network_named(self, change: dict[str, object], field: str) -> None:
+        """A network whose activation or layer shapes are wrong is refused, naming the field."""
+        with pytest.raises(InputError, match=field):
+            predictor_from_json({**self._network().to_json(), **change})
 
     @pytest.mark.parametrize(
         ("data", "field"),
