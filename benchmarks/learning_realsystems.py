@@ -3,7 +3,7 @@
 For each system of ``shared/reference/perf_datasets`` and each of DeepPerf's sample sizes, 30 random samples of
 the measured rows; each learner fits the sample and is scored by the mean relative error (MRE, %) on every other
 measured configuration. Prints the mean MRE per learner beside DeepPerf's published mean, writes
-``benchmarks/out/learning_realsystems.csv``.
+``benchmarks/out/learning_realsystems_<samples>.csv``.
 
     .venv/bin/python benchmarks/learning_realsystems.py [--samples deepperf|arcus] [--systems x264,SQL] [--jobs 2]
 
@@ -104,16 +104,18 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=30, help="with --samples arcus (deepperf has its 30)")
     parser.add_argument("--first-seed", type=int, default=100, help="with --samples arcus: seeds from here on")
     parser.add_argument("--systems", help="comma-separated (default all six)")
+    parser.add_argument("--learners", help=f"comma-separated (default {','.join(LEARNERS)}; the first is starred)")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
     if not PERF.is_dir():
         raise SystemExit(f"needs the perf datasets at {PERF}")
     systems = args.systems.split(",") if args.systems else list(SYSTEMS)
+    learners = tuple(args.learners.split(",")) if args.learners else LEARNERS
     published = {s: _published(s) for s in systems}
     # The ensemble on the widest systems first, so the workers finish together.
     cells = [
         (s, i, n, k, args.samples, args.first_seed, args.reps)
-        for k in LEARNERS
+        for k in learners
         for s in systems
         for i, (n, _, _) in enumerate(published[s])
     ]
@@ -123,7 +125,7 @@ def main() -> None:
         ref = {n: (m, e) for n, m, e in published[str(row["system"])]}[int(str(row["size"]))]
         row["deepperf_mre"], row["deepperf_ci95"] = ref
     OUT.mkdir(exist_ok=True)
-    with (OUT / "learning_realsystems.csv").open("w", newline="") as f:
+    with (OUT / f"learning_realsystems_{args.samples}.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
@@ -132,19 +134,19 @@ def main() -> None:
     else:
         drawn = f"{args.reps} samples by Arcus's sampler, seeds {args.first_seed}-{args.first_seed + args.reps - 1}"
     print(f"MRE % (mean over {drawn}; lower is better); * marks at or below DeepPerf's mean")
-    print(f"{'system':<7} {'n':>4} {'DeepPerf':>9} " + " ".join(f"{n:>9}" for n in LEARNERS))
+    print(f"{'system':<7} {'n':>4} {'DeepPerf':>9} " + " ".join(f"{n:>9}" for n in learners))
     wins = 0
     for system in systems:
         for n, mean, _ in published[system]:
             cells_here = {
                 str(r["learner"]): float(str(r["mre_mean"])) for r in rows if r["system"] == system and r["size"] == n
             }
-            shown = " ".join(f"{cells_here[k]:>8.2f}{'*' if cells_here[k] <= mean else ' '}" for k in LEARNERS)
+            shown = " ".join(f"{cells_here[k]:>8.2f}{'*' if cells_here[k] <= mean else ' '}" for k in learners)
             print(f"{system:<7} {n:>4} {mean:>9.2f} {shown}")
-            wins += cells_here[LEARNERS[0]] <= mean
+            wins += cells_here[learners[0]] <= mean
     total = sum(len(published[s]) for s in systems)
-    print(f"{LEARNERS[0]} (the default for tables) at or below DeepPerf: {wins} of {total} sizes")
-    for name in LEARNERS:
+    print(f"{learners[0]} at or below DeepPerf: {wins} of {total} sizes")
+    for name in learners:
         secs = [float(str(r["seconds_mean"])) for r in rows if r["learner"] == name]
         most = max(float(str(r["seconds_max"])) for r in rows if r["learner"] == name)
         print(f"{name}: {np.mean(secs):.2f} s per model on average, at most {most:.2f} s")
