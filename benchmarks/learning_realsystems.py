@@ -55,30 +55,21 @@ def deepperf_rows(n_rows: int, size_index: int, experiment: int, size: int) -> n
     return np.asarray(np.random.RandomState(size_index * 30 + experiment).permutation(n_rows)[:size], dtype=np.int64)
 
 
-def _training_rows(
-    table: PerfTable, file_order: npt.NDArray[np.int64], samples: str, *, size_index: int, size: int, rep: int
-) -> npt.NDArray[np.int64]:
-    """Return the indices into ``table`` of one training sample."""
+def _training_rows(table: PerfTable, samples: str, *, size_index: int, size: int, rep: int) -> npt.NDArray[np.int64]:
+    """Return the indices into ``table.configs`` of one training sample."""
     if samples == "deepperf":
-        return np.searchsorted(table.configs, file_order[deepperf_rows(len(file_order), size_index, rep, size)])
+        return np.searchsorted(table.configs, table.rows[deepperf_rows(len(table.rows), size_index, rep, size)])
     # Arcus's sampler; the extremes it puts first are kept: they are two of the size, like any other row.
     return np.searchsorted(table.configs, sample("uniform", len(table.options), size, rep, table.configs))
-
-
-def _file_order(table: PerfTable, system: str) -> npt.NDArray[np.int64]:
-    """Return each CSV row's configuration id, in the file's order."""
-    bits = np.loadtxt(PERF / f"{system}.csv", delimiter=",", skiprows=1, usecols=range(len(table.options)))
-    return np.asarray((bits.astype(np.int64) << np.arange(len(table.options), dtype=np.int64)).sum(axis=1))
 
 
 def _cell(args: tuple[str, int, int, str, str, int, int]) -> dict[str, object]:
     system, size_index, size, name, samples, first, reps = args
     table: PerfTable = load_table(PERF / f"{system}.csv")
-    file_order = _file_order(table, system)
     errors, seconds = [], []
     reps_range = range(1, 31) if samples == "deepperf" else range(first, first + reps)
     for rep in reps_range:
-        rows = _training_rows(table, file_order, samples, size_index=size_index, size=size, rep=rep)
+        rows = _training_rows(table, samples, size_index=size_index, size=size, rep=rep)
         configs = table.configs[rows]
         with single_threaded():
             started = time.perf_counter()

@@ -116,12 +116,17 @@ class ModelOracle(_Budgeted):
 
 @dataclass(frozen=True, slots=True)
 class PerfTable:
-    """A table of measured configurations: option names, one id per row, and the measured value."""
+    """A table of measured configurations: option names, one id per configuration, and the measured value.
+
+    ``configs`` are sorted and distinct (repeats averaged into ``values``); ``rows`` is each line's configuration id
+    in the file's order, repeats included, for whoever needs the file as it was written (a published sample of rows).
+    """
 
     source: str
     options: tuple[str, ...]
     configs: npt.NDArray[np.int64]
     values: npt.NDArray[np.float64]
+    rows: npt.NDArray[np.int64]
 
 
 def load_table(path: str | Path) -> PerfTable:
@@ -172,7 +177,7 @@ def load_table(path: str | Path) -> PerfTable:
     unique, inverse = np.unique(ids, return_inverse=True)
     sums = np.bincount(inverse, weights=vals)
     counts = np.bincount(inverse)
-    return PerfTable(str(path), options, unique.astype(np.int64), sums / counts)
+    return PerfTable(str(path), options, unique.astype(np.int64), sums / counts, ids)
 
 
 class TableOracle(_Budgeted):

@@ -76,6 +76,7 @@ class TestTableOracle:
         assert table.options == ("a", "b")
         assert table.configs.tolist() == [0, 1, 2]
         assert table.values.tolist() == [1.0, 2.0, 4.0]
+        assert table.rows.tolist() == [0, 1, 2, 2]  # the file's lines, in order, repeats kept
         oracle = TableOracle(table, 3)
         assert oracle.measure([2, 0])["perf"].tolist() == [4.0, 1.0]
         with pytest.raises(InputError, match="was not measured"):
