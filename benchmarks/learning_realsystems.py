@@ -37,6 +37,8 @@ PERF = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "pe
 #: Slowest first, so two workers finish together.
 SYSTEMS = ("SQL", "BDBC", "x264", "LLVM", "BDBJ", "Apache")
 LEARNERS = ("ensemble", "sparse", "stepwise", "cart")
+#: Experiments per sample size in DeepPerf's runs (its seeds count on from ``size_index * EXPERIMENTS``).
+EXPERIMENTS = 30
 
 
 def _published(system: str) -> list[tuple[int, float, float]]:
@@ -52,7 +54,8 @@ def _published(system: str) -> list[tuple[int, float, float]]:
 def deepperf_rows(n_rows: int, size_index: int, experiment: int, size: int) -> npt.NDArray[np.int64]:
     """Return the file rows DeepPerf trained on in ``experiment`` (1..30) of its ``size_index``-th sample size."""
     # np.random.seed(s); np.random.permutation(n) in DeepPerf: the legacy generator, stable across numpy versions.
-    return np.asarray(np.random.RandomState(size_index * 30 + experiment).permutation(n_rows)[:size], dtype=np.int64)
+    generator = np.random.RandomState(size_index * EXPERIMENTS + experiment)
+    return np.asarray(generator.permutation(n_rows)[:size], dtype=np.int64)
 
 
 def _training_rows(table: PerfTable, samples: str, *, size_index: int, size: int, rep: int) -> npt.NDArray[np.int64]:
@@ -67,7 +70,7 @@ def _cell(args: tuple[str, int, int, str, str, int, int]) -> dict[str, object]:
     system, size_index, size, name, samples, first, reps = args
     table: PerfTable = load_table(PERF / f"{system}.csv")
     errors, seconds = [], []
-    reps_range = range(1, 31) if samples == "deepperf" else range(first, first + reps)
+    reps_range = range(1, EXPERIMENTS + 1) if samples == "deepperf" else range(first, first + reps)
     for rep in reps_range:
         rows = _training_rows(table, samples, size_index=size_index, size=size, rep=rep)
         configs = table.configs[rows]
