@@ -69,6 +69,14 @@ def _extra_trees(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: i
     return ExtraTreesRegressor(200, max_features=0.5, random_state=seed).fit(x, z)
 
 
+def _standardise(z: npt.NDArray[np.float64]) -> tuple[float, float]:
+    """Return the mean and standard deviation a family fits ``(z - mean) / sd`` with (sd 1 for constant targets).
+
+    The model forms carry both back as ``offset`` and ``scale``.
+    """
+    return float(z.mean()), float(z.std()) or 1.0
+
+
 class _Gp:
     """A GP on standardised targets (so the posterior mean is ``mean + sd * K @ alpha`` from public attributes)."""
 
@@ -79,8 +87,7 @@ class _Gp:
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import RBF, ConstantKernel, DotProduct, WhiteKernel
 
-        self.mean = float(z.mean())
-        self.sd = float(z.std()) or 1.0
+        self.mean, self.sd = _standardise(z)
         rbf = ConstantKernel() * RBF(np.full(x.shape[1], 3.0))
         kernel = (rbf + DotProduct() if linear else rbf) + WhiteKernel(1e-3)
         with warnings.catch_warnings():
@@ -108,8 +115,7 @@ class _Nets:
         from sklearn.exceptions import ConvergenceWarning
         from sklearn.neural_network import MLPRegressor
 
-        self.mean = float(z.mean())
-        self.sd = float(z.std()) or 1.0
+        self.mean, self.sd = _standardise(z)
         target = (z - self.mean) / self.sd
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConvergenceWarning)
