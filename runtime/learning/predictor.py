@@ -402,13 +402,15 @@ class NetworkModel:
         inputs = len(options)
         for k, layer in enumerate(raw):
             field = f"layers[{k}]"
-            rows = layer.get("weights") if isinstance(layer, dict) else None
+            if not isinstance(layer, dict):
+                raise InputError(source, field, "expected an object with weights and bias")
+            rows = layer.get("weights")
             if not isinstance(rows, list) or len(rows) != inputs or not all(isinstance(r, list) for r in rows):
                 raise InputError(source, f"{field}.weights", f"expected {inputs} rows, one per input")
             units = len(rows[0])
             if not units or any(len(r) != units for r in rows):
                 raise InputError(source, f"{field}.weights", "expected rows of one non-zero length")
-            bias = layer.get("bias") if isinstance(layer, dict) else None
+            bias = layer.get("bias")
             if not isinstance(bias, list) or len(bias) != units:
                 raise InputError(source, f"{field}.bias", f"expected {units} numbers, one per unit")
             weights = tuple(tuple(_finite(v, source, f"{field}.weights") for v in r) for r in rows)

@@ -155,6 +155,7 @@ class TestCombinedForms:
         [
             ({"activation": "sigmoid"}, "activation"),
             ({"layers": []}, "layers"),
+            ({"layers": [[1.0]]}, r"layers\[0\]: expected an object"),
             ({"layers": [{"weights": [[1.0]] * 3, "bias": [0.0]}]}, r"layers\[0\].weights"),
             ({"layers": [{"weights": [[1.0, 2.0]] * 4, "bias": [0.0]}]}, r"layers\[0\].bias"),
             ({"layers": [{"weights": [[1.0, 2.0]] * 4, "bias": [0.0, 0.0]}]}, "needs 1 unit"),
