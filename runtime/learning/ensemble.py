@@ -2,8 +2,8 @@
 
 No single family wins on real systems (measured on six, ``benchmarks/learning_realsystems.py`` and
 ``docs/learning.md``): boosting does best overall, the forest on Berkeley DB Java, the Gaussian process on x264
-and Berkeley DB C, networks and trees on LLVM, the polynomial on small samples. So every family is fitted and
-scored by 5-fold cross-validated mean relative error, the seven best of the eight are refitted on all samples and
+and Berkeley DB C, a line plus trees on LLVM, the polynomial on small samples. So every family is fitted and
+scored by 5-fold cross-validated mean relative error, the seven best of the ten are refitted on all samples and
 blended with weights ``1 / cv_error ** 2`` (normalised): on few samples the CV errors are too noisy to trust one
 family, and averaging good families of different kinds cancels part of each one's error. Measurements that are all
 positive are modelled on the log scale (performance varies multiplicatively across options, and relative error is
@@ -19,8 +19,10 @@ The families (all deterministic for a seed):
 - ``forest``: a random forest of 100 trees; ``extra-trees``: 200 extremely randomised trees, half the options
   tried at each split;
 - ``gp`` and ``gp-linear``: a Gaussian process with an automatic-relevance RBF kernel and white noise, and the same
-  plus a dot-product kernel, hyperparameters by marginal likelihood;
-- ``networks``: the average of five small ReLU networks with a strong weight penalty.
+  plus a dot-product kernel, hyperparameters by marginal likelihood (the better of two starts); ``gp-smooth``: the
+  first started from a noise level of 0.1, where the likelihood finds the smoothing optimum;
+- ``networks``: the average of five small ReLU networks with a strong weight penalty;
+- ``linear-trees``: a ridge regression on the options plus extra-trees on its residuals.
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from runtime.learning.features import bits
+from runtime.domain.power import PolynomialModel, Term
+from runtime.learning.features import bits, config_ids
 from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, NetworkModel, SumModel
 
 __all__ = ["FAMILIES", "fit_ensemble", "score_families"]
@@ -78,9 +81,26 @@ def _standardise(z: npt.NDArray[np.float64]) -> tuple[float, float]:
 
 
 class _Gp:
-    """A GP on standardised targets (so the posterior mean is ``mean + sd * K @ alpha`` from public attributes)."""
+    """A GP on standardised targets (so the posterior mean is ``mean + sd * K @ alpha`` from public attributes).
 
-    def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int, linear: bool) -> None:
+    The marginal likelihood has several optima: one in which white noise explains everything and the GP predicts
+    about the mean, one that interpolates every sample, one that smooths. Started from length scales of 3 and
+    noise 0.001 alone, the GP fell into the first on LLVM (6 % error at 55 samples, where a straight line makes
+    2.7 %). So the hyperparameters are optimised from each of ``starts`` (length scale of every option, noise
+    level; deterministic, where scikit-learn's own restarts draw from the bounds, 1e-5 to 1e5) and the fit with
+    the greatest marginal likelihood is kept. With a few dozen samples the likelihood often prefers interpolating
+    where smoothing predicts better, so the smoothing start is a family of its own, and cross-validation judges.
+    """
+
+    def __init__(
+        self,
+        x: npt.NDArray[np.float64],
+        z: npt.NDArray[np.float64],
+        seed: int,
+        *,
+        linear: bool,
+        starts: tuple[tuple[float, float], ...],
+    ) -> None:
         import warnings
 
         from sklearn.exceptions import ConvergenceWarning
@@ -88,12 +108,15 @@ class _Gp:
         from sklearn.gaussian_process.kernels import RBF, ConstantKernel, DotProduct, WhiteKernel
 
         self.mean, self.sd = _standardise(z)
-        rbf = ConstantKernel() * RBF(np.full(x.shape[1], 3.0))
-        kernel = (rbf + DotProduct() if linear else rbf) + WhiteKernel(1e-3)
-        with warnings.catch_warnings():
-            # A length scale at its bound (an option with no influence) is a result, not a failure.
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            self.gp = GaussianProcessRegressor(kernel, random_state=seed).fit(x, (z - self.mean) / self.sd)
+        fits = []
+        for length, noise in starts:
+            rbf = ConstantKernel() * RBF(np.full(x.shape[1], length))
+            kernel = (rbf + DotProduct() if linear else rbf) + WhiteKernel(noise)
+            with warnings.catch_warnings():
+                # A length scale at its bound (an option with no influence) is a result, not a failure.
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                fits.append(GaussianProcessRegressor(kernel, random_state=seed).fit(x, (z - self.mean) / self.sd))
+        self.gp = max(fits, key=lambda gp: float(gp.log_marginal_likelihood_value_))
 
     def predict(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return np.asarray(self.mean + self.sd * self.gp.predict(x), dtype=np.float64)
@@ -136,15 +159,28 @@ class _Poly:
     def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> None:
         from runtime.learning.learners import fit_lasso
 
-        n = x.shape[1]
-        options = tuple(f"o{i}" for i in range(n))
-        ids = (x.astype(np.int64) << np.arange(n, dtype=np.int64)).sum(axis=1)
-        self.model = fit_lasso(ids, z, options, seed)
-        self.shifts = np.arange(n, dtype=np.int64)
+        options = tuple(f"o{i}" for i in range(x.shape[1]))
+        self.model = fit_lasso(config_ids(x), z, options, seed)
 
     def predict(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        ids = (x.astype(np.int64) << self.shifts).sum(axis=1)
-        return self.model.predict(ids)
+        return self.model.predict(config_ids(x))
+
+
+class _LinearTrees:
+    """A ridge regression on the options, and extremely randomised trees on what it leaves.
+
+    Trees spend their splits on main effects a line fits in one coefficient each; with the line taken out first
+    they model only the interactions (on LLVM, mostly additive, this is the best single family at 33 to 55 samples).
+    """
+
+    def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> None:
+        from sklearn.linear_model import RidgeCV
+
+        self.line = RidgeCV(alphas=np.logspace(-3, 2, 20)).fit(x, z)
+        self.trees = _extra_trees(x, z - self.line.predict(x), seed)
+
+    def predict(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.asarray(self.line.predict(x) + self.trees.predict(x), dtype=np.float64)
 
 
 #: Each family's fit, the same on either scale (the caller passes log or measured values).
@@ -154,9 +190,11 @@ FAMILIES: dict[str, Fit] = {
     "boost-deep": _boost(5, 300, 1.0),
     "forest": _forest,
     "extra-trees": _extra_trees,
-    "gp": lambda x, z, s: _Gp(x, z, s, linear=False),
-    "gp-linear": lambda x, z, s: _Gp(x, z, s, linear=True),
+    "gp": lambda x, z, s: _Gp(x, z, s, linear=False, starts=((1.0, 1e-3), (3.0, 1e-3))),
+    "gp-linear": lambda x, z, s: _Gp(x, z, s, linear=True, starts=((1.0, 1e-3), (3.0, 1e-3))),
+    "gp-smooth": lambda x, z, s: _Gp(x, z, s, linear=False, starts=((3.0, 0.1),)),
     "networks": _Nets,
+    "linear-trees": _LinearTrees,
 }
 
 
@@ -211,6 +249,13 @@ def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
         return SumModel(options, 0.0, (1.0 / len(trees),) * len(trees), tuple(trees))
     if isinstance(estimator, _Gp):
         return _kernel(estimator, options)
+    if isinstance(estimator, _LinearTrees):
+        line = PolynomialModel(
+            options,
+            float(estimator.line.intercept_),
+            tuple(Term((i,), float(c)) for i, c in enumerate(estimator.line.coef_) if c != 0.0),
+        )
+        return SumModel(options, 0.0, (1.0, 1.0), (line, _to_model(estimator.trees, options)))
     if isinstance(estimator, _Nets):
         nets = tuple(_network(n, options, estimator.mean, estimator.sd) for n in estimator.nets)
         return SumModel(options, 0.0, (1.0 / len(nets),) * len(nets), nets)
@@ -237,10 +282,9 @@ def _kernel(estimator: _Gp, options: tuple[str, ...]) -> KernelModel:
         length = params["k1__k2__length_scale"]
         bias = slope = 0.0
     n = len(options)
-    points = (gp.X_train_.astype(np.int64) << np.arange(n, dtype=np.int64)).sum(axis=1)
     return KernelModel(
         options,
-        tuple(int(p) for p in points),
+        tuple(int(p) for p in config_ids(gp.X_train_)),
         tuple(float(a) for a in np.ravel(gp.alpha_)),
         tuple(float(v) for v in np.broadcast_to(np.asarray(length, dtype=np.float64), (n,))),
         float(amplitude),

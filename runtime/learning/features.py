@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from runtime.domain.power import PolynomialModel, Term
 
-__all__ = ["TermSet", "bits", "pairwise_terms", "to_polynomial"]
+__all__ = ["TermSet", "bits", "config_ids", "pairwise_terms", "to_polynomial"]
 
 #: Coefficients smaller than this (relative to the largest) are rounding error and are dropped.
 TINY = 1e-9
@@ -21,6 +21,12 @@ def bits(configs: npt.ArrayLike, n_options: int) -> npt.NDArray[np.float64]:
     ids = np.asarray(configs, dtype=np.int64).reshape(-1)
     shifts = np.arange(n_options, dtype=np.int64)
     return ((ids[:, None] >> shifts[None, :]) & 1).astype(np.float64)
+
+
+def config_ids(matrix: npt.ArrayLike) -> npt.NDArray[np.int64]:
+    """Return the configuration id of each 0/1 row (the inverse of :func:`bits`)."""
+    rows = np.asarray(matrix).astype(np.int64)
+    return np.asarray((rows << np.arange(rows.shape[1], dtype=np.int64)).sum(axis=1), dtype=np.int64)
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from runtime.domain.power import PolynomialModel, Term
-from runtime.learning.ensemble import FAMILIES, _to_model, fit_ensemble, score_families
-from runtime.learning.features import bits
+from runtime.learning.ensemble import FAMILIES, _Gp, _to_model, fit_ensemble, score_families
+from runtime.learning.features import bits, config_ids
 from runtime.learning.learners import default_learner, learner
 from runtime.learning.metrics import mre
+from runtime.learning.oracle import load_table
 from runtime.learning.predictor import ExpModel, SumModel, predictor_from_json
+from runtime.learning.sampling import sample
+
+PERF = Path(__file__).resolve().parents[3] / ".." / "shared" / "reference" / "perf_datasets"
 
 OPTIONS = tuple(f"x{i}" for i in range(6))
 ALL = np.arange(64, dtype=np.int64)
@@ -65,7 +70,7 @@ def test_blends_the_best_by_cross_validation() -> None:
     assert isinstance(model.inner, SumModel)
     _, scores = score_families(configs, y, len(OPTIONS), 8)
     best = sorted(scores, key=lambda k: scores[k])[:7]
-    assert len(model.inner.parts) == 7 < len(scores)
+    assert len(model.inner.parts) == 7 < len(scores) == len(FAMILIES)
     expected = np.asarray([1 / scores[k] ** 2 for k in best])
     assert model.inner.weights == pytest.approx(tuple(expected / expected.sum()))
     assert sum(model.inner.weights) == pytest.approx(1.0)
@@ -97,3 +102,60 @@ def test_written_form_predicts_what_the_estimator_predicts(family: str) -> None:
     estimator = FAMILIES[family](bits(configs, 6), z, 3)
     again = predictor_from_json(json.loads(json.dumps(_to_model(estimator, OPTIONS).to_json())))
     assert again.predict(ALL) == pytest.approx(estimator.predict(bits(ALL, 6)), abs=1e-6)
+
+
+def test_rows_and_ids_round_trip() -> None:
+    """``config_ids`` is the inverse of ``bits``: the families work on 0/1 rows, the model forms on ids."""
+    assert np.array_equal(config_ids(bits(ALL, 6)), ALL)
+
+
+def test_line_plus_trees_beats_trees_on_a_nearly_additive_truth() -> None:
+    """Five main effects and one small pair: the line takes the main effects, the trees need only the pair."""
+    additive = PolynomialModel(
+        OPTIONS, 3.0, (*(Term((i,), c) for i, c in enumerate((0.8, -0.4, 0.3, 0.5, 0.2))), Term((1, 4), 0.1))
+    )
+    configs = _sample(30, 12)
+    z = additive.predict(configs)
+    rest = np.setdiff1d(ALL, configs)
+    truth = np.exp(additive.predict(rest))
+
+    def error(family: str) -> float:
+        estimator = FAMILIES[family](bits(configs, 6), z, 1)
+        return mre(truth, np.exp(estimator.predict(bits(rest, 6))))
+
+    assert error("linear-trees") < 0.3 * error("extra-trees")
+
+
+def _llvm(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """55 uniform samples of the measured LLVM table (log scale), and the rest of its rows."""
+    if not (PERF / "LLVM.csv").is_file():
+        pytest.skip("shared/reference/perf_datasets is not beside this checkout")
+    table = load_table(PERF / "LLVM.csv")
+    rows = np.searchsorted(table.configs, sample("uniform", len(table.options), 55, seed, table.configs))
+    rest = np.setdiff1d(np.arange(len(table.configs)), rows)
+    n = len(table.options)
+    return bits(table.configs[rows], n), np.log(table.values[rows]), bits(table.configs[rest], n), table.values[rest]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_gp_keeps_the_likeliest_of_its_starts(seed: int) -> None:
+    """Each start is optimised; the fit kept has the greatest marginal likelihood of them (not the first start's)."""
+    x, z, _, _ = _llvm(seed)
+    starts = ((1.0, 1e-3), (3.0, 1e-3))
+    alone = [_Gp(x, z, 0, linear=False, starts=(start,)).gp.log_marginal_likelihood_value_ for start in starts]
+    kept = _Gp(x, z, 0, linear=False, starts=starts).gp.log_marginal_likelihood_value_
+    assert kept == pytest.approx(max(alone))
+    assert max(alone) > min(alone) + 10  # LLVM: started at length 3 alone, white noise explains everything
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_gps_on_llvm_are_not_stuck_at_the_mean(seed: int) -> None:
+    """On LLVM the GPs predict well below the mean's error, and the smoothing GP better than a straight line."""
+    from sklearn.linear_model import LinearRegression
+
+    x, z, x_rest, y_rest = _llvm(seed)
+    mean_error = mre(y_rest, np.full(len(y_rest), np.exp(z.mean())))
+    line_error = mre(y_rest, np.exp(LinearRegression().fit(x, z).predict(x_rest)))
+    gp, smooth = (mre(y_rest, np.exp(FAMILIES[k](x, z, 0).predict(x_rest))) for k in ("gp", "gp-smooth"))
+    assert gp < 0.75 * mean_error
+    assert smooth < line_error
