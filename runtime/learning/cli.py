@@ -115,6 +115,11 @@ def _describe(name: str, model: Predictor) -> list[str]:
             return [f"{name}: {len(model.parts)} trees, offset {model.offset:.4f}"]
         if all(isinstance(p, NetworkModel) for p in model.parts):
             return [f"{name}: average of {len(model.parts)} neural networks"]
+        if all(w == 1.0 for w in model.weights):  # e.g. a line plus trees fitted to its residuals
+            lines = [f"{name}: sum of {len(model.parts)}, offset {model.offset:.4f}"]
+            for k, part in enumerate(model.parts, 1):
+                lines.extend("  " + line for line in _describe(f"part {k}", part))
+            return lines
         lines = [f"{name}: blend of {len(model.parts)}"]
         for w, part in zip(model.weights, model.parts, strict=True):
             lines.extend("  " + line for line in _describe(f"weight {w:.3f}", part))

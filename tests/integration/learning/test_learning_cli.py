@@ -91,6 +91,7 @@ class TestLearn:
         )
         assert code == 0
         assert "with ensemble from 64 measurements" in out
+        assert "perf: blend of 7" in out
         line = next(x for x in out.splitlines() if "1088 unmeasured rows" in x)
         assert float(line.split("MRE ")[1].split(" %")[0]) < 3.0
         assert json.loads(bundle.read_text())["learner"] == "ensemble"

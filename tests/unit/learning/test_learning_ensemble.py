@@ -159,3 +159,16 @@ def test_gps_on_llvm_are_not_stuck_at_the_mean(seed: int) -> None:
     gp, smooth = (mre(y_rest, np.exp(FAMILIES[k](x, z, 0).predict(x_rest))) for k in ("gp", "gp-smooth"))
     assert gp < 0.75 * mean_error
     assert smooth < line_error
+
+
+def test_line_plus_trees_is_described_as_a_sum() -> None:
+    """``arcus learn`` shows the line's coefficients and then the trees, as two parts of a sum (not a blend)."""
+    from runtime.learning.cli import _describe
+
+    configs = _sample(30, 13)
+    estimator = FAMILIES["linear-trees"](bits(configs, 6), LOG_TRUTH.predict(configs), 1)
+    lines = _describe("perf", _to_model(estimator, OPTIONS))
+    assert lines[0] == "perf: sum of 2, offset 0.0000"
+    assert lines[1].startswith("  part 1: 6 terms, intercept ")
+    assert [line.split()[-1] for line in lines[2:8]] == list(OPTIONS)
+    assert lines[8] == "  part 2: 200 trees, offset 0.0000"
