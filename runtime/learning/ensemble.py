@@ -2,13 +2,13 @@
 
 No single family wins on real systems (measured on six, ``benchmarks/learning_realsystems.py`` and
 ``docs/learning.md``): boosting does best overall, the forest on Berkeley DB Java, the Gaussian process on x264
-and Berkeley DB C, a line plus trees on LLVM, the polynomial on small samples. So every family is fitted and
-scored by 5-fold cross-validated mean relative error, the seven best of the ten are refitted on all samples and
-blended with weights ``1 / cv_error ** 2`` (normalised): on few samples the CV errors are too noisy to trust one
-family, and averaging good families of different kinds cancels part of each one's error. Measurements that are all
-positive are modelled on the log scale (performance varies multiplicatively across options, and relative error is
-what is scored); the blend is then ``exp(sum w_i * log_model_i)``. With any zero or negative measurement,
-everything is on the measured scale.
+and Berkeley DB C, a smoothing GP and a line plus trees on LLVM, the polynomial on small samples. So every family
+is fitted and scored by 5-fold cross-validated mean relative error, the seven best of the ten are refitted on all
+samples and blended with weights ``1 / cv_error ** 2`` (normalised): on few samples the CV errors are too noisy to
+trust one family, and averaging good families of different kinds cancels part of each one's error. Measurements
+that are all positive are modelled on the log scale (performance varies multiplicatively across options, and
+relative error is what is scored); the blend is then ``exp(sum w_i * log_model_i)``. With any zero or negative
+measurement, everything is on the measured scale.
 
 The families (all deterministic for a seed):
 
@@ -170,7 +170,7 @@ class _LinearTrees:
     """A ridge regression on the options, and extremely randomised trees on what it leaves.
 
     Trees spend their splits on main effects a line fits in one coefficient each; with the line taken out first
-    they model only the interactions (on LLVM, mostly additive, this is the best single family at 33 to 55 samples).
+    they model only the interactions (on LLVM, mostly additive: 2.06 % at 55 samples, the trees alone 2.19 %).
     """
 
     def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> None:

@@ -139,7 +139,7 @@ def _llvm(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_gp_keeps_the_likeliest_of_its_starts(seed: int) -> None:
-    """Each start is optimised; the fit kept has the greatest marginal likelihood of them (not the first start's)."""
+    """Each start is optimised and the fit with the greatest marginal likelihood of them is kept."""
     x, z, _, _ = _llvm(seed)
     starts = ((1.0, 1e-3), (3.0, 1e-3))
     alone = [_Gp(x, z, 0, linear=False, starts=(start,)).gp.log_marginal_likelihood_value_ for start in starts]
