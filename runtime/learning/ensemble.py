@@ -34,8 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.power import PolynomialModel, Term
-from runtime.learning.features import bits, config_ids
+from runtime.learning.features import bits, config_ids, pairwise_terms, to_polynomial
 from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, NetworkModel, SumModel
 
 __all__ = ["FAMILIES", "fit_ensemble", "score_families"]
@@ -109,12 +108,12 @@ class _Gp:
 
         self.mean, self.sd = _standardise(z)
         fits = []
-        for length, noise in starts:
-            rbf = ConstantKernel() * RBF(np.full(x.shape[1], length))
-            kernel = (rbf + DotProduct() if linear else rbf) + WhiteKernel(noise)
-            with warnings.catch_warnings():
-                # A length scale at its bound (an option with no influence) is a result, not a failure.
-                warnings.simplefilter("ignore", ConvergenceWarning)
+        with warnings.catch_warnings():
+            # A length scale at its bound (an option with no influence) is a result, not a failure.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            for length, noise in starts:
+                rbf = ConstantKernel() * RBF(np.full(x.shape[1], length))
+                kernel = (rbf + DotProduct() if linear else rbf) + WhiteKernel(noise)
                 fits.append(GaussianProcessRegressor(kernel, random_state=seed).fit(x, (z - self.mean) / self.sd))
         self.gp = max(fits, key=lambda gp: float(gp.log_marginal_likelihood_value_))
 
@@ -183,6 +182,10 @@ class _LinearTrees:
         return np.asarray(self.line.predict(x) + self.trees.predict(x), dtype=np.float64)
 
 
+#: The GPs' starts, (length scale of every option, noise level): interpolating or smoothing, the likelier kept.
+_GP_STARTS = ((1.0, 1e-3), (3.0, 1e-3))
+_GP_SMOOTH_STARTS = ((3.0, 0.1),)
+
 #: Each family's fit, the same on either scale (the caller passes log or measured values).
 FAMILIES: dict[str, Fit] = {
     "polynomial": _Poly,
@@ -190,9 +193,9 @@ FAMILIES: dict[str, Fit] = {
     "boost-deep": _boost(5, 300, 1.0),
     "forest": _forest,
     "extra-trees": _extra_trees,
-    "gp": lambda x, z, s: _Gp(x, z, s, linear=False, starts=((1.0, 1e-3), (3.0, 1e-3))),
-    "gp-linear": lambda x, z, s: _Gp(x, z, s, linear=True, starts=((1.0, 1e-3), (3.0, 1e-3))),
-    "gp-smooth": lambda x, z, s: _Gp(x, z, s, linear=False, starts=((3.0, 0.1),)),
+    "gp": lambda x, z, s: _Gp(x, z, s, linear=False, starts=_GP_STARTS),
+    "gp-linear": lambda x, z, s: _Gp(x, z, s, linear=True, starts=_GP_STARTS),
+    "gp-smooth": lambda x, z, s: _Gp(x, z, s, linear=False, starts=_GP_SMOOTH_STARTS),
     "networks": _Nets,
     "linear-trees": _LinearTrees,
 }
@@ -250,11 +253,8 @@ def _to_model(estimator: Any, options: tuple[str, ...]) -> Model:
     if isinstance(estimator, _Gp):
         return _kernel(estimator, options)
     if isinstance(estimator, _LinearTrees):
-        line = PolynomialModel(
-            options,
-            float(estimator.line.intercept_),
-            tuple(Term((i,), float(c)) for i, c in enumerate(estimator.line.coef_) if c != 0.0),
-        )
+        mains = pairwise_terms(len(options), interactions=False)
+        line = to_polynomial(options, mains, float(estimator.line.intercept_), estimator.line.coef_)
         return SumModel(options, 0.0, (1.0, 1.0), (line, _to_model(estimator.trees, options)))
     if isinstance(estimator, _Nets):
         nets = tuple(_network(n, options, estimator.mean, estimator.sd) for n in estimator.nets)
