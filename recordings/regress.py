@@ -1,174 +1,311 @@
-"""Replay through the loop: feed a recording's robot telemetry to fresh components and diff their decisions.
+"""Replay through the loop, and the diff of two runs' decisions.
 
-No bus and no clock: the recorded ``sim/*`` messages go, per key in publish order, through fresh probes and gauges
-(``runtime.loop.build_stages``); their operations are merged in the order the recorded model manager consumed
-them (each ``model/changes`` names the key, source and seq it applied); on a fresh replica, the analyzers raise
-their problems again, the mission tracker decides tasks and the outcome again, and the planner plans again on the
-model version each problem was seen at. Every regenerated message is compared with the recorded one.
+``regress`` is the loop's second driver: no bus and no clock. It builds the loop with the daemon's own
+:func:`runtime.loop.build_loop`, feeds it the recorded robot messages in the robot's order (its ``seq``, one count
+across keys), the recorded loop inputs (mission start, robot lost) at the place they were consumed, and answers
+every query of the robot with the reply recorded on ``tactic/effects``. Everything the loop publishes is compared,
+field by field, with what the daemon published in the run.
 
-Taken as recorded (inputs, not decisions replayed): the mission start, each plan the executor enacted, and the
-outcomes the executor itself declared (no plan, robot lost).
+``diff`` compares two streams of decisions (the recorded one and the regenerated one, or two recordings of the same
+run for ``arcus rerun``): per source in ``seq`` order, every field except those wall-clock by nature, whose names
+say so (``*_wall_s``, ``*_wall_ns``). Floats are equal exactly, or within a stated relative tolerance.
 """
 
 from __future__ import annotations
 
+import json
+import math
 from collections import defaultdict
 from dataclasses import dataclass, field
 from typing import Any
 
-from analyzers.base import Analyzer
-from analyzers.drift import DriftAnalyzer
-from analyzers.energy import EnergyPredictor
-from analyzers.mission import MissionAnalyzer
 from recordings.mcap_recorder import Recording
+from robot_sim import COMPONENT as ROBOT
 from runtime.domain.envmap import EnvMap
-from runtime.loop import build_stages
-from runtime.messages import (
-    Message,
-    ModelChange,
-    ModelOp,
-    Operation,
-    OpOutcome,
-    OpTask,
-    PlanMessage,
-    Problem,
-    schema_class,
-)
-from runtime.model.knowledge import Knowledge, apply
+from runtime.errors import InputError
+from runtime.flow import Offload, Publish, Query, run_flow
+from runtime.loop import DAEMON, TELEMETRY, build_loop
+from runtime.messages import SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, schema_class
 from runtime.settings import ArcusSettings
-from tactics.mission import MissionTracker
-from tactics.planner import Replanner
-from tactics.planner_component import decide
 
-__all__ = ["RegressionReport", "regress"]
+__all__ = [
+    "DECISION_SOURCES",
+    "Difference",
+    "Emitted",
+    "RegressionReport",
+    "check_version",
+    "decisions",
+    "diff",
+    "messages_of",
+    "regress",
+]
+
+#: Who publishes decisions: the loop's components, the daemon itself and the harness (perturbations, releases).
+DECISION_SOURCES = frozenset(
+    {
+        "battery_probe",
+        "location_probe",
+        "ig_probe",
+        "scan_probe",
+        "battery_gauge",
+        "location_gauge",
+        "ig_gauge",
+        "obstacle_gauge",
+        "model_manager",
+        "mission_analyzer",
+        "energy_predictor",
+        "drift_analyzer",
+        "planner",
+        "executor",
+        DAEMON,
+        "harness",
+    }
+)
+_CONTEXT_S = 2.0  # the inputs shown before a difference
+
+
+@dataclass(frozen=True)
+class Emitted:
+    """One message as published: its key (``layer/name``), source, seq, sim time and JSON payload."""
+
+    key: str
+    source: str
+    seq: int
+    sim_time: float
+    payload: dict[str, Any]
+
+
+@dataclass
+class Difference:
+    """The first message that differs: where it is, and field by field how."""
+
+    key: str
+    source: str
+    seq: int
+    sim_time: float
+    version: int | None
+    fields: list[dict[str, Any]]
+    context: list[str] = field(default_factory=list)
+
+    def render(self) -> str:
+        """The difference for a person to read."""
+        version = f", model version {self.version}" if self.version is not None else ""
+        lines = [f"first difference: {self.key} from {self.source} #{self.seq} at sim {self.sim_time:.3f} s{version}"]
+        for f in self.fields:
+            lines.append(f"  {f['field']}: recorded {_short(f['recorded'])}, now {_short(f['now'])}")
+        if self.context:
+            lines.append(f"inputs in the {_CONTEXT_S:g} sim s before it:")
+            lines += [f"  {c}" for c in self.context]
+        return "\n".join(lines)
 
 
 @dataclass
 class RegressionReport:
-    """What the replay reproduced: counts compared per key, and every difference found."""
+    """What was compared (messages per key) and the first difference, if any."""
 
     compared: dict[str, int] = field(default_factory=dict)
-    differences: list[str] = field(default_factory=list)
+    difference: Difference | None = None
     outcome: str = ""
+    cut_at_s: float | None = None  # the recording was cut short here (compared up to it)
 
     @property
     def ok(self) -> bool:
-        """Whether the replay reproduced every recorded decision."""
-        return not self.differences
+        """Whether every decision was reproduced."""
+        return self.difference is None
+
+    def to_json(self) -> dict[str, Any]:
+        """The report as JSON (``--json``)."""
+        diff_json = None
+        if self.difference is not None:
+            d = self.difference
+            diff_json = {
+                "key": d.key,
+                "source": d.source,
+                "seq": d.seq,
+                "sim_time": d.sim_time,
+                "version": d.version,
+                "fields": d.fields,
+                "context": d.context,
+            }
+        return {
+            "ok": self.ok,
+            "outcome": self.outcome,
+            "compared": self.compared,
+            "difference": diff_json,
+            "cut_at_s": self.cut_at_s,
+        }
 
 
-def _strip(payload: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in payload.items() if k not in ("seq", "source")}
+def _short(value: Any) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 160 else text[:157] + "..."
 
 
-def _problem(p: Problem) -> tuple[object, ...]:
-    return (p.kind, p.graph_id, p.detail, p.version, [o.model_dump_json() for o in p.operations])
+def check_version(recording: Recording, source: str) -> None:
+    """Refuse a recording of another message schema version, naming both.
+
+    Raises:
+        InputError: when the recording's ``schema_version`` is not this Arcus's.
+    """
+    meta = recording.metadata.get("arcus")
+    if meta is None:
+        raise InputError(source, "metadata", "no arcus metadata: not an arcus run recording")
+    found = meta.get("schema_version", "1")
+    if found != str(SCHEMA_VERSION):
+        raise InputError(
+            source,
+            "metadata.schema_version",
+            f"recorded with message schema version {found}, this arcus reads version {SCHEMA_VERSION}: "
+            "re-record it (make golden for the golden recordings); arcus replay still re-publishes it",
+        )
 
 
-def _plan(p: PlanMessage) -> tuple[object, ...]:
-    return (p.trigger, p.for_graph, p.graph_id, p.status, p.graph, p.origin)
-
-
-def regress(recording: Recording, env: EnvMap, settings: ArcusSettings) -> RegressionReport:
-    """Re-run the loop's pure components over ``recording`` and report differences from what it recorded."""
-    run = recording.metadata.get("arcus", {}).get("run_id", "")
-    robot = recording.metadata.get("arcus", {}).get("robot", "bot")
-    prefix = f"arcus/{run}/{robot}/"
-    recorded: dict[str, list[Message]] = defaultdict(list)
+def messages_of(recording: Recording) -> list[tuple[str, Message]]:
+    """The recording's messages of its own run and robot, as (``layer/name``, message), in file order."""
+    meta = recording.metadata.get("arcus", {})
+    prefix = f"arcus/{meta.get('run_id', '')}/{meta.get('robot', 'bot')}/"
+    out = []
     for item in recording.messages:
         cls = schema_class(item.schema)
         if cls is None or not item.topic.startswith(prefix):
             continue
-        recorded[item.topic[len(prefix) :]].append(cls.model_validate_json(item.data))
-    for messages in recorded.values():
-        messages.sort(key=lambda m: (m.source, m.seq))
-    report = RegressionReport()
+        out.append((item.topic[len(prefix) :], cls.model_validate_json(item.data)))
+    return out
 
-    # 1. Probes and gauges, each over its one input stream, upstream first.
-    produced: dict[tuple[str, str], list[Message]] = defaultdict(list)  # (key, source) -> messages in seq order
-    streams: dict[str, list[Message]] = {k: list(v) for k, v in recorded.items() if k.startswith("sim/")}
-    for stage in build_stages(env):
-        for message in streams.get(stage.input_key, []):
-            for key, out in stage.step(message):
-                bucket = produced[(key, stage.name)]
-                bucket.append(out.model_copy(update={"seq": len(bucket) + 1, "source": stage.name}))
-                streams.setdefault(key, []).append(bucket[-1])
-    for (key, source), regenerated in sorted(produced.items()):
-        if key.endswith("heartbeat"):
-            continue
-        original = [m for m in recorded.get(key, []) if m.source == source]
-        report.compared[f"{key} ({source})"] = len(regenerated)
-        if [_strip(m.model_dump()) for m in regenerated] != [_strip(m.model_dump()) for m in original]:
-            report.differences.append(
-                f"{key} from {source}: {len(regenerated)} regenerated vs {len(original)} recorded"
-            )
 
-    # 2. The model manager's merge, in its recorded order; analyzers, tracker and planner decide afresh.
-    ops = {(k, s): [m for m in ms if isinstance(m, ModelOp)] for (k, s), ms in produced.items()}
-    analyzers: list[Analyzer] = [
-        MissionAnalyzer(),
-        EnergyPredictor(env, settings.planner.floor_mwh, settings.planner.energy_margin),
-        DriftAnalyzer(),
-    ]
-    tracker = MissionTracker(env, settings.mission.task_radius_m, settings.mission.timeout_s)
-    pending_tracker: list[Operation] = []
-    pending_analysis: dict[str, list[Operation]] = defaultdict(list)
-    found: dict[str, list[Problem]] = defaultdict(list)
-    history: dict[int, Knowledge] = {}
-    replica = Knowledge()
-    changes = sorted(
-        (m for m in recorded.get("model/changes", []) if isinstance(m, ModelChange)), key=lambda c: c.version
+def _emitted(key: str, message: Message) -> Emitted:
+    return Emitted(key, message.source, message.seq, message.sim_time, message.model_dump(mode="json"))
+
+
+def decisions(messages: list[tuple[str, Message]]) -> list[Emitted]:
+    """The decisions among ``messages``: what the loop's components, the daemon and the harness published."""
+    return [_emitted(k, m) for k, m in messages if m.source in DECISION_SOURCES and not k.startswith("sim/")]
+
+
+def _wall(name: str) -> bool:
+    return name.endswith(("_wall_s", "_wall_ns"))
+
+
+def _fields(recorded: Any, now: Any, path: str, tolerance: float, out: list[dict[str, Any]]) -> None:
+    if isinstance(recorded, dict) and isinstance(now, dict):
+        for name in sorted(set(recorded) | set(now)):
+            if not _wall(name):
+                _fields(recorded.get(name), now.get(name), f"{path}.{name}" if path else name, tolerance, out)
+    elif isinstance(recorded, list) and isinstance(now, list) and len(recorded) == len(now):
+        for i, (a, b) in enumerate(zip(recorded, now, strict=True)):
+            _fields(a, b, f"{path}[{i}]", tolerance, out)
+    elif isinstance(recorded, float | int) and isinstance(now, float | int) and not isinstance(recorded, bool):
+        if recorded != now and not (tolerance > 0 and math.isclose(recorded, now, rel_tol=tolerance, abs_tol=1e-12)):
+            out.append({"field": path, "recorded": recorded, "now": now})
+    elif recorded != now:
+        out.append({"field": path, "recorded": recorded, "now": now})
+
+
+def diff(
+    recorded: list[Emitted], now: list[Emitted], tolerance: float = 0.0
+) -> tuple[dict[str, int], Difference | None]:
+    """Compare two decision streams; return messages compared per key and the first difference (by sim time)."""
+    by_source: dict[str, tuple[list[Emitted], list[Emitted]]] = defaultdict(lambda: ([], []))
+    for e in recorded:
+        by_source[e.source][0].append(e)
+    for e in now:
+        by_source[e.source][1].append(e)
+    compared: dict[str, int] = defaultdict(int)
+    first: Difference | None = None
+    for source in sorted(by_source):
+        theirs, ours = (sorted(s, key=lambda e: e.seq) for s in by_source[source])
+        for i in range(max(len(theirs), len(ours))):
+            a = theirs[i] if i < len(theirs) else None
+            b = ours[i] if i < len(ours) else None
+            probe = a or b
+            assert probe is not None
+            if first is not None and probe.sim_time > first.sim_time:
+                break
+            if a is None or b is None:
+                found = [{"field": "(message)", "recorded": _brief(a), "now": _brief(b)}]
+            else:
+                compared[a.key] += 1
+                found = []
+                if a.key != b.key:
+                    found.append({"field": "(key)", "recorded": a.key, "now": b.key})
+                _fields(a.payload, b.payload, "", tolerance, found)
+            if found:
+                first = _earlier(first, Difference(probe.key, source, probe.seq, probe.sim_time, None, found))
+                break
+    return dict(sorted(compared.items())), first
+
+
+def _brief(e: Emitted | None) -> Any:
+    return None if e is None else {"key": e.key, "sim_time": e.sim_time, "seq": e.seq}
+
+
+def _earlier(a: Difference | None, b: Difference) -> Difference:
+    return b if a is None or (b.sim_time, b.key, b.source) < (a.sim_time, a.key, a.source) else a
+
+
+def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, tolerance: float = 0.0) -> RegressionReport:
+    """Re-run the loop over ``recording``'s inputs and report the first decision that differs from the recorded."""
+    messages = messages_of(recording)
+    robot = sorted(((k, m) for k, m in messages if k in TELEMETRY and m.source == ROBOT), key=lambda km: km[1].seq)
+    inputs = sorted((m for k, m in messages if k == "loop/inputs" and isinstance(m, LoopInput)), key=lambda m: m.seq)
+    effects = sorted(
+        (m for k, m in messages if k == "tactic/effects" and isinstance(m, EffectExchange)), key=lambda m: m.seq
     )
-    for change in changes:
-        op = change.operation
-        if change.from_key == "tactic/ops":
-            if isinstance(op, OpTask) or (isinstance(op, OpOutcome) and pending_tracker):
-                expected = pending_tracker.pop(0) if pending_tracker else None
-                if expected != op:
-                    report.differences.append(f"model version {change.version}: tracker decided {expected}, not {op}")
-            # otherwise an executor input: the mission, a plan enacted, an outcome of its own (taken as recorded)
-        elif change.from_key == "analysis/ops":
-            queue = pending_analysis[change.from_source]
-            expected = queue.pop(0) if queue else None
-            if expected != op:
-                report.differences.append(f"model version {change.version}: {change.from_source} asked {expected}")
-        else:
-            pool = ops.get((change.from_key, change.from_source), [])
-            if change.from_seq > len(pool) or pool[change.from_seq - 1].operation != op:
-                report.differences.append(
-                    f"model version {change.version}: {change.from_key} #{change.from_seq} differs"
-                )
-                continue
-        replica = apply(replica, op, change.sim_time)
-        history[replica.version] = replica
-        for analyzer in analyzers:
-            for finding in analyzer.on_change(replica, change):
-                pending_analysis[analyzer.name] += finding.operations
-                found[analyzer.name].append(finding.problem(replica, change.sim_time))
-        pending_tracker += tracker.on_change(replica, op)
-    report.compared["model/changes"] = len(changes)
+    loop = build_loop(env, settings)
+    regenerated: list[Emitted] = []
+    versions: dict[tuple[str, int], int] = {}
+    answers = iter(effects)
 
-    # 3. Problems as the analyzers raise them again; plans as the planner makes them again, on the same versions.
-    recorded_problems = [m for m in recorded.get("analysis/problems", []) if isinstance(m, Problem)]
-    for name, problems in found.items():
-        theirs = [p for p in recorded_problems if p.source == name]
-        report.compared[f"analysis/problems ({name})"] = len(problems)
-        if [_problem(p) for p in problems] != [_problem(p) for p in theirs]:
-            report.differences.append(
-                f"analysis/problems from {name}: {len(problems)} raised vs {len(theirs)} recorded"
-            )
-    replanner = Replanner(env, settings.planner, settings.sim.capacity_mwh, settings.sim.charge_rate_mwh_per_s)
-    answered: set[str] = set()
-    ids = (f"p{k}" for k in range(1, 10**9))
-    plans = []
-    for problem in sorted(recorded_problems, key=lambda p: (p.sim_time, p.version, p.source, p.seq)):
-        model = history.get(problem.version, replica)
-        answer = decide(replanner, model, problem, answered, next_id=lambda: next(ids))
-        if answer is not None:
-            plans.append(answer)
-    recorded_plans = [m for m in recorded.get("plan/plans", []) if isinstance(m, PlanMessage)]
-    report.compared["plan/plans"] = len(plans)
-    if [_plan(p) for p in plans] != [_plan(p) for p in recorded_plans]:
-        report.differences.append(f"plan/plans: {len(plans)} made vs {len(recorded_plans)} recorded")
-    report.outcome = replica.mission.outcome
+    def answer(request: Any) -> Any:
+        if isinstance(request, Publish):
+            emitted = _emitted(request.key, request.message)
+            regenerated.append(emitted)
+            versions[(emitted.source, emitted.seq)] = loop.model.version
+            return None
+        if isinstance(request, Query):
+            recorded = next(answers, None)
+            if recorded is None:
+                return EffectReply(sim_time=request.request.sim_time, ok=False, cause="not-recorded")
+            return recorded.reply
+        if isinstance(request, Offload):
+            return request.work()
+        raise TypeError(f"unknown request {request!r}")
+
+    pending = list(inputs)
+
+    def feed_inputs(upto: int) -> None:
+        while pending and pending[0].after <= upto:
+            item = pending.pop(0)
+            if item.kind == "mission-start" and item.start is not None:
+                run_flow(loop.start(item.start), answer)
+            elif item.kind == "robot-lost":
+                run_flow(loop.robot_lost(), answer)
+
+    for i, (key, message) in enumerate(robot):
+        feed_inputs(i)
+        run_flow(loop.feed(key, message), answer)
+    feed_inputs(len(robot))
+
+    recorded = [e for e in decisions(messages) if e.source != "harness"]
+    report = RegressionReport(outcome=loop.model.mission.outcome)
+    if not recording.complete:
+        cut = max((m.sim_time for _, m in messages), default=0.0)
+        report.cut_at_s = cut
+        recorded = [e for e in recorded if e.sim_time <= cut - 1.0]
+        regenerated = [e for e in regenerated if e.sim_time <= cut - 1.0]
+    report.compared, report.difference = diff(recorded, regenerated, tolerance)
+    if report.difference is not None:
+        d = report.difference
+        d.version = versions.get((d.source, d.seq))
+        d.context = [
+            f"t={m.sim_time:9.3f}  {k:<12} #{m.seq}  {_summary(m)}"
+            for k, m in robot
+            if d.sim_time - _CONTEXT_S <= m.sim_time <= d.sim_time and k not in ("sim/scene", "sim/tick")
+        ][-40:]
     return report
+
+
+def _summary(message: Message) -> str:
+    data = message.model_dump(exclude={"schema_version", "sim_time", "seq", "source", "timestamp", "frame_id"})
+    text = json.dumps(data, default=str)
+    return text if len(text) <= 100 else text[:97] + "..."

@@ -1,7 +1,14 @@
 """The robot process: PyBullet on its own thread, telemetry out and effects in over the bus.
 
-``serve_robot`` runs until cancelled. All PyBullet calls happen on one dedicated thread, which steps as fast
-as it can while a graph runs and waits for orders otherwise; the event loop only moves messages.
+``serve_robot`` runs until cancelled. All PyBullet calls happen on one dedicated thread, which steps while a
+graph runs and waits for orders otherwise; the event loop only moves messages.
+
+In lockstep (``timing.mode``, the default of ``arcus run``) the thread steps one tick (``timing.tick_s``) at a
+time: after each tick, and after any effect that published something, it publishes a ``sim/tick`` marker behind
+its telemetry and steps no further until the marker comes back released (``lockstep/release``, or the daemon's
+``lockstep/consumed`` when no harness takes part). It still executes effects and perturbations while it waits, in
+the order they come, so where a decision or a perturbation lands in sim time depends on the messages only. In free
+timing it steps as fast as it can (or at ``real_time_factor``), as a robot would.
 """
 
 from __future__ import annotations
@@ -34,9 +41,11 @@ from runtime.messages import (
     RunGraph,
     SetBattery,
     SetConfig,
+    Tick,
     decode,
 )
 from runtime.ports import Bus, Sample
+from runtime.settings import TimingSettings
 
 __all__ = ["COMPONENT", "serve_robot"]
 
@@ -57,7 +66,8 @@ _QUERYABLES: tuple[tuple[str, str, type[Message]], ...] = (
     ("perturb", "set_battery", SetBattery),
 )
 
-_Command = tuple[str, Message, "concurrent.futures.Future[EffectReply]"]
+_Command = tuple[str, Message, "concurrent.futures.Future[EffectReply] | None"]
+_RELEASE = "release"
 
 
 class _Pace:
@@ -83,11 +93,15 @@ class _Pace:
 class _PhysicsThread(threading.Thread):
     """Owns the world and the engine; takes commands from a queue, puts output batches in an inbox."""
 
-    def __init__(self, env: EnvMap, settings: SimSettings, outbox: Inbox[list[Output]]) -> None:
+    def __init__(
+        self, env: EnvMap, settings: SimSettings, outbox: Inbox[list[Output]], timing: TimingSettings | None
+    ) -> None:
         super().__init__(name="physics", daemon=True)
         self._env = env
         self._settings = settings
         self._outbox = outbox
+        self._lockstep = timing is not None and timing.mode == "lockstep"
+        self._tick_steps = max(1, round((timing.tick_s if timing else 0.1) / settings.time_step_s))
         self.commands: queue.Queue[_Command] = queue.Queue()
         self.stopping = threading.Event()
         self.started_ok = concurrent.futures.Future[None]()
@@ -110,28 +124,62 @@ class _PhysicsThread(threading.Thread):
         }
         self.started_ok.set_result(None)
         pace = _Pace(self._settings.real_time_factor)
+        tick = 0
+        rounds = 0  # markers sent at this tick
+        waiting: tuple[int, int] | None = None  # the marker not yet released
+        dirty = False  # published something since the last marker
         try:
             while not self.stopping.is_set():
+                can_step = engine.running and waiting is None
                 try:
-                    command = self.commands.get(timeout=0 if engine.running else _IDLE_WAIT_S)
+                    command = self.commands.get(timeout=0 if can_step else _IDLE_WAIT_S)
                 except queue.Empty:
                     command = None
                 while command is not None:
                     name, request, future = command
-                    try:
-                        reply, outputs = handlers[name](request)
-                    except Exception as exc:  # a fault in one command is that command's error, not the robot's death
-                        log.exception("effect_failed", effect=name)
-                        future.set_exception(exc)
+                    if name == _RELEASE:
+                        assert isinstance(request, Tick)
+                        if waiting == (request.tick, request.round):
+                            waiting = None
                     else:
-                        if outputs:
-                            self._outbox.put(outputs)
-                        future.set_result(reply)
+                        assert future is not None
+                        try:
+                            reply, outputs = handlers[name](request)
+                        except Exception as exc:  # a fault in one command is that command's error, not the robot's
+                            log.exception("effect_failed", effect=name)
+                            future.set_exception(exc)
+                        else:
+                            if name == "reset":
+                                tick, rounds, waiting = 0, 0, None
+                            if outputs:
+                                self._outbox.put(outputs)
+                                dirty = True
+                            future.set_result(reply)
                     try:
                         command = self.commands.get_nowait()
                     except queue.Empty:
                         command = None
-                batch: list[Output] = []
+                if self._lockstep:
+                    if waiting is not None:
+                        continue
+                    if dirty:  # effects published something: the loop sees it before the robot steps on
+                        waiting, rounds, dirty = (tick, rounds), rounds + 1, False
+                        self._outbox.put([("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=waiting[1]))])
+                        continue
+                    if not engine.running:
+                        continue
+                    batch: list[Output] = []
+                    for _ in range(self._tick_steps):
+                        if not engine.running:
+                            break
+                        batch += engine.step()
+                    tick, rounds = tick + 1, 1
+                    waiting = (tick, 0)
+                    batch.append(("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=0)))
+                    self._outbox.put(batch)
+                    pace.hold(engine.sim_time, engine.running)
+                    continue
+                batch = []
                 for _ in range(_STEPS_PER_BATCH):
                     if not engine.running:
                         break
@@ -145,10 +193,19 @@ class _PhysicsThread(threading.Thread):
             world.close()
 
 
-async def serve_robot(bus: Bus, env: EnvMap, settings: SimSettings, ready: asyncio.Event | None = None) -> None:
-    """Run the robot on ``bus`` until cancelled; sets ``ready`` once its queryables answer."""
+async def serve_robot(
+    bus: Bus,
+    env: EnvMap,
+    settings: SimSettings,
+    ready: asyncio.Event | None = None,
+    timing: TimingSettings | None = None,
+) -> None:
+    """Run the robot on ``bus`` until cancelled; sets ``ready`` once its queryables answer.
+
+    ``timing`` None (or mode free) steps freely; in lockstep the robot waits at each tick for ``timing.release_on``.
+    """
     outbox = Inbox[list[Output]](asyncio.get_running_loop())
-    physics = _PhysicsThread(env, settings, outbox)
+    physics = _PhysicsThread(env, settings, outbox, timing)
     physics.start()
     await asyncio.wrap_future(physics.started_ok)
     keys = bus.keys
@@ -166,6 +223,15 @@ async def serve_robot(bus: Bus, env: EnvMap, settings: SimSettings, ready: async
 
         return handle
 
+    async def releases(inbox: Any) -> None:
+        async for sample in inbox:
+            try:
+                marker = decode(Tick, sample.payload, sample.key)
+            except InputError as exc:
+                log.warning("release_rejected", key=sample.key, error=str(exc))
+                continue
+            physics.commands.put((_RELEASE, marker, None))
+
     async def publish() -> None:
         async for batch in outbox:
             for relative, message in batch:
@@ -176,17 +242,22 @@ async def serve_robot(bus: Bus, env: EnvMap, settings: SimSettings, ready: async
         async with contextlib.AsyncExitStack() as stack:
             for layer, name, cls in _QUERYABLES:
                 await stack.enter_async_context(bus.serve(keys.key(layer, name), effect(name, cls)))
+            tasks = []
+            if timing is not None and timing.mode == "lockstep":
+                inbox = await stack.enter_async_context(bus.subscribe(keys.key("lockstep", timing.release_on)))
+                tasks.append(asyncio.create_task(releases(inbox)))
             await stack.enter_async_context(bus.alive(COMPONENT))
             publisher = asyncio.create_task(publish())
+            tasks.append(publisher)
             try:
                 log.info("robot_ready", run=keys.run_id)
                 if ready is not None:
                     ready.set()
                 await publisher
             finally:
-                publisher.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await publisher
+                for task in tasks:
+                    task.cancel()
+                await asyncio.gather(*tasks, return_exceptions=True)
     finally:
         physics.stopping.set()
         await asyncio.to_thread(physics.join, 5.0)

@@ -34,7 +34,17 @@ from runtime.errors import BusError, SimulatorError
 from runtime.harness.driver import PerturbationDriver, schedule_of
 from runtime.harness.levels import Truth
 from runtime.loop import run_loop
-from runtime.messages import EffectReply, FrontEntry, Keys, LearningState, MissionDone, MissionStart, Reset, decode
+from runtime.messages import (
+    SCHEMA_VERSION,
+    EffectReply,
+    FrontEntry,
+    Keys,
+    LearningState,
+    MissionDone,
+    MissionStart,
+    Reset,
+    decode,
+)
 from runtime.settings import ArcusSettings
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
@@ -195,6 +205,8 @@ def _recorder(
             "robot": settings.robot,
             "seed": str(seed),
             "scenario": "cp1",
+            "schema_version": str(SCHEMA_VERSION),
+            "timing": settings.timing.mode,
             "spec": json.dumps(spec.to_json()),
             "versions": json.dumps(_versions()),
             "settings": settings.model_dump_json(),
@@ -229,16 +241,27 @@ async def _drive(
     start: MissionStart,
     reset: Reset,
     robot_process: asyncio.subprocess.Process | None,
+    *,
+    driver: PerturbationDriver,
+    lockstep: bool,
 ) -> tuple[MissionDone | None, str, float]:
     """Play CP1's test harness: wait for the robot, place it, start the mission, wait for its end.
+
+    In lockstep the mission starts only once the daemon has consumed what the reset published (the robot's marker
+    came back released), so the loop sees the placed robot before the mission, on every run alike.
 
     Returns the mission/done message (None if the robot went away), why it is missing, and the wall seconds.
     """
     keys = harness.keys
     await _wait_alive(harness, ROBOT, robot_process)
+    released = driver.released
     reply = decode(EffectReply, (await harness.query(keys.key("effect", "reset"), reset, 10.0)).payload)
     if not reply.ok:
         raise SimulatorError(f"the robot refused the reset: {reply.cause}: {reply.message}")
+    if lockstep:
+        async with asyncio.timeout(_ROBOT_START_TIMEOUT_S):
+            while driver.released == released:  # noqa: ASYNC110 - the driver releases from its own task
+                await asyncio.sleep(0.005)
     async with (
         harness.subscribe(keys.key("mission", "done")) as done_inbox,
         harness.watch_alive(keys.alive(ROBOT)) as robot_alive,
@@ -272,6 +295,8 @@ async def run_mission(
     recorder and the harness, joining a daemon and a robot already running under ``run_id``.
     """
     run_id = run_id or new_run_id()
+    if attach is not None:  # the daemon and robot were started by hand: they step freely
+        settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "free"})})
     keys = Keys(run_id, settings.robot)
     path = Path(out_dir or settings.recorder.directory) / f"{run_id}.mcap"
     recorder = _recorder(path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed)
@@ -285,7 +310,9 @@ async def run_mission(
             recording_ready = asyncio.Event()
             record_task = asyncio.create_task(record_run(harness, recorder, recording_ready))
             await recording_ready.wait()
-            driver = PerturbationDriver(harness, env, schedule)
+            driver = PerturbationDriver(
+                harness, env, schedule, lockstep=attach is None and settings.timing.mode == "lockstep"
+            )
             driver_ready = asyncio.Event()
             driver_task = asyncio.create_task(driver.run(driver_ready))
             await driver_ready.wait()
@@ -303,7 +330,10 @@ async def run_mission(
                     )
                     await asyncio.wait_for(loop_ready.wait(), _ROBOT_START_TIMEOUT_S)
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
-                done, missing, wall = await _drive(harness, start, _reset_for(spec, env, truth), process)
+                lockstep = attach is None and settings.timing.mode == "lockstep"
+                done, missing, wall = await _drive(
+                    harness, start, _reset_for(spec, env, truth), process, driver=driver, lockstep=lockstep
+                )
             finally:
                 if process is not None:
                     await _stop_process(process)

@@ -55,6 +55,12 @@ def register(sub: Any) -> None:
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.add_argument("--map-json", help=argparse.SUPPRESS)
     p.add_argument("--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can)")
+    p.add_argument(
+        "--timing",
+        choices=["free", "lockstep"],
+        default="free",
+        help="free (default): step freely, for perturbing by hand; lockstep: wait at each tick for the daemon",
+    )
     p.set_defaults(handler=_sim)
 
     p = sub.add_parser("info", help="channels, message counts, duration and metadata of a recording")
@@ -62,10 +68,31 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(handler=_info)
 
-    p = sub.add_parser("regress", help="replay a recording through fresh components and diff their decisions")
-    p.add_argument("recording")
-    p.add_argument("--json", action="store_true")
+    p = sub.add_parser(
+        "regress",
+        help="replay a recording's inputs through the loop (no robot) and diff every decision; "
+        "exit 3 on a difference, 4 if the file is cut short",
+    )
+    p.add_argument("recording", help="an arcus run recording (.mcap)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--tolerance", type=float, default=0.0, help="relative tolerance on floats (default 0: exact)")
     p.set_defaults(handler=_regress)
+
+    p = sub.add_parser(
+        "rerun",
+        help="re-execute a recorded run with the robot (spec, seed, settings, models from the file) in lockstep "
+        "and diff the new run against the old; exit 3 on a difference",
+    )
+    p.add_argument("recording", help="an arcus run recording (.mcap)")
+    p.add_argument("--out", help="folder for the new recording (default: runs/)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.0,
+        help="relative tolerance on floats, decisions and telemetry (default 0: exact, for the same machine)",
+    )
+    p.set_defaults(handler=_rerun)
 
     p = sub.add_parser("replay", help="re-publish a recording onto the bus")
     p.add_argument("recording")
@@ -245,7 +272,8 @@ def _sim(args: argparse.Namespace) -> int:
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
-            robot = asyncio.create_task(serve_robot(bus, env, settings.sim))
+            timing = settings.timing if args.settings_json or args.timing == "lockstep" else None
+            robot = asyncio.create_task(serve_robot(bus, env, settings.sim, timing=timing))
             if args.parent_pid:
                 watch = asyncio.create_task(orphaned(args.parent_pid))
                 await asyncio.wait({robot, watch}, return_when=asyncio.FIRST_COMPLETED)
@@ -286,32 +314,85 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Exit codes of regress and rerun: a decision differs; the recording was cut short (what it holds was compared).
 EXIT_DIFFERENT = 3
+EXIT_CUT_SHORT = 4
 
 
-def _regress(args: argparse.Namespace) -> int:
+def _open_run(path: str) -> tuple[Any, Any, Any]:
+    """Read an arcus run recording: (recording, map, settings).
+
+    Raises:
+        InputError: not MCAP, no arcus metadata, another schema version, no map (exit 2, one line).
+    """
     from recordings.mcap_recorder import read_recording
-    from recordings.regress import regress
+    from recordings.regress import check_version
     from runtime.domain.envmap import parse_map
     from runtime.errors import RecordingError
     from runtime.settings import ArcusSettings
 
     try:
-        recording = read_recording(args.recording)
+        recording = read_recording(path)
     except RecordingError as exc:
-        raise InputError(args.recording, "", str(exc)) from None
+        raise InputError(path, "", str(exc)) from None
+    check_version(recording, path)
     if "map.json" not in recording.attachments:
-        raise InputError(args.recording, "attachments", "no map.json: not an arcus run recording")
-    env = parse_map(json.loads(recording.attachments["map.json"]), f"{args.recording}: map.json")
-    settings = ArcusSettings.model_validate_json(recording.metadata.get("arcus", {}).get("settings", "{}"))
-    report = regress(recording, env, settings)
+        raise InputError(path, "attachments", "no map.json: not an arcus run recording")
+    env = parse_map(json.loads(recording.attachments["map.json"]), f"{path}: map.json")
+    settings = ArcusSettings.model_validate_json(recording.metadata["arcus"].get("settings", "{}"))
+    return recording, env, settings
+
+
+def _cut_note(recording: Any, path: str) -> str:
+    times = [m.log_time_ns for m in recording.messages]
+    end = max(times) / 1e9 if times else 0.0
+    return f"{path} is cut short: it stops at sim {end:.1f} s (read up to its last complete chunk)"
+
+
+def _regress(args: argparse.Namespace) -> int:
+    from recordings.regress import regress
+
+    if args.tolerance < 0:
+        raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
+    from runtime.logs import configure_logging
+
+    configure_logging(quiet=True)
+    recording, env, settings = _open_run(args.recording)
+    report = regress(recording, env, settings, tolerance=args.tolerance)
     if args.json:
-        print(json.dumps({"ok": report.ok, "outcome": report.outcome, **vars(report)}, indent=2))
+        print(json.dumps(report.to_json(), indent=2))
     else:
         for key, count in report.compared.items():
             print(f"{count:>7}  {key}")
-        print("\n".join(f"DIFFERS  {d}" for d in report.differences) or "reproduced every recorded decision")
-    return 0 if report.ok else EXIT_DIFFERENT
+        if report.cut_at_s is not None:
+            print(_cut_note(recording, args.recording))
+        print(report.difference.render() if report.difference else "reproduced every recorded decision")
+    if report.difference is not None:
+        return EXIT_DIFFERENT
+    return EXIT_CUT_SHORT if report.cut_at_s is not None else 0
+
+
+def _rerun(args: argparse.Namespace) -> int:
+    from runtime.logs import configure_logging
+    from runtime.rerun import rerun
+
+    if args.tolerance < 0:
+        raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
+    recording, env, settings = _open_run(args.recording)
+    if not recording.complete:
+        print(_cut_note(recording, args.recording), file=sys.stderr)
+    configure_logging(quiet=True)
+    result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
+    if result is None:
+        print("arcus: rerun interrupted", file=sys.stderr)
+        return 130
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+    else:
+        print(result.render())
+    if not result.ok:
+        return EXIT_DIFFERENT
+    return EXIT_CUT_SHORT if not recording.complete else 0
 
 
 def _replay(args: argparse.Namespace) -> int:

@@ -1,10 +1,27 @@
-"""Builds the MAPE-K components onto any Bus and runs them under one task group."""
+"""The loop: probes, gauges, the model manager, analyzers, planner and executor as one deterministic dataflow.
+
+:class:`Loop` is pure. Every component is a step over its own state and one input; the loop routes each output to
+the components that consume its key, in one fixed order (first in, first out; the consumers of a key in the order
+below), numbers it (``seq``, one count per source), and hands it out to be published. Its inputs are the robot's
+telemetry (``feed``), a mission start (``start``) and the robot going away (``robot_lost``); queries of the robot
+and slow work go out as :mod:`runtime.flow` requests. Two drivers run it: :func:`run_loop` live over a Bus, and
+``recordings/regress.py`` from a recording. Both build it with :func:`build_loop`, so the daemon and the replay are
+the same code.
+
+Inputs that are not telemetry are recorded on ``loop/inputs`` with how many robot messages came before them, every
+query and its reply on ``tactic/effects``: with the robot's own messages (numbered by the robot, one count across
+keys), that is everything a replay needs to feed the loop the same inputs in the same order.
+"""
 
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Callable, Coroutine
+import contextlib
+from collections import deque
+from collections.abc import Iterable
 from typing import Any
+
+import structlog
 
 from analyzers.component import AnalysisComponent
 from analyzers.drift import DriftAnalyzer
@@ -18,16 +35,54 @@ from probes.battery import BatteryProbe
 from probes.ig import InstructionProbe
 from probes.location import LocationProbe
 from probes.scan import ScanProbe
+from robot_sim import COMPONENT as ROBOT
 from runtime.domain.envmap import EnvMap
+from runtime.errors import BusError, InputError
+from runtime.flow import Emit, Flow, Offload, Publish, Query
+from runtime.messages import (
+    Battery,
+    Clock,
+    EffectExchange,
+    EffectReply,
+    IgEvent,
+    LoopInput,
+    Message,
+    MissionStart,
+    ModelChange,
+    ModelOp,
+    PlanMessage,
+    Pose,
+    Problem,
+    Scan,
+    Scene,
+    Tick,
+    decode,
+)
+from runtime.model.knowledge import Knowledge
 from runtime.model.manager import ModelManager
-from runtime.ports import Bus
+from runtime.ports import Bus, Sample
 from runtime.settings import ArcusSettings
-from runtime.stage import Stage, run_stage
-from tactics.executor import MissionExecutor
+from runtime.stage import Stage, StageRunner
+from tactics.executor import NO_ANSWER, MissionExecutor
 from tactics.planner import Replanner
 from tactics.planner_component import PlannerComponent
 
-__all__ = ["build_stages", "run_loop"]
+__all__ = ["DAEMON", "TELEMETRY", "Loop", "TelemetryOrder", "build_loop", "build_stages", "run_loop"]
+
+#: The loop's own source (its lockstep markers and input records).
+DAEMON = "daemon"
+#: The robot's telemetry the loop consumes, by key, with its message type.
+TELEMETRY: dict[str, type[Message]] = {
+    "sim/clock": Clock,
+    "sim/pose": Pose,
+    "sim/battery": Battery,
+    "sim/ig": IgEvent,
+    "sim/scan": Scan,
+    "sim/scene": Scene,
+    "sim/tick": Tick,
+}
+_OPS = ("gauge/ops", "analysis/ops", "tactic/ops")
+log = structlog.get_logger(component=DAEMON)
 
 
 def build_stages(env: EnvMap) -> list[Stage]:
@@ -44,36 +99,321 @@ def build_stages(env: EnvMap) -> list[Stage]:
     ]
 
 
-async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asyncio.Event | None = None) -> None:
-    """Run probes, gauges, the model manager, analyzers, planner and executor on ``bus`` until cancelled.
+class Loop:
+    """The MAPE-K loop over one robot: feed it inputs, run the flows it returns, publish what they yield."""
 
-    ``ready`` is set once every component has subscribed and serves its queryables.
+    def __init__(self, env: EnvMap, settings: ArcusSettings) -> None:
+        self.settings = settings
+        self.stages = [StageRunner(stage) for stage in build_stages(env)]
+        self._consumers: dict[str, list[StageRunner]] = {}
+        for runner in self.stages:
+            self._consumers.setdefault(runner.stage.input_key, []).append(runner)
+        planner = settings.planner
+        self.manager = ModelManager()
+        self.analysis = AnalysisComponent(
+            [MissionAnalyzer(), EnergyPredictor(env, planner.floor_mwh, planner.energy_margin), DriftAnalyzer()]
+        )
+        self.planner = PlannerComponent(
+            Replanner(env, planner, settings.sim.capacity_mwh, settings.sim.charge_rate_mwh_per_s)
+        )
+        self.executor = MissionExecutor(env, settings.mission, planner, settings.sim.capacity_mwh)
+        self.consumed = 0  # robot messages fed so far
+        self.sim_time = 0.0
+        self._seq: dict[str, int] = {}
+        self._models: dict[int, Knowledge] = {}  # model after each change not yet routed
+        self._held: list[PlanMessage] = []  # plans waiting out the stated decision time
+        self._problem_for = ""  # the plan the last problem was about, until a plan answers it
+
+    @property
+    def components(self) -> list[str]:
+        """The names of the components inside (each holds a liveliness token live)."""
+        names = [r.name for r in self.stages]
+        return [*names, self.manager.name, self.analysis.name, self.planner.name, self.executor.name]
+
+    @property
+    def model(self) -> Knowledge:
+        """The model now."""
+        return self.manager.model
+
+    # --- inputs --------------------------------------------------------------------------------------
+
+    def feed(self, key: str, message: Message) -> Flow[None]:
+        """One message of the robot's telemetry (``key`` relative, ``sim/...``), and all that follows from it."""
+        self.consumed += 1
+        self.sim_time = max(self.sim_time, message.sim_time)
+        yield from self._release_held()
+        yield from self._run([(key, message)])
+        if isinstance(message, Tick):  # everything before the marker is consumed, nothing is in flight
+            marker = Tick(
+                sim_time=message.sim_time,
+                tick=message.tick,
+                round=message.round,
+                version=self.model.version,
+                adapting=bool(self._problem_for) and self._problem_for == self.model.mission.graph_id,
+            )
+            yield self._publish("lockstep/consumed", marker, DAEMON)
+
+    def start(self, request: MissionStart) -> Flow[EffectReply]:
+        """A mission start (``mission/start``); returns the reply to its query."""
+        record = LoopInput(sim_time=self.sim_time, kind="mission-start", after=self.consumed, start=request)
+        yield self._publish("loop/inputs", record, DAEMON)
+        queue: deque[tuple[str, Message]] = deque()
+        reply: EffectReply = yield from self._drive(self.executor.start(request), queue)
+        yield from self._run(queue)
+        return reply
+
+    def robot_lost(self) -> Flow[None]:
+        """The robot's liveliness token went."""
+        record = LoopInput(sim_time=self.sim_time, kind="robot-lost", after=self.consumed)
+        yield self._publish("loop/inputs", record, DAEMON)
+        queue: deque[tuple[str, Message]] = deque()
+        yield from self._drive(self.executor.robot_lost(), queue)
+        yield from self._run(queue)
+
+    # --- routing -------------------------------------------------------------------------------------
+
+    def _publish(self, key: str, message: Message, source: str) -> Publish:
+        seq = self._seq.get(source, 0) + 1
+        self._seq[source] = seq
+        return Publish(key, message.model_copy(update={"seq": seq, "source": source}))
+
+    def _drive(self, flow: Flow[Any], queue: deque[tuple[str, Message]]) -> Flow[Any]:
+        """Run a component's flow: number and queue what it emits; pass queries and offloads out, record queries."""
+        try:
+            request = next(flow)
+            while True:
+                result: Any = None
+                if isinstance(request, Emit):
+                    out = self._publish(request.key, request.message, request.source)
+                    yield out
+                    queue.append((out.key, out.message))
+                else:
+                    result = yield request
+                    if isinstance(request, Query):
+                        exchange = EffectExchange(
+                            sim_time=request.request.sim_time,
+                            effect=request.key,
+                            request=request.request.model_dump(exclude={"seq", "source", "schema_version"}),
+                            reply=result,
+                        )
+                        yield self._publish("tactic/effects", exchange, self.executor.name)
+                request = flow.send(result)
+        except StopIteration as stop:
+            return stop.value
+
+    def _emit_all(self, emits: Iterable[Emit], queue: deque[tuple[str, Message]]) -> Flow[None]:
+        for emit in emits:
+            if isinstance(emit.message, Problem):
+                self._problem_for = emit.message.graph_id or "<first>"
+            elif isinstance(emit.message, PlanMessage) and emit.message.for_graph == self._problem_for:
+                self._problem_for = ""
+            out = self._publish(emit.key, emit.message, emit.source)
+            yield out
+            queue.append((out.key, out.message))
+
+    def _run(self, queue: Iterable[tuple[str, Message]]) -> Flow[None]:
+        pending = deque(queue)
+        while pending:
+            key, message = pending.popleft()
+            yield from self._route(key, message, pending)
+
+    def _route(self, key: str, message: Message, queue: deque[tuple[str, Message]]) -> Flow[None]:
+        for runner in self._consumers.get(key, ()):
+            yield from self._emit_all((Emit(k, m, runner.name) for k, m in runner.step(message)), queue)
+        if key in _OPS and isinstance(message, ModelOp):
+            change = self.manager.apply(key, message)
+            self._models[change.version] = self.manager.model
+            yield from self._emit_all([Emit("model/changes", change, self.manager.name)], queue)
+        elif key == "model/changes" and isinstance(message, ModelChange):
+            model = self._models.pop(message.version)
+            yield from self._emit_all(self.analysis.on_change(model, message), queue)
+            self.planner.track(model)
+            yield from self._drive(self.executor.on_change(model, message), queue)
+        elif key == "analysis/problems" and isinstance(message, Problem):
+            plan = yield from self._drive(self.planner.on_problem(message), queue)
+            if plan is not None:
+                yield from self._emit_all([Emit("plan/plans", plan, self.planner.name)], queue)
+        elif key == "plan/plans" and isinstance(message, PlanMessage):
+            if message.sim_time + self.settings.timing.decision_sim_s > self.sim_time + 1e-9:
+                self._held.append(message)  # the stated planning time has not passed yet
+            else:
+                yield from self._drive(self.executor.on_plan(message), queue)
+
+    def _release_held(self) -> Flow[None]:
+        delay = self.settings.timing.decision_sim_s
+        due = [p for p in self._held if p.sim_time + delay <= self.sim_time + 1e-9]
+        if not due:
+            return
+        self._held = [p for p in self._held if p not in due]
+        queue: deque[tuple[str, Message]] = deque()
+        for plan in due:
+            yield from self._drive(self.executor.on_plan(plan), queue)
+        yield from self._run(queue)
+
+
+def build_loop(env: EnvMap, settings: ArcusSettings) -> Loop:
+    """The loop of the daemon and of the replay: one function builds both."""
+    return Loop(env, settings)
+
+
+# --- the live driver --------------------------------------------------------------------------------------
+
+
+class _LiveDriver:
+    """Runs the loop's flows against a Bus: publishes, queries the robot, offloads to threads."""
+
+    def __init__(self, bus: Bus, loop: Loop) -> None:
+        self.bus = bus
+        self.loop = loop
+
+    async def execute(self, flow: Flow[Any]) -> Any:
+        keys = self.bus.keys
+        try:
+            request = next(flow)
+            while True:
+                result: Any = None
+                if isinstance(request, Publish):
+                    await self.bus.publish(
+                        keys.key(*request.key.split("/", 1)), request.message, request.message.source
+                    )
+                elif isinstance(request, Query):
+                    result = await self._query(request)
+                elif isinstance(request, Offload):
+                    result = await asyncio.to_thread(request.work)
+                request = flow.send(result)
+        except StopIteration as stop:
+            return stop.value
+
+    async def _query(self, request: Query) -> EffectReply:
+        keys = self.bus.keys
+        try:
+            sample = await self.bus.query(keys.key(*request.key.split("/", 1)), request.request, request.timeout_s)
+            return decode(EffectReply, sample.payload, sample.key)
+        except (BusError, InputError) as exc:
+            return EffectReply(sim_time=request.request.sim_time, ok=False, cause=NO_ANSWER, message=str(exc))
+
+
+async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asyncio.Event | None = None) -> None:
+    """Run the loop on ``bus`` until cancelled: robot telemetry in, decisions out, one input at a time.
+
+    ``ready`` is set once it subscribes and serves ``mission/start`` and ``model/snapshot``. An input that fails
+    (it does not parse, or a component faults on it) is logged with its key and source and dropped; the loop goes
+    on. On the way out, a graph of ours still running on the robot is cancelled.
     """
-    stages = build_stages(env)
-    components: dict[str, Callable[[asyncio.Event], Coroutine[Any, Any, None]]] = {
-        "model_manager": ModelManager(bus).run,
-        "analysis": AnalysisComponent(
-            bus,
-            [
-                MissionAnalyzer(),
-                EnergyPredictor(env, settings.planner.floor_mwh, settings.planner.energy_margin),
-                DriftAnalyzer(),
-            ],
-        ).run,
-        "planner": PlannerComponent(
-            bus, Replanner(env, settings.planner, settings.sim.capacity_mwh, settings.sim.charge_rate_mwh_per_s)
-        ).run,
-        "executor": MissionExecutor(bus, env, settings.mission, settings.planner, settings.sim.capacity_mwh).run,
-    }
-    events: list[asyncio.Event] = []
-    async with bus.alive("daemon"), asyncio.TaskGroup() as group:
-        for stage in stages:
-            events.append(asyncio.Event())
-            group.create_task(run_stage(bus, stage, events[-1]), name=stage.name)
-        for name, run in components.items():
-            events.append(asyncio.Event())
-            group.create_task(run(events[-1]), name=name)
-        for event in events:
-            await event.wait()
+    loop = build_loop(env, settings)
+    driver = _LiveDriver(bus, loop)
+    keys = bus.keys
+    inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]] = asyncio.Queue()
+
+    async def start_handler(sample: Sample) -> Message:
+        try:
+            request = decode(MissionStart, sample.payload, sample.key)
+        except InputError as exc:
+            log.warning("mission_refused", key=sample.key, error=str(exc))
+            return EffectReply(sim_time=loop.sim_time, ok=False, cause="bad-spec", message=str(exc))
+        done: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+        await inputs.put(("start", request, done))
+        return await done  # type: ignore[no-any-return]
+
+    async def snapshot_handler(_sample: Sample) -> Message:
+        return loop.manager.snapshot()
+
+    async def forward(telemetry: Any) -> None:
+        async for sample in telemetry:
+            await inputs.put(("sample", sample, None))
+
+    async def watch(robot: Any) -> None:
+        async for change in robot:
+            if not change.alive:
+                await inputs.put(("lost", None, None))
+
+    async with contextlib.AsyncExitStack() as stack:
+        await stack.enter_async_context(bus.alive(DAEMON))
+        for name in loop.components:
+            await stack.enter_async_context(bus.alive(name))
+        telemetry = await stack.enter_async_context(bus.subscribe(keys.key("sim", "*")))
+        robot = await stack.enter_async_context(bus.watch_alive(keys.alive(ROBOT)))
+        await stack.enter_async_context(bus.serve(keys.key("mission", "start"), start_handler))
+        await stack.enter_async_context(bus.serve(keys.key("model", "snapshot"), snapshot_handler))
+        group = await stack.enter_async_context(asyncio.TaskGroup())
+        tasks = [group.create_task(forward(telemetry)), group.create_task(watch(robot))]
         if ready is not None:
             ready.set()
+        try:
+            await _consume(driver, inputs)
+        finally:
+            for task in tasks:
+                task.cancel()
+            if loop.executor.running_graph:
+                with contextlib.suppress(TimeoutError, asyncio.CancelledError, BusError):
+                    async with asyncio.timeout(3.0):
+                        await driver.execute(loop.executor.cancel_robot())
+
+
+class TelemetryOrder:
+    """Puts the robot's messages back in the order it published them (its ``seq``, one count across keys).
+
+    Zenoh keeps the order of one key's samples, not across keys, so a ``sim/tick`` marker may overtake the
+    ``sim/ig`` event before it. A message ahead of a gap waits until the gap is filled; a robot that starts again
+    (its count goes back) starts a new order; a gap that stays open past ``limit`` messages is skipped, logged.
+    """
+
+    def __init__(self, limit: int = 10_000) -> None:
+        self._next: int | None = None
+        self._waiting: dict[int, tuple[str, Message]] = {}
+        self._limit = limit
+
+    def push(self, key: str, message: Message) -> list[tuple[str, Message]]:
+        """Take one message; return those now in order (possibly none)."""
+        seq = message.seq
+        if self._next is None or seq < self._next - 1_000:  # the first message, or a new robot process
+            self._next = seq
+            self._waiting.clear()
+        if seq < self._next:
+            return []  # a duplicate of one already given out
+        self._waiting[seq] = (key, message)
+        if len(self._waiting) > self._limit:
+            log.warning("telemetry_gap_skipped", missing=self._next, waiting=len(self._waiting))
+            self._next = min(self._waiting)
+        out = []
+        while self._next in self._waiting:
+            out.append(self._waiting.pop(self._next))
+            self._next += 1
+        return out
+
+
+async def _consume(driver: _LiveDriver, inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]]) -> None:
+    loop = driver.loop
+    keys = driver.bus.keys
+    order = TelemetryOrder()
+    while True:
+        kind, item, done = await inputs.get()
+        try:
+            if kind == "start":
+                reply = await driver.execute(loop.start(item))
+                if done is not None and not done.done():
+                    done.set_result(reply)
+                continue
+            if kind == "lost":
+                await driver.execute(loop.robot_lost())
+                continue
+            sample: Sample = item
+            key = keys.relative(sample.key)
+            cls = TELEMETRY.get(key)
+            if cls is None:
+                continue
+            message = decode(cls, sample.payload, sample.key)
+            if message.source != ROBOT:
+                log.warning("input_rejected", key=sample.key, source=message.source, error="not the robot's")
+                continue
+            for in_order_key, in_order in order.push(key, message):
+                try:
+                    await driver.execute(loop.feed(in_order_key, in_order))
+                except Exception as exc:  # one input's failure, never the daemon's
+                    log.exception("input_failed", key=in_order_key, seq=in_order.seq, error=f"{type(exc).__name__}")
+        except InputError as exc:
+            log.warning("input_rejected", key=getattr(item, "key", kind), error=str(exc))
+        except Exception as exc:  # one input's failure, never the daemon's
+            log.exception("input_failed", key=getattr(item, "key", kind), error=f"{type(exc).__name__}: {exc}")
+            if done is not None and not done.done():
+                done.set_exception(exc)

@@ -54,7 +54,7 @@ class MemoryBus:
         self._servers: dict[str, QueryHandler] = {}
         self._tokens: set[str] = set()
         self._watchers: list[tuple[str, _Sub]] = []
-        self._seq: dict[tuple[str, str], int] = {}
+        self._seq: dict[str, int] = {}
         self.published: list[Sample] = []
 
     async def __aenter__(self) -> MemoryBus:
@@ -64,9 +64,9 @@ class MemoryBus:
         return None
 
     async def publish(self, key: str, message: Message, source: str) -> Message:
-        """Deliver ``message`` to every matching subscriber."""
-        seq = self._seq.get((key, source), 0) + 1
-        self._seq[(key, source)] = seq
+        """Deliver ``message`` to every matching subscriber (``seq`` as ``ZenohBus`` sets it)."""
+        seq = message.seq or self._seq.get(source, 0) + 1
+        self._seq[source] = max(seq, self._seq.get(source, 0))
         sent = message.model_copy(update={"seq": seq, "source": source})
         sample = Sample(key, sent.to_bytes(), type(message).SCHEMA, time.time_ns())
         self.published.append(sample)
@@ -76,15 +76,17 @@ class MemoryBus:
         return sent
 
     @contextlib.asynccontextmanager
-    async def subscribe(self, key_expr: str) -> AsyncIterator[_Sub]:
-        """Receive published samples matching ``key_expr``."""
-        entry = (key_expr, _Sub(Inbox[Sample](asyncio.get_running_loop())))
-        self._subs.append(entry)
+    async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:
+        """Receive published samples matching ``key_expr`` or any of ``more``, in one stream."""
+        sub = _Sub(Inbox[Sample](asyncio.get_running_loop()))
+        entries = [(expr, sub) for expr in (key_expr, *more)]
+        self._subs.extend(entries)
         try:
-            yield entry[1]
+            yield sub
         finally:
-            self._subs.remove(entry)
-            await entry[1].aclose()
+            for entry in entries:
+                self._subs.remove(entry)
+            await sub.aclose()
 
     async def query(self, key: str, message: Message, timeout: float = 5.0) -> Sample:
         """Call the handler served on ``key``.

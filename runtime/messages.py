@@ -23,6 +23,7 @@ __all__ = [
     "BatteryReport",
     "Cancel",
     "Clock",
+    "EffectExchange",
     "EffectReply",
     "FrontEntry",
     "Heartbeat",
@@ -32,6 +33,7 @@ __all__ = [
     "LearningState",
     "LocationReport",
     "LogRecord",
+    "LoopInput",
     "Message",
     "MissionDone",
     "MissionStart",
@@ -66,11 +68,15 @@ __all__ = [
     "SnapshotRequest",
     "TacticOutcome",
     "TaskResult",
+    "Tick",
     "decode",
     "schema_class",
 ]
 
-SCHEMA_VERSION = 1
+#: Version of the message schemas. 2: per-publisher seq across keys, ``ModelChange.op_sim_time``, lockstep ticks,
+#: recorded effect exchanges and loop inputs (what ``arcus regress`` and ``arcus rerun`` need). See
+#: docs/time-and-determinism.md for what a recording of another version can do.
+SCHEMA_VERSION = 2
 
 
 class Message(BaseModel):
@@ -625,6 +631,7 @@ class ModelChange(Message):
     SCHEMA: ClassVar[str] = "arcus.ModelChange"
     version: int = Field(ge=1)
     operation: Operation
+    op_sim_time: float = Field(ge=0.0, description="the operation's own sim time (sim_time is the model's, >= it)")
     from_key: str
     from_source: str
     from_seq: int
@@ -749,6 +756,41 @@ class MissionDone(Message):
     adaptations: list[TacticOutcome] = Field(default_factory=list, description="every plan enacted after the first")
 
 
+# --- lockstep and the loop's own inputs ------------------------------------------------------------------
+
+
+class Tick(Message):
+    """A lockstep marker: on ``sim/tick`` the robot has published everything up to ``sim_time`` and waits; on
+    ``lockstep/consumed`` the daemon has consumed it all and has no decision in flight; on ``lockstep/release``
+    the harness has also acted on it, and the robot may step on. ``round`` counts markers at one tick."""
+
+    SCHEMA: ClassVar[str] = "arcus.Tick"
+    tick: int = Field(ge=0, description="ticks stepped since the reset")
+    round: int = Field(ge=0, description="markers sent at this tick (effects made while waiting add one)")
+    version: int = Field(default=0, ge=0, description="lockstep/consumed: the model version the loop is at")
+    adapting: bool = Field(
+        default=False, description="lockstep/consumed: a problem about the running plan is not yet answered"
+    )
+
+
+class EffectExchange(Message):
+    """One query the loop made of the robot and the reply it got (recorded: replay answers from it)."""
+
+    SCHEMA: ClassVar[str] = "arcus.EffectExchange"
+    effect: str = Field(description="the queryable, relative: effect/run_graph, effect/cancel")
+    request: dict[str, Any]
+    reply: EffectReply
+
+
+class LoopInput(Message):
+    """An input the loop consumed that is not robot telemetry, and where in the telemetry it came (recorded)."""
+
+    SCHEMA: ClassVar[str] = "arcus.LoopInput"
+    kind: Literal["mission-start", "robot-lost"]
+    after: int = Field(ge=0, description="robot messages the loop had consumed before this one")
+    start: MissionStart | None = None
+
+
 class LogRecord(Message):
     """A log line (foxglove.Log)."""
 
@@ -797,6 +839,9 @@ _ALL: tuple[type[Message], ...] = (
     PlanMessage,
     TacticOutcome,
     Perturbed,
+    Tick,
+    EffectExchange,
+    LoopInput,
 )
 M = TypeVar("M", bound=Message)
 _BY_SCHEMA: dict[str, type[Message]] = {cls.SCHEMA: cls for cls in _ALL}

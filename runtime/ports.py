@@ -64,11 +64,18 @@ class Bus(Protocol):
     keys: Keys
 
     async def publish(self, key: str, message: Message, source: str) -> Message:
-        """Publish ``message`` on ``key`` as ``source``; sets its per-publisher ``seq``; returns what was sent."""
+        """Publish ``message`` on ``key`` as ``source``; returns what was sent.
+
+        Sets ``seq``, one count per source across keys, unless the message already carries one (the loop numbers
+        its own outputs, so that a replay numbers them alike).
+        """
         ...
 
-    def subscribe(self, key_expr: str) -> AbstractAsyncContextManager[Subscription[Sample]]:
-        """Receive every sample matching ``key_expr`` until the context exits."""
+    def subscribe(self, key_expr: str, *more: str) -> AbstractAsyncContextManager[Subscription[Sample]]:
+        """Receive every sample matching ``key_expr`` (or any of ``more``) until the context exits.
+
+        Samples of all the expressions come through one stream, in the order they arrived.
+        """
         ...
 
     async def query(self, key: str, message: Message, timeout: float = 5.0) -> Sample:

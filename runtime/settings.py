@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -25,6 +26,7 @@ __all__ = [
     "MissionSettings",
     "PlannerSettings",
     "RecorderSettings",
+    "TimingSettings",
     "ZenohEndpoints",
     "load_settings",
 ]
@@ -68,6 +70,28 @@ class PlannerSettings(BaseModel):
     )
 
 
+class TimingSettings(BaseModel):
+    """How sim time and the loop's decisions are interleaved (docs/time-and-determinism.md)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    mode: Literal["lockstep", "free"] = Field(
+        default="lockstep",
+        description="lockstep: the robot steps a tick only once the loop (and the harness) consumed the last; "
+        "free: the robot steps as fast as it can while the loop decides (for --attach and perturbing by hand)",
+    )
+    tick_s: float = Field(default=0.1, gt=0.0, le=5.0, description="lockstep: sim seconds the robot steps per tick")
+    decision_sim_s: float = Field(
+        default=0.0,
+        ge=0.0,
+        description="sim seconds a plan takes to reach the executor (a stated model of planning time; 0: none)",
+    )
+    release_on: Literal["release", "consumed"] = Field(
+        default="release",
+        description="lockstep: the marker the robot waits for: the harness's release, or the daemon's consumed "
+        "(when no harness takes part)",
+    )
+
+
 class RecorderSettings(BaseModel):
     """Where and how recordings are written."""
 
@@ -86,6 +110,7 @@ class ArcusSettings(BaseModel):
     mission: MissionSettings = Field(default_factory=MissionSettings)
     planner: PlannerSettings = Field(default_factory=PlannerSettings)
     recorder: RecorderSettings = Field(default_factory=RecorderSettings)
+    timing: TimingSettings = Field(default_factory=TimingSettings)
 
 
 def load_settings(path: str | Path | None) -> ArcusSettings:

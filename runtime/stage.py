@@ -1,7 +1,8 @@
-"""Running a pure step function on the bus: decode, step, publish; bad input is logged and counted, never fatal.
+"""Running a pure step function: step, count, heartbeat; bad input is logged and counted, never fatal.
 
 Probes and gauges are both stages: a synchronous ``step(message) -> list[(layer/name, message)]`` with no I/O,
-fed every message on one key expression in arrival order.
+fed every message on one key in order. :class:`StageRunner` wraps one for the loop (``runtime/loop.py``), which
+feeds it live and in replay alike; ``run_stage`` feeds one alone from a bus (tests of a single stage).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from runtime.errors import InputError
 from runtime.messages import Heartbeat, Message, decode
 from runtime.ports import Bus
 
-__all__ = ["Stage", "run_stage"]
+__all__ = ["HEARTBEAT_PERIOD_S", "Stage", "StageRunner", "run_stage"]
 
-_HEARTBEAT_PERIOD_S = 10.0
+#: Sim seconds between a stage's heartbeats.
+HEARTBEAT_PERIOD_S = 10.0
 
 
 class Stage(Protocol):
@@ -48,27 +50,58 @@ class Stage(Protocol):
         ...
 
 
+class StageRunner:
+    """One stage with its counts: a rejected input (InputError, or any fault of the step) is logged and dropped.
+
+    Every ``HEARTBEAT_PERIOD_S`` sim seconds it adds a heartbeat with received and rejected counts.
+    """
+
+    def __init__(self, stage: Stage) -> None:
+        self.stage = stage
+        self.name = stage.name
+        self.received = 0
+        self.rejected = 0
+        self._next_heartbeat = 0.0
+        self._log = structlog.get_logger(component=stage.name)
+
+    def reject(self, key: str, source: str, error: str) -> None:
+        """Count and log an input that could not be used (it did not parse, or the step refused it)."""
+        self.rejected += 1
+        self._log.warning("input_rejected", key=key, source=source, error=error, rejected=self.rejected)
+
+    def step(self, message: Message) -> list[tuple[str, Message]]:
+        """Return the stage's outputs for ``message`` (none if it is rejected), then a heartbeat when one is due."""
+        self.received += 1
+        key = self.stage.input_key
+        try:
+            outputs = list(self.stage.step(message))
+        except InputError as exc:
+            self.reject(key, message.source, str(exc))
+            return []
+        except Exception as exc:  # a fault on one input is that input's failure, never the loop's
+            self._log.exception("step_failed", key=key, source=message.source, seq=message.seq)
+            self.reject(key, message.source, f"{type(exc).__name__}: {exc}")
+            return []
+        if message.sim_time >= self._next_heartbeat:
+            self._next_heartbeat = message.sim_time + HEARTBEAT_PERIOD_S
+            beat = Heartbeat(sim_time=message.sim_time, received=self.received, rejected=self.rejected)
+            outputs.append((f"{self.stage.layer}/heartbeat", beat))
+        return outputs
+
+
 async def run_stage(bus: Bus, stage: Stage, ready: asyncio.Event | None = None) -> None:
-    """Feed ``stage`` until cancelled; heartbeat every 10 sim seconds with received and rejected counts."""
-    log = structlog.get_logger(component=stage.name)
-    received = rejected = 0
-    next_heartbeat = 0.0
+    """Feed ``stage`` alone from ``bus`` until cancelled (the daemon runs stages inside the loop instead)."""
+    runner = StageRunner(stage)
     key_expr = bus.keys.key(*stage.input_key.split("/", 1))
     async with bus.alive(stage.name), bus.subscribe(key_expr) as inbox:
         if ready is not None:
             ready.set()
         async for sample in inbox:
-            received += 1
             try:
                 message = decode(stage.input_type, sample.payload, sample.key)
-                outputs = stage.step(message)
             except InputError as exc:
-                rejected += 1
-                log.warning("input_rejected", key=sample.key, error=str(exc), rejected=rejected)
+                runner.received += 1
+                runner.reject(sample.key, "", str(exc))
                 continue
-            for relative, out in outputs:
+            for relative, out in runner.step(message):
                 await bus.publish(bus.keys.key(*relative.split("/", 1)), out, stage.name)
-            if message.sim_time >= next_heartbeat:
-                next_heartbeat = message.sim_time + _HEARTBEAT_PERIOD_S
-                beat = Heartbeat(sim_time=message.sim_time, received=received, rejected=rejected)
-                await bus.publish(bus.keys.key(stage.layer, "heartbeat"), beat, stage.name)

@@ -86,7 +86,7 @@ class ZenohBus:
         self._session: Any = None
         self._closed = False
         self._publishers: dict[str, Any] = {}
-        self._seq: dict[tuple[str, str], int] = {}
+        self._seq: dict[str, int] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
 
     async def __aenter__(self) -> ZenohBus:
@@ -131,14 +131,19 @@ class ZenohBus:
             raise BusError("the bus is not open")
         return self._session
 
-    def _next_seq(self, key: str, source: str) -> int:
-        seq = self._seq.get((key, source), 0) + 1
-        self._seq[(key, source)] = seq
+    def _next_seq(self, source: str) -> int:
+        seq = self._seq.get(source, 0) + 1
+        self._seq[source] = seq
         return seq
 
     async def publish(self, key: str, message: Message, source: str) -> Message:
-        """Publish ``message`` on ``key``; sets ``seq`` and ``source``."""
-        sent = message.model_copy(update={"seq": self._next_seq(key, source), "source": source})
+        """Publish ``message`` on ``key``; sets ``source`` and ``seq`` (one count per source, across keys).
+
+        A message that already carries a ``seq`` keeps it: the loop numbers its own outputs, so a replay numbers
+        them the same way.
+        """
+        seq = message.seq if message.seq else self._next_seq(source)
+        sent = message.model_copy(update={"seq": seq, "source": source})
         pub = self._publishers.get(key)
         if pub is None:
             pub = self._live().declare_publisher(
@@ -163,8 +168,12 @@ class ZenohBus:
         )
 
     @contextlib.asynccontextmanager
-    async def subscribe(self, key_expr: str) -> AsyncIterator[_Sub]:
-        """Receive samples matching ``key_expr`` until the context exits."""
+    async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:
+        """Receive samples matching ``key_expr`` or any of ``more`` until the context exits, in one stream.
+
+        One zenoh subscriber per expression, all putting into one inbox from zenoh's receiving thread, so samples
+        from one publisher keep their order across the expressions.
+        """
         assert self._loop is not None
         sub = _Sub(Inbox[Sample](self._loop))
 
@@ -173,11 +182,15 @@ class ZenohBus:
                 Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
             )
 
-        sub.handle = self._live().declare_subscriber(key_expr, on_sample)
+        handles = [self._live().declare_subscriber(expr, on_sample) for expr in (key_expr, *more)]
+        sub.handle = handles[0]
         try:
             yield sub
         finally:
             await sub.aclose()
+            for handle in handles[1:]:
+                with contextlib.suppress(zenoh.ZError):
+                    handle.undeclare()
 
     async def query(self, key: str, message: Message, timeout: float = 5.0) -> Sample:
         """Send ``message`` to the queryable on ``key``; return the first reply.

@@ -8,8 +8,10 @@ leg (along the running plan, to the leg's target) is at most ``(k - j) / (k + 1)
 is due is not applied. As in RoboTest, one obstacle stands at a time: placing the next removes the last. Each one
 applied, or refused, is published on ``perturb/applied``, so the recording holds it.
 
-The sim time a perturbation lands at is the robot's when the request reaches it: the one input of a run that
-depends on wall-clock latency (``--rtf`` narrows it). Replays read it from the recording.
+It reads the daemon's messages in the order the daemon published them (one subscription). In lockstep it is the
+robot's gate: on each ``lockstep/consumed`` marker it has seen every change before it and applied what they call
+for, and only then publishes ``lockstep/release``, so a perturbation lands at the very tick that called for it.
+In free timing a perturbation lands wherever the robot is when the request reaches it (``--rtf`` narrows that).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from runtime.errors import BusError, InputError
 from runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
 from runtime.messages import (
     EffectReply,
+    Message,
     ModelChange,
     Perturbed,
     PlaceObstacle,
@@ -35,12 +38,12 @@ from runtime.messages import (
     Problem,
     RemoveObstacle,
     SetBattery,
+    Tick,
     decode,
 )
 from runtime.model.knowledge import Knowledge
-from runtime.model.replica import follow_model
+from runtime.model.replica import Replica
 from runtime.ports import Bus
-from runtime.receive import received
 
 __all__ = ["COMPONENT", "Perturbation", "PerturbationDriver", "schedule_of"]
 
@@ -97,8 +100,10 @@ def _length(route: list[tuple[float, float]]) -> float:
 class PerturbationDriver:
     """Follows the model and applies the schedule; ``applied`` lists what it did."""
 
-    def __init__(self, bus: Bus, env: EnvMap, schedule: list[Perturbation]) -> None:
+    def __init__(self, bus: Bus, env: EnvMap, schedule: list[Perturbation], *, lockstep: bool = False) -> None:
         self._bus = bus
+        self._lockstep = lockstep
+        self._marker: Tick | None = None  # a consumed marker whose changes have not all arrived yet
         self._env = env
         self._pending = list(schedule)
         self._leg = -1
@@ -107,21 +112,39 @@ class PerturbationDriver:
         self._fired_in_leg = 0
         self._problem_for = ""
         self._obstacle = ""  # the obstacle standing now: RoboTest keeps one at a time
+        self._replica = Replica()
         self.applied: list[Perturbed] = []
+        self.released = 0
 
-    async def _problems(self) -> None:
-        async with self._bus.subscribe(self._bus.keys.key("analysis", "problems")) as inbox:
-            async for _, problem in received(inbox, Problem, log):
-                self._problem_for = problem.graph_id or "<first>"
+    async def _on_message(self, key: str, message: Message) -> None:
+        """Free timing: decide on every change. Lockstep: decide once per marker, on the model it names.
 
-    async def _plans(self) -> None:
-        """A plan answering the open problem closes it, whether or not it replaced the running one."""
-        async with self._bus.subscribe(self._bus.keys.key("plan", "plans")) as inbox:
-            async for _, plan in received(inbox, PlanMessage, log):
-                if plan.for_graph == self._problem_for:
-                    self._problem_for = ""
+        Zenoh keeps the order of one key's samples, not across keys: a marker may arrive before the last changes
+        of its tick, so it waits until the replica has the version it names (the next tick's changes cannot come
+        before the release).
+        """
+        if isinstance(message, ModelChange):
+            model = self._replica.apply(message)
+            if not self._lockstep:
+                await self._consider(model, adapting=self._problem_for == model.mission.graph_id)
+        elif isinstance(message, Problem):
+            self._problem_for = message.graph_id or "<first>"
+        elif isinstance(message, PlanMessage):
+            if message.for_graph == self._problem_for:  # answered, whether or not it replaced the running plan
+                self._problem_for = ""
+        elif isinstance(message, Tick) and key == "lockstep/consumed":
+            self._marker = message
+        marker = self._marker
+        if marker is not None and self._replica.model.version >= marker.version:
+            self._marker = None
+            if self._lockstep:
+                await self._consider(self._replica.model, adapting=marker.adapting)
+            release = Tick(sim_time=marker.sim_time, tick=marker.tick, round=marker.round)
+            await self._bus.publish(self._bus.keys.key("lockstep", "release"), release, COMPONENT)
+            self.released += 1
 
-    async def _on_change(self, model: Knowledge, change: ModelChange) -> None:
+    async def _consider(self, model: Knowledge, *, adapting: bool) -> None:
+        """Apply the next perturbation of the leg if it is due on ``model`` and no adaptation is under way."""
         mission = model.mission
         if not mission.targets or mission.outcome or not mission.graph_id:
             return
@@ -134,7 +157,7 @@ class PerturbationDriver:
             self._pending = [p for p in self._pending if p.leg >= self._leg]
             self._in_leg = sum(1 for p in self._pending if p.leg == self._leg)
         due = [p for p in self._pending if p.leg == self._leg]
-        if not due or self._problem_for == mission.graph_id:
+        if not due or adapting:
             return
         k, j = self._in_leg, self._fired_in_leg
         if left > self._leg_length * (k - j) / (k + 1):
@@ -195,11 +218,26 @@ class PerturbationDriver:
 
     async def run(self, ready: asyncio.Event | None = None) -> None:
         """Drive until cancelled."""
-        following = asyncio.Event()
-        async with asyncio.TaskGroup() as group:
-            group.create_task(self._problems())
-            group.create_task(self._plans())
-            group.create_task(follow_model(self._bus, COMPONENT, self._on_change, following))
-            await following.wait()
+        keys = self._bus.keys
+        async with self._bus.subscribe(*(keys.key(*k.split("/")) for k in _CONSUMES)) as inbox:
             if ready is not None:
                 ready.set()
+            async for sample in inbox:
+                key = keys.relative(sample.key)
+                cls = _CONSUMES.get(key)
+                if cls is None:
+                    continue
+                try:
+                    message = decode(cls, sample.payload, sample.key)
+                except InputError as exc:
+                    log.warning("message_rejected", key=sample.key, error=str(exc))
+                    continue
+                await self._on_message(key, message)
+
+
+_CONSUMES: dict[str, type[Message]] = {
+    "model/changes": ModelChange,
+    "analysis/problems": Problem,
+    "plan/plans": PlanMessage,
+    "lockstep/consumed": Tick,
+}

@@ -1,50 +1,41 @@
-"""ModelManager: the only writer of the Knowledge. Applies operations in arrival order and announces each change."""
+"""ModelManager: the only writer of the Knowledge. Applies each operation it is given and announces the change.
+
+Pure: the loop (``runtime/loop.py``) hands it the operations of ``gauge/ops``, ``analysis/ops`` and
+``tactic/ops`` in the loop's one order, so the version sequence is a function of the loop's inputs. Each change
+is stamped with the model's time (never behind the last), and carries the operation's own time beside it.
+"""
 
 from __future__ import annotations
 
-import asyncio
-
-import structlog
-
-from runtime.messages import Message, ModelChange, ModelOp, Snapshot
+from runtime.messages import ModelChange, ModelOp, Snapshot
 from runtime.model.knowledge import Knowledge, apply
-from runtime.ports import Bus, Sample
-from runtime.receive import received
 
 __all__ = ["COMPONENT", "ModelManager"]
 
 COMPONENT = "model_manager"
-log = structlog.get_logger(component=COMPONENT)
 
 
 class ModelManager:
-    """Consumes ``*/ops`` (gauges and tactics), publishes ``model/changes``, answers ``model/snapshot``."""
+    """Holds the model; ``apply`` one operation at a time; ``snapshot`` answers ``model/snapshot``."""
 
-    def __init__(self, bus: Bus) -> None:
-        self._bus = bus
+    name = COMPONENT
+
+    def __init__(self) -> None:
         self.model = Knowledge()
 
-    async def _snapshot(self, _request: Sample) -> Message:
-        return Snapshot(sim_time=self.model.sim_time, version=self.model.version, model=self.model.to_json())
+    def apply(self, key: str, request: ModelOp) -> ModelChange:
+        """Apply ``request`` (from ``key``, relative) and return the change to announce."""
+        self.model = apply(self.model, request.operation, request.sim_time)
+        return ModelChange(
+            sim_time=self.model.sim_time,
+            op_sim_time=request.sim_time,
+            version=self.model.version,
+            operation=request.operation,
+            from_key=key,
+            from_source=request.source,
+            from_seq=request.seq,
+        )
 
-    async def run(self, ready: asyncio.Event | None = None) -> None:
-        """Serve until cancelled."""
-        keys = self._bus.keys
-        async with (
-            self._bus.alive(COMPONENT),
-            self._bus.serve(keys.key("model", "snapshot"), self._snapshot),
-            self._bus.subscribe(keys.key("*", "ops")) as inbox,
-        ):
-            if ready is not None:
-                ready.set()
-            async for sample, request in received(inbox, ModelOp, log):
-                self.model = apply(self.model, request.operation, request.sim_time)
-                change = ModelChange(
-                    sim_time=request.sim_time,
-                    version=self.model.version,
-                    operation=request.operation,
-                    from_key=keys.relative(sample.key),
-                    from_source=request.source,
-                    from_seq=request.seq,
-                )
-                await self._bus.publish(keys.key("model", "changes"), change, COMPONENT)
+    def snapshot(self) -> Snapshot:
+        """The whole model now."""
+        return Snapshot(sim_time=self.model.sim_time, version=self.model.version, model=self.model.to_json())

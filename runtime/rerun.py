@@ -1,0 +1,115 @@
+"""``arcus rerun``: the whole closed loop again, with physics, from what a recording holds; then the two runs diffed.
+
+The spec, seed and settings come from the recording's metadata, the true power and speed models from its
+attachments, the learned front (and level d's measurements) from the mission start the loop recorded on
+``loop/inputs``; the perturbations follow from the spec. The run is repeated in lockstep under a new run id, and
+its decisions (the loop's and the harness's) are diffed against the recorded ones as ``arcus regress`` does; the
+robot's telemetry is compared within the stated tolerance.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from recordings.mcap_recorder import Recording, read_recording
+from recordings.regress import Difference, decisions, diff, messages_of
+from robot_sim import COMPONENT as ROBOT
+from runtime.app import RunSummary, run_mission
+from runtime.domain.envmap import EnvMap
+from runtime.domain.power import PolynomialModel
+from runtime.domain.spec import parse_spec
+from runtime.errors import InputError
+from runtime.harness.levels import Truth
+from runtime.loop import TELEMETRY
+from runtime.messages import LoopInput
+from runtime.settings import ArcusSettings
+
+__all__ = ["RerunResult", "rerun"]
+
+
+@dataclass
+class RerunResult:
+    """The new run, what was compared, and the first difference of decisions or of telemetry."""
+
+    summary: RunSummary
+    compared: dict[str, int]
+    difference: Difference | None
+
+    @property
+    def ok(self) -> bool:
+        """Whether the new run made every decision the recorded one made (and the robot did the same)."""
+        return self.difference is None
+
+    def to_json(self) -> dict[str, Any]:
+        """The result as JSON."""
+        d = self.difference
+        return {
+            "ok": self.ok,
+            "recording": self.summary.recording,
+            "outcome": self.summary.outcome,
+            "compared": self.compared,
+            "difference": None
+            if d is None
+            else {"key": d.key, "source": d.source, "seq": d.seq, "sim_time": d.sim_time, "fields": d.fields},
+        }
+
+    def render(self) -> str:
+        """The result for a person to read."""
+        lines = [f"rerun      {self.summary.recording} ({self.summary.outcome})"]
+        lines += [f"{count:>7}  {key}" for key, count in self.compared.items()]
+        lines.append(self.difference.render() if self.difference else "the rerun made every recorded decision")
+        return "\n".join(lines)
+
+
+def _inputs_of(recording: Recording, source: str) -> tuple[Any, Truth, int, list[Any], Any]:
+    meta = recording.metadata.get("arcus", {})
+    try:
+        spec = parse_spec(json.loads(meta["spec"]), f"{source}: metadata.spec")
+        seed = int(meta.get("seed", "0"))
+        truth = Truth(
+            PolynomialModel.from_json(json.loads(recording.attachments["power_model.json"]), "power_model.json"),
+            PolynomialModel.from_json(json.loads(recording.attachments["speed_model.json"]), "speed_model.json"),
+        )
+    except KeyError as exc:
+        raise InputError(source, str(exc.args[0]), "missing: not a complete arcus run recording") from None
+    starts = [m for k, m in messages_of(recording) if k == "loop/inputs" and isinstance(m, LoopInput) and m.start]
+    start = starts[0].start if starts else None
+    front = list(start.front) if start is not None else []
+    learning = start.learning if start is not None else None
+    return spec, truth, seed, front, learning
+
+
+async def rerun(
+    recording: Recording, env: EnvMap, settings: ArcusSettings, *, out_dir: str | Path | None, tolerance: float = 0.0
+) -> RerunResult:
+    """Run the recorded run again in lockstep and diff the new recording against ``recording``."""
+    meta = recording.metadata.get("arcus", {})
+    spec, truth, seed, front, learning = _inputs_of(recording, meta.get("run_id", "recording"))
+    lockstep = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
+    run_id = f"{meta.get('run_id', 'run')}-rerun-{uuid.uuid4().hex[:4]}"
+    summary = await run_mission(
+        spec, env, truth, lockstep, front=front, learning=learning, run_id=run_id, out_dir=out_dir, seed=seed
+    )
+    old = messages_of(recording)
+    new = messages_of(read_recording(summary.recording))
+    compared, difference = diff(decisions(old), decisions(new), tolerance)
+    telemetry_compared, telemetry_difference = diff(_telemetry(old), _telemetry(new), max(tolerance, 1e-9))
+    for key, count in telemetry_compared.items():
+        compared[key] = count
+    if difference is None or (telemetry_difference is not None and telemetry_difference.sim_time < difference.sim_time):
+        difference = telemetry_difference or difference
+    return RerunResult(summary, dict(sorted(compared.items())), difference)
+
+
+def _telemetry(messages: list[Any]) -> list[Any]:
+    from recordings.regress import Emitted
+
+    return [
+        Emitted(k, m.source, m.seq, m.sim_time, m.model_dump(mode="json"))
+        for k, m in messages
+        if k in TELEMETRY and m.source == ROBOT
+    ]
