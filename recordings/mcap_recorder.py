@@ -32,6 +32,7 @@ from runtime.ports import Sample
 __all__ = ["Attachment", "McapRecorder", "RecordedMessage", "Recording", "read_recording"]
 
 _FLUSH_EVERY_S = 1.0
+_MAX_SIM_S = 1e9  # a sim time beyond this (30 years) is no log time: the last one is kept
 _MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -46,11 +47,20 @@ class Attachment:
 
 def sim_time_ns(payload: bytes) -> int | None:
     """Return the ``sim_time`` of a JSON payload in ns, or None when it has none."""
+    start = payload.find(b'"sim_time":', 0, 64)  # our messages put it second: read it without parsing the whole
+    if start >= 0:
+        end = payload.find(b",", start)
+        try:
+            value: object = float(payload[start + 11 : end if end > 0 else None])
+        except ValueError:
+            value = None
+        if isinstance(value, float) and 0 <= value < _MAX_SIM_S:
+            return round(value * 1e9)
     try:
         value = json.loads(payload).get("sim_time")
     except (ValueError, AttributeError):
         return None
-    if isinstance(value, int | float) and value >= 0:
+    if isinstance(value, int | float) and 0 <= value < _MAX_SIM_S:
         return round(value * 1e9)
     return None
 

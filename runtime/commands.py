@@ -296,12 +296,12 @@ def _info(args: argparse.Namespace) -> int:
     except RecordingError as exc:
         raise InputError(args.recording, "", str(exc)) from None
     info = describe(recording)
+    status = 0 if recording.complete else EXIT_CUT_SHORT
     if args.json:
         print(json.dumps(info, indent=2))
-        return 0
+        return status
     print(
-        f"file       {args.recording}"
-        + ("" if recording.complete else "  (cut short: no summary; read up to the last complete chunk)")
+        f"file       {args.recording}" + ("" if recording.complete else f"  ({_cut_note(recording, args.recording)})")
     )
     print(f"messages   {info['messages']}   duration {info['duration_s']:.1f} sim s")
     for name, values in info["metadata"].items():
@@ -311,7 +311,7 @@ def _info(args: argparse.Namespace) -> int:
         print(f"attachment {name} ({size} bytes)")
     for topic, count in info["channels"].items():
         print(f"{count:>9}  {topic}")
-    return 0
+    return status
 
 
 #: Exit codes of regress and rerun: a decision differs; the recording was cut short (what it holds was compared).
@@ -429,4 +429,7 @@ def _replay(args: argparse.Namespace) -> int:
 
     sent = _main_task(main())
     print(f"replayed {sent or 0} messages under run {keys.run_id}")
+    if not recording.complete:
+        print(_cut_note(recording, args.recording), file=sys.stderr)
+        return EXIT_CUT_SHORT
     return 0

@@ -383,9 +383,14 @@ class TelemetryOrder:
 
 
 async def _consume(driver: _LiveDriver, inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]]) -> None:
+    """Take inputs one at a time. In lockstep, the robot's messages are held until the marker that ends their tick
+    comes: then the loop's queries reach the robot while it waits on that marker, and never race the harness's
+    release of the one before."""
     loop = driver.loop
     keys = driver.bus.keys
     order = TelemetryOrder()
+    lockstep = loop.settings.timing.mode == "lockstep"
+    batch: list[tuple[str, Message]] = []
     while True:
         kind, item, done = await inputs.get()
         try:
@@ -406,7 +411,12 @@ async def _consume(driver: _LiveDriver, inputs: asyncio.Queue[tuple[str, Any, as
             if message.source != ROBOT:
                 log.warning("input_rejected", key=sample.key, source=message.source, error="not the robot's")
                 continue
-            for in_order_key, in_order in order.push(key, message):
+            batch += order.push(key, message)
+            ends = [i for i, (_, m) in enumerate(batch) if isinstance(m, Tick)] if lockstep else [len(batch) - 1]
+            if not ends:
+                continue
+            ready, batch = batch[: ends[-1] + 1], batch[ends[-1] + 1 :]
+            for in_order_key, in_order in ready:
                 try:
                     await driver.execute(loop.feed(in_order_key, in_order))
                 except Exception as exc:  # one input's failure, never the daemon's

@@ -79,7 +79,9 @@ class TimingSettings(BaseModel):
         description="lockstep: the robot steps a tick only once the loop (and the harness) consumed the last; "
         "free: the robot steps as fast as it can while the loop decides (for --attach and perturbing by hand)",
     )
-    tick_s: float = Field(default=0.1, gt=0.0, le=5.0, description="lockstep: sim seconds the robot steps per tick")
+    tick_s: float = Field(
+        default=0.2, gt=0.0, le=5.0, description="lockstep: sim seconds the robot steps per tick (10 physics steps)"
+    )
     decision_sim_s: float = Field(
         default=0.0,
         ge=0.0,
