@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test check install clean
+.PHONY: demo test check install clean golden
 
 $(BIN)/arcus: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ check: install
 
 test: check
 	$(BIN)/pytest -q
+
+# Re-record tests/golden/*.mcap after an intended change of behaviour (README: "Golden recordings").
+golden: install
+	$(BIN)/python scripts/golden.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

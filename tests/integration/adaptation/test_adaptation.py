@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import asyncio
 import json
-import subprocess
+import os
+import signal
 import time
 from pathlib import Path
 
@@ -23,6 +24,22 @@ from runtime.settings import ArcusSettings
 pytestmark = pytest.mark.integration
 
 DATA = Path(__file__).parent / "data"
+
+
+def _children_running(module: str) -> list[int]:
+    """Pids of this test process's own children whose command line names ``module``."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            command = (entry / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == os.getpid() and module.encode() in command:
+            pids.append(int(entry.name))
+    return pids
 
 
 def _spec(name: str, level: str) -> MissionSpec:
@@ -65,7 +82,7 @@ class TestObstacle:
         topics = {t.rsplit("/", 2)[-2] + "/" + t.rsplit("/", 1)[-1] for t in recording.topics()}
         assert {"analysis/problems", "analysis/ops", "plan/plans", "tactic/outcome", "perturb/applied"} <= topics
         report = regress(recording, cp1.default_map(), ArcusSettings())
-        assert report.ok, report.differences  # analyzers, tracker and planner decide again exactly as recorded
+        assert report.ok, report.difference  # analyzers, tracker and planner decide again exactly as recorded
         assert report.compared["plan/plans"] == len(summary.adaptations)
 
     def test_level_b_does_not_adapt(self, tmp_path: Path) -> None:
@@ -114,7 +131,8 @@ class TestHealth:
                 run_mission(spec, cp1.default_map(), truth_of(spec), settings, run_id="killed", out_dir=tmp_path)
             )
             await asyncio.sleep(4.0)
-            await asyncio.to_thread(subprocess.run, ["pkill", "-9", "-f", "robot_sim --run killed"], check=False)
+            (pid,) = _children_running("robot_sim")  # ours alone: never pkill -f, which matches others' processes
+            os.kill(pid, signal.SIGKILL)
             return await run
 
         started = time.monotonic()
@@ -170,4 +188,4 @@ class TestOnlineLearning:
         assert {e["config"]: e["power_w"] for e in relearned[-1]} != offline, "re-learning left the front as it was"
         assert all(a["trigger"] in ("new-mission", "drift") for a in summary.adaptations)
         report = regress(recording, cp1.default_map(), ArcusSettings())
-        assert report.ok, report.differences
+        assert report.ok, report.difference
