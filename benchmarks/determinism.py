@@ -80,15 +80,24 @@ def determinism(names: list[str], repeats: int) -> None:
                 reached = sum(1 for t in runs[0].tasks if t["reached_at"] is not None)
                 applied = sum(1 for p in runs[0].perturbations if p["ok"])
                 rows.append(
-                    (path.stem, level, runs[0].outcome, f"{reached}/{len(runs[0].tasks)}", applied, len(streams[0]),
-                     identical, first)
+                    (
+                        path.stem,
+                        level,
+                        runs[0].outcome,
+                        f"{reached}/{len(runs[0].tasks)}",
+                        applied,
+                        len(streams[0]),
+                        identical,
+                        first,
+                    )
                 )
                 print(f"  {path.stem} {level}: {'identical' if identical else 'DIFFERENT ' + first}", flush=True)
     print()
     print("| spec | level | outcome | tasks | perturbations | decisions | repeats identical | first difference |")
     print("|---|---|---|---:|---:|---:|---|---|")
     for stem, level, outcome, tasks, applied, count, identical, first in rows:
-        print(f"| {stem} | {level} | {outcome} | {tasks} | {applied} | {count} | {'yes' if identical else 'no'} | {first} |")
+        same = "yes" if identical else "no"
+        print(f"| {stem} | {level} | {outcome} | {tasks} | {applied} | {count} | {same} | {first} |")
     share = 100.0 * sum(1 for r in rows if r[6]) / len(rows) if rows else 0.0
     print(f"\n{share:.0f} % of (spec, level) pairs identical over {repeats} repeats (target: 100 %)")
 
@@ -109,7 +118,8 @@ def speed(repeats: int) -> None:
     print(f"\n| timing | runs | sim/wall median | min | max |  (default mission, 350 sim s; lockstep tick {tick} s)")
     print("|---|---:|---:|---:|---:|")
     for mode, values in ratios.items():
-        print(f"| {mode} | {len(values)} | {statistics.median(values):.0f}x | {min(values):.0f}x | {max(values):.0f}x |")
+        middle = statistics.median(values)
+        print(f"| {mode} | {len(values)} | {middle:.0f}x | {min(values):.0f}x | {max(values):.0f}x |")
     print(f"\nlockstep median {statistics.median(ratios['lockstep']):.0f}x real time (target: >= 50x)")
 
 

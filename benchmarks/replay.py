@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from determinism import run_spec  # the script folder is on sys.path
+
 from recordings.mcap_recorder import read_recording
 from recordings.regress import regress
 from runtime.domain import cp1
@@ -51,7 +52,8 @@ def main() -> None:
     print("| run | sim s | messages | decisions compared | wall s | sim/wall | reproduced |")
     print("|---:|---:|---:|---:|---:|---:|---|")
     for k, (sim, messages, compared, wall, ok) in enumerate(rows, 1):
-        print(f"| {k} | {sim:.1f} | {messages} | {compared} | {wall:.2f} | {sim / wall:.0f}x | {'yes' if ok else 'no'} |")
+        same = "yes" if ok else "no"
+        print(f"| {k} | {sim:.1f} | {messages} | {compared} | {wall:.2f} | {sim / wall:.0f}x | {same} |")
     ratio = statistics.median(r[0] / r[3] for r in rows)
     print(f"\nmedian {ratio:.0f}x real time (target: >= 300x)")
 
