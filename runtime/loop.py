@@ -123,6 +123,7 @@ class Loop:
         self._models: dict[int, Knowledge] = {}  # model after each change not yet routed
         self._held: list[PlanMessage] = []  # plans waiting out the stated decision time
         self._problem_for = ""  # the plan the last problem was about, until a plan answers it
+        self._driving = False  # a graph runs on the robot, so sim time passes
 
     @property
     def components(self) -> list[str]:
@@ -141,6 +142,8 @@ class Loop:
         """One message of the robot's telemetry (``key`` relative, ``sim/...``), and all that follows from it."""
         self.consumed += 1
         self.sim_time = max(self.sim_time, message.sim_time)
+        if isinstance(message, IgEvent):
+            self._driving = message.status not in ("graph-done", "graph-failed", "graph-cancelled")
         yield from self._release_held()
         yield from self._run([(key, message)])
         if isinstance(message, Tick):  # everything before the marker is consumed, nothing is in flight
@@ -234,14 +237,19 @@ class Loop:
             if plan is not None:
                 yield from self._emit_all([Emit("plan/plans", plan, self.planner.name)], queue)
         elif key == "plan/plans" and isinstance(message, PlanMessage):
-            if message.sim_time + self.settings.timing.decision_sim_s > self.sim_time + 1e-9:
-                self._held.append(message)  # the stated planning time has not passed yet
+            if self._driving and message.sim_time + self._decision_s(message) > self.sim_time + 1e-9:
+                self._held.append(message)  # the stated planning time has not passed yet (the robot drives on)
             else:
                 yield from self._drive(self.executor.on_plan(message), queue)
 
+    def _decision_s(self, plan: PlanMessage) -> float:
+        """The stated sim time a plan takes to decide (timing settings): fixed, plus per expansion."""
+        timing = self.settings.timing
+        return timing.decision_sim_s + timing.decision_sim_s_per_expansion * plan.expansions
+
     def _release_held(self) -> Flow[None]:
-        delay = self.settings.timing.decision_sim_s
-        due = [p for p in self._held if p.sim_time + delay <= self.sim_time + 1e-9]
+        """Enact the held plans whose decision time has passed (all of them once the robot stands still)."""
+        due = [p for p in self._held if not self._driving or p.sim_time + self._decision_s(p) <= self.sim_time + 1e-9]
         if not due:
             return
         self._held = [p for p in self._held if p not in due]

@@ -696,6 +696,7 @@ class PlanMessage(Message):
     front: list[FrontEntry] = Field(default_factory=list, description="level d: the front re-learned for this plan")
     time_s: float | None = None
     energy_mwh: float | None = None
+    expansions: int = Field(default=0, ge=0, description="labels the planner's search expanded")
     planning_wall_s: float = Field(ge=0.0, description="a metric, never read by a decision")
     problem_sim_time: float
     problem_seen_wall_ns: int = 0

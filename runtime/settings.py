@@ -87,6 +87,9 @@ class TimingSettings(BaseModel):
         ge=0.0,
         description="sim seconds a plan takes to reach the executor (a stated model of planning time; 0: none)",
     )
+    decision_sim_s_per_expansion: float = Field(
+        default=0.0, ge=0.0, description="and sim seconds more per label the planner expanded (0: none)"
+    )
     release_on: Literal["release", "consumed"] = Field(
         default="release",
         description="lockstep: the marker the robot waits for: the harness's release, or the daemon's consumed "

@@ -58,6 +58,7 @@ class Replan:
     time_s: float | None = None
     energy_mwh: float | None = None
     front: tuple[FrontEntry, ...] = ()  # the re-learned front, after a drift
+    expansions: int = 0  # labels the search expanded (the planning cost, for a stated model of planning time)
 
 
 def relearn(learning: LearningState, observed: tuple[tuple[int, float], ...]) -> tuple[FrontEntry, ...]:
@@ -190,5 +191,13 @@ class Replanner:
         steps = plan_steps(self._env, instructions, origin, model.robot.config)
         status = "bounded" if plan.bounded else "ok"
         return Replan(
-            status, plan.fallback, tuple(instructions), tuple(steps), origin, plan.time_s, plan.energy_mwh, relearned
+            status,
+            plan.fallback,
+            tuple(instructions),
+            tuple(steps),
+            origin,
+            plan.time_s,
+            plan.energy_mwh,
+            relearned,
+            int(plan.stats.get("expansions", 0)),
         )

@@ -111,6 +111,7 @@ def decide(
         time_s=replan.time_s,
         energy_mwh=replan.energy_mwh,
         front=list(replan.front),
+        expansions=replan.expansions,
         planning_wall_s=0.0,
         problem_sim_time=problem.sim_time,
         problem_seen_wall_ns=problem.seen_wall_ns,

@@ -166,3 +166,24 @@ class TestRepeatedRuns:
             compared, difference = diff(streams[0], other)
             assert difference is None, difference.render()
             assert compared["plan/plans"] >= 2
+
+
+class TestStatedDecisionTime:
+    def test_a_stated_planning_time_delays_each_plan_by_that_much_sim_time(self, tmp_path: Path) -> None:
+        """timing.decision_sim_s = 3: the plan after the battery drop, made while the robot drives, is enacted 3 sim
+        s after its problem; the first (the robot standing, no sim time passing) at once; the run replays."""
+        raw = json.loads((GOLDEN / "specs" / "c_battery_charge.json").read_text())
+        spec = parse_spec(raw)
+        truth = truth_of(spec)
+        front, _ = learn_offline(truth, spec.discharge_budget, seed=0)
+        base = ArcusSettings()
+        settings = base.model_copy(update={"timing": base.timing.model_copy(update={"decision_sim_s": 3.0})})
+        summary = asyncio.run(
+            run_mission(spec, cp1.default_map(), truth, settings, front=front, run_id="slow", out_dir=tmp_path)
+        )
+        first, *later = summary.adaptations
+        assert first["reaction_sim_s"] == 0.0
+        assert later, summary.adaptations
+        assert all(a["reaction_sim_s"] >= 3.0 for a in later)
+        report = regress(read_recording(summary.recording), cp1.default_map(), settings)
+        assert report.ok, report.difference and report.difference.render()

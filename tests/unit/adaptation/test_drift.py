@@ -40,8 +40,14 @@ def _learning(configs: list[int]) -> LearningState:
 
 def _change(version: int, op: object) -> ModelChange:
     return ModelChange(
-        sim_time=float(version), version=version, operation=op, from_key="k", from_source="s", from_seq=1
-    )  # type: ignore[arg-type]
+        sim_time=float(version),
+        op_sim_time=float(version),
+        version=version,
+        operation=op,  # type: ignore[arg-type]
+        from_key="k",
+        from_source="s",
+        from_seq=1,
+    )
 
 
 def _model(front: list[FrontEntry], level: str = "d") -> Knowledge:
