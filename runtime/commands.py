@@ -46,6 +46,12 @@ def register(sub: Any) -> None:
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
     _network_args(p)
     p.add_argument("--map", help="map file (default: CP1's map)")
+    p.add_argument(
+        "--timing",
+        choices=["free", "lockstep"],
+        default="free",
+        help="free (default): decide as messages come; lockstep: with arcus sim --timing lockstep and a harness",
+    )
     p.set_defaults(handler=_daemon)
 
     p = sub.add_parser("sim", help="the robot process alone")
@@ -229,6 +235,7 @@ def _daemon(args: argparse.Namespace) -> int:
     from runtime.zenoh_bus import ZenohBus
 
     settings = _settings(args)
+    settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": args.timing})})
     configure_logging()
     env = _map(args.map)
     keys = _keys(args, settings, required=False)

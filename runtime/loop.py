@@ -142,6 +142,7 @@ class Loop:
         """One message of the robot's telemetry (``key`` relative, ``sim/...``), and all that follows from it."""
         self.consumed += 1
         self.sim_time = max(self.sim_time, message.sim_time)
+        self.executor.clock = self.sim_time
         if isinstance(message, IgEvent):
             self._driving = message.status not in ("graph-done", "graph-failed", "graph-cancelled")
         yield from self._release_held()

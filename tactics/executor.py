@@ -79,6 +79,11 @@ class MissionExecutor:
         self._graphs = itertools.count(1)
         self.running_graph = False
         self._adaptations: list[TacticOutcome] = []
+        self.clock = 0.0  # the loop's sim time: the newest robot message's, which the model may lag
+
+    def _now(self) -> float:
+        """When the executor acts: the loop's sim time (never behind the model's)."""
+        return max(self._replica.sim_time, self.clock)
 
     @staticmethod
     def _emit(sim_time: float, operation: Operation) -> Emit:
@@ -93,7 +98,7 @@ class MissionExecutor:
             spec.check_against(self._env, "mission/start")
         except InputError as exc:
             log.warning("mission_refused", error=str(exc))
-            return EffectReply(sim_time=self._replica.sim_time, ok=False, cause="bad-spec", message=str(exc))
+            return EffectReply(sim_time=self._now(), ok=False, cause="bad-spec", message=str(exc))
         if spec.level in ADAPTIVE_LEVELS and not request.front:
             return EffectReply(sim_time=0.0, ok=False, cause="bad-spec", message=f"level {spec.level} needs a front")
         path = route_path(self._env, spec.start, list(spec.targets))
@@ -160,7 +165,7 @@ class MissionExecutor:
         front: list[FrontEntry] | None = None,
     ) -> Flow[None]:
         """Replace the robot's graph: record the plan in the model, send it, report the tactic's outcome."""
-        t = self._replica.sim_time
+        t = self._now()
         yield self._emit(t, OpPlan(graph_id=graph_id, steps=steps, origin=origin, trigger=trigger, front=front or []))
         request = RunGraph(sim_time=t, graph_id=graph_id, graph=format_graph(instructions))
         outcome, why = yield from self._run_graph(request)
@@ -195,11 +200,11 @@ class MissionExecutor:
             log.info("plan_unchanged", graph=plan.graph_id, for_graph=plan.for_graph)
             if plan.front:
                 # The plan stays, but what was re-learned is knowledge: later checks use the new front.
-                yield self._emit(self._replica.sim_time, OpFront(trigger=plan.trigger, front=plan.front))
+                yield self._emit(self._now(), OpFront(trigger=plan.trigger, front=plan.front))
             return
         if plan.status == "infeasible":
             yield self._emit(
-                self._replica.sim_time, OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}")
+                self._now(), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}")
             )
             return
         try:
@@ -282,7 +287,7 @@ class MissionExecutor:
 
     def cancel_robot(self) -> Flow[None]:
         """Stop the robot's graph (whatever the answer: the graph is no longer ours)."""
-        yield Query("effect/cancel", Cancel(sim_time=self._replica.sim_time), 2.0)
+        yield Query("effect/cancel", Cancel(sim_time=self._now()), 2.0)
         self.running_graph = False
 
     def _tasks(self) -> list[TaskResult]:
@@ -299,4 +304,4 @@ class MissionExecutor:
             self.running_graph = False
             reason = "the robot process went away (its liveliness token was dropped)"
             log.warning("robot_lost", reason=reason)
-            yield self._emit(self._replica.sim_time, OpOutcome(outcome="other-outcome", reason=reason))
+            yield self._emit(self._now(), OpOutcome(outcome="other-outcome", reason=reason))

@@ -144,7 +144,7 @@ class TestRepeatedRuns:
         raw["test_configuration"]["power-model"] = str(GOLDEN / "specs" / "interaction_model.json")
         spec = parse_spec(raw)
         truth = truth_of(spec)
-        front, learning = learn_offline(truth, spec.discharge_budget, seed=3)
+        front, learning = learn_offline(truth, spec.discharge_budget, seed=0)
         streams = []
         for k in range(3):
             summary = asyncio.run(
@@ -157,7 +157,7 @@ class TestRepeatedRuns:
                     learning=learning,
                     run_id=f"repeat{k}",
                     out_dir=tmp_path,
-                    seed=3,
+                    seed=0,
                 )
             )
             streams.append(decisions(messages_of(read_recording(summary.recording))))
@@ -165,7 +165,7 @@ class TestRepeatedRuns:
         for other in streams[1:]:
             compared, difference = diff(streams[0], other)
             assert difference is None, difference.render()
-            assert compared["plan/plans"] >= 2
+            assert compared["plan/plans"] >= 2  # the first plan and a re-learned one
 
 
 class TestStatedDecisionTime:
