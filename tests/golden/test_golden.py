@@ -52,6 +52,18 @@ def test_golden_recording_regresses_with_no_difference(path: Path) -> None:
     )
 
 
+@pytest.mark.parametrize("path", RECORDINGS, ids=[p.stem for p in RECORDINGS])
+def test_every_channel_keeps_its_log_times_in_order_per_publisher(path: Path) -> None:
+    """Per key and publisher, in seq order, sim times never go back (model changes carry the model's time)."""
+    from recordings.regress import messages_of
+
+    last: dict[tuple[str, str], float] = {}
+    for key, message in sorted(messages_of(read_recording(path)), key=lambda km: (km[1].source, km[1].seq)):
+        where = (key, message.source)
+        assert message.sim_time >= last.get(where, 0.0), where
+        last[where] = message.sim_time
+
+
 def test_a_changed_energy_margin_fails_the_battery_golden_with_a_readable_diff() -> None:
     """With the energy predictor's margin raised, the battery drop golden no longer replays: the diff names the
     first decision that changed, its fields, and the inputs before it."""
