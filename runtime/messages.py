@@ -26,6 +26,7 @@ __all__ = [
     "EffectExchange",
     "EffectReply",
     "FrontEntry",
+    "GraphInstruction",
     "Heartbeat",
     "IgEvent",
     "IgReport",
@@ -514,6 +515,15 @@ class FrontEntry(BaseModel):
     speed: float = Field(gt=0.0, allow_inf_nan=False)
 
 
+class GraphInstruction(BaseModel):
+    """One instruction of a plan's graph, typed: ``MoveAbsH`` (x, y, speed, theta), ``SetConfig`` (id) or
+    ``Charge`` (until mWh). CP1's text form is written from these at the robot's edge."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    op: Literal["MoveAbsH", "SetConfig", "Charge"]
+    args: list[float]
+
+
 class PlanStep(BaseModel):
     """What one instruction of a graph does: drive to ``to``, switch to ``config``, or charge (at ``to``)."""
 
@@ -690,7 +700,10 @@ class PlanMessage(Message):
         description="unchanged: the new plan is the one running; nothing is sent to the robot"
     )
     reason: str = ""
-    graph: str = ""
+    instructions: list[GraphInstruction] = Field(
+        default_factory=list, description="the graph to run, typed (the executor sends these)"
+    )
+    graph: str = Field(default="", description="the same graph in CP1's text form, for people to read")
     steps: list[PlanStep] = Field(default_factory=list)
     origin: str = ""
     front: list[FrontEntry] = Field(default_factory=list, description="level d: the front re-learned for this plan")

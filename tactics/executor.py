@@ -48,7 +48,7 @@ from runtime.messages import (
     TaskResult,
 )
 from runtime.model.knowledge import Knowledge
-from runtime.planning.instructions import Instruction, format_graph, parse_graph
+from runtime.planning.instructions import Instruction, format_graph
 from runtime.planning.reactive import nearest_station
 from runtime.settings import MissionSettings, PlannerSettings
 from tactics.base import Outcome
@@ -207,8 +207,9 @@ class MissionExecutor:
                 self._now(), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}")
             )
             return
+        instructions = [Instruction(i.op, tuple(i.args)) for i in plan.instructions]
         try:
-            instructions = parse_graph(plan.graph, f"plan {plan.graph_id}")
+            format_graph(instructions)  # the text the robot will get: refuse a plan it could not be written as
         except InputError as exc:
             log.warning("plan_refused", graph=plan.graph_id, error=str(exc))
             return

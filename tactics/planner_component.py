@@ -16,7 +16,7 @@ from collections.abc import Callable
 import structlog
 
 from runtime.flow import Flow, Offload
-from runtime.messages import PlanMessage, Problem
+from runtime.messages import GraphInstruction, PlanMessage, Problem
 from runtime.model.knowledge import Knowledge
 from runtime.model.progress import progress
 from runtime.planning.instructions import format_graph
@@ -98,6 +98,7 @@ def decide(
         status = "unchanged"  # replanning found the plan that is running: let it run
     else:
         answered.add(current)  # this plan is replaced (or the mission ends): later problems about it are merged
+    sent = list(replan.instructions) if status != "unchanged" else []
     return PlanMessage(
         sim_time=problem.sim_time,
         trigger=problem.kind,
@@ -105,7 +106,8 @@ def decide(
         graph_id=next_id(),
         status=status,  # type: ignore[arg-type]
         reason=replan.reason or problem.detail,
-        graph=format_graph(replan.instructions) if replan.instructions and status != "unchanged" else "",
+        instructions=[GraphInstruction(op=i.op, args=list(i.args)) for i in sent],  # type: ignore[arg-type]
+        graph=format_graph(sent) if sent else "",
         steps=list(replan.steps),
         origin=replan.origin,
         time_s=replan.time_s,
