@@ -125,13 +125,15 @@ def speed(repeats: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=3, help="runs per (spec, level); 0 skips part 1")
     parser.add_argument("--specs", nargs="*", default=[], help="spec names in benchmarks/specs (default: all)")
-    parser.add_argument("--speed-repeats", type=int, default=3)
+    parser.add_argument("--speed-repeats", type=int, default=3, help="default missions per timing; 0 skips part 2")
     args = parser.parse_args()
     configure_logging(quiet=True)
-    determinism(args.specs, args.repeats)
-    speed(args.speed_repeats)
+    if args.repeats > 0:
+        determinism(args.specs, args.repeats)
+    if args.speed_repeats > 0:
+        speed(args.speed_repeats)
 
 
 if __name__ == "__main__":

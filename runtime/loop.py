@@ -153,7 +153,8 @@ class Loop:
                 tick=message.tick,
                 round=message.round,
                 version=self.model.version,
-                adapting=bool(self._problem_for) and self._problem_for == self.model.mission.graph_id,
+                adapting=bool(self._held)  # a plan made and not yet enacted (a stated planning time)
+                or (bool(self._problem_for) and self._problem_for == self.model.mission.graph_id),
             )
             yield self._publish("lockstep/consumed", marker, DAEMON)
 
