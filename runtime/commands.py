@@ -388,6 +388,8 @@ def _rerun(args: argparse.Namespace) -> int:
     recording, env, settings = _open_run(args.recording)
     if not recording.complete:
         print(_cut_note(recording, args.recording), file=sys.stderr)
+    if recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
+        print(f"{args.recording} was recorded in free timing: a lockstep rerun may decide otherwise", file=sys.stderr)
     configure_logging(quiet=True)
     result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
     if result is None:
