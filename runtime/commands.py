@@ -65,7 +65,8 @@ def register(sub: Any) -> None:
         "--timing",
         choices=["free", "lockstep"],
         default="free",
-        help="free (default): step freely, for perturbing by hand; lockstep: wait at each tick for the daemon",
+        help="free (default): step freely, for perturbing by hand; lockstep: wait at each tick for the daemon "
+        "(arcus daemon --timing lockstep)",
     )
     p.set_defaults(handler=_sim)
 
@@ -279,7 +280,9 @@ def _sim(args: argparse.Namespace) -> int:
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
-            timing = settings.timing if args.settings_json or args.timing == "lockstep" else None
+            timing = settings.timing if args.settings_json else None
+            if not args.settings_json and args.timing == "lockstep":  # by hand: no harness gates, the daemon does
+                timing = settings.timing.model_copy(update={"mode": "lockstep", "release_on": "consumed"})
             robot = asyncio.create_task(serve_robot(bus, env, settings.sim, timing=timing))
             if args.parent_pid:
                 watch = asyncio.create_task(orphaned(args.parent_pid))
