@@ -2,6 +2,12 @@
 
 Defaults are safe: peer mode, listening and connecting on 127.0.0.1 only, multicast scouting off. Zenoh's callbacks
 run on zenoh's threads; here they only copy the sample and hand it to the event loop through an :class:`Inbox`.
+
+With a run's credentials (``runtime/security.py``) the sessions of a run form a star: the *hub*
+(:func:`hub_settings`) is a Zenoh router that listens, authenticates every session that connects (user/password,
+one user per identity) and enforces the run's grants on everything it receives (Zenoh access control, default
+deny); the *members* (:func:`member_settings`) are Zenoh clients that connect to the hub only. A session without
+the right password cannot open; a member cannot publish, serve or ask what its identity does not own.
 """
 
 from __future__ import annotations
@@ -9,7 +15,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import socket
+import tempfile
 import time
 from collections.abc import AsyncIterator, Sequence
 from dataclasses import dataclass, field
@@ -21,8 +29,9 @@ from runtime.errors import BusError, InputError
 from runtime.inbox import Inbox
 from runtime.messages import Keys, Message
 from runtime.ports import LivelinessChange, QueryHandler, Sample
+from runtime.security import IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for
 
-__all__ = ["ZenohBus", "ZenohSettings", "free_endpoint"]
+__all__ = ["ZenohBus", "ZenohSettings", "access_control", "free_endpoint", "hub_settings", "member_settings"]
 
 _CLOSE_TIMEOUT_S = 5.0
 
@@ -36,18 +45,40 @@ def free_endpoint() -> str:
 
 @dataclass(frozen=True)
 class ZenohSettings:
-    """How a session joins the network. Endpoints must be on loopback unless ``allow_remote``."""
+    """How a session joins the network. Endpoints must be on loopback unless ``allow_remote``.
+
+    Without ``credentials`` the session is an open peer (tests, replays, benchmarks). With them it is the run's hub
+    (``identity`` ``"hub"``: a router holding every password) or a member (``identity`` one of
+    ``runtime.security.IDENTITIES``: a client holding its own). Build these with :func:`hub_settings` and
+    :func:`member_settings`.
+    """
 
     listen: Sequence[str] = ()
     connect: Sequence[str] = ()
     allow_remote: bool = False
+    credentials: RunCredentials | None = None
+    identity: str = ""
 
     def check(self) -> None:
-        """Refuse non-loopback endpoints unless asked for.
+        """Refuse non-loopback endpoints unless asked for, and a secured session that cannot work.
 
         Raises:
-            InputError: naming the endpoint.
+            InputError: naming the endpoint or the field.
         """
+        if self.credentials is not None:
+            if self.identity == "hub":
+                if not self.listen or self.connect:
+                    raise InputError("zenoh", "listen", "the hub of a run listens and connects to nobody")
+            elif self.identity in IDENTITIES:
+                self.credentials.password(self.identity)
+                if self.listen or not self.connect:
+                    raise InputError("zenoh", "connect", "a member of a run connects to its hub and listens on nothing")
+            else:
+                raise InputError("zenoh", "identity", f"{self.identity!r} is not hub or one of {', '.join(IDENTITIES)}")
+            if self.allow_remote:
+                raise InputError(
+                    "zenoh", "allow_remote", "a run's credentials beyond loopback need mutual TLS, not set up yet"
+                )
         if self.allow_remote:
             return
         for kind, endpoints in (("listen", self.listen), ("connect", self.connect)):
@@ -55,6 +86,92 @@ class ZenohSettings:
                 host = endpoint.split("/", 1)[-1].rsplit(":", 1)[0]
                 if host not in ("127.0.0.1", "localhost", "[::1]"):
                     raise InputError("zenoh", kind, f"{endpoint!r} is not on loopback (set allow_remote)")
+
+
+def hub_settings(credentials: RunCredentials, listen: Sequence[str]) -> ZenohSettings:
+    """Return the settings of a run's hub: listens on ``listen``, admits the run's identities, enforces the grants."""
+    return ZenohSettings(listen=tuple(listen), credentials=credentials, identity="hub")
+
+
+def member_settings(credentials: RunCredentials, identity: str, connect: Sequence[str]) -> ZenohSettings:
+    """Return the settings of a session of the run that joins the hub at ``connect`` as ``identity``.
+
+    Only ``identity``'s password is kept, so these settings can be handed down without the others.
+    """
+    return ZenohSettings(connect=tuple(connect), credentials=credentials.only(identity), identity=identity)
+
+
+_MESSAGES = {
+    "publish": ["put", "delete"],
+    "serve": ["declare_queryable", "reply"],
+    "query": ["query"],
+    "token": ["liveliness_token"],
+}
+_ALL_MESSAGES = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "declare_queryable",
+    "query",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+]
+
+
+def access_control(credentials: RunCredentials) -> dict[str, Any]:
+    """Return the hub's Zenoh ``access_control`` config for the run: default deny, each identity its grants.
+
+    Every identity may subscribe (samples and liveliness) under the run's root; what the hub sends is not filtered
+    (it goes only to sessions that authenticated). Rules apply to what the hub *receives* from each member.
+    """
+    keys = credentials.keys
+    rules: list[dict[str, Any]] = [
+        {"id": "egress", "permission": "allow", "flows": ["egress"], "messages": _ALL_MESSAGES, "key_exprs": ["**"]},
+        {
+            "id": "read",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+            "key_exprs": [keys.all()],
+        },
+    ]
+    policies: dict[str, list[str]] = {i: ["egress", "read"] for i in IDENTITIES}
+    for n, grant in enumerate(grants_for(keys)):
+        rule_id = f"{grant.identity}-{grant.action}-{n}"
+        rules.append(
+            {
+                "id": rule_id,
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": _MESSAGES[grant.action],
+                "key_exprs": list(grant.keys),
+            }
+        )
+        policies[grant.identity].append(rule_id)
+    prefix = f"{keys.root}/{keys.robot}/"
+    for relative, owner in RESERVED_TOKENS.items():
+        rule_id = f"reserved-{relative}"
+        rules.append(
+            {
+                "id": rule_id,
+                "permission": "deny",
+                "flows": ["ingress"],
+                "messages": ["liveliness_token"],
+                "key_exprs": [prefix + relative],
+            }
+        )
+        for identity in IDENTITIES:
+            if identity != owner:
+                policies[identity].append(rule_id)
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": [{"id": i, "usernames": [i]} for i in IDENTITIES],
+        "policies": [{"rules": r, "subjects": [i]} for i, r in policies.items()],
+    }
 
 
 @dataclass
@@ -93,18 +210,36 @@ class ZenohBus:
         if self._closed or self._session is not None:
             raise BusError("a ZenohBus cannot be reopened")
         self._loop = asyncio.get_running_loop()
+        settings = self._settings
         config = zenoh.Config()
-        config.insert_json5("mode", '"peer"')
         config.insert_json5("scouting/multicast/enabled", "false")
-        # A peer that only connects still listens on a free loopback port, so that gossip can link peers that
-        # met through a third one directly (peers do not route for each other).
-        listen = list(self._settings.listen) or ["tcp/127.0.0.1:0"]
-        config.insert_json5("listen/endpoints", json.dumps(listen))
-        config.insert_json5("connect/endpoints", json.dumps(list(self._settings.connect)))
-        try:
-            self._session = await asyncio.to_thread(zenoh.open, config)
-        except zenoh.ZError as exc:
-            raise BusError(f"cannot open a zenoh session: {exc}") from exc
+        config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
+        with tempfile.TemporaryDirectory(prefix="arcus-") as private:  # mode 0700: the hub's dictionary
+            if settings.credentials is None:
+                config.insert_json5("mode", '"peer"')
+                # A peer that only connects still listens on a free loopback port, so that gossip can link peers
+                # that met through a third one directly (peers do not route for each other).
+                config.insert_json5("listen/endpoints", json.dumps(list(settings.listen) or ["tcp/127.0.0.1:0"]))
+            elif settings.identity == "hub":
+                config.insert_json5("mode", '"router"')
+                config.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
+                config.insert_json5("scouting/gossip/enabled", "false")
+                dictionary = os.path.join(private, "users")
+                fd = os.open(dictionary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+                with os.fdopen(fd, "w") as f:
+                    f.writelines(f"{i}:{p}\n" for i, p in settings.credentials.passwords.items())
+                config.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": dictionary}))
+                config.insert_json5("access_control", json.dumps(access_control(settings.credentials)))
+            else:
+                config.insert_json5("mode", '"client"')
+                config.insert_json5("listen/endpoints", "[]")
+                auth = {"user": settings.identity, "password": settings.credentials.password(settings.identity)}
+                config.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+            try:
+                self._session = await asyncio.to_thread(zenoh.open, config)
+            except zenoh.ZError as exc:
+                # Zenoh's message names endpoints, never the password; a refused member reads "Unable to connect".
+                raise BusError(f"cannot open a zenoh session: {exc}") from None
         return self
 
     async def __aexit__(self, *exc: object) -> None:

@@ -1,0 +1,152 @@
+"""A run's bus closed to outsiders: real Zenoh sessions on 127.0.0.1, a hub with the run's credentials, members."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+from collections.abc import AsyncIterator
+
+import pytest
+
+from runtime.errors import BusError, InputError
+from runtime.messages import EffectReply, IgEvent, Keys, Perturbed, RunGraph, SetBattery, decode
+from runtime.ports import Sample
+from runtime.security import RunCredentials
+from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings, member_settings
+
+pytestmark = pytest.mark.integration
+
+
+def _ig(text: str) -> IgEvent:
+    return IgEvent(sim_time=1.0, graph_id="g", index=0, status="succeeded", reason=text, x=0.0, y=0.0, charge_mwh=1.0)
+
+
+def _applied(text: str) -> Perturbed:
+    return Perturbed(sim_time=1.0, label=text, kind="battery", ratio=0.0, leg=0, ok=True)
+
+
+_GRAPH = RunGraph(sim_time=0, graph_id="g", graph="{}")
+
+
+async def _answer(_sample: Sample) -> EffectReply:
+    return EffectReply(sim_time=1.0, ok=True, message="obeyed")
+
+
+@contextlib.asynccontextmanager
+async def _run(name: str) -> AsyncIterator[tuple[Keys, RunCredentials, str, ZenohBus, ZenohBus]]:
+    """A hub, and a robot member answering effect/run_graph and perturb/set_battery."""
+    keys = Keys(name)
+    credentials = RunCredentials.new(keys)
+    endpoint = free_endpoint()
+    async with (
+        ZenohBus(keys, hub_settings(credentials, [endpoint])) as hub,
+        ZenohBus(keys, member_settings(credentials, "robot", [endpoint])) as robot,
+        robot.serve(keys.key("effect", "run_graph"), _answer),
+        robot.serve(keys.key("perturb", "set_battery"), _answer),
+    ):
+        yield keys, credentials, endpoint, hub, robot
+
+
+async def _until(inbox: object, wanted: str) -> list[str]:
+    """Collect the ``reason``/``label`` of samples until ``wanted`` arrives (a barrier on one member's link)."""
+    seen: list[str] = []
+    async with asyncio.timeout(10):
+        async for sample in inbox:  # type: ignore[attr-defined]
+            text = sample.payload.decode()
+            seen.append(next(w for w in ("forged", "robot-ig", "perturber-applied", "outsider") if w in text))
+            if wanted in text:
+                return seen
+    return seen
+
+
+class TestRunCredentials:
+    def test_credentials_file_is_private_and_round_trips(self, tmp_path: object) -> None:
+        """Written 0600, read back equal; repr shows no password; a file others can read is refused."""
+        from pathlib import Path
+
+        credentials = RunCredentials.new(Keys("sec"))
+        path = credentials.only("robot").write(Path(str(tmp_path)) / "c.json")
+        assert path.stat().st_mode & 0o777 == 0o600
+        back = RunCredentials.read(path)
+        assert back.password("robot") == credentials.password("robot")
+        assert credentials.password("robot") not in repr(credentials)
+        with pytest.raises(InputError, match="daemon"):
+            back.password("daemon")
+        path.chmod(0o644)
+        with pytest.raises(InputError, match="readable by others"):
+            RunCredentials.read(path)
+
+    def test_secured_settings_refuse_what_cannot_work(self) -> None:
+        """Credentials beyond loopback (no TLS yet), a member that listens and an unknown identity are refused."""
+        credentials = RunCredentials.new(Keys("sec"))
+        remote = ZenohSettings(connect=["tcp/10.0.0.1:7447"], allow_remote=True, credentials=credentials)
+        with pytest.raises(InputError, match="allow_remote"):
+            dataclasses.replace(remote, identity="robot").check()
+        with pytest.raises(InputError, match="listens on nothing"):
+            ZenohSettings(listen=["tcp/127.0.0.1:7447"], credentials=credentials, identity="robot").check()
+        with pytest.raises(InputError, match="identity"):
+            ZenohSettings(connect=["tcp/127.0.0.1:7447"], credentials=credentials, identity="root").check()
+
+
+class TestAccessControl:
+    async def test_a_session_without_the_credential_reaches_nothing(self) -> None:
+        """An open peer on the hub's port neither reaches the subscribers nor the robot's queryables."""
+        async with (
+            _run("sec-outsider") as (keys, _, endpoint, hub, robot),
+            hub.subscribe(keys.key("sim", "*")) as inbox,
+        ):
+            async with ZenohBus(keys, ZenohSettings(connect=[endpoint])) as outsider:
+                await outsider.publish(keys.key("sim", "ig"), _ig("outsider"), "mallory")
+                with pytest.raises(BusError, match="no answer"):
+                    await outsider.query(keys.key("effect", "run_graph"), _GRAPH, 1.0)
+                with pytest.raises(BusError, match="no answer"):
+                    await outsider.query(keys.key("perturb", "set_battery"), SetBattery(sim_time=0, charge_mwh=0), 1.0)
+            await robot.publish(keys.key("sim", "ig"), _ig("robot-ig"), "robot_sim")
+            assert await _until(inbox, "robot-ig") == ["robot-ig"]
+
+    async def test_a_wrong_password_cannot_open_a_session(self) -> None:
+        """A member whose password is not the run's is refused at open, with an error that holds no password."""
+        async with _run("sec-wrong") as (keys, _, endpoint, _hub, _robot):
+            stolen = RunCredentials("sec-wrong", "bot", {"daemon": "0" * 64})
+            with pytest.raises(BusError) as refused:
+                async with ZenohBus(keys, member_settings(stolen, "daemon", [endpoint])):
+                    pass
+            assert "0" * 64 not in str(refused.value)
+
+    async def test_each_identity_may_only_use_the_keys_it_owns(self) -> None:
+        """The perturber's forged sim/ig is dropped and effect/* is closed to it; its own keys work; the daemon may
+        drive the robot."""
+        async with (
+            _run("sec-grants") as (keys, credentials, endpoint, hub, _robot),
+            hub.subscribe(keys.all()) as inbox,
+            ZenohBus(keys, member_settings(credentials, "perturber", [endpoint])) as perturber,
+            ZenohBus(keys, member_settings(credentials, "daemon", [endpoint])) as daemon,
+        ):
+            await perturber.publish(keys.key("sim", "ig"), _ig("forged"), "perturber")
+            await perturber.publish(keys.key("gauge", "ops"), _ig("forged"), "perturber")
+            await perturber.publish(keys.key("perturb", "applied"), _applied("perturber-applied"), "perturber")
+            assert await _until(inbox, "perturber-applied") == ["perturber-applied"]
+            with pytest.raises(BusError, match="no answer"):
+                await perturber.query(keys.key("effect", "run_graph"), _GRAPH, 1.0)
+            reply = await perturber.query(keys.key("perturb", "set_battery"), SetBattery(sim_time=0, charge_mwh=9))
+            assert decode(EffectReply, reply.payload).ok
+            reply = await daemon.query(keys.key("effect", "run_graph"), _GRAPH, 5.0)
+            assert decode(EffectReply, reply.payload).message == "obeyed"
+
+    async def test_only_the_robot_holds_the_robots_liveliness_token(self) -> None:
+        """A daemon declaring alive/robot_sim is not seen as the robot; its own component's token is."""
+        async with (
+            _run("sec-alive") as (keys, credentials, endpoint, hub, _robot),
+            hub.watch_alive(keys.alive("*")) as changes,
+            ZenohBus(keys, member_settings(credentials, "daemon", [endpoint])) as daemon,
+            daemon.alive("robot_sim"),
+            daemon.alive("executor"),
+        ):
+            seen = []
+            async with asyncio.timeout(10):
+                async for change in changes:
+                    seen.append(change.key.rsplit("/", 1)[-1])
+                    if "executor" in seen:
+                        break
+            assert "robot_sim" not in seen
