@@ -15,6 +15,7 @@ import platform
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -35,8 +36,9 @@ from runtime.harness.driver import PerturbationDriver, schedule_of
 from runtime.harness.levels import Truth
 from runtime.loop import run_loop
 from runtime.messages import EffectReply, FrontEntry, Keys, LearningState, MissionDone, MissionStart, Reset, decode
+from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings, member_settings
 
 __all__ = ["RunSummary", "new_run_id", "run_mission"]
 
@@ -134,8 +136,13 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def robot_command(settings: ArcusSettings, run_id: str, endpoint: str, env: EnvMap) -> list[str]:
-    """Return the command line that starts the robot process for this run, in this run's world."""
+def robot_command(
+    settings: ArcusSettings, run_id: str, endpoint: str, env: EnvMap, credentials: Path | None = None
+) -> list[str]:
+    """Return the command line that starts the robot process for this run, in this run's world.
+
+    ``credentials`` is the path of the robot's own credentials file (never the password itself: argv is public).
+    """
     return [
         sys.executable,
         "-m",
@@ -152,6 +159,7 @@ def robot_command(settings: ArcusSettings, run_id: str, endpoint: str, env: EnvM
         str(os.getpid()),
         "--map-json",
         json.dumps(env.to_json()),
+        *(["--credentials", str(credentials)] if credentials is not None else []),
     ]
 
 
@@ -277,11 +285,13 @@ async def run_mission(
     recorder = _recorder(path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed)
     schedule = schedule_of(spec) if spec.level != "a" else []
     endpoint = free_endpoint()
+    credentials = RunCredentials.new(keys)  # the run's bus admits only the sessions this run starts
     process: asyncio.subprocess.Process | None = None
     loop_task: asyncio.Task[None] | None = None
     with recorder:
         async with contextlib.AsyncExitStack() as stack:
-            harness = await stack.enter_async_context(ZenohBus(keys, attach or ZenohSettings(listen=[endpoint])))
+            hub = attach or hub_settings(credentials, [endpoint])
+            harness = await stack.enter_async_context(ZenohBus(keys, hub))
             recording_ready = asyncio.Event()
             record_task = asyncio.create_task(record_run(harness, recorder, recording_ready))
             await recording_ready.wait()
@@ -291,12 +301,15 @@ async def run_mission(
             await driver_ready.wait()
             try:
                 if attach is None:
-                    daemon = await stack.enter_async_context(ZenohBus(keys, ZenohSettings(connect=[endpoint])))
+                    daemon_net = member_settings(credentials, "daemon", [endpoint])
+                    daemon = await stack.enter_async_context(ZenohBus(keys, daemon_net))
+                    private = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="arcus-")))  # 0700
+                    robot_credentials = credentials.only("robot").write(private / "robot.credentials")
                     loop_ready = asyncio.Event()
                     loop_task = asyncio.create_task(run_loop(daemon, env, settings, loop_ready))
                     robot_log = stack.enter_context(path.with_suffix(".robot.log").open("wb"))
                     process = await asyncio.create_subprocess_exec(
-                        *robot_command(settings, run_id, endpoint, env),
+                        *robot_command(settings, run_id, endpoint, env, robot_credentials),
                         stdin=subprocess.DEVNULL,
                         stdout=robot_log,
                         stderr=robot_log,

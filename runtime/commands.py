@@ -45,11 +45,19 @@ def register(sub: Any) -> None:
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
     _network_args(p)
+    p.add_argument(
+        "--credentials",
+        metavar="FILE",
+        help="make the run's credentials, write them to FILE (mode 0600) and admit only sessions holding them",
+    )
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.set_defaults(handler=_daemon)
 
     p = sub.add_parser("sim", help="the robot process alone")
     _network_args(p)
+    p.add_argument(
+        "--credentials", metavar="FILE", help="join a secured run with its credentials (default $ARCUS_CREDENTIALS)"
+    )
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--settings-json", help=argparse.SUPPRESS)
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
@@ -88,6 +96,13 @@ def _network_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
 
 
+def _credentials_path(args: argparse.Namespace) -> str | None:
+    """The credentials file named by ``--credentials`` or ``$ARCUS_CREDENTIALS``, if any."""
+    from runtime.security import CREDENTIALS_ENV
+
+    return getattr(args, "credentials", None) or os.environ.get(CREDENTIALS_ENV) or None
+
+
 def _settings(args: argparse.Namespace) -> Any:
     from runtime.settings import ArcusSettings, load_settings
 
@@ -110,14 +125,21 @@ def _map(path: str | None) -> Any:
     return load_map(Path(path)) if path else cp1.default_map()
 
 
-def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool) -> Any:
-    from runtime.zenoh_bus import ZenohSettings
+def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "") -> Any:
+    """The session's settings; with a credentials file, the run's hub (``identity`` "hub") or a member."""
+    from runtime.security import RunCredentials
+    from runtime.zenoh_bus import ZenohSettings, hub_settings, member_settings
 
     listen = args.listen if args.listen is not None else ([] if client else settings.zenoh.listen)
     connect = (
         args.connect if args.connect is not None else (settings.zenoh.listen if client else settings.zenoh.connect)
     )
-    return ZenohSettings(listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote)
+    path = args.credentials if identity == "hub" else _credentials_path(args)  # the hub only from its own flag
+    if path is None or not identity:
+        return ZenohSettings(listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote)
+    if identity == "hub":
+        return hub_settings(RunCredentials.read(path), listen)
+    return member_settings(RunCredentials.read(path), identity, connect)
 
 
 def _keys(args: argparse.Namespace, settings: Any, *, required: bool) -> Any:
@@ -205,7 +227,13 @@ def _daemon(args: argparse.Namespace) -> int:
     configure_logging()
     env = _map(args.map)
     keys = _keys(args, settings, required=False)
-    network = _zenoh(args, settings, client=False)
+    secured = ""
+    if args.credentials:  # the daemon makes the run's credentials and is its hub
+        from runtime.security import RunCredentials
+
+        RunCredentials.new(keys).write(args.credentials)
+        secured = f", credentials in {args.credentials}"
+    network = _zenoh(args, settings, client=False, identity="hub")
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
@@ -213,7 +241,7 @@ def _daemon(args: argparse.Namespace) -> int:
             task = asyncio.create_task(run_loop(bus, env, settings, ready))
             await ready.wait()
             print(
-                f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}",
+                f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}{secured}",
                 flush=True,
             )
             await task
@@ -236,7 +264,7 @@ def _sim(args: argparse.Namespace) -> int:
     else:
         env = _map(args.map)
     keys = _keys(args, settings, required=True)
-    network = _zenoh(args, settings, client=True)
+    network = _zenoh(args, settings, client=True, identity="robot")
 
     async def orphaned(parent: int) -> None:
         """Return once the process that started us is gone (then getppid() changes)."""

@@ -198,6 +198,9 @@ class ZenohBus:
 
     def __init__(self, keys: Keys, settings: ZenohSettings) -> None:
         settings.check()
+        held = settings.credentials
+        if held is not None and (held.run_id, held.robot) != (keys.run_id, keys.robot):
+            raise InputError("credentials", "run", f"made for run {held.run_id}/{held.robot}, not {keys.root}")
         self.keys = keys
         self._settings = settings
         self._session: Any = None

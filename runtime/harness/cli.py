@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 from typing import Any
 
 from runtime.errors import InputError
@@ -20,6 +21,9 @@ def register(sub: Any) -> None:
     p.add_argument("--robot", help="robot id (default from settings: bot)")
     p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (default: the daemon's)")
     p.add_argument("--map", help="the mission's map, for --on-path (default: CP1's)")
+    p.add_argument(
+        "--credentials", metavar="FILE", help="join a secured run with its credentials (default $ARCUS_CREDENTIALS)"
+    )
     kinds = p.add_subparsers(dest="kind", required=True)
     obstacle = kinds.add_parser("obstacle", help="place a 1.8 m box")
     where = obstacle.add_mutually_exclusive_group(required=True)
@@ -58,12 +62,18 @@ def _perturb(args: argparse.Namespace) -> int:
         decode,
     )
     from runtime.model.knowledge import knowledge_from_json
+    from runtime.security import CREDENTIALS_ENV, RunCredentials
     from runtime.settings import load_settings
-    from runtime.zenoh_bus import ZenohBus, ZenohSettings
+    from runtime.zenoh_bus import ZenohBus, ZenohSettings, member_settings
 
     settings = load_settings(args.config)
     keys = Keys(args.run, args.robot or settings.robot)
-    network = ZenohSettings(connect=args.connect or settings.zenoh.listen, allow_remote=settings.zenoh.allow_remote)
+    connect = args.connect or settings.zenoh.listen
+    credentials = args.credentials or os.environ.get(CREDENTIALS_ENV)
+    if credentials:
+        network = member_settings(RunCredentials.read(credentials), "perturber", connect)
+    else:
+        network = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
     at = _xy(args.at) if args.kind == "obstacle" and args.at else None
     env = load_map(args.map) if args.map else cp1.default_map()
 
