@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from runtime.errors import InputError
 
@@ -82,9 +82,17 @@ class Message(BaseModel):
     SCHEMA: ClassVar[str] = "arcus.Message"
 
     schema_version: int = SCHEMA_VERSION
-    sim_time: float = Field(ge=0.0, description="simulated seconds the message is about")
+    sim_time: float = Field(ge=0.0, allow_inf_nan=False, description="simulated seconds the message is about")
     seq: int = Field(default=0, ge=0, description="per-publisher sequence number, set when published")
     source: str = Field(default="", description="the component that published it")
+
+    @field_validator("schema_version")
+    @classmethod
+    def _spoken_here(cls, version: int) -> int:
+        """Refuse a message of another schema version: its fields may mean something else."""
+        if version != SCHEMA_VERSION:
+            raise ValueError(f"this build speaks schema version {SCHEMA_VERSION}, not {version}")
+        return version
 
     def to_bytes(self) -> bytes:
         """Return the JSON payload."""

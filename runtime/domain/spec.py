@@ -10,9 +10,15 @@ from runtime.domain.envmap import EnvMap
 from runtime.domain.jsonfile import read_json
 from runtime.errors import InputError
 
-__all__ = ["LEVELS", "MissionSpec", "load_spec", "parse_spec"]
+__all__ = ["LEVELS", "MAX_BUDGET", "MAX_TARGETS", "MIN_LEARNING_BUDGET", "MissionSpec", "load_spec", "parse_spec"]
 
 LEVELS = ("a", "b", "c", "d")
+#: The most targets one mission may have (CP1's missions have a handful; each is a planning leg).
+MAX_TARGETS = 100
+#: The largest discharge budget: every configuration of CP1's 20 options measured once (CP1: 2 to 1,048,576).
+MAX_BUDGET = 2**20
+#: The fewest measurements a learner can work with (all-off and all-on): levels c and d need at least this many.
+MIN_LEARNING_BUDGET = 2
 
 
 @dataclass(frozen=True)
@@ -39,13 +45,28 @@ class MissionSpec:
             "perturbation": self.perturbation,
         }
 
-    def check_against(self, env: EnvMap, source: str = "spec") -> None:
-        """Apply CP1's own checks against a map.
+    def check_budget(self, source: str = "spec", prefix: str = "") -> None:
+        """Refuse a budget a learning level cannot learn from (checked again after ``--level`` changes the level).
 
         Raises:
-            InputError: unknown waypoint, empty targets, start equal to the first target, or two equal
-                neighbouring targets.
+            InputError: at level c or d, a discharge budget below :data:`MIN_LEARNING_BUDGET`.
         """
+        if self.level in ("c", "d") and self.discharge_budget < MIN_LEARNING_BUDGET:
+            raise InputError(
+                source,
+                f"{prefix}discharge-budget",
+                f"level {self.level} learns from the budget: at least {MIN_LEARNING_BUDGET} measurements, "
+                f"got {self.discharge_budget}",
+            )
+
+    def check_against(self, env: EnvMap, source: str = "spec") -> None:
+        """Apply CP1's own checks against a map, and :meth:`check_budget`.
+
+        Raises:
+            InputError: unknown waypoint, empty targets, start equal to the first target, two equal
+                neighbouring targets, or a budget the level cannot learn from.
+        """
+        self.check_budget(source)
         if self.start not in env.waypoints:
             raise InputError(source, "start-loc", f"unknown waypoint {self.start!r}")
         if not self.targets:
@@ -89,16 +110,20 @@ def parse_spec(data: object, source: str = "spec") -> MissionSpec:
     targets = body.get("target-locs")
     if not isinstance(targets, list) or not all(isinstance(t, str) for t in targets):
         raise InputError(source, f"{prefix}target-locs", "expected a list of waypoint names")
+    if len(targets) > MAX_TARGETS:
+        raise InputError(source, f"{prefix}target-locs", f"{len(targets)} targets; a mission has at most {MAX_TARGETS}")
     level = body.get("level", "a")
     if level not in LEVELS:
         raise InputError(source, f"{prefix}level", f"unknown level {level!r}; expected one of a, b, c, d")
     power_model = body.get("power-model", 0)
-    if isinstance(power_model, bool) or not isinstance(power_model, int | str):
+    if isinstance(power_model, bool) or not isinstance(power_model, int | str) or power_model == "":
         raise InputError(source, f"{prefix}power-model", "expected a CP1 model number or a model file")
     budget = body.get("discharge-budget", 10)
-    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
-        raise InputError(source, f"{prefix}discharge-budget", "expected a non-negative integer")
-    return MissionSpec(start, tuple(targets), level, power_model, budget, perturbation)
+    if isinstance(budget, bool) or not isinstance(budget, int) or not 0 <= budget <= MAX_BUDGET:
+        raise InputError(source, f"{prefix}discharge-budget", f"expected an integer from 0 to {MAX_BUDGET:,}")
+    spec = MissionSpec(start, tuple(targets), level, power_model, budget, perturbation)
+    spec.check_budget(source, prefix)
+    return spec
 
 
 def load_spec(path: str | Path) -> MissionSpec:

@@ -1,16 +1,26 @@
-"""``arcus perturb``: inject obstacles and battery drops into a running mission over Zenoh; prints the reply."""
+"""``arcus perturb``: inject obstacles and battery drops into a running mission over Zenoh; prints the reply.
+
+Each perturbation sent, applied or refused, is also published on ``perturb/applied`` (source ``perturber``), as the
+harness's driver does for a spec's, so the recording says what was done to the robot and by whom.
+"""
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
+import math
 import os
+import re
 from typing import Any
 
-from runtime.errors import InputError
+from runtime.errors import BusError, InputError
 
-__all__ = ["register"]
+__all__ = ["COMPONENT", "register"]
+
+#: The source of what ``arcus perturb`` publishes, and its identity on a secured run.
+COMPONENT = "perturber"
 
 
 def register(sub: Any) -> None:
@@ -27,23 +37,45 @@ def register(sub: Any) -> None:
     kinds = p.add_subparsers(dest="kind", required=True)
     obstacle = kinds.add_parser("obstacle", help="place a 1.8 m box")
     where = obstacle.add_mutually_exclusive_group(required=True)
-    where.add_argument("--at", help="X,Y in metres")
-    where.add_argument("--on-path", type=float, metavar="RATIO", help="on the planned path at RATIO of what is left")
+    where.add_argument("--at", metavar="X,Y", help="X,Y in metres (a negative X as in --at -21.0,11.0 is fine)")
+    where.add_argument("--on-path", metavar="RATIO", help="on the planned path at RATIO (0..1) of what is left")
+    # "-21.081,11.081" is a coordinate pair, not an option: argparse only knows plain negative numbers.
+    obstacle._negative_number_matcher = _NEGATIVE
     remove = kinds.add_parser("remove", help="remove an obstacle")
     remove.add_argument("obstacle_id")
     battery = kinds.add_parser("battery", help="set the battery (never above its charge)")
     level = battery.add_mutually_exclusive_group(required=True)
-    level.add_argument("--charge", type=float, metavar="MWH")
-    level.add_argument("--ratio", type=float, help="RoboTest severity: charge - RATIO x (charge - 3255)")
+    level.add_argument("--charge", metavar="MWH", help="the charge to set, in mWh (0 or more)")
+    level.add_argument("--ratio", help="RoboTest severity (0..1): charge - RATIO x (charge - 3255)")
     p.set_defaults(handler=_perturb)
 
 
-def _xy(text: str) -> tuple[float, float]:
+_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[\d.eE+-]*,[-\d.eE+]*$")
+
+
+def _number(text: str, argument: str, low: float, high: float = math.inf) -> float:
+    """Parse a finite number in ``low..high``.
+
+    Raises:
+        InputError: naming ``argument`` when ``text`` is not one (nan, inf, out of range, not a number).
+    """
     try:
-        x, y = (float(v) for v in text.split(","))
+        value = float(text)
     except ValueError:
-        raise InputError("arguments", "--at", f"expected X,Y in metres, got {text!r}") from None
-    return x, y
+        raise InputError("arguments", argument, f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise InputError("arguments", argument, f"expected a finite number, got {text!r}")
+    if not low <= value <= high:
+        bound = f"from {low:g} to {high:g}" if math.isfinite(high) else f"{low:g} or more"
+        raise InputError("arguments", argument, f"expected a number {bound}, got {text!r}")
+    return value
+
+
+def _xy(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise InputError("arguments", "--at", f"expected X,Y in metres, got {text!r}")
+    return _number(parts[0], "--at", -math.inf), _number(parts[1], "--at", -math.inf)
 
 
 def _perturb(args: argparse.Namespace) -> int:
@@ -54,6 +86,7 @@ def _perturb(args: argparse.Namespace) -> int:
         EffectReply,
         Keys,
         Message,
+        Perturbed,
         PlaceObstacle,
         RemoveObstacle,
         SetBattery,
@@ -66,6 +99,10 @@ def _perturb(args: argparse.Namespace) -> int:
     from runtime.settings import load_settings
     from runtime.zenoh_bus import ZenohBus, ZenohSettings, member_settings
 
+    at = _xy(args.at) if args.kind == "obstacle" and args.at is not None else None
+    on_path = _number(args.on_path, "--on-path", 0.0, 1.0) if getattr(args, "on_path", None) is not None else None
+    asked_charge = _number(args.charge, "--charge", 0.0) if getattr(args, "charge", None) is not None else None
+    ratio = _number(args.ratio, "--ratio", 0.0, 1.0) if getattr(args, "ratio", None) is not None else None
     settings = load_settings(args.config)
     keys = Keys(args.run, args.robot or settings.robot)
     connect = args.connect or settings.zenoh.listen
@@ -74,7 +111,6 @@ def _perturb(args: argparse.Namespace) -> int:
         network = member_settings(RunCredentials.read(credentials), "perturber", connect)
     else:
         network = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
-    at = _xy(args.at) if args.kind == "obstacle" and args.at else None
     env = load_map(args.map) if args.map else cp1.default_map()
 
     async def main() -> dict[str, Any]:
@@ -85,21 +121,40 @@ def _perturb(args: argparse.Namespace) -> int:
                 sample = await bus.query(keys.key("model", "snapshot"), SnapshotRequest(sim_time=0.0), 5.0)
                 return knowledge_from_json(decode(Snapshot, sample.payload, sample.key).model)
 
+            known = None
+            with contextlib.suppress(BusError):  # the robot may be perturbed with no daemon to ask
+                known = await model()
             request: Message
+            record: dict[str, Any] = {"kind": "obstacle", "ratio": 0.0}
             if args.kind == "obstacle":
-                x, y = at if at is not None else obstacle_on_path(remaining_route(env, await model()), args.on_path)
-                request, key = PlaceObstacle(sim_time=0.0, x=x, y=y), "place_obstacle"
+                if at is None:
+                    if known is None:
+                        known = await model()
+                    spot = obstacle_on_path(remaining_route(env, known), on_path or 0.0)
+                else:
+                    spot = at
+                request, key = PlaceObstacle(sim_time=0.0, x=spot[0], y=spot[1]), "place_obstacle"
+                record.update(label="cli_obstacle", ratio=on_path or 0.0, x=spot[0], y=spot[1])
             elif args.kind == "remove":
                 request, key = RemoveObstacle(sim_time=0.0, obstacle_id=args.obstacle_id), "remove_obstacle"
+                record.update(label="cli_remove", obstacle_id=args.obstacle_id)
             else:
-                charge = args.charge
+                charge = asked_charge
                 if charge is None:
-                    charge = battery_after((await model()).robot.charge_mwh, args.ratio)
-                if charge < 0:
-                    raise InputError("arguments", "--charge", "must be 0 or more")
+                    if known is None:
+                        known = await model()
+                    charge = battery_after(known.robot.charge_mwh, ratio or 0.0)
                 request, key = SetBattery(sim_time=0.0, charge_mwh=charge), "set_battery"
+                record.update(label="cli_battery", kind="battery", ratio=ratio or 0.0, charge_mwh=charge)
             sample = await bus.query(keys.key("perturb", key), request, 5.0)
             reply = decode(EffectReply, sample.payload, sample.key)
+            record.update(ok=reply.ok, cause=reply.cause, message=reply.message)
+            if reply.obstacle_id:
+                record["obstacle_id"] = reply.obstacle_id
+            leg = known.mission.next_task if known is not None else 0
+            applied = Perturbed(sim_time=reply.sim_time, leg=max(0, leg), **record)
+            await bus.publish(keys.key("perturb", "applied"), applied, COMPONENT)
+            await asyncio.sleep(0.2)  # let the record leave before the session closes
             return {"request": json.loads(request.to_bytes()), "reply": json.loads(reply.to_bytes())}
 
     result = asyncio.run(main())

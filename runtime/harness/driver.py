@@ -45,6 +45,8 @@ from runtime.receive import received
 __all__ = ["COMPONENT", "Perturbation", "PerturbationDriver", "schedule_of"]
 
 COMPONENT = "harness"
+#: RoboTest's perturbation types: an obstacle (op) or a battery drop (bp) of a severity.
+_LABELS = tuple(f"{kind}_{severity}" for kind in ("op", "bp") for severity in ("easy", "medium", "hard"))
 _SHIFTS = (0.0, 0.05, -0.05, 0.1, -0.1, 0.15)  # ratios tried around the asked one when a spot is refused
 log = structlog.get_logger(component=COMPONENT)
 
@@ -63,7 +65,8 @@ def schedule_of(spec: MissionSpec, source: str = "spec") -> list[Perturbation]:
     """Read ``perturbation.perturbSeqs`` of a RoboTest spec.
 
     Raises:
-        InputError: naming the entry that is not ``{type: op_*|bp_*, ratio: 0..1}`` or a target that does not exist.
+        InputError: naming the entry that is not ``{type: op_|bp_ easy|medium|hard, ratio: 0..1}`` or a target that
+            does not exist.
     """
     seqs = spec.perturbation.get("perturbSeqs", {}) if spec.perturbation else {}
     if not isinstance(seqs, dict):
@@ -82,8 +85,8 @@ def schedule_of(spec: MissionSpec, source: str = "spec") -> list[Perturbation]:
             where = f"{field}[{k}]"
             label = entry.get("type") if isinstance(entry, dict) else None
             ratio = entry.get("ratio") if isinstance(entry, dict) else None
-            if not isinstance(label, str) or label[:3] not in ("op_", "bp_"):
-                raise InputError(source, f"{where}.type", f"expected op_* or bp_*, got {label!r}")
+            if label not in _LABELS:
+                raise InputError(source, f"{where}.type", f"expected one of {', '.join(_LABELS)}, got {label!r}")
             if isinstance(ratio, bool) or not isinstance(ratio, int | float) or not 0 <= ratio <= 1:
                 raise InputError(source, f"{where}.ratio", f"expected a number in 0..1, got {ratio!r}")
             out.append(Perturbation(leg, label, "obstacle" if label.startswith("op_") else "battery", float(ratio)))

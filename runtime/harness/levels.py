@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from runtime.domain import cp1
 from runtime.domain.power import PolynomialModel
 from runtime.domain.spec import MissionSpec
+from runtime.errors import InputError
 from runtime.messages import FrontEntry, LearningState
 from tactics.planner import front_entries
 
@@ -33,7 +34,12 @@ def truth_of(spec: MissionSpec, source: str = "spec") -> Truth:
     """Return the spec's true power model and the speed model that goes with it."""
     from runtime.learning.generate import shipped_speed_model
 
-    power = cp1.power_model(spec.power_model, source)
+    try:
+        power = cp1.power_model(spec.power_model, source)
+    except InputError as exc:
+        if exc.source == source:  # already names the spec and its field
+            raise
+        raise InputError(source, "power-model", f"{spec.power_model!r}: {exc}") from None
     number = spec.power_model if isinstance(spec.power_model, int) else 0
     return Truth(power, shipped_speed_model(number % cp1.N_POWER_MODELS))
 

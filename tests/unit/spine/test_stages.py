@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 
 import pytest
 
@@ -50,6 +51,56 @@ class TestGauges:
         report = BatteryReport(sim_time=0, charge_mwh=5e4, capacity_mwh=32560.0, charging=False, power_w=1, config=0)
         with pytest.raises(InputError, match="charge_mwh"):
             BatteryGauge().step(report)
+
+
+def _report(t: float) -> BatteryReport:
+    return BatteryReport(sim_time=t, charge_mwh=10, capacity_mwh=20, charging=False, power_w=1, config=0)
+
+
+class TestGaugeSimTime:
+    """One report must not be able to set the model's time for good."""
+
+    @pytest.mark.parametrize(("t", "why"), [(1e300, "ahead"), (61.5, "ahead"), (-1.0, "negative")])
+    def test_absurd_sim_time_is_refused(self, t: float, why: str) -> None:
+        """At t = 1 s, a report at 1e300 s, 61.5 s (more than 60 s ahead) or -1 s is refused naming sim_time."""
+        gauge = BatteryGauge()
+        gauge.step(_report(1.0))
+        with pytest.raises(InputError, match=f"sim_time: .*{why}"):
+            gauge.step(BatteryReport.model_construct(**{**_report(1.0).model_dump(), "sim_time": t}))
+
+    @pytest.mark.parametrize("t", [math.inf, math.nan])
+    def test_non_finite_sim_time_is_refused_twice(self, t: float) -> None:
+        """Infinity and NaN fail the message's own validation, and the gauge's if a message skips it."""
+        from pydantic import ValidationError
+
+        with pytest.raises(ValidationError):
+            _report(t)
+        with pytest.raises(InputError, match="not finite"):
+            BatteryGauge().step(BatteryReport.model_construct(**{**_report(1.0).model_dump(), "sim_time": t}))
+
+    def test_refused_report_does_not_move_the_reference(self) -> None:
+        """After a refused 1e300, the stream goes on: 2 s is accepted, and a reset back to 0 s is too."""
+        gauge = BatteryGauge()
+        gauge.step(_report(1.0))
+        with pytest.raises(InputError):
+            gauge.step(_report(1e300))
+        assert gauge.step(_report(2.0))[0][1].sim_time == 2.0
+        assert gauge.step(_report(0.0))[0][1].sim_time == 0.0
+
+    def test_event_gauges_allow_a_long_leg_and_restart_from_the_model(self) -> None:
+        """The instruction gauge takes an event 3,000 s after the last; one restarted at 5,000 s takes 5,001 s."""
+        from gauges.ig import InstructionGauge
+        from runtime.messages import IgReport
+
+        def ig(t: float) -> IgReport:
+            return IgReport(
+                sim_time=t, graph_id="g", index=0, instruction="", status="succeeded", reason="", x=0, y=0, charge_mwh=1
+            )
+
+        assert InstructionGauge().step(ig(3000.0))
+        with pytest.raises(InputError, match="sim_time"):
+            InstructionGauge().step(ig(3601.0))
+        assert InstructionGauge(since=5000.0).step(ig(5001.0))
 
 
 class TestStageRunner:
