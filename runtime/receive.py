@@ -1,25 +1,74 @@
-"""Receiving typed messages: every component's subscription loop, with bad payloads logged and skipped."""
+"""Receiving typed messages: every component's subscription loop, with bad payloads logged and skipped.
+
+Rejections are logged through a :class:`~runtime.ratelimit.RejectionLimiter` (one per subscription unless one is
+given): the first few per key and source in full, then counts, so a flood of bad samples writes a few lines.
+"""
 
 from __future__ import annotations
 
+import json
 from collections.abc import AsyncIterator
 from typing import Any, TypeVar
 
 from runtime.errors import InputError
 from runtime.messages import Message, decode
 from runtime.ports import Sample, Subscription
+from runtime.ratelimit import RejectionLimiter
 
-__all__ = ["received"]
+__all__ = ["received", "sample_source"]
 
 M = TypeVar("M", bound=Message)
 
 
-async def received(inbox: Subscription[Sample], cls: type[M], log: Any) -> AsyncIterator[tuple[Sample, M]]:
-    """Yield ``(sample, message)`` for each sample that parses as ``cls``; log the others with their key."""
-    async for sample in inbox:
-        try:
-            message = decode(cls, sample.payload, sample.key)
-        except InputError as exc:
-            log.warning("message_rejected", key=sample.key, schema=cls.SCHEMA, error=str(exc))
-            continue
-        yield sample, message
+def sample_source(payload: bytes) -> str:
+    """Return the ``source`` a payload claims (``""`` when it is not a JSON object with a string ``source``)."""
+    try:
+        data = json.loads(payload)
+    except ValueError:
+        return ""
+    source = data.get("source") if isinstance(data, dict) else None
+    return source[:64] if isinstance(source, str) else ""
+
+
+async def received(
+    inbox: Subscription[Sample], cls: type[M], log: Any, limiter: RejectionLimiter | None = None
+) -> AsyncIterator[tuple[Sample, M]]:
+    """Yield ``(sample, message)`` for each sample that parses as ``cls``; log the others (rate-limited)."""
+    limiter = limiter if limiter is not None else RejectionLimiter()
+    try:
+        async for sample in inbox:
+            try:
+                message = decode(cls, sample.payload, sample.key)
+            except InputError as exc:
+                source = sample_source(sample.payload)
+                report = limiter.rejected(sample.key, source)
+                if report is not None and report.kind == "detail":
+                    log.warning(
+                        "message_rejected",
+                        key=sample.key,
+                        source=source,
+                        schema=cls.SCHEMA,
+                        error=str(exc),
+                        rejected=report.count,
+                    )
+                elif report is not None:
+                    log.warning(
+                        "messages_rejected",
+                        key=report.key,
+                        source=report.source,
+                        schema=cls.SCHEMA,
+                        suppressed=report.suppressed,
+                        rejected=report.count,
+                    )
+                continue
+            yield sample, message
+    finally:
+        for report in limiter.pending():
+            log.warning(
+                "messages_rejected",
+                key=report.key,
+                source=report.source,
+                schema=cls.SCHEMA,
+                suppressed=report.suppressed,
+                rejected=report.count,
+            )
