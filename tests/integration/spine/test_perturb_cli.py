@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from recordings.mcap_recorder import read_recording
 from runtime.zenoh_bus import free_endpoint
 
 pytestmark = pytest.mark.integration
@@ -30,7 +31,8 @@ def _perturb(endpoint: str, *args: str) -> tuple[int, dict[str, object]]:
 
 def test_perturbations_reach_a_running_mission(tmp_path: Path) -> None:
     """Mid-mission: a battery drop is applied, one above the charge refused (exit 2), and an obstacle placed
-    on the path stops the robot, which (with no adaptation yet) ends the mission other-outcome."""
+    on the path stops the robot, which (with no adaptation yet) ends the mission other-outcome. The recording holds
+    each of the three on perturb/applied."""
     endpoint = free_endpoint()
     daemon = subprocess.Popen(
         [*ARCUS, "daemon", "--run", "pert", "--listen", endpoint], stdout=subprocess.PIPE, text=True
@@ -65,6 +67,13 @@ def test_perturbations_reach_a_running_mission(tmp_path: Path) -> None:
         assert summary["outcome"] == "other-outcome"
         assert "obstacle-ahead" in summary["reason"]
         assert summary["final_charge_mwh"] < 32560 / 2 + 3255
+        recording = read_recording(tmp_path / "pert.mcap")
+        applied = [json.loads(m.data) for m in recording.messages if m.topic == "arcus/pert/bot/perturb/applied"]
+        assert [(a["source"], a["label"], a["ok"]) for a in applied] == [
+            ("perturber", "cli_battery", True),
+            ("perturber", "cli_battery", False),
+            ("perturber", "cli_obstacle", True),
+        ]
     finally:
         for process in (mission, robot, daemon):
             if process.poll() is None:
