@@ -73,3 +73,58 @@ def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> 
             if process is not None:
                 process.wait(15)
         daemon.stdout.close()  # type: ignore[union-attr]
+
+
+def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
+    """Daemon and robot as processes on a secured run, the harness joining as `harness`: l1 -> l2 at-goal, recorded.
+    (What `arcus run --attach --credentials FILE` is to do.)"""
+    import asyncio
+
+    from runtime.app import run_mission
+    from runtime.domain import cp1
+    from runtime.domain.spec import MissionSpec
+    from runtime.harness.levels import truth_of
+    from runtime.security import RunCredentials
+    from runtime.settings import ArcusSettings
+    from runtime.zenoh_bus import member_settings
+
+    endpoint = free_endpoint()
+    credentials = tmp_path / "mission.credentials"
+    daemon = subprocess.Popen(
+        [*ARCUS, "daemon", "--run", "mission", "--listen", endpoint, "--credentials", str(credentials)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    robot: subprocess.Popen[str] | None = None
+    try:
+        assert daemon.stdout is not None
+        assert "credentials in" in daemon.stdout.readline()
+        robot = subprocess.Popen(
+            [*ARCUS, "sim", "--run", "mission", "--connect", endpoint, "--credentials", str(credentials)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        spec = MissionSpec(start="l1", targets=("l2",))
+        harness = member_settings(RunCredentials.read(credentials), "harness", [endpoint])
+        summary = asyncio.run(
+            run_mission(
+                spec,
+                cp1.default_map(),
+                truth_of(spec),
+                ArcusSettings(),
+                run_id="mission",
+                out_dir=tmp_path,
+                attach=harness,
+            )
+        )
+        assert summary.outcome == "at-goal"
+        assert summary.messages_recorded > 100
+    finally:
+        for process in (robot, daemon):
+            if process is not None:
+                process.terminate()
+        for process in (robot, daemon):
+            if process is not None:
+                process.wait(15)
+        daemon.stdout.close()  # type: ignore[union-attr]

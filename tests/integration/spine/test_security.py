@@ -150,3 +150,38 @@ class TestAccessControl:
                     if "executor" in seen:
                         break
             assert "robot_sim" not in seen
+
+
+_LAYERS = ("sim/ig", "probe/ig", "gauge/ops", "model/changes", "analysis/problems", "plan/plans", "tactic/ops")
+_LAYERS += ("mission/done", "log/x", "perturb/applied", "effect/run_graph", "alive/x")
+_OWN = {"robot": "sim/clock", "daemon": "gauge/ops", "harness": "perturb/applied", "perturber": "perturb/applied"}
+_OWNED = {
+    "robot": ("sim/", "perturb/applied"),
+    "daemon": ("probe/", "gauge/", "model/", "analysis/", "plan/", "tactic/", "mission/", "log/"),
+    "harness": ("perturb/applied",),
+    "perturber": ("perturb/applied",),
+}
+
+
+@pytest.mark.parametrize("identity", sorted(_OWN))
+async def test_no_identity_can_forge_another_layer(identity: str) -> None:
+    """Each identity publishes on every layer: only its own samples reach the others (the forged outcome, graph,
+    plan and telemetry of the issue among the refused)."""
+    keys = Keys(f"sec-forge-{identity}")
+    credentials = RunCredentials.new(keys)
+    endpoint = free_endpoint()
+    async with (
+        ZenohBus(keys, hub_settings(credentials, [endpoint])) as hub,
+        hub.subscribe(keys.all()) as inbox,
+        ZenohBus(keys, member_settings(credentials, identity, [endpoint])) as member,
+    ):
+        for layer in _LAYERS:
+            await member.publish(keys.key(*layer.split("/")), _ig("forged"), identity)
+        await member.publish(keys.key(*_OWN[identity].split("/")), _ig("barrier"), identity)
+        arrived = []
+        async with asyncio.timeout(10):
+            async for sample in inbox:
+                arrived.append(keys.relative(sample.key))
+                if b"barrier" in sample.payload:
+                    break
+    assert arrived[:-1] == [layer for layer in _LAYERS if layer.startswith(_OWNED[identity])]
