@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 from runtime.errors import InputError
 
@@ -247,6 +247,15 @@ class Scan(Message):
     end_angle: float
     ranges: list[float]
     intensities: list[float] = Field(description="1 where the ray hit an obstacle, 0 otherwise")
+
+    @field_validator("intensities")
+    @classmethod
+    def _one_intensity_per_range(cls, intensities: list[float], info: ValidationInfo) -> list[float]:
+        """Refuse a scan whose arrays disagree: every consumer pairs each range with its intensity."""
+        ranges = info.data.get("ranges")
+        if ranges is not None and len(intensities) != len(ranges):
+            raise ValueError(f"{len(ranges)} ranges but {len(intensities)} intensities")
+        return intensities
 
 
 class Pose(Message):

@@ -9,7 +9,7 @@ import pytest
 
 from runtime.cli import main
 from runtime.errors import InputError
-from runtime.messages import Clock, decode
+from runtime.messages import Clock, Scan, decode
 
 
 def _refused(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
@@ -112,3 +112,17 @@ class TestMessages:
         """A non-finite sim_time or another schema version is refused at decoding, naming key and field."""
         with pytest.raises(InputError, match=f"arcus/r/bot/sim/clock: {field}"):
             decode(Clock, payload.encode(), "arcus/r/bot/sim/clock")
+
+    def test_scan_with_arrays_of_different_lengths(self) -> None:
+        """The scan that crashed the scan probe (2 ranges, 1 intensity) is refused at decoding, naming intensities."""
+        scan = {
+            "sim_time": 1.0,
+            "timestamp": {"sec": 1, "nsec": 0},
+            "pose": {"position": {"x": 0, "y": 0}, "orientation": {}},
+            "start_angle": 0.0,
+            "end_angle": 1.0,
+            "ranges": [1.0, 2.0],
+            "intensities": [1.0],
+        }
+        with pytest.raises(InputError, match="sim/scan: intensities: .*2 ranges but 1 intensities"):
+            decode(Scan, json.dumps(scan).encode(), "arcus/r/bot/sim/scan")
