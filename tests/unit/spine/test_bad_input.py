@@ -124,5 +124,5 @@ class TestMessages:
             "ranges": [1.0, 2.0],
             "intensities": [1.0],
         }
-        with pytest.raises(InputError, match="sim/scan: intensities: .*2 ranges but 1 intensities"):
+        with pytest.raises(InputError, match=r"sim/scan: intensities: .*2 ranges but 1 intensities"):
             decode(Scan, json.dumps(scan).encode(), "arcus/r/bot/sim/scan")
