@@ -44,13 +44,18 @@ class Attachment:
     data: bytes
 
 
+#: The largest log time a recording takes (MCAP's are unsigned 64-bit ns; this is about 292 years of sim time).
+_MAX_LOG_NS = 2**63 - 1
+
+
 def sim_time_ns(payload: bytes) -> int | None:
-    """Return the ``sim_time`` of a JSON payload in ns, or None when it has none."""
+    """Return the ``sim_time`` of a JSON payload in ns, or None when it has none or none a log time can hold
+    (negative, not finite, or beyond ``_MAX_LOG_NS``: a forged or broken sample must not stop the recording)."""
     try:
         value = json.loads(payload).get("sim_time")
     except (ValueError, AttributeError):
         return None
-    if isinstance(value, int | float) and value >= 0:
+    if isinstance(value, int | float) and not isinstance(value, bool) and 0 <= value * 1e9 <= _MAX_LOG_NS:
         return round(value * 1e9)
     return None
 

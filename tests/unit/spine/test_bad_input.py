@@ -126,3 +126,20 @@ class TestMessages:
         }
         with pytest.raises(InputError, match=r"sim/scan: intensities: .*2 ranges but 1 intensities"):
             decode(Scan, json.dumps(scan).encode(), "arcus/r/bot/sim/scan")
+
+
+class TestRecorder:
+    @pytest.mark.parametrize("sim_time", ["1e300", "Infinity", "-1", "NaN", "true", '"soon"'])
+    def test_a_sample_with_an_absurd_sim_time_is_recorded_at_the_last_time(self, tmp_path: Path, sim_time: str) -> None:
+        """A sample whose sim_time no log time can hold (it overflowed the recorder before) is kept at the last
+        log time; the recording goes on."""
+        from recordings.mcap_recorder import McapRecorder, read_recording
+        from runtime.ports import Sample
+
+        path = tmp_path / "r.mcap"
+        with McapRecorder(path, metadata={"run_id": "r"}) as recorder:
+            recorder.write(Sample("k", b'{"sim_time": 2.0}', "", 0))
+            recorder.write(Sample("k", f'{{"sim_time": {sim_time}}}'.encode(), "", 0))
+            recorder.write(Sample("k", b'{"sim_time": 3.0}', "", 0))
+        times = [m.log_time_ns for m in read_recording(path).messages]
+        assert times == [2_000_000_000, 2_000_000_000, 3_000_000_000]
