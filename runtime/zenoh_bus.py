@@ -49,8 +49,9 @@ class ZenohSettings:
 
     Without ``credentials`` the session is an open peer (tests, replays, benchmarks). With them it is the run's hub
     (``identity`` ``"hub"``: a router holding every password) or a member (``identity`` one of
-    ``runtime.security.IDENTITIES``: a client holding its own). Build these with :func:`hub_settings` and
-    :func:`member_settings`.
+    ``runtime.security.IDENTITIES``: a client holding its own, which keeps trying to reach the hub for
+    ``join_timeout_s``, so the hub may start second, and is refused after that, also on a wrong password). Build
+    these with :func:`hub_settings` and :func:`member_settings`.
     """
 
     listen: Sequence[str] = ()
@@ -58,6 +59,7 @@ class ZenohSettings:
     allow_remote: bool = False
     credentials: RunCredentials | None = None
     identity: str = ""
+    join_timeout_s: float = 10.0
 
     def check(self) -> None:
         """Refuse non-loopback endpoints unless asked for, and a secured session that cannot work.
@@ -93,12 +95,16 @@ def hub_settings(credentials: RunCredentials, listen: Sequence[str]) -> ZenohSet
     return ZenohSettings(listen=tuple(listen), credentials=credentials, identity="hub")
 
 
-def member_settings(credentials: RunCredentials, identity: str, connect: Sequence[str]) -> ZenohSettings:
+def member_settings(
+    credentials: RunCredentials, identity: str, connect: Sequence[str], join_timeout_s: float = 10.0
+) -> ZenohSettings:
     """Return the settings of a session of the run that joins the hub at ``connect`` as ``identity``.
 
     Only ``identity``'s password is kept, so these settings can be handed down without the others.
     """
-    return ZenohSettings(connect=tuple(connect), credentials=credentials.only(identity), identity=identity)
+    return ZenohSettings(
+        connect=tuple(connect), credentials=credentials.only(identity), identity=identity, join_timeout_s=join_timeout_s
+    )
 
 
 _MESSAGES = {
@@ -235,6 +241,7 @@ class ZenohBus:
                 config.insert_json5("access_control", json.dumps(access_control(settings.credentials)))
             else:
                 config.insert_json5("mode", '"client"')
+                config.insert_json5("connect/timeout_ms", str(round(settings.join_timeout_s * 1000)))
                 config.insert_json5("listen/endpoints", "[]")
                 auth = {"user": settings.identity, "password": settings.credentials.password(settings.identity)}
                 config.insert_json5("transport/auth/usrpwd", json.dumps(auth))

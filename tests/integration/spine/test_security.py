@@ -110,7 +110,7 @@ class TestAccessControl:
         async with _run("sec-wrong") as (keys, _, endpoint, _hub, _robot):
             stolen = RunCredentials("sec-wrong", "bot", {"daemon": "0" * 64})
             with pytest.raises(BusError) as refused:
-                async with ZenohBus(keys, member_settings(stolen, "daemon", [endpoint])):
+                async with ZenohBus(keys, member_settings(stolen, "daemon", [endpoint], join_timeout_s=0.5)):
                     pass
             assert "0" * 64 not in str(refused.value)
 
@@ -185,3 +185,19 @@ async def test_no_identity_can_forge_another_layer(identity: str) -> None:
                 if b"barrier" in sample.payload:
                     break
     assert arrived[:-1] == [layer for layer in _LAYERS if layer.startswith(_OWNED[identity])]
+
+
+async def test_a_member_may_start_before_its_hub() -> None:
+    """A robot member opened first keeps trying, and joins once the hub listens."""
+    keys = Keys("sec-order")
+    credentials = RunCredentials.new(keys)
+    endpoint = free_endpoint()
+    robot = asyncio.create_task(ZenohBus(keys, member_settings(credentials, "robot", [endpoint])).__aenter__())
+    await asyncio.sleep(0.5)  # the member is retrying by now
+    async with ZenohBus(keys, hub_settings(credentials, [endpoint])) as hub, hub.subscribe(keys.all()) as inbox:
+        member = await asyncio.wait_for(robot, 15)
+        try:
+            await member.publish(keys.key("sim", "ig"), _ig("robot-ig"), "robot_sim")
+            assert await _until(inbox, "robot-ig") == ["robot-ig"]
+        finally:
+            await member.aclose()
