@@ -154,7 +154,8 @@ def _perturb(args: argparse.Namespace) -> int:
             leg = known.mission.next_task if known is not None else 0
             applied = Perturbed(sim_time=reply.sim_time, leg=max(0, leg), **record)
             await bus.publish(keys.key("perturb", "applied"), applied, COMPONENT)
-            await asyncio.sleep(0.2)  # let the record leave before the session closes
+            with contextlib.suppress(BusError):  # a round trip after the record, so it has left before we close
+                await model()
             return {"request": json.loads(request.to_bytes()), "reply": json.loads(reply.to_bytes())}
 
     result = asyncio.run(main())
