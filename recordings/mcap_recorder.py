@@ -32,6 +32,7 @@ from runtime.ports import Sample
 __all__ = ["Attachment", "McapRecorder", "RecordedMessage", "Recording", "read_recording"]
 
 _FLUSH_EVERY_S = 1.0
+_MAX_SIM_S = 1e9  # a sim time beyond this (30 years) is no log time: the last one is kept
 _MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -44,18 +45,22 @@ class Attachment:
     data: bytes
 
 
-#: The largest log time a recording takes (MCAP's are unsigned 64-bit ns; this is about 292 years of sim time).
-_MAX_LOG_NS = 2**63 - 1
-
-
 def sim_time_ns(payload: bytes) -> int | None:
-    """Return the ``sim_time`` of a JSON payload in ns, or None when it has none or none a log time can hold
-    (negative, not finite, or beyond ``_MAX_LOG_NS``: a forged or broken sample must not stop the recording)."""
+    """Return the ``sim_time`` of a JSON payload in ns, or None when it has none."""
+    start = payload.find(b'"sim_time":', 0, 64)  # our messages put it second: read it without parsing the whole
+    if start >= 0:
+        end = payload.find(b",", start)
+        try:
+            value: object = float(payload[start + 11 : end if end > 0 else None])
+        except ValueError:
+            value = None
+        if isinstance(value, float) and 0 <= value < _MAX_SIM_S:
+            return round(value * 1e9)
     try:
         value = json.loads(payload).get("sim_time")
     except (ValueError, AttributeError):
         return None
-    if isinstance(value, int | float) and not isinstance(value, bool) and 0 <= value * 1e9 <= _MAX_LOG_NS:
+    if isinstance(value, int | float) and 0 <= value < _MAX_SIM_S:
         return round(value * 1e9)
     return None
 

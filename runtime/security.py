@@ -65,18 +65,30 @@ GRANTS: tuple[Grant, ...] = (
     Grant("robot", "publish", ("sim/**", "perturb/applied")),
     Grant("robot", "serve", ("effect/**", "perturb/**")),
     Grant("robot", "token", ("alive/robot_sim",)),
-    # The daemon's components publish their layers, answer the model snapshot and mission start, drive the robot.
+    # The daemon's components publish their layers (and the loop's record of its inputs, and its lockstep marker),
+    # answer the model snapshot and mission start, and drive the robot.
     Grant(
         "daemon",
         "publish",
-        ("probe/**", "gauge/**", "model/**", "analysis/**", "plan/**", "tactic/**", "mission/**", "log/**"),
+        (
+            "probe/**",
+            "gauge/**",
+            "model/**",
+            "analysis/**",
+            "plan/**",
+            "tactic/**",
+            "mission/**",
+            "log/**",
+            "loop/**",
+            "lockstep/consumed",
+        ),
     ),
     Grant("daemon", "serve", ("model/**", "mission/**")),
     Grant("daemon", "query", ("effect/**",)),
     Grant("daemon", "token", ("alive/*",)),
     # The harness (recorder, CP1's test harness, the perturbation driver) places the robot, starts the mission and
-    # perturbs it, and records what it applied.
-    Grant("harness", "publish", ("perturb/applied",)),
+    # perturbs it, records what it applied, and releases the robot's next lockstep tick.
+    Grant("harness", "publish", ("perturb/applied", "lockstep/release")),
     Grant("harness", "query", ("effect/reset", "mission/start", "model/snapshot", "perturb/*")),
     # `arcus perturb`: perturbations and the snapshot they are placed from, and the record of what it did.
     Grant("perturber", "publish", ("perturb/applied",)),

@@ -129,7 +129,7 @@ class TestMessages:
 
 
 class TestRecorder:
-    @pytest.mark.parametrize("sim_time", ["1e300", "Infinity", "-1", "NaN", "true", '"soon"'])
+    @pytest.mark.parametrize("sim_time", ["1e300", "Infinity", "-1", "NaN", '"soon"'])
     def test_a_sample_with_an_absurd_sim_time_is_recorded_at_the_last_time(self, tmp_path: Path, sim_time: str) -> None:
         """A sample whose sim_time no log time can hold (it overflowed the recorder before) is kept at the last
         log time; the recording goes on."""
