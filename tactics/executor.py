@@ -203,9 +203,7 @@ class MissionExecutor:
                 yield self._emit(self._now(), OpFront(trigger=plan.trigger, front=plan.front))
             return
         if plan.status == "infeasible":
-            yield self._emit(
-                self._now(), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}")
-            )
+            yield self._emit(self._now(), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}"))
             return
         try:
             instructions = parse_graph(plan.graph, f"plan {plan.graph_id}")
