@@ -142,13 +142,20 @@ class RunCredentials:
         return RunCredentials(self.run_id, self.robot, {i: self.password(i) for i in identities})
 
     def write(self, path: str | Path) -> Path:
-        """Write the credentials to ``path``, readable by its owner only (0600; created so, never widened)."""
+        """Write the credentials to ``path``, readable by its owner only (0600; created so, never widened).
+
+        Raises:
+            InputError: naming the file when it cannot be written.
+        """
         path = Path(path)
         data = json.dumps({"run": self.run_id, "robot": self.robot, "passwords": dict(self.passwords)})
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        with os.fdopen(fd, "w") as f:
-            os.fchmod(f.fileno(), 0o600)
-            f.write(data)
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            with os.fdopen(fd, "w") as f:
+                os.fchmod(f.fileno(), 0o600)
+                f.write(data)
+        except OSError as exc:
+            raise InputError(str(path), "", f"cannot write credentials: {exc.strerror}") from None
         return path
 
     @classmethod

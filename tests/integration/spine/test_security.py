@@ -62,7 +62,8 @@ async def _until(inbox: object, wanted: str) -> list[str]:
 
 class TestRunCredentials:
     def test_credentials_file_is_private_and_round_trips(self, tmp_path: object) -> None:
-        """Written 0600, read back equal; repr shows no password; a file others can read is refused."""
+        """Written 0600, read back equal; repr shows no password; a file others can read, or one that cannot be
+        written, is refused naming the file."""
         from pathlib import Path
 
         credentials = RunCredentials.new(Keys("sec"))
@@ -76,6 +77,8 @@ class TestRunCredentials:
         path.chmod(0o644)
         with pytest.raises(InputError, match="readable by others"):
             RunCredentials.read(path)
+        with pytest.raises(InputError, match="cannot write credentials"):
+            credentials.write(Path(str(tmp_path)) / "no" / "such" / "folder")
 
     def test_secured_settings_refuse_what_cannot_work(self) -> None:
         """Credentials beyond loopback (no TLS yet), a member that listens and an unknown identity are refused."""
