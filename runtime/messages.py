@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 from runtime.errors import InputError
 
@@ -89,9 +89,17 @@ class Message(BaseModel):
     SCHEMA: ClassVar[str] = "arcus.Message"
 
     schema_version: int = SCHEMA_VERSION
-    sim_time: float = Field(ge=0.0, description="simulated seconds the message is about")
+    sim_time: float = Field(ge=0.0, allow_inf_nan=False, description="simulated seconds the message is about")
     seq: int = Field(default=0, ge=0, description="per-publisher sequence number, set when published")
     source: str = Field(default="", description="the component that published it")
+
+    @field_validator("schema_version")
+    @classmethod
+    def _spoken_here(cls, version: int) -> int:
+        """Refuse a message of another schema version: its fields may mean something else."""
+        if version != SCHEMA_VERSION:
+            raise ValueError(f"this build speaks schema version {SCHEMA_VERSION}, not {version}")
+        return version
 
     def to_bytes(self) -> bytes:
         """Return the JSON payload."""
@@ -246,6 +254,15 @@ class Scan(Message):
     end_angle: float
     ranges: list[float]
     intensities: list[float] = Field(description="1 where the ray hit an obstacle, 0 otherwise")
+
+    @field_validator("intensities")
+    @classmethod
+    def _one_intensity_per_range(cls, intensities: list[float], info: ValidationInfo) -> list[float]:
+        """Refuse a scan whose arrays disagree: every consumer pairs each range with its intensity."""
+        ranges = info.data.get("ranges")
+        if ranges is not None and len(intensities) != len(ranges):
+            raise ValueError(f"{len(ranges)} ranges but {len(intensities)} intensities")
+        return intensities
 
 
 class Pose(Message):
