@@ -1,7 +1,10 @@
 """McapRecorder: every sample of a run into one MCAP file. The only module that imports mcap.
 
-One channel per key (topic = key), JSON messages with JSON Schema schemas from the pydantic models, log time =
-the message's sim time in ns, publish time = wall time of arrival, metadata and attachments. Chunks are finished and
+One channel per key (topic = key), JSON messages with JSON Schema schemas (``recordings.schemas``: Foxglove's own
+documents for its well-known names, self-contained flattened ones for Arcus's), log time = the message's sim time in
+ns, publish time = wall time of arrival, metadata and attachments. Beside the samples it records what viewers need
+and nothing on the bus carries (``recordings.view``: the robot's transform and track), and the process's log lines
+handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. Chunks are finished and
 flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at
 most about a second of the run) is readable.
 """
@@ -10,8 +13,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections import deque
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -25,8 +29,10 @@ from mcap.records import Schema as McapSchema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from recordings.schemas import channel_schema
+from recordings.view import SOURCE, ViewDeriver
 from runtime.errors import RecordingError
-from runtime.messages import schema_class
+from runtime.messages import LogRecord, Time
 from runtime.ports import Sample
 
 __all__ = ["Attachment", "McapRecorder", "RecordedMessage", "Recording", "read_recording"]
@@ -65,6 +71,7 @@ class McapRecorder:
         metadata: dict[str, str],
         attachments: Sequence[Attachment] = (),
         chunk_size: int = 256 * 1024,
+        views: bool = True,
     ) -> None:
         self.path = Path(path)
         self._metadata = metadata
@@ -77,6 +84,8 @@ class McapRecorder:
         self._last_log_ns = 0
         self._last_flush = 0.0
         self._closed = False
+        self._view = ViewDeriver() if views else None
+        self._logs: deque[tuple[str, int, str, str]] = deque()
         self.count = 0
 
     def __enter__(self) -> McapRecorder:
@@ -117,18 +126,47 @@ class McapRecorder:
         assert self._writer is not None
         schema_id = self._schemas.get(schema)
         if schema_id is None:
-            cls = schema_class(schema)
-            body = json.dumps(cls.model_json_schema() if cls else {"type": "object"}).encode()
+            body = channel_schema(schema)
             schema_id = self._writer.register_schema(name=schema or "json", encoding="jsonschema", data=body)
             self._schemas[schema] = schema_id
         channel = self._writer.register_channel(topic=key, message_encoding="json", schema_id=schema_id)
         self._channels[key] = channel
         return channel
 
+    def log(self, topic: str, level: int, message: str, name: str) -> None:
+        """Queue a log line for ``topic`` (``foxglove.Log``; level 1 debug .. 5 fatal); any thread may call this.
+
+        It is written with the next sample (or at close), at the latest sim time recorded by then.
+        """
+        self._logs.append((topic, level, message, name))
+
     def write(self, sample: Sample) -> None:
-        """Append one sample; its log time is its sim time (the last one seen if it carries none)."""
+        """Append one sample and what it derives; its log time is its sim time (the last one seen if it has none)."""
         if self._writer is None:
             raise RecordingError("the recorder is not open")
+        self._write_logs(sample.wall_ns)
+        self._write(sample)
+        if self._view is not None:
+            for derived in self._view.derive(sample):
+                self._write(derived)
+
+    def _write_logs(self, wall_ns: int) -> None:
+        while self._logs:
+            topic, level, message, name = self._logs.popleft()
+            sim_time = self._last_log_ns / 1e9
+            record = LogRecord(
+                sim_time=sim_time,
+                seq=self.count,
+                source=SOURCE,
+                timestamp=Time.of(sim_time),
+                level=level,
+                message=message,
+                name=name,
+            )
+            self._write(Sample(topic, record.to_bytes(), record.SCHEMA, wall_ns))
+
+    def _write(self, sample: Sample) -> None:
+        assert self._writer is not None
         log_ns = sim_time_ns(sample.payload)
         if log_ns is None:
             log_ns = self._last_log_ns
@@ -156,6 +194,10 @@ class McapRecorder:
             return
         self._closed = True
         if self._writer is not None:
+            now = time.time_ns()
+            self._write_logs(now)
+            for derived in self._view.finish(now) if self._view is not None else ():
+                self._write(derived)
             self._writer.finish()
         if self._file is not None:
             self._file.close()
@@ -177,12 +219,14 @@ class RecordedMessage:
 
 @dataclass
 class Recording:
-    """What a file holds: its messages (in file order), metadata and attachments, and whether it was complete."""
+    """What a file holds: its messages (in file order), metadata, attachments, whether it was complete, and the
+    schema documents by schema name."""
 
     messages: list[RecordedMessage]
     metadata: dict[str, dict[str, str]]
     attachments: dict[str, bytes]
     complete: bool
+    schemas: dict[str, bytes] = field(default_factory=dict)
 
     def topics(self) -> dict[str, int]:
         """Return message counts per topic."""
@@ -224,11 +268,14 @@ def _read_indexed(reader: Any) -> Recording:
     ]
     metadata = {md.name: dict(md.metadata) for md in reader.iter_metadata()}
     attachments = {a.name: a.data for a in reader.iter_attachments()}
-    return Recording(messages, metadata, attachments, complete=True)
+    summary = reader.get_summary()
+    schemas = {s.name: s.data for s in summary.schemas.values()} if summary is not None else {}
+    return Recording(messages, metadata, attachments, complete=True, schemas=schemas)
 
 
 def _read_stream(stream: BinaryIO, path: Path) -> Recording:
     schemas: dict[int, str] = {}
+    documents: dict[str, bytes] = {}
     channels: dict[int, tuple[str, str]] = {}
     messages: list[RecordedMessage] = []
     metadata: dict[str, dict[str, str]] = {}
@@ -238,6 +285,7 @@ def _read_stream(stream: BinaryIO, path: Path) -> Recording:
         for record in records:
             if isinstance(record, McapSchema):
                 schemas[record.id] = record.name
+                documents[record.name] = record.data
             elif isinstance(record, McapChannel):
                 channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
             elif isinstance(record, McapMessage):
@@ -250,4 +298,4 @@ def _read_stream(stream: BinaryIO, path: Path) -> Recording:
     except (McapError, ValueError, EOFError, KeyError, AssertionError, OSError):
         if not messages and not metadata:
             raise RecordingError(f"{path} holds no readable MCAP records") from None
-    return Recording(messages, metadata, attachments, complete=False)
+    return Recording(messages, metadata, attachments, complete=False, schemas=documents)

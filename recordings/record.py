@@ -1,10 +1,16 @@
-"""The recorder component: every sample under the run's keys into an McapRecorder, until cancelled."""
+"""The recorder component: every sample under the run's keys into an McapRecorder, until cancelled.
+
+While it records, the process's log lines also go to ``<recording>.log`` (JSON lines, every level) and onto the
+recording's ``log/daemon`` channel (``foxglove.Log``), each bound to the run id and robot.
+"""
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 
 from recordings.mcap_recorder import McapRecorder
+from runtime.logs import LogEvent, bind_log_context, log_to_file, tap_logs
 from runtime.ports import Bus
 
 __all__ = ["record_run"]
@@ -15,12 +21,21 @@ async def record_run(bus: Bus, recorder: McapRecorder, ready: asyncio.Event | No
 
     The caller closes the recorder.
     """
-    async with bus.subscribe(bus.keys.all()) as inbox:
-        if ready is not None:
-            ready.set()
-        try:
-            async for sample in inbox:
-                recorder.write(sample)
-        finally:
-            for sample in inbox.drain():
-                recorder.write(sample)
+    topic = bus.keys.key("log", "daemon")
+
+    def to_recording(event: LogEvent) -> None:
+        recorder.log(topic, event.level, event.text, event.name)
+
+    bind_log_context(run=bus.keys.run_id, robot=bus.keys.robot)
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(log_to_file(recorder.path.with_suffix(".log")))
+        stack.enter_context(tap_logs(to_recording))
+        async with bus.subscribe(bus.keys.all()) as inbox:
+            if ready is not None:
+                ready.set()
+            try:
+                async for sample in inbox:
+                    recorder.write(sample)
+            finally:
+                for sample in inbox.drain():
+                    recorder.write(sample)

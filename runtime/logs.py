@@ -1,29 +1,192 @@
-"""Logging: the only place that calls ``structlog.configure``. JSON off a terminal, console on one."""
+"""Logging: the only place that calls ``structlog.configure``.
+
+Every event goes through one chain of processors and then to each *sink* that wants its level:
+
+- the terminal (stderr): pretty console output on a terminal, JSON lines off one; its level is the command's
+  default (``quiet``: warnings) moved by ``-v``/``-q`` (:func:`set_verbosity`);
+- log files (:func:`log_to_file`): JSON lines, every level, one event per line;
+- taps (:func:`tap_logs`): a callback per event, every level, such as the recorder's ``foxglove.Log`` channel.
+
+JSON lines carry exceptions as structured tracebacks (structlog's ``dict_tracebacks``), and every line carries the
+context bound with :func:`bind_log_context` (the run id and robot), from any thread.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import json
 import logging
 import sys
+import threading
+from collections.abc import Callable, Iterator, MutableMapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
 
 import structlog
 
-__all__ = ["configure_logging"]
+__all__ = [
+    "FOXGLOVE_LEVELS",
+    "LogEvent",
+    "bind_log_context",
+    "configure_logging",
+    "log_to_file",
+    "set_verbosity",
+    "tap_logs",
+]
+
+#: structlog level name -> foxglove.Log level (1 debug, 2 info, 3 warning, 4 error, 5 fatal).
+FOXGLOVE_LEVELS = {"debug": 1, "info": 2, "warning": 3, "error": 4, "critical": 5, "exception": 4}
+
+_LEVELS = {"debug": logging.DEBUG, "info": logging.INFO, "warning": logging.WARNING, "error": logging.ERROR}
+_LEVELS |= {"critical": logging.CRITICAL, "exception": logging.ERROR}
+
+
+@dataclass(frozen=True, slots=True)
+class LogEvent:
+    """One event as a tap sees it: its foxglove level, a one-line text, the emitting component, the JSON line."""
+
+    level: int
+    text: str
+    name: str
+    line: str
+
+
+@dataclass
+class _Sinks:
+    terminal_level: int = logging.INFO
+    terminal_json: bool = True
+    verbosity: int = 0
+    files: list[TextIO] = field(default_factory=list)
+    taps: list[Callable[[LogEvent], None]] = field(default_factory=list)
+    context: dict[str, str] = field(default_factory=dict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def lowest(self) -> int:
+        return logging.DEBUG if self.files or self.taps else self.terminal_level
+
+
+_sinks = _Sinks()
+
+
+def set_verbosity(verbosity: int) -> None:
+    """Move the terminal's level from each command's default: +1 per ``-v`` (info, then debug), -1 per ``-q``."""
+    _sinks.verbosity = verbosity
 
 
 def configure_logging(*, quiet: bool = False) -> None:
-    """Configure structlog once for a process; ``quiet`` shows warnings and errors only."""
-    level = logging.WARNING if quiet else logging.INFO
-    renderer: structlog.types.Processor = (
-        structlog.dev.ConsoleRenderer() if sys.stderr.isatty() else structlog.processors.JSONRenderer()
-    )
+    """Configure structlog for this process; the terminal shows info (``quiet``: warnings), moved by the verbosity."""
+    base = logging.WARNING if quiet else logging.INFO
+    _sinks.terminal_level = min(max(base - 10 * _sinks.verbosity, logging.DEBUG), logging.CRITICAL)
+    _sinks.terminal_json = not sys.stderr.isatty()
     structlog.configure(
         processors=[
+            _drop_below_every_sink,
             structlog.contextvars.merge_contextvars,
+            _add_bound_context,
             structlog.processors.add_log_level,
             structlog.processors.TimeStamper(fmt="iso", utc=True),
-            renderer,
+            _fan_out,
         ],
-        wrapper_class=structlog.make_filtering_bound_logger(level),
-        logger_factory=structlog.PrintLoggerFactory(file=sys.stderr),
-        cache_logger_on_first_use=True,
+        wrapper_class=structlog.make_filtering_bound_logger(logging.DEBUG),
+        logger_factory=structlog.ReturnLoggerFactory(),
+        cache_logger_on_first_use=False,
     )
+
+
+def bind_log_context(**context: str) -> None:
+    """Add fields to every log line of this process, from every thread (``run=..., robot=...``)."""
+    _sinks.context.update(context)
+
+
+@contextlib.contextmanager
+def log_to_file(path: str | Path) -> Iterator[Path]:
+    """Append every event, all levels, as JSON lines to ``path`` while the block runs."""
+    _ensure_configured()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a", encoding="utf-8") as stream:
+        with _sinks.lock:
+            _sinks.files.append(stream)
+        try:
+            yield path
+        finally:
+            with _sinks.lock:
+                _sinks.files.remove(stream)
+
+
+@contextlib.contextmanager
+def tap_logs(callback: Callable[[LogEvent], None]) -> Iterator[None]:
+    """Hand every event, all levels, to ``callback`` while the block runs (it must not block or log)."""
+    _ensure_configured()
+    with _sinks.lock:
+        _sinks.taps.append(callback)
+    try:
+        yield
+    finally:
+        with _sinks.lock:
+            _sinks.taps.remove(callback)
+
+
+def _ensure_configured() -> None:
+    """A file or a tap needs this module's chain: configure it (terminal: warnings) if nothing has yet."""
+    if not structlog.is_configured():
+        configure_logging(quiet=True)
+
+
+# --- processors ----------------------------------------------------------------------------------------
+
+EventDict = MutableMapping[str, Any]
+
+
+def _drop_below_every_sink(_: Any, method: str, event: EventDict) -> EventDict:
+    if _LEVELS.get(method, logging.INFO) < _sinks.lowest():
+        raise structlog.DropEvent
+    return event
+
+
+def _add_bound_context(_: Any, __: str, event: EventDict) -> EventDict:
+    for key, value in _sinks.context.items():
+        event.setdefault(key, value)
+    return event
+
+
+_json = structlog.processors.JSONRenderer()
+_tracebacks = structlog.processors.dict_tracebacks
+_console = structlog.dev.ConsoleRenderer()
+
+
+def _fan_out(logger: Any, method: str, event: EventDict) -> str:
+    level = _LEVELS.get(method, logging.INFO)
+    json_line = ""
+    if _sinks.files or _sinks.taps or (_sinks.terminal_json and level >= _sinks.terminal_level):
+        json_line = str(_json(logger, method, _tracebacks(logger, method, dict(event))))
+    if level >= _sinks.terminal_level:
+        line = json_line if _sinks.terminal_json else str(_console(logger, method, dict(event)))
+        print(line, file=sys.stderr, flush=True)
+    with _sinks.lock:
+        files, taps = list(_sinks.files), list(_sinks.taps)
+    for stream in files:
+        stream.write(json_line + "\n")
+        stream.flush()
+    if taps:
+        record = LogEvent(
+            FOXGLOVE_LEVELS.get(method, 2), _one_line(event), str(event.get("component", "arcus")), json_line
+        )
+        for tap in taps:
+            tap(record)
+    raise structlog.DropEvent
+
+
+def _one_line(event: EventDict) -> str:
+    """``event key=value ...``, then the traceback of an exception, if one was logged."""
+    fields = {k: v for k, v in event.items() if k not in ("event", "timestamp", "level", "exc_info", "component")}
+    text = str(event.get("event", "")) + "".join(f" {k}={_short(v)}" for k, v in fields.items())
+    exc_info = event.get("exc_info")
+    if exc_info:
+        text += "\n" + structlog.processors.format_exc_info(None, "", {"exc_info": exc_info}).get("exception", "")
+    return text
+
+
+def _short(value: Any) -> str:
+    return value if isinstance(value, str) and " " not in value else json.dumps(value, default=str)

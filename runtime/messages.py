@@ -848,3 +848,30 @@ class Keys:
         """Return ``layer/name`` of a key of this run (the key itself if it is not one)."""
         prefix = f"{self.root}/{self.robot}/"
         return key[len(prefix) :] if key.startswith(prefix) else key
+
+
+# --- view: what the recorder derives for viewers (not on the bus) ----------------------------------------
+
+
+class FrameTransform(Message):
+    """Where a frame is in its parent (foxglove.FrameTransform): the recorder's map -> base_link from each pose."""
+
+    SCHEMA: ClassVar[str] = "foxglove.FrameTransform"
+    timestamp: Time
+    parent_frame_id: str = "map"
+    child_frame_id: str = "base_link"
+    translation: Vector3
+    rotation: Quaternion
+
+
+class PoseTrack(Message):
+    """The path driven so far (foxglove.PosesInFrame), one pose per stretch of road, for a viewer to draw."""
+
+    SCHEMA: ClassVar[str] = "foxglove.PosesInFrame"
+    timestamp: Time
+    frame_id: str = "map"
+    poses: list[PoseValue]
+
+
+__all__ += ["FrameTransform", "PoseTrack"]
+_BY_SCHEMA.update({cls.SCHEMA: cls for cls in (FrameTransform, PoseTrack)})

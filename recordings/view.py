@@ -1,0 +1,98 @@
+"""What the recorder derives for viewers from the robot's pose: the ``map -> base_link`` transform and the track.
+
+Neither goes onto the bus (no component reads them, so lockstep and replay-through-the-loop never see them); both
+land in the recording beside the samples they come from, on the ``view`` layer of the same run and robot:
+
+- ``view/tf`` (``foxglove.FrameTransform``): one per pose, at the pose's sim time. The scene draws the robot's body
+  frame-locked in ``base_link``, so the body follows it.
+- ``view/track`` (``foxglove.PosesInFrame``): the path driven so far, one pose (to the millimetre) every
+  ``spacing_m`` of road, at most one message per ``period_s`` of sim time while it grows (and the last one when the
+  recording ends). Each message holds the whole path, so a viewer that seeks shows the track up to that moment.
+
+Pure: values in (samples), values out (samples).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from runtime.messages import FrameTransform, Pose, PoseTrack, PoseValue, Quaternion, Time, Vector3, decode
+from runtime.ports import Sample
+
+__all__ = ["SOURCE", "ViewDeriver"]
+
+#: The ``source`` of every message the recorder derives.
+SOURCE = "recorder"
+
+_POSE_SUFFIX = "/sim/pose"
+
+
+@dataclass
+class ViewDeriver:
+    """Turns each recorded ``sim/pose`` sample into a transform and, now and then, the track so far."""
+
+    spacing_m: float = 1.0
+    period_s: float = 5.0
+    _track: dict[str, list[PoseValue]] = field(default_factory=dict)
+    _sent_at: dict[str, float] = field(default_factory=dict)
+    _pending: dict[str, tuple[float, str]] = field(default_factory=dict)
+    _seq: int = 0
+
+    def derive(self, sample: Sample) -> list[Sample]:
+        """Return the samples to record after ``sample`` (none unless it is a pose)."""
+        if not sample.key.endswith(_POSE_SUFFIX) or sample.schema != Pose.SCHEMA:
+            return []
+        pose = decode(Pose, sample.payload, sample.key)
+        base = sample.key[: -len(_POSE_SUFFIX)]
+        position = pose.pose.position
+        tf = FrameTransform(
+            sim_time=pose.sim_time,
+            seq=self._next(),
+            source=SOURCE,
+            timestamp=pose.timestamp,
+            translation=Vector3(x=position.x, y=position.y, z=0.0),
+            rotation=pose.pose.orientation,
+        )
+        out = [Sample(f"{base}/view/tf", tf.to_bytes(), tf.SCHEMA, sample.wall_ns)]
+        track = self._track.setdefault(base, [])
+        if not track or _distance(track[-1], pose.pose) >= self.spacing_m:
+            track.append(_rounded(pose.pose))
+            self._pending[base] = (pose.sim_time, base)
+        last = self._sent_at.get(base)
+        if base in self._pending and (last is None or pose.sim_time - last >= self.period_s):
+            out.append(self._track_sample(base, pose.sim_time, sample.wall_ns))
+        return out
+
+    def finish(self, wall_ns: int) -> list[Sample]:
+        """Return the last track of each robot whose newest stretch was not sent yet."""
+        return [self._track_sample(base, t, wall_ns) for t, base in list(self._pending.values())]
+
+    def _track_sample(self, base: str, sim_time: float, wall_ns: int) -> Sample:
+        self._pending.pop(base, None)
+        self._sent_at[base] = sim_time
+        track = PoseTrack(
+            sim_time=sim_time,
+            seq=self._next(),
+            source=SOURCE,
+            timestamp=Time.of(sim_time),
+            poses=list(self._track[base]),
+        )
+        return Sample(f"{base}/view/track", track.to_bytes(), track.SCHEMA, wall_ns)
+
+    def _next(self) -> int:
+        self._seq += 1
+        return self._seq
+
+
+def _rounded(pose: PoseValue) -> PoseValue:
+    """The pose to millimetres and four decimals of the quaternion: a track is for the eye, and stays small."""
+    p, q = pose.position, pose.orientation
+    return PoseValue(
+        position=Vector3(x=round(p.x, 3), y=round(p.y, 3), z=round(p.z, 3)),
+        orientation=Quaternion(x=round(q.x, 4), y=round(q.y, 4), z=round(q.z, 4), w=round(q.w, 4)),
+    )
+
+
+def _distance(a: PoseValue, b: PoseValue) -> float:
+    return math.hypot(a.position.x - b.position.x, a.position.y - b.position.y)

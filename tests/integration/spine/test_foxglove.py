@@ -1,0 +1,172 @@
+"""A fresh recording opens in Foxglove: self-contained schema documents, official ones for Foxglove's names, every
+message valid against its channel's schema, the robot's transform, body and track, and the run's log lines."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections import defaultdict
+from importlib import resources
+from typing import Any
+
+import pytest
+from foxglove_viewer import NullableValidator, ViewerError, forbidden_keywords, viewer_datatypes
+
+from recordings.mcap_recorder import Recording, read_recording
+from recordings.schemas import FOXGLOVE_SCHEMAS, channel_schema, flatten, foxglove_schema
+from runtime.app import RunSummary
+from runtime.messages import _ALL, FrameTransform, Pose, PoseTrack, decode
+
+pytestmark = pytest.mark.integration
+
+PREFIX = "arcus/short/bot/"
+
+
+@pytest.fixture(scope="module")
+def recording(short_mission: RunSummary) -> Recording:
+    """The short mission's recording, read back with the mcap library."""
+    return read_recording(short_mission.recording)
+
+
+def _by_topic(recording: Recording) -> dict[str, list[dict[str, Any]]]:
+    out: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for message in recording.messages:
+        out[message.topic.removeprefix(PREFIX)].append(json.loads(message.data))
+    return out
+
+
+class TestSchemaDocuments:
+    def test_every_arcus_message_flattens_for_the_viewers(self) -> None:
+        """Each message class's schema document has no $ref/$defs/anyOf and the viewers' reader accepts it."""
+        for cls in set(_ALL):
+            document = json.loads(channel_schema(cls.SCHEMA))
+            assert list(forbidden_keywords(document)) == [], cls.SCHEMA
+            viewer_datatypes(document, cls.SCHEMA)
+
+    def test_the_reader_refuses_what_pydantic_writes(self) -> None:
+        """The reader is as strict as the viewers: pydantic's own document for a mission status is refused."""
+        from runtime.messages import MissionStatus
+
+        with pytest.raises(ViewerError, match="Unsupported type None for array item tasks"):
+            viewer_datatypes(MissionStatus.model_json_schema(), "arcus.MissionStatus")
+
+    def test_optional_fields_stay_typed_and_nullable(self) -> None:
+        """``float | None`` becomes a number that may be null; a discriminated union one object with an enum tag."""
+        from runtime.messages import ModelChange, TacticOutcome
+
+        outcome = flatten(TacticOutcome.model_json_schema(mode="serialization"))
+        assert outcome["properties"]["reaction_sim_s"]["type"] == "number"
+        assert outcome["properties"]["reaction_sim_s"]["nullable"] is True
+        operation = flatten(ModelChange.model_json_schema(mode="serialization"))["properties"]["operation"]
+        assert operation["type"] == "object"
+        assert "set-charge" in operation["properties"]["op"]["enum"]
+        assert operation["required"] == ["op"]
+
+    def test_foxglove_documents_are_the_official_copies(self) -> None:
+        """The shipped Foxglove documents hash as their provenance table says (README beside them)."""
+        folder = resources.files("runtime").joinpath("data", "foxglove")
+        table = dict(re.findall(r"\| (\w+)\.json \| ([0-9a-f]{64}) \|", folder.joinpath("README.md").read_text()))
+        assert sorted(f"foxglove.{name}" for name in table) == sorted(FOXGLOVE_SCHEMAS)
+        for name, digest in table.items():
+            assert hashlib.sha256(folder.joinpath(f"{name}.json").read_bytes()).hexdigest() == digest, name
+
+
+class TestRecordedChannels:
+    def test_every_channel_schema_is_self_contained(self, recording: Recording) -> None:
+        """Every schema in the file loads in a reader without $ref support; every property has a type."""
+        names = {m.schema for m in recording.messages}
+        assert names <= set(recording.schemas)
+        for name in names:
+            document = json.loads(recording.schemas[name])
+            assert list(forbidden_keywords(document)) == [], name
+            viewer_datatypes(document, name)
+
+    def test_foxglove_channels_carry_the_official_documents(self, recording: Recording) -> None:
+        """sim/pose, sim/scan, sim/scene, the log, transform and track channels carry Foxglove's own documents."""
+        schemas = {m.topic.removeprefix(PREFIX): m.schema for m in recording.messages}
+        expected = {
+            "sim/pose": "foxglove.PoseInFrame",
+            "sim/scene": "foxglove.SceneUpdate",
+            "view/tf": "foxglove.FrameTransform",
+            "view/track": "foxglove.PosesInFrame",
+            "log/daemon": "foxglove.Log",
+        }
+        assert {topic: schemas.get(topic) for topic in expected} == expected
+        for name in {n for n in schemas.values() if n.startswith("foxglove.")}:
+            assert json.loads(recording.schemas[name]) == foxglove_schema(name)
+
+    def test_every_message_validates_against_its_channel_schema(self, recording: Recording) -> None:
+        """Each recorded message is valid JSON Schema 2020-12 against the document of its channel."""
+        validators = {name: NullableValidator(json.loads(doc)) for name, doc in recording.schemas.items()}
+        checked: dict[str, int] = defaultdict(int)
+        for message in recording.messages:
+            errors = list(validators[message.schema].iter_errors(json.loads(message.data)))
+            assert not errors, (message.topic, errors[0].message, list(errors[0].absolute_path))
+            checked[message.schema] += 1
+        assert {"foxglove.PoseInFrame", "foxglove.SceneUpdate", "arcus.ModelChange", "arcus.MissionDone"} <= set(
+            checked
+        )
+
+
+class TestRobotInView:
+    def test_one_transform_per_pose(self, recording: Recording) -> None:
+        """view/tf moves base_link in map to every recorded pose, at the pose's sim time."""
+        topics = _by_topic(recording)
+        poses = [Pose.model_validate(p) for p in topics["sim/pose"]]
+        transforms = [FrameTransform.model_validate(t) for t in topics["view/tf"]]
+        assert len(transforms) == len(poses) > 10
+        for pose, tf in zip(poses, transforms, strict=True):
+            assert (tf.parent_frame_id, tf.child_frame_id) == ("map", "base_link")
+            assert tf.sim_time == pose.sim_time
+            assert (tf.translation.x, tf.translation.y) == (pose.x, pose.y)
+            assert tf.rotation == pose.pose.orientation
+
+    def test_the_scene_draws_the_robot_in_its_frame(self, recording: Recording) -> None:
+        """The scene holds a frame-locked robot entity in base_link with a body and wheels."""
+        (scene,) = _by_topic(recording)["sim/scene"]
+        robot = next(e for e in scene["entities"] if e["id"] == "robot")
+        assert robot["frame_id"] == "base_link"
+        assert robot["frame_locked"] is True
+        assert len(robot["cubes"]) == 1
+        assert len(robot["cylinders"]) == 4
+
+    def test_the_track_ends_where_the_robot_stopped(self, recording: Recording) -> None:
+        """The last view/track message runs from the start pose to within a metre of the last pose."""
+        topics = _by_topic(recording)
+        tracks = [PoseTrack.model_validate(t) for t in topics["view/track"]]
+        first, last = Pose.model_validate(topics["sim/pose"][0]), Pose.model_validate(topics["sim/pose"][-1])
+        assert tracks
+        path = tracks[-1].poses
+        assert (path[0].position.x, path[0].position.y) == (round(first.x, 3), round(first.y, 3))
+        end = path[-1].position
+        assert abs(end.x - last.x) <= 1.0
+        assert abs(end.y - last.y) <= 1.0
+        assert [len(t.poses) for t in tracks] == sorted(len(t.poses) for t in tracks)
+
+
+class TestRunLog:
+    def test_daemon_events_reach_the_log_channel(self, recording: Recording) -> None:
+        """mission_started, logged by the executor, is on log/daemon as a foxglove.Log at info level."""
+        logs = [decode_log(m) for m in _by_topic(recording)["log/daemon"]]
+        started = [entry for entry in logs if entry["message"].startswith("mission_started")]
+        assert started
+        assert started[0]["level"] == 2
+        assert started[0]["name"] == "executor"
+
+    def test_log_file_beside_the_recording(self, short_mission: RunSummary) -> None:
+        """<run>.log holds the run's events as JSON lines, each bound to the run id and the robot."""
+        path = short_mission.recording.removesuffix(".mcap") + ".log"
+        with open(path, encoding="utf-8") as stream:
+            lines = [json.loads(line) for line in stream]
+        events = [line["event"] for line in lines]
+        assert "mission_started" in events
+        assert "mission_ended" in events
+        assert all(line["run"] == "short" and line["robot"] == "bot" for line in lines)
+
+
+def decode_log(payload: dict[str, Any]) -> dict[str, Any]:
+    """A foxglove.Log payload, checked against Arcus's LogRecord."""
+    from runtime.messages import LogRecord
+
+    return decode(LogRecord, json.dumps(payload).encode()).model_dump()
