@@ -45,6 +45,8 @@ log = structlog.get_logger(component="app")
 _ROBOT_START_TIMEOUT_S = 60.0
 _STOP_TIMEOUT_S = 5.0
 _QUIET_S = 0.3
+#: What orders a message on the wire; a run's summary leaves it out (issue 13).
+_WIRE_FIELDS = {"schema_version", "seq", "source"}
 
 
 def new_run_id() -> str:
@@ -330,8 +332,8 @@ async def run_mission(
         recording=str(path),
         messages_recorded=recorder.count,
         level=spec.level,
-        adaptations=[a.model_dump() for a in done.adaptations],
-        perturbations=[p.model_dump() for p in driver.applied],
+        adaptations=[a.model_dump(exclude=_WIRE_FIELDS) for a in done.adaptations],
+        perturbations=[p.model_dump(exclude=_WIRE_FIELDS) for p in driver.applied],
     )
 
 

@@ -1,7 +1,9 @@
 """The ``arcus`` command: one subcommand per job, each registered by the module that owns it.
 
-Exit codes: 0 when the job ran to an outcome (a mission that runs out of battery still ran), 2 on bad input
-(one line naming the file and field), 1 on an internal fault.
+Exit codes (also in ``arcus --help`` and the README): 0 when the job ran to an outcome (a mission that runs out of
+battery still ran; bare ``arcus`` prints help), 1 on an internal fault, 2 on bad input or usage (one line naming the
+file and field, or the subcommand's usage), 3 when ``arcus regress`` finds a decision that differs from the recording,
+130 when interrupted.
 """
 
 from __future__ import annotations
@@ -11,14 +13,27 @@ import importlib
 import os
 import sys
 from collections.abc import Callable, Sequence
+from importlib import metadata
 
 from runtime.errors import ArcusError, InputError
 
-__all__ = ["EXIT_FAULT", "EXIT_INPUT", "EXIT_OK", "main"]
+__all__ = ["EXIT_DIFFERENT", "EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_OK", "main"]
 
 EXIT_OK = 0
 EXIT_FAULT = 1
 EXIT_INPUT = 2
+EXIT_DIFFERENT = 3
+EXIT_INTERRUPTED = 130
+
+EPILOG = """\
+exit codes:
+  0    the job ran to an outcome (a mission that runs out of battery still ran)
+  1    internal fault (a component or the simulator broke)
+  2    bad input or usage: one line naming the file and field, or the subcommand's usage
+  3    arcus regress: a replayed decision differs from the recorded one
+  130  interrupted (Ctrl-C, SIGTERM); a run's recording is still finished
+
+Run `arcus COMMAND --help` for a command's arguments."""
 
 #: Modules that add subcommands. Each has ``register(subparsers)`` and keeps heavy imports inside its handlers,
 #: so ``arcus --help`` stays fast.
@@ -38,10 +53,38 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
 
 
+def _version() -> str:
+    try:
+        return metadata.version("arcus")
+    except metadata.PackageNotFoundError:  # running from a source tree that was never installed
+        return "unknown"
+
+
+def _verbosity_args(parser: argparse.ArgumentParser, default: object) -> None:
+    group = parser.add_argument_group("terminal output")
+    group.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=default,
+        help="show more log events on stderr: -v info, -vv debug (log files always get every level)",
+    )
+    group.add_argument("-q", "--quiet", action="count", default=default, help="show fewer: errors only")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the parser with every registered subcommand."""
-    parser = _Parser(prog="arcus", description="Arcus self-adaptation runtime")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = _Parser(
+        prog="arcus",
+        description="Arcus self-adaptation runtime",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"arcus {_version()}", help="print the version")
+    _verbosity_args(parser, 0)
+    sub = parser.add_subparsers(
+        dest="command", metavar="COMMAND", parser_class=_Parser, title="commands", help="one of:"
+    )
     for name in COMMAND_MODULES:
         try:
             module = importlib.import_module(name)
@@ -50,12 +93,34 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.register(sub)
+    for command in sub.choices.values():
+        # The same flags after the subcommand (``arcus run -v``); SUPPRESS keeps the top-level count when absent.
+        _verbosity_args(command, argparse.SUPPRESS)
+    return parser
+
+
+def _subparser(parser: argparse.ArgumentParser, command: str | None) -> argparse.ArgumentParser:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            found: argparse.ArgumentParser = action.choices[command]
+            return found
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``arcus`` command and return its exit code."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if args.command is None:
+        if extra:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        parser.print_help()
+        return EXIT_OK
+    if extra:  # argparse blames the top-level parser; the user needs the subcommand's usage
+        _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
+    from runtime.logs import set_verbosity
+
+    set_verbosity(args.verbose - args.quiet)
     handler: Handler = args.handler
     try:
         return handler(args)
@@ -66,7 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"arcus: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_FAULT
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # The reader closed the pipe (``arcus predict ... | head``): stop quietly, as other command-line tools do.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

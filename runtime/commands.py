@@ -58,17 +58,17 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=_sim)
 
     p = sub.add_parser("info", help="channels, message counts, duration and metadata of a recording")
-    p.add_argument("recording")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("recording", help="an MCAP file written by arcus run")
+    p.add_argument("--json", action="store_true", help="print the description as JSON")
     p.set_defaults(handler=_info)
 
     p = sub.add_parser("regress", help="replay a recording through fresh components and diff their decisions")
-    p.add_argument("recording")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("recording", help="an MCAP file written by arcus run")
+    p.add_argument("--json", action="store_true", help="print the report as JSON (exit 3 still means a difference)")
     p.set_defaults(handler=_regress)
 
     p = sub.add_parser("replay", help="re-publish a recording onto the bus")
-    p.add_argument("recording")
+    p.add_argument("recording", help="an MCAP file written by arcus run")
     _network_args(p)
     p.add_argument("--rate", type=float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
     p.add_argument("--start", type=float, default=0.0, help="sim second to start from")

@@ -42,6 +42,7 @@ def register(sub: Any) -> None:
     learn.add_argument("--sampler", help="uniform or pairwise (default: the learner's own)")
     learn.add_argument("--noise", type=float, default=0.0, help="relative measurement noise sigma (default 0)")
     learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
+    learn.add_argument("--json", action="store_true", help="print the result as one JSON object")
     learn.set_defaults(handler=_learn)
 
     pareto = sub.add_parser(
@@ -59,6 +60,7 @@ def register(sub: Any) -> None:
         help="energy-time: minimise P/v and 1/v (the planner's, default); power-speed: min P, max v",
     )
     pareto.add_argument("-o", "--output", metavar="FILE", help="write the front here")
+    pareto.add_argument("--json", action="store_true", help="print the front as one JSON object")
     pareto.set_defaults(handler=_pareto)
 
     predict = sub.add_parser(
@@ -69,11 +71,12 @@ def register(sub: Any) -> None:
     predict.add_argument("model", help="a learned bundle, a model JSON file or a CP1 text model")
     predict.add_argument("configs", help="CSV of configurations")
     predict.add_argument("--target", help="which model of a bundle (default: every one, as CSV columns)")
+    predict.add_argument("--json", action="store_true", help="print one JSON object per configuration (JSON lines)")
     predict.set_defaults(handler=_predict)
 
     models = sub.add_parser("models", help="synthetic ground-truth models")
     msub = models.add_subparsers(
-        dest="models_command", required=True, parser_class=sub._parser_class
+        dest="models_command", required=True, parser_class=sub._parser_class, help="what to do with models"
     )  # exit 2 on usage errors
     generate = msub.add_parser(
         "generate",
@@ -82,7 +85,9 @@ def register(sub: Any) -> None:
     )
     generate.add_argument("--count", type=int, default=100, help="how many of each (default 100)")
     generate.add_argument("--seed", type=int, default=1, help="generator seed (default 1)")
-    generate.add_argument("--kind", choices=["both", "power", "speed"], default="both")
+    generate.add_argument(
+        "--kind", choices=["both", "power", "speed"], default="both", help="which models to write (default both)"
+    )
     generate.add_argument("-o", "--output", metavar="DIR", required=True, help="folder to write into")
     generate.set_defaults(handler=_generate)
 
@@ -165,19 +170,24 @@ def _learn(args: argparse.Namespace) -> int:
         meta["truth"] = {"power_model": args.power_model, "speed_model": speed_ref}
     result = learn(oracle, learner_name, args.sampler, args.seed)
     meta.update({"sampler": result.sampler, "noise": args.noise, "queries": oracle.used})
-    print(
+    text: list[str] = []
+    from runtime.learning.predictor import predictor_to_json
+
+    report: dict[str, Any] = {**meta, "models": {n: predictor_to_json(m) for n, m in result.models.items()}}
+    text.append(
         f"learned {', '.join(result.models)} with {result.learner} from {oracle.used} measurements "
         f"({result.sampler} sample, seed {args.seed})"
     )
     for name, model in result.models.items():
-        print("\n".join(_describe(name, model)))
+        text.extend(_describe(name, model))
     if isinstance(oracle, TableOracle):
         rest = np.setdiff1d(oracle.table.configs, result.configs)
         model = result.models["perf"]
         if rest.size:
             truth = oracle.table.values[np.searchsorted(oracle.table.configs, rest)]
             pred = model.predict(rest)
-            print(
+            report["accuracy"] = {"rows": int(rest.size), "mre": mre(truth, pred), "spearman": spearman(truth, pred)}
+            text.append(
                 f"accuracy on the {rest.size} unmeasured rows: MRE {mre(truth, pred):.2f} %, "
                 f"spearman {spearman(truth, pred):.4f}"
             )
@@ -192,13 +202,17 @@ def _learn(args: argparse.Namespace) -> int:
 
                 acc = Accuracy.of(truth_model, result.models[name], evaluation_configs(len(power.options), args.seed))
             parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
+            report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
         front = pareto_front(result.models["power"], result.models["speed"])
         quality = front_quality(power, speed, front)
         parts.append(f"front recall {quality.recall:.2f} ({quality.learned_size} learned, {quality.true_size} true)")
-        print("accuracy: " + "; ".join(parts))
+        report["front"] = {"recall": quality.recall, "learned": quality.learned_size, "true": quality.true_size}
+        text.append("accuracy: " + "; ".join(parts))
     if args.output:
         write_bundle(args.output, result.models, meta)
-        print(f"wrote {args.output}")
+        text.append(f"wrote {args.output}")
+        report["output"] = args.output
+    print(json.dumps(report, indent=2, default=float) if args.json else "\n".join(text))
     return 0
 
 
@@ -229,24 +243,33 @@ def _pareto(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     front = pareto_front(power, speed, args.objectives)
     elapsed = time.perf_counter() - started
-    print(f"front on {args.objectives}: {front.configs.size} of {front.enumerated:,} configurations ({elapsed:.2f} s)")
+    records = front_records(front)
+    if args.json:
+        body = {"objectives": args.objectives, "enumerated": front.enumerated, "fixed_off": list(front.fixed_off)}
+        print(json.dumps({**body, "configurations": records}, indent=1))
+    else:
+        _print_front(args.objectives, front, records, elapsed)
+    if args.output:
+        out: dict[str, object] = {"configurations": records}
+        if front.fixed_off:
+            out["fixed_off"] = list(front.fixed_off)
+        Path(args.output).write_text(json.dumps(out, indent=1) + "\n")
+        if not args.json:
+            print(f"wrote {args.output}")
+    return 0
+
+
+def _print_front(objectives: str, front: Any, records: list[dict[str, object]], elapsed: float) -> None:
+    print(f"front on {objectives}: {front.configs.size} of {front.enumerated:,} configurations ({elapsed:.2f} s)")
     if front.fixed_off:
         print(f"options held off (unused by the models): {', '.join(front.fixed_off)}")
     print(f"{'id':>4} {'J/m':>10} {'s/m':>8} {'W':>9} {'m/s':>7}  options on")
-    records = front_records(front)
     for rec, e, t in zip(records, front.energy_per_m.tolist(), front.time_per_m.tolist(), strict=True):
         on = [k for k, v in rec["options"].items() if v]  # type: ignore[attr-defined]
         print(
             f"{rec['config_id']:>4} {e:>10.3f} {t:>8.3f} {rec['power_load_w']:>9.3f} {rec['speed']:>7.4f}  "
             f"{' '.join(on) or '(none)'}"
         )
-    if args.output:
-        body: dict[str, object] = {"configurations": records}
-        if front.fixed_off:
-            body["fixed_off"] = list(front.fixed_off)
-        Path(args.output).write_text(json.dumps(body, indent=1) + "\n")
-        print(f"wrote {args.output}")
-    return 0
 
 
 def _predict(args: argparse.Namespace) -> int:
@@ -261,6 +284,11 @@ def _predict(args: argparse.Namespace) -> int:
     options = predictor_options(next(iter(models.values())))
     configs = read_configs(args.configs, options)
     values = [m.predict(configs) for m in models.values()]
+    if args.json:
+        for i, config in enumerate(configs.tolist()):
+            entry = {"config": int(config)} | {name: float(v[i]) for name, v in zip(models, values, strict=True)}
+            sys.stdout.write(json.dumps(entry) + "\n")
+        return 0
     if len(models) > 1:
         print(",".join(models))
     out = sys.stdout

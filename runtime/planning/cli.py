@@ -31,7 +31,13 @@ def register(sub: Any) -> None:
     p.add_argument("--targets", required=True, help="targets in order, comma-separated")
     p.add_argument("--charge", required=True, type=float, help="start charge, mWh")
     p.add_argument("--heading", type=float, default=0.0, help="start heading, rad (default 0)")
-    p.add_argument("--config", type=int, default=None, help="start configuration's front id (default 0)")
+    p.add_argument(
+        "--start-config",
+        dest="config",
+        type=int,
+        default=None,
+        help="start configuration's front id (default 0); --config means a settings file in every other command",
+    )
     p.add_argument("--reconfs", type=int, default=1, help="at most this many reconfigurations (default 1)")
     p.add_argument("--floor", type=float, default=3255.0, help="charge floor, mWh (default 3255)")
     p.add_argument("--capacity", type=float, default=32560.0, help="battery capacity, mWh (default 32560)")
@@ -45,7 +51,13 @@ def register(sub: Any) -> None:
         default=None,
         help=f"battery grid, mWh (native default: none; Storm, --emit-prism: {DEFAULT_STORM_QUANTUM:g})",
     )
-    p.add_argument("--backend", choices=("native", "storm", "reactive"), default="native")
+    p.add_argument(
+        "--backend",
+        choices=("native", "storm", "reactive"),
+        default="native",
+        help="native: Arcus's exact planner (default); storm: the PRISM model solved by Storm (arcus[storm]); "
+        "reactive: go to the nearest station and charge",
+    )
     p.add_argument("--time-limit", type=float, default=None, help="planning-time bound, s (native)")
     p.add_argument("--max-expansions", type=int, default=None, help="expansion bound (native; deterministic)")
     p.add_argument("--emit-prism", metavar="FILE", help="also write the problem as a PRISM MDP to FILE")

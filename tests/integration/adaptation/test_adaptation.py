@@ -58,6 +58,7 @@ class TestObstacle:
         assert all(t["reached_at"] is not None for t in summary.tasks)
         (obstacle,) = summary.perturbations
         assert obstacle["ok"]
+        assert not {"schema_version", "seq", "source"} & set(obstacle)  # the summary is not the wire message
         triggers = [a["trigger"] for a in summary.adaptations]
         assert triggers[0] == "new-mission"
         assert "blocked-edge" in triggers

@@ -89,7 +89,7 @@ class TestBadInput:
             (["--start", "l1", "--targets", "l4", "--charge", "-5"], "charge must be >= 0"),
             (["--start", "l1", "--targets", "l4", "--charge", "40000"], "above the capacity"),
             (["--start", "l1", "--targets", "l4", "--charge", "nan"], "finite"),
-            (["--start", "l1", "--targets", "l4", "--charge", "9000", "--config", "77"], "not in the front"),
+            (["--start", "l1", "--targets", "l4", "--charge", "9000", "--start-config", "77"], "not in the front"),
             (["--start", "l1", "--targets", "l4", "--charge", "9000", "--blocked", "l1"], "A-B"),
         ],
     )

@@ -1,0 +1,82 @@
+"""The ``arcus`` command itself: version, help, usage errors, exit codes, help on every argument, --json output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from runtime.cli import build_parser, main
+
+
+def _arguments(parser: argparse.ArgumentParser, name: str) -> Iterator[tuple[str, argparse.Action]]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            yield name, action
+            for sub_name, sub in action.choices.items():
+                yield from _arguments(sub, f"{name} {sub_name}")
+        else:
+            yield name, action
+
+
+class TestTopLevel:
+    def test_version(self, capsys: pytest.CaptureFixture[str]) -> None:
+        """``arcus --version`` prints the installed version and exits 0."""
+        with pytest.raises(SystemExit) as stop:
+            main(["--version"])
+        assert stop.value.code == 0
+        assert capsys.readouterr().out.startswith("arcus 0.")
+
+    def test_bare_arcus_prints_help_with_exit_codes(self, capsys: pytest.CaptureFixture[str]) -> None:
+        """Without a command, arcus prints its help (commands and the exit-code table) and exits 0."""
+        assert main([]) == 0
+        out = capsys.readouterr().out
+        assert "usage: arcus" in out
+        assert "run " in out
+        assert "exit codes:" in out
+        assert "3    arcus regress" in out
+
+    def test_unknown_flag_prints_the_subcommand_usage(self, capsys: pytest.CaptureFixture[str]) -> None:
+        """``arcus run --frobnicate`` exits 2 with run's usage, not the top-level one."""
+        with pytest.raises(SystemExit) as stop:
+            main(["run", "--frobnicate"])
+        assert stop.value.code == 2
+        err = capsys.readouterr().err
+        assert err.startswith("usage: arcus run")
+        assert "arcus run: error: unrecognized arguments: --frobnicate" in err
+
+    def test_every_argument_has_help(self) -> None:
+        """Each argument of each command (and each nested command group) says what it is for."""
+        missing = [
+            f"{name} {action.option_strings or action.dest}"
+            for name, action in _arguments(build_parser(), "arcus")
+            if action.help is None
+        ]
+        assert missing == []
+
+    def test_config_means_a_settings_file_everywhere(self) -> None:
+        """``--config`` is a settings file in every command; plan names its start configuration --start-config."""
+        for name, action in _arguments(build_parser(), "arcus"):
+            if "--config" in action.option_strings:
+                assert "toml" in (action.help or ""), name
+
+
+class TestJson:
+    def test_pareto_and_predict(self, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        """pareto --json prints the front as one object; predict --json one object per configuration."""
+        front = tmp_path / "front.json"
+        assert main(["pareto", "--power-model", "0", "--json", "-o", str(front)]) == 0
+        body = json.loads(capsys.readouterr().out)
+        assert body["enumerated"] == 2**20
+        assert body["configurations"] == json.loads(front.read_text())["configurations"]
+        configs = tmp_path / "configs.csv"
+        configs.write_text("config\n0\n5\n")
+        model = tmp_path / "power.txt"
+        model.write_text("1.5 + 2.0 * o0")
+        assert main(["predict", str(model), str(configs), "--json"]) == 0
+        rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+        assert [row["config"] for row in rows] == [0, 5]
+        assert set(rows[0]) == {"config", "value"}
