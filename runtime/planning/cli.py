@@ -122,6 +122,10 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(args.emit_prism, "", f"cannot write: {exc.strerror}") from exc
         print(f"wrote {args.emit_prism} (battery quantum {quantum:g} mWh)", file=sys.stderr)
     if args.backend == "storm":
+        import importlib.util
+
+        if importlib.util.find_spec("stormpy") is None:
+            raise InputError("--backend", "storm", "needs stormpy, which is optional: pip install 'arcus[storm]'")
         from runtime.planning.storm_backend import plan_storm
 
         plan = plan_storm(problem)

@@ -137,3 +137,18 @@ def test_planning_core_is_pure() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_storm_backend_without_stormpy_names_the_extra(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where stormpy is not installed, --backend storm exits 2 with one line naming the arcus[storm] extra."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "stormpy" else real(name, *a))
+    code, _, err = plan(
+        capsys, "--configs", FRONT, "--start", "l1", "--targets", "l4", "--charge", "20000", "--backend", "storm"
+    )
+    assert code == 2
+    assert "arcus[storm]" in err
