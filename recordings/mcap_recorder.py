@@ -4,7 +4,8 @@ One channel per key (topic = key), JSON messages with JSON Schema schemas (``rec
 documents for its well-known names, self-contained flattened ones for Arcus's), log time = the message's sim time in
 ns, publish time = wall time of arrival, metadata and attachments. Beside the samples it records what viewers need
 and nothing on the bus carries (``recordings.view``: the robot's transform and track), and the process's log lines
-handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. Chunks are finished and
+handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. With ``live_port``, everything it writes is also
+served live to Foxglove (``recordings.live``). Chunks are finished and
 flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at
 most about a second of the run) is readable.
 """
@@ -17,7 +18,7 @@ from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -34,6 +35,9 @@ from recordings.view import SOURCE, ViewDeriver
 from runtime.errors import RecordingError
 from runtime.messages import LogRecord, Time
 from runtime.ports import Sample
+
+if TYPE_CHECKING:
+    from recordings.live import FoxgloveLiveView
 
 __all__ = ["Attachment", "McapRecorder", "RecordedMessage", "Recording", "read_recording"]
 
@@ -72,6 +76,7 @@ class McapRecorder:
         attachments: Sequence[Attachment] = (),
         chunk_size: int = 256 * 1024,
         views: bool = True,
+        live_port: int | None = None,
     ) -> None:
         self.path = Path(path)
         self._metadata = metadata
@@ -85,6 +90,8 @@ class McapRecorder:
         self._last_flush = 0.0
         self._closed = False
         self._view = ViewDeriver() if views else None
+        self._live_port = live_port
+        self._live: FoxgloveLiveView | None = None
         self._logs: deque[tuple[str, int, str, str]] = deque()
         self.count = 0
 
@@ -103,6 +110,11 @@ class McapRecorder:
         """
         if self._closed or self._writer is not None:
             raise RecordingError("a recorder cannot be reopened")
+        if self._live_port is not None:
+            from recordings.live import FoxgloveLiveView
+
+            self._live = FoxgloveLiveView(self._live_port)
+            self._live.open()
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
@@ -179,6 +191,8 @@ class McapRecorder:
             sequence=self.count,
         )
         self.count += 1
+        if self._live is not None:
+            self._live.publish(sample.key, sample.schema, channel_schema(sample.schema), sample.payload, log_ns)
         if time.monotonic() - self._last_flush >= _FLUSH_EVERY_S:
             self.flush()
 
@@ -201,6 +215,8 @@ class McapRecorder:
             self._writer.finish()
         if self._file is not None:
             self._file.close()
+        if self._live is not None:
+            self._live.close()
 
 
 # --- reading back --------------------------------------------------------------------------------------

@@ -189,6 +189,7 @@ def _recorder(
     truth: Truth,
     settings: ArcusSettings,
     seed: int,
+    live_port: int | None = None,
 ) -> McapRecorder:
     return McapRecorder(
         path,
@@ -208,6 +209,7 @@ def _recorder(
             Attachment("speed_model.json", "application/json", json.dumps(truth.speed.to_json()).encode()),
         ],
         chunk_size=settings.recorder.chunk_size,
+        live_port=live_port,
     )
 
 
@@ -266,6 +268,7 @@ async def run_mission(
     out_dir: str | Path | None = None,
     seed: int = 0,
     attach: ZenohSettings | None = None,
+    live_port: int | None = None,
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
@@ -276,7 +279,9 @@ async def run_mission(
     run_id = run_id or new_run_id()
     keys = Keys(run_id, settings.robot)
     path = Path(out_dir or settings.recorder.directory) / f"{run_id}.mcap"
-    recorder = _recorder(path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed)
+    recorder = _recorder(
+        path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed, live_port=live_port
+    )
     schedule = schedule_of(spec) if spec.level != "a" else []
     endpoint = free_endpoint()
     process: asyncio.subprocess.Process | None = None

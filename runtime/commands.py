@@ -41,6 +41,14 @@ def register(sub: Any) -> None:
         help="start nothing: join the daemon and robot already running under run id RUN (see arcus daemon/sim)",
     )
     p.add_argument("--connect", action="append", help="with --attach: Zenoh endpoint of the daemon")
+    p.add_argument(
+        "--live",
+        nargs="?",
+        type=int,
+        const=8765,
+        metavar="PORT",
+        help="also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live])",
+    )
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
@@ -175,6 +183,8 @@ def _run(args: argparse.Namespace) -> int:
         attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
         attach.check()
     run_id = args.attach or args.run_id
+    if args.live is not None:
+        print(f"arcus: live view on ws://127.0.0.1:{args.live} (Foxglove: Open connection, WebSocket)", file=sys.stderr)
     summary = _main_task(
         run_mission(
             spec,
@@ -187,6 +197,7 @@ def _run(args: argparse.Namespace) -> int:
             out_dir=args.out,
             seed=args.seed,
             attach=attach,
+            live_port=args.live,
         )
     )
     if summary is None:

@@ -180,7 +180,8 @@ def _fan_out(logger: Any, method: str, event: EventDict) -> str:
 
 def _one_line(event: EventDict) -> str:
     """``event key=value ...``, then the traceback of an exception, if one was logged."""
-    fields = {k: v for k, v in event.items() if k not in ("event", "timestamp", "level", "exc_info", "component")}
+    skip = {"event", "timestamp", "level", "exc_info", "component", *_sinks.context}  # the channel says run and robot
+    fields = {k: v for k, v in event.items() if k not in skip}
     text = str(event.get("event", "")) + "".join(f" {k}={_short(v)}" for k, v in fields.items())
     exc_info = event.get("exc_info")
     if exc_info:
