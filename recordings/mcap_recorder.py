@@ -4,8 +4,8 @@ One channel per key (topic = key), JSON messages with JSON Schema schemas (``rec
 documents for its well-known names, self-contained flattened ones for Arcus's), log time = the message's sim time in
 ns, publish time = wall time of arrival, metadata and attachments. Beside the samples it records what viewers need
 and nothing on the bus carries (``recordings.view``: the robot's transform and track), and the process's log lines
-handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. With ``live_port``, everything it writes is also
-served live to Foxglove (``recordings.live``). Chunks are finished and
+handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. Observers see everything it writes, as written:
+the live view (``recordings.live``), the terminal's status line (``recordings.status``). Chunks are finished and
 flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at
 most about a second of the run) is readable.
 """
@@ -18,7 +18,7 @@ from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, BinaryIO
+from typing import Any, BinaryIO, Protocol
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -36,10 +36,7 @@ from runtime.errors import RecordingError
 from runtime.messages import LogRecord, Time
 from runtime.ports import Sample
 
-if TYPE_CHECKING:
-    from recordings.live import FoxgloveLiveView
-
-__all__ = ["Attachment", "McapRecorder", "RecordedMessage", "Recording", "read_recording"]
+__all__ = ["Attachment", "McapRecorder", "RecordObserver", "RecordedMessage", "Recording", "read_recording"]
 
 _FLUSH_EVERY_S = 1.0
 _MAGIC = b"\x89MCAP0\r\n"
@@ -65,6 +62,19 @@ def sim_time_ns(payload: bytes) -> int | None:
     return None
 
 
+class RecordObserver(Protocol):
+    """Sees every message the recorder writes: opened when the recorder opens, closed when it closes."""
+
+    def open(self) -> None:
+        """Start (a server, a display); raise RecordingError if it cannot."""
+
+    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
+        """One message as recorded: its topic, schema name and document, JSON payload and log time (sim ns)."""
+
+    def close(self) -> None:
+        """Stop; called once, after the file is finished."""
+
+
 class McapRecorder:
     """Writes samples to an MCAP file. ``with McapRecorder(path, ...) as rec: rec.write(sample)``."""
 
@@ -76,7 +86,7 @@ class McapRecorder:
         attachments: Sequence[Attachment] = (),
         chunk_size: int = 256 * 1024,
         views: bool = True,
-        live_port: int | None = None,
+        observers: Sequence[RecordObserver] = (),
     ) -> None:
         self.path = Path(path)
         self._metadata = metadata
@@ -90,8 +100,7 @@ class McapRecorder:
         self._last_flush = 0.0
         self._closed = False
         self._view = ViewDeriver() if views else None
-        self._live_port = live_port
-        self._live: FoxgloveLiveView | None = None
+        self._observers = tuple(observers)
         self._logs: deque[tuple[str, int, str, str]] = deque()
         self.count = 0
 
@@ -110,11 +119,8 @@ class McapRecorder:
         """
         if self._closed or self._writer is not None:
             raise RecordingError("a recorder cannot be reopened")
-        if self._live_port is not None:
-            from recordings.live import FoxgloveLiveView
-
-            self._live = FoxgloveLiveView(self._live_port)
-            self._live.open()
+        for observer in self._observers:
+            observer.open()
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
@@ -191,8 +197,8 @@ class McapRecorder:
             sequence=self.count,
         )
         self.count += 1
-        if self._live is not None:
-            self._live.publish(sample.key, sample.schema, channel_schema(sample.schema), sample.payload, log_ns)
+        for observer in self._observers:
+            observer.publish(sample.key, sample.schema, channel_schema(sample.schema), sample.payload, log_ns)
         if time.monotonic() - self._last_flush >= _FLUSH_EVERY_S:
             self.flush()
 
@@ -215,8 +221,8 @@ class McapRecorder:
             self._writer.finish()
         if self._file is not None:
             self._file.close()
-        if self._live is not None:
-            self._live.close()
+        for observer in self._observers:
+            observer.close()
 
 
 # --- reading back --------------------------------------------------------------------------------------

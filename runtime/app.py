@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 import uuid
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Any
 
 import structlog
 
-from recordings.mcap_recorder import Attachment, McapRecorder
+from recordings.mcap_recorder import Attachment, McapRecorder, RecordObserver
 from recordings.record import record_run
 from robot_sim import COMPONENT as ROBOT
 from runtime.domain.envmap import EnvMap
@@ -189,7 +190,7 @@ def _recorder(
     truth: Truth,
     settings: ArcusSettings,
     seed: int,
-    live_port: int | None = None,
+    observers: Sequence[RecordObserver] = (),
 ) -> McapRecorder:
     return McapRecorder(
         path,
@@ -209,7 +210,7 @@ def _recorder(
             Attachment("speed_model.json", "application/json", json.dumps(truth.speed.to_json()).encode()),
         ],
         chunk_size=settings.recorder.chunk_size,
-        live_port=live_port,
+        observers=observers,
     )
 
 
@@ -268,7 +269,7 @@ async def run_mission(
     out_dir: str | Path | None = None,
     seed: int = 0,
     attach: ZenohSettings | None = None,
-    live_port: int | None = None,
+    observers: Sequence[RecordObserver] = (),
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
@@ -280,7 +281,7 @@ async def run_mission(
     keys = Keys(run_id, settings.robot)
     path = Path(out_dir or settings.recorder.directory) / f"{run_id}.mcap"
     recorder = _recorder(
-        path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed, live_port=live_port
+        path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed, observers=observers
     )
     schedule = schedule_of(spec) if spec.level != "a" else []
     endpoint = free_endpoint()

@@ -183,8 +183,7 @@ def _run(args: argparse.Namespace) -> int:
         attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
         attach.check()
     run_id = args.attach or args.run_id
-    if args.live is not None:
-        print(f"arcus: live view on ws://127.0.0.1:{args.live} (Foxglove: Open connection, WebSocket)", file=sys.stderr)
+    observers = _observers(args)
     summary = _main_task(
         run_mission(
             spec,
@@ -197,7 +196,7 @@ def _run(args: argparse.Namespace) -> int:
             out_dir=args.out,
             seed=args.seed,
             attach=attach,
-            live_port=args.live,
+            observers=observers,
         )
     )
     if summary is None:
@@ -205,6 +204,21 @@ def _run(args: argparse.Namespace) -> int:
         return 130
     print(json.dumps(summary.to_json(), indent=2) if args.json else summary.render())
     return 0
+
+
+def _observers(args: argparse.Namespace) -> list[Any]:
+    """What watches the run besides the recording: the live view (--live), a status line on a terminal."""
+    observers: list[Any] = []
+    if args.live is not None:
+        from recordings.live import FoxgloveLiveView
+
+        observers.append(FoxgloveLiveView(args.live))
+        print(f"arcus: live view on ws://127.0.0.1:{args.live} (Foxglove: Open connection, WebSocket)", file=sys.stderr)
+    if sys.stderr.isatty():
+        from recordings.status import RunStatusLine
+
+        observers.append(RunStatusLine(sys.stderr))
+    return observers
 
 
 def _daemon(args: argparse.Namespace) -> int:

@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 import websockets
 
+from recordings.live import FoxgloveLiveView
 from runtime.app import run_mission
 from runtime.domain import cp1
 from runtime.domain.spec import MissionSpec
@@ -61,9 +62,10 @@ async def _first_pose(port: int, run: asyncio.Task[Any]) -> tuple[dict[str, Any]
 
 
 def test_live_view_delivers_poses(tmp_path: Path) -> None:
-    """With live_port, a WebSocket client sees sim/pose advertised with Foxglove's schema and receives poses whose
-    log time is their sim time."""
+    """With a live view observing the recorder, a WebSocket client sees sim/pose advertised with Foxglove's schema
+    and receives poses whose log time is their sim time."""
     port = _free_port()
+    live = FoxgloveLiveView(port)
     spec = MissionSpec(start="l1", targets=("l2",))
     settings = ArcusSettings()
     settings = settings.model_copy(update={"sim": settings.sim.model_copy(update={"real_time_factor": 4.0})})
@@ -71,7 +73,7 @@ def test_live_view_delivers_poses(tmp_path: Path) -> None:
     async def main() -> tuple[dict[str, Any], int, dict[str, Any]]:
         run = asyncio.create_task(
             run_mission(
-                spec, cp1.default_map(), truth_of(spec), settings, run_id="live", out_dir=tmp_path, live_port=port
+                spec, cp1.default_map(), truth_of(spec), settings, run_id="live", out_dir=tmp_path, observers=[live]
             )
         )
         try:
