@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
+import structlog
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment as McapAttachment
@@ -197,10 +198,22 @@ class McapRecorder:
             sequence=self.count,
         )
         self.count += 1
-        for observer in self._observers:
-            observer.publish(sample.key, sample.schema, channel_schema(sample.schema), sample.payload, log_ns)
+        if self._observers:
+            document = channel_schema(sample.schema)
+            for observer in self._observers:
+                try:
+                    observer.publish(sample.key, sample.schema, document, sample.payload, log_ns)
+                except Exception as exc:  # a viewer's fault must not cost the recording
+                    self._observer_failed(observer, exc)
         if time.monotonic() - self._last_flush >= _FLUSH_EVERY_S:
             self.flush()
+
+    def _observer_failed(self, observer: RecordObserver, exc: Exception) -> None:
+        """Drop an observer that raised, and say so once on the terminal and in the log."""
+        self._observers = tuple(o for o in self._observers if o is not observer)
+        structlog.get_logger(component="recorder").warning(
+            "observer_failed", observer=type(observer).__name__, error=f"{type(exc).__name__}: {exc}"
+        )
 
     def flush(self) -> None:
         """Finish the chunk in progress and write it out."""

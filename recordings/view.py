@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from runtime.errors import InputError
 from runtime.messages import FrameTransform, Pose, PoseTrack, PoseValue, Quaternion, Time, Vector3, decode
 from runtime.ports import Sample
 
@@ -43,7 +44,10 @@ class ViewDeriver:
         """Return the samples to record after ``sample`` (none unless it is a pose)."""
         if not sample.key.endswith(_POSE_SUFFIX) or sample.schema != Pose.SCHEMA:
             return []
-        pose = decode(Pose, sample.payload, sample.key)
+        try:
+            pose = decode(Pose, sample.payload, sample.key)
+        except InputError:
+            return []  # a malformed pose is recorded as it came; there is nothing to derive from it
         base = sample.key[: -len(_POSE_SUFFIX)]
         position = pose.pose.position
         tf = FrameTransform(

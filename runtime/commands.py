@@ -222,7 +222,7 @@ def _observers(args: argparse.Namespace) -> list[Any]:
 
 
 def _daemon(args: argparse.Namespace) -> int:
-    from runtime.logs import configure_logging
+    from runtime.logs import bind_log_context, configure_logging
     from runtime.loop import run_loop
     from runtime.zenoh_bus import ZenohBus
 
@@ -230,6 +230,7 @@ def _daemon(args: argparse.Namespace) -> int:
     configure_logging()
     env = _map(args.map)
     keys = _keys(args, settings, required=False)
+    bind_log_context(run=keys.run_id, robot=keys.robot)
     network = _zenoh(args, settings, client=False)
 
     async def main() -> None:
@@ -249,7 +250,7 @@ def _daemon(args: argparse.Namespace) -> int:
 
 def _sim(args: argparse.Namespace) -> int:
     from robot_sim.process import serve_robot
-    from runtime.logs import configure_logging
+    from runtime.logs import bind_log_context, configure_logging
     from runtime.zenoh_bus import ZenohBus
 
     settings = _settings(args)
@@ -261,6 +262,7 @@ def _sim(args: argparse.Namespace) -> int:
     else:
         env = _map(args.map)
     keys = _keys(args, settings, required=True)
+    bind_log_context(run=keys.run_id, robot=keys.robot)
     network = _zenoh(args, settings, client=True)
 
     async def orphaned(parent: int) -> None:

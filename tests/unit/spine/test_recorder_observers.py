@@ -1,0 +1,62 @@
+"""McapRecorder's edges: observers see what is written, a failing one is dropped, a bad pose derives nothing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from recordings.mcap_recorder import McapRecorder, read_recording
+from runtime.messages import Pose
+from runtime.ports import Sample
+
+KEY = "arcus/r/bot/sim/pose"
+
+
+class _Seen:
+    def __init__(self) -> None:
+        self.topics: list[str] = []
+        self.closed = False
+
+    def open(self) -> None:
+        pass
+
+    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
+        self.topics.append(topic)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+class _Broken(_Seen):
+    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
+        raise RuntimeError("viewer went away")
+
+
+def _pose(t: float) -> Sample:
+    return Sample(KEY, Pose.at(t, t, 0.0, 0.0, 1.0, source="robot").to_bytes(), Pose.SCHEMA, 0)
+
+
+class TestObservers:
+    def test_observers_see_samples_and_derived_messages(self, tmp_path: Path) -> None:
+        """An observer gets each pose and its transform (and the track), and is closed with the recorder."""
+        seen = _Seen()
+        with McapRecorder(tmp_path / "r.mcap", metadata={}, observers=[seen]) as recorder:
+            recorder.write(_pose(0.5))
+        assert seen.topics == [KEY, "arcus/r/bot/view/tf", "arcus/r/bot/view/track"]
+        assert seen.closed
+
+    def test_a_failing_observer_is_dropped_and_the_recording_goes_on(self, tmp_path: Path) -> None:
+        """An observer that raises stops getting messages; the file still holds every sample."""
+        broken, seen = _Broken(), _Seen()
+        with McapRecorder(tmp_path / "r.mcap", metadata={}, observers=[broken, seen]) as recorder:
+            for t in (0.1, 0.2, 0.3):
+                recorder.write(_pose(t))
+        assert seen.topics.count(KEY) == 3
+        assert read_recording(tmp_path / "r.mcap").topics()[KEY] == 3
+
+
+class TestDerivation:
+    def test_a_malformed_pose_is_recorded_and_derives_nothing(self, tmp_path: Path) -> None:
+        """A pose payload that does not validate is written as it came, with no transform after it."""
+        with McapRecorder(tmp_path / "r.mcap", metadata={}) as recorder:
+            recorder.write(Sample(KEY, b'{"sim_time": 1.0, "pose": "nowhere"}', Pose.SCHEMA, 0))
+        assert read_recording(tmp_path / "r.mcap").topics() == {KEY: 1}
