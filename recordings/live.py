@@ -8,12 +8,18 @@ the live view has the same channels, schema documents and log times (sim time) a
 
 from __future__ import annotations
 
+import asyncio
 import importlib.util
+from collections import deque
 from typing import Any
 
+from recordings.schemas import channel_schema
+from recordings.view import ViewDeriver, log_sample, sim_time_ns
 from runtime.errors import InputError, RecordingError
+from runtime.logs import LogEvent, tap_logs
+from runtime.ports import Bus, Sample
 
-__all__ = ["DEFAULT_PORT", "FoxgloveLiveView"]
+__all__ = ["DEFAULT_PORT", "FoxgloveLiveView", "feed_live"]
 
 #: Foxglove's default port for its WebSocket data source.
 DEFAULT_PORT = 8765
@@ -95,3 +101,36 @@ class FoxgloveLiveView:
             for channel in self._channels.values():
                 channel.close()
             server.stop()
+
+
+async def feed_live(bus: Bus, live: FoxgloveLiveView, ready: asyncio.Event | None = None) -> None:
+    """Serve every sample of ``bus.keys.all()``, what it derives (``recordings.view``) and this process's log lines
+    on ``live`` until cancelled: what a recording of the run would hold, for a process that records nothing
+    (``arcus daemon --live``). Opens and closes ``live``."""
+    view = ViewDeriver()
+    logs: deque[LogEvent] = deque()
+    log_topic = bus.keys.key("log", "daemon")
+    last_ns = 0
+    count = 0
+
+    def send(sample: Sample) -> None:
+        nonlocal last_ns, count
+        log_ns = sim_time_ns(sample.payload)
+        last_ns = max(last_ns, log_ns if log_ns is not None else last_ns)
+        live.publish(sample.key, sample.schema, channel_schema(sample.schema), sample.payload, log_ns or last_ns)
+        count += 1
+
+    with live, tap_logs(logs.append):
+        async with bus.subscribe(bus.keys.all()) as inbox:
+            if ready is not None:
+                ready.set()
+            async for sample in inbox:
+                while logs:
+                    event = logs.popleft()
+                    line = log_sample(
+                        log_topic, event.level, event.text, event.name, sim_time=last_ns / 1e9, seq=count, wall_ns=0
+                    )
+                    send(line)
+                send(sample)
+                for derived in view.derive(sample):
+                    send(derived)

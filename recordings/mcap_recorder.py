@@ -12,7 +12,6 @@ most about a second of the run) is readable.
 
 from __future__ import annotations
 
-import json
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -32,9 +31,8 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from recordings.schemas import channel_schema
-from recordings.view import SOURCE, ViewDeriver
+from recordings.view import ViewDeriver, log_sample, sim_time_ns
 from runtime.errors import RecordingError
-from runtime.messages import LogRecord, Time
 from runtime.ports import Sample
 
 __all__ = ["Attachment", "McapRecorder", "RecordObserver", "RecordedMessage", "Recording", "read_recording"]
@@ -50,17 +48,6 @@ class Attachment:
     name: str
     media_type: str
     data: bytes
-
-
-def sim_time_ns(payload: bytes) -> int | None:
-    """Return the ``sim_time`` of a JSON payload in ns, or None when it has none."""
-    try:
-        value = json.loads(payload).get("sim_time")
-    except (ValueError, AttributeError):
-        return None
-    if isinstance(value, int | float) and value >= 0:
-        return round(value * 1e9)
-    return None
 
 
 class RecordObserver(Protocol):
@@ -172,17 +159,11 @@ class McapRecorder:
     def _write_logs(self, wall_ns: int) -> None:
         while self._logs:
             topic, level, message, name = self._logs.popleft()
-            sim_time = self._last_log_ns / 1e9
-            record = LogRecord(
-                sim_time=sim_time,
-                seq=self.count,
-                source=SOURCE,
-                timestamp=Time.of(sim_time),
-                level=level,
-                message=message,
-                name=name,
+            self._write(
+                log_sample(
+                    topic, level, message, name, sim_time=self._last_log_ns / 1e9, seq=self.count, wall_ns=wall_ns
+                )
             )
-            self._write(Sample(topic, record.to_bytes(), record.SCHEMA, wall_ns))
 
     def _write(self, sample: Sample) -> None:
         assert self._writer is not None

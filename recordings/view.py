@@ -14,14 +14,15 @@ Pure: values in (samples), values out (samples).
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 
 from runtime.errors import InputError
-from runtime.messages import FrameTransform, Pose, PoseTrack, PoseValue, Quaternion, Time, Vector3, decode
+from runtime.messages import FrameTransform, LogRecord, Pose, PoseTrack, PoseValue, Quaternion, Time, Vector3, decode
 from runtime.ports import Sample
 
-__all__ = ["SOURCE", "ViewDeriver"]
+__all__ = ["SOURCE", "ViewDeriver", "log_sample", "sim_time_ns"]
 
 #: The ``source`` of every message the recorder derives.
 SOURCE = "recorder"
@@ -100,3 +101,28 @@ def _rounded(pose: PoseValue) -> PoseValue:
 
 def _distance(a: PoseValue, b: PoseValue) -> float:
     return math.hypot(a.position.x - b.position.x, a.position.y - b.position.y)
+
+
+def sim_time_ns(payload: bytes) -> int | None:
+    """Return the ``sim_time`` of a JSON payload in ns, or None when it has none."""
+    try:
+        value = json.loads(payload).get("sim_time")
+    except (ValueError, AttributeError):
+        return None
+    if isinstance(value, int | float) and value >= 0:
+        return round(value * 1e9)
+    return None
+
+
+def log_sample(topic: str, level: int, message: str, name: str, *, sim_time: float, seq: int, wall_ns: int) -> Sample:
+    """Return a log line as a ``foxglove.Log`` sample on ``topic``, stamped with ``sim_time``."""
+    record = LogRecord(
+        sim_time=sim_time,
+        seq=seq,
+        source=SOURCE,
+        timestamp=Time.of(sim_time),
+        level=level,
+        message=message,
+        name=name,
+    )
+    return Sample(topic, record.to_bytes(), record.SCHEMA, wall_ns)

@@ -18,6 +18,9 @@ from runtime.errors import InputError
 __all__ = ["register"]
 
 
+_LIVE_HELP = "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live])"
+
+
 def register(sub: Any) -> None:
     """Add the spine's subcommands to the ``arcus`` parser."""
     p = sub.add_parser("run", help="run a mission: robot process, daemon and recorder; print its summary")
@@ -41,19 +44,13 @@ def register(sub: Any) -> None:
         help="start nothing: join the daemon and robot already running under run id RUN (see arcus daemon/sim)",
     )
     p.add_argument("--connect", action="append", help="with --attach: Zenoh endpoint of the daemon")
-    p.add_argument(
-        "--live",
-        nargs="?",
-        type=int,
-        const=8765,
-        metavar="PORT",
-        help="also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live])",
-    )
+    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
     _network_args(p)
     p.add_argument("--map", help="map file (default: CP1's map)")
+    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_daemon)
 
     p = sub.add_parser("sim", help="the robot process alone")
@@ -235,17 +232,38 @@ def _daemon(args: argparse.Namespace) -> int:
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
-            ready = asyncio.Event()
-            task = asyncio.create_task(run_loop(bus, env, settings, ready))
-            await ready.wait()
-            print(
-                f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}",
-                flush=True,
-            )
-            await task
+            live = await _start_live(bus, args.live) if args.live is not None else None
+            try:
+                ready = asyncio.Event()
+                task = asyncio.create_task(run_loop(bus, env, settings, ready))
+                await ready.wait()
+                print(
+                    f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}",
+                    flush=True,
+                )
+                await task
+            finally:
+                if live is not None:
+                    live.cancel()
+                    await asyncio.wait({live}, timeout=5.0)
 
     _main_task(main())
     return 0
+
+
+async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
+    """The daemon's live view, in its own task so the loop never waits on a viewer."""
+    from recordings.live import FoxgloveLiveView, feed_live
+
+    ready = asyncio.Event()
+    task = asyncio.create_task(feed_live(bus, FoxgloveLiveView(port), ready))
+    waiting = asyncio.create_task(ready.wait())
+    await asyncio.wait({task, waiting}, return_when=asyncio.FIRST_COMPLETED)
+    waiting.cancel()
+    if task.done():
+        task.result()  # it failed before serving (the port is taken): raise that
+    print(f"arcus daemon: live view on ws://127.0.0.1:{port}", flush=True)
+    return task
 
 
 def _sim(args: argparse.Namespace) -> int:

@@ -89,3 +89,39 @@ def test_live_view_delivers_poses(tmp_path: Path) -> None:
     assert json.loads(channel["schema"])["title"] == "foxglove.PoseInFrame"
     assert log_ns == round(pose["sim_time"] * 1e9)
     assert set(pose["pose"]) == {"position", "orientation"}
+
+
+def test_daemon_feed_serves_bus_samples_and_derived_channels() -> None:
+    """feed_live (arcus daemon --live) serves a pose published on the bus, and advertises its transform beside it."""
+    from recordings.live import feed_live
+    from runtime.memory_bus import MemoryBus
+    from runtime.messages import Keys, Pose
+
+    port = _free_port()
+
+    async def main() -> tuple[set[str], dict[str, Any]]:
+        async with MemoryBus(Keys("d1")) as bus:
+            ready = asyncio.Event()
+            feed = asyncio.create_task(feed_live(bus, FoxgloveLiveView(port), ready))
+            await ready.wait()
+            await bus.publish(bus.keys.key("sim", "pose"), Pose.at(2.5, 1.0, 2.0, 0.0, 0.5), "robot")
+            try:
+                async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=_SUBPROTOCOLS) as ws:
+                    topics: set[str] = set()
+                    pose_channel = None
+                    async for frame in ws:
+                        if isinstance(frame, str):
+                            message = json.loads(frame)
+                            if message["op"] == "advertise":
+                                topics |= {c["topic"] for c in message["channels"]}
+                                pose_channel = next(c for c in message["channels"] if c["topic"].endswith("sim/pose"))
+                                if "arcus/d1/bot/view/tf" in topics:
+                                    return topics, pose_channel
+                    raise AssertionError("closed before the transform was advertised")
+            finally:
+                feed.cancel()
+                await asyncio.wait({feed}, timeout=5.0)
+
+    topics, pose_channel = asyncio.run(asyncio.wait_for(main(), 30))
+    assert {"arcus/d1/bot/sim/pose", "arcus/d1/bot/view/tf", "arcus/d1/bot/view/track"} <= topics
+    assert pose_channel["schemaName"] == "foxglove.PoseInFrame"
