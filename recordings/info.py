@@ -10,7 +10,7 @@ __all__ = ["describe"]
 
 
 def describe(recording: Recording) -> dict[str, Any]:
-    """Return channels with counts, message total, sim duration, metadata and attachment sizes."""
+    """Return channels with counts and schema names, message total, sim duration, metadata and attachment sizes."""
     times = [m.log_time_ns for m in recording.messages]
     return {
         "complete": recording.complete,
@@ -18,6 +18,7 @@ def describe(recording: Recording) -> dict[str, Any]:
         "duration_s": (max(times) - min(times)) / 1e9 if times else 0.0,
         "start_s": min(times) / 1e9 if times else 0.0,
         "channels": recording.topics(),
+        "schemas": {m.topic: m.schema for m in recording.messages},
         "metadata": recording.metadata,
         "attachments": {name: len(data) for name, data in recording.attachments.items()},
     }

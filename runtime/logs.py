@@ -164,11 +164,11 @@ def _fan_out(logger: Any, method: str, event: EventDict) -> str:
     if level >= _sinks.terminal_level:
         line = json_line if _sinks.terminal_json else str(_console(logger, method, dict(event)))
         print(line, file=sys.stderr, flush=True)
-    with _sinks.lock:
-        files, taps = list(_sinks.files), list(_sinks.taps)
-    for stream in files:
-        stream.write(json_line + "\n")
-        stream.flush()
+    with _sinks.lock:  # one line at a time into each file, whichever thread logs
+        taps = list(_sinks.taps)
+        for stream in _sinks.files:
+            stream.write(json_line + "\n")
+            stream.flush()
     if taps:
         record = LogEvent(
             FOXGLOVE_LEVELS.get(method, 2), _one_line(event), str(event.get("component", "arcus")), json_line
