@@ -29,6 +29,40 @@ def recording(short_mission: RunSummary) -> Recording:
     return read_recording(short_mission.recording)
 
 
+@pytest.fixture(scope="module")
+def adaptive_recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
+    """A level c run with an obstacle and a battery drop: problems, plans, perturbations, tactic outcomes recorded."""
+    import asyncio
+
+    from runtime.app import run_mission
+    from runtime.domain import cp1
+    from runtime.domain.options import DEFAULT_CONFIG
+    from runtime.domain.spec import parse_spec
+    from runtime.harness.levels import truth_of
+    from runtime.messages import FrontEntry
+    from runtime.settings import ArcusSettings
+
+    raw = {
+        "test_configuration": {"level": "c", "start-loc": "l1", "target-locs": ["l4"], "power-model": 0},
+        "perturbation": {
+            "perturbSeqs": {"Target1": [{"type": "op_easy", "ratio": 0.5}, {"type": "bp_easy", "ratio": 0.2}]}
+        },
+    }
+    spec = parse_spec(raw, "adaptive")
+    truth = truth_of(spec)
+    # A one-configuration front (the default, at its true power and speed): planning without the learning's cost.
+    front = [
+        FrontEntry(
+            config=DEFAULT_CONFIG, power_w=truth.power.value(DEFAULT_CONFIG), speed=truth.speed.value(DEFAULT_CONFIG)
+        )
+    ]
+    out = tmp_path_factory.mktemp("adaptive")
+    summary = asyncio.run(
+        run_mission(spec, cp1.default_map(), truth, ArcusSettings(), front=front, run_id="adaptive", out_dir=out)
+    )
+    return read_recording(summary.recording)
+
+
 def _by_topic(recording: Recording) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for message in recording.messages:
@@ -107,6 +141,21 @@ class TestRecordedChannels:
         assert {"foxglove.PoseInFrame", "foxglove.SceneUpdate", "arcus.ModelChange", "arcus.MissionDone"} <= set(
             checked
         )
+
+    def test_an_adaptive_run_validates_too(self, adaptive_recording: Recording) -> None:
+        """Problems, plans, perturbations (nullable fields) and tactic outcomes validate against their documents."""
+        validators = {name: NullableValidator(json.loads(doc)) for name, doc in adaptive_recording.schemas.items()}
+        for name, document in adaptive_recording.schemas.items():
+            viewer_datatypes(json.loads(document), name)
+        per_topic: dict[str, int] = defaultdict(int)
+        for message in adaptive_recording.messages:
+            per_topic[message.topic] += 1
+            if per_topic[message.topic] > 100:
+                continue  # the short mission checks every message; here the kinds a level c run adds matter
+            errors = list(validators[message.schema].iter_errors(json.loads(message.data)))
+            assert not errors, (message.topic, errors[0].message, list(errors[0].absolute_path))
+        names = {m.schema for m in adaptive_recording.messages}
+        assert {"arcus.Problem", "arcus.Plan", "arcus.Perturbed", "arcus.TacticOutcome"} <= names
 
 
 class TestRobotInView:
