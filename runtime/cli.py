@@ -2,8 +2,8 @@
 
 Exit codes (also in ``arcus --help`` and the README): 0 when the job ran to an outcome (a mission that runs out of
 battery still ran; bare ``arcus`` prints help), 1 on an internal fault, 2 on bad input or usage (one line naming the
-file and field, or the subcommand's usage), 3 when ``arcus regress`` finds a decision that differs from the recording,
-130 when interrupted.
+file and field, or the subcommand's usage), 3 when ``arcus regress`` or ``rerun`` finds a decision that differs from
+the recording, 4 when a recording is cut short (``info``, ``replay``, ``regress``, ``rerun``), 130 when interrupted.
 """
 
 from __future__ import annotations
@@ -17,12 +17,13 @@ from importlib import metadata
 
 from runtime.errors import ArcusError, InputError
 
-__all__ = ["EXIT_DIFFERENT", "EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_OK", "main"]
+__all__ = ["EXIT_CUT_SHORT", "EXIT_DIFFERENT", "EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_OK", "main"]
 
 EXIT_OK = 0
 EXIT_FAULT = 1
 EXIT_INPUT = 2
 EXIT_DIFFERENT = 3
+EXIT_CUT_SHORT = 4
 EXIT_INTERRUPTED = 130
 
 EPILOG = """\
@@ -30,7 +31,8 @@ exit codes:
   0    the job ran to an outcome (a mission that runs out of battery still ran)
   1    internal fault (a component or the simulator broke)
   2    bad input or usage: one line naming the file and field, or the subcommand's usage
-  3    arcus regress: a replayed decision differs from the recorded one
+  3    arcus regress, rerun: a decision differs from the recorded one
+  4    info, replay, regress, rerun: the recording is cut short (what it holds was used)
   130  interrupted (Ctrl-C, SIGTERM); a run's recording is still finished
 
 Run `arcus COMMAND --help` for a command's arguments."""

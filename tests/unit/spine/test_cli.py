@@ -37,7 +37,8 @@ class TestTopLevel:
         assert "usage: arcus" in out
         assert "run " in out
         assert "exit codes:" in out
-        assert "3    arcus regress" in out
+        assert "3    arcus regress, rerun" in out
+        assert "4    info, replay, regress, rerun" in out
 
     def test_unknown_flag_prints_the_subcommand_usage(self, capsys: pytest.CaptureFixture[str]) -> None:
         """``arcus run --frobnicate`` exits 2 with run's usage, not the top-level one."""
