@@ -3,11 +3,13 @@
 Neither goes onto the bus (no component reads them, so lockstep and replay-through-the-loop never see them); both
 land in the recording beside the samples they come from, on the ``view`` layer of the same run and robot:
 
-- ``view/tf`` (``foxglove.FrameTransform``): one per pose, at the pose's sim time. The scene draws the robot's body
-  frame-locked in ``base_link``, so the body follows it.
-- ``view/track`` (``foxglove.PosesInFrame``): the path driven so far, one pose (to the millimetre) every
-  ``spacing_m`` of road, at most one message per ``period_s`` of sim time while it grows (and the last one when the
-  recording ends). Each message holds the whole path, so a viewer that seeks shows the track up to that moment.
+- ``view/tf`` (``foxglove.FrameTransform``): the pose every ``tf_period_s`` of sim time (Foxglove interpolates
+  between transforms), at its sim time, to the millimetre. The scene draws the robot's body frame-locked in
+  ``base_link``, so the body follows it.
+- ``view/track`` (``foxglove.PosesInFrame``): the path driven so far, a pose (to the millimetre) wherever the
+  heading turned by ``turn_rad`` and every ``spacing_m`` of straight road, then the robot's latest pose; at most one
+  message per ``period_s`` of sim time while the robot moves, and the last one when the recording ends. Each
+  message holds the whole path, so a viewer that seeks shows the track up to that moment.
 
 Pure: values in (samples), values out (samples).
 """
@@ -32,13 +34,16 @@ _POSE_SUFFIX = "/sim/pose"
 
 @dataclass
 class ViewDeriver:
-    """Turns each recorded ``sim/pose`` sample into a transform and, now and then, the track so far."""
+    """Turns recorded ``sim/pose`` samples into transforms and, now and then, the track so far."""
 
-    spacing_m: float = 1.0
+    spacing_m: float = 5.0
+    turn_rad: float = 0.25
     period_s: float = 5.0
+    tf_period_s: float = 0.5
+    _tf: dict[str, float] = field(default_factory=dict)
     _track: dict[str, list[PoseValue]] = field(default_factory=dict)
-    _sent_at: dict[str, float] = field(default_factory=dict)
-    _pending: dict[str, tuple[float, str]] = field(default_factory=dict)
+    _head: dict[str, tuple[float, PoseValue]] = field(default_factory=dict)
+    _sent: dict[str, tuple[float, PoseValue]] = field(default_factory=dict)
     _seq: int = 0
 
     def derive(self, sample: Sample) -> list[Sample]:
@@ -50,38 +55,44 @@ class ViewDeriver:
         except InputError:
             return []  # a malformed pose is recorded as it came; there is nothing to derive from it
         base = sample.key[: -len(_POSE_SUFFIX)]
-        position = pose.pose.position
-        tf = FrameTransform(
-            sim_time=pose.sim_time,
-            seq=self._next(),
-            source=SOURCE,
-            timestamp=pose.timestamp,
-            translation=Vector3(x=position.x, y=position.y, z=0.0),
-            rotation=pose.pose.orientation,
-        )
-        out = [Sample(f"{base}/view/tf", tf.to_bytes(), tf.SCHEMA, sample.wall_ns)]
+        out: list[Sample] = []
+        placed = _rounded(pose.pose)
+        last_tf = self._tf.get(base)
+        if last_tf is None or pose.sim_time - last_tf >= self.tf_period_s:
+            self._tf[base] = pose.sim_time
+            tf = FrameTransform(
+                sim_time=pose.sim_time,
+                seq=self._next(),
+                source=SOURCE,
+                timestamp=pose.timestamp,
+                translation=Vector3(x=placed.position.x, y=placed.position.y, z=0.0),
+                rotation=placed.orientation,
+            )
+            out.append(Sample(f"{base}/view/tf", tf.to_bytes(), tf.SCHEMA, sample.wall_ns))
         track = self._track.setdefault(base, [])
-        if not track or _distance(track[-1], pose.pose) >= self.spacing_m:
-            track.append(_rounded(pose.pose))
-            self._pending[base] = (pose.sim_time, base)
-        last = self._sent_at.get(base)
-        if base in self._pending and (last is None or pose.sim_time - last >= self.period_s):
-            out.append(self._track_sample(base, pose.sim_time, sample.wall_ns))
+        if not track or _distance(track[-1], placed) >= self.spacing_m or _turn(track[-1], placed) >= self.turn_rad:
+            track.append(placed)
+        self._head[base] = (pose.sim_time, placed)
+        sent = self._sent.get(base)
+        if sent is None or (pose.sim_time - sent[0] >= self.period_s and sent[1] != placed):
+            out.append(self._track_sample(base, sample.wall_ns))
         return out
 
     def finish(self, wall_ns: int) -> list[Sample]:
-        """Return the last track of each robot whose newest stretch was not sent yet."""
-        return [self._track_sample(base, t, wall_ns) for t, base in list(self._pending.values())]
+        """Return the last track of each robot that moved since its last one was sent."""
+        return [self._track_sample(b, wall_ns) for b, (_, head) in self._head.items() if self._sent[b][1] != head]
 
-    def _track_sample(self, base: str, sim_time: float, wall_ns: int) -> Sample:
-        self._pending.pop(base, None)
-        self._sent_at[base] = sim_time
+    def _track_sample(self, base: str, wall_ns: int) -> Sample:
+        """The stored poses, then the robot's latest pose (so every track ends where the robot is)."""
+        sim_time, head = self._head[base]
+        self._sent[base] = (sim_time, head)
+        poses = self._track[base]
         track = PoseTrack(
             sim_time=sim_time,
             seq=self._next(),
             source=SOURCE,
             timestamp=Time.of(sim_time),
-            poses=list(self._track[base]),
+            poses=poses if poses[-1] == head else [*poses, head],
         )
         return Sample(f"{base}/view/track", track.to_bytes(), track.SCHEMA, wall_ns)
 
@@ -97,6 +108,13 @@ def _rounded(pose: PoseValue) -> PoseValue:
         position=Vector3(x=round(p.x, 3), y=round(p.y, 3), z=round(p.z, 3)),
         orientation=Quaternion(x=round(q.x, 4), y=round(q.y, 4), z=round(q.z, 4), w=round(q.w, 4)),
     )
+
+
+def _turn(a: PoseValue, b: PoseValue) -> float:
+    """The heading change between two poses that rotate about +z only, in radians (0..pi)."""
+    yaw_a = 2 * math.atan2(a.orientation.z, a.orientation.w)
+    yaw_b = 2 * math.atan2(b.orientation.z, b.orientation.w)
+    return abs(math.remainder(yaw_b - yaw_a, math.tau))
 
 
 def _distance(a: PoseValue, b: PoseValue) -> float:

@@ -4,6 +4,7 @@ message valid against its channel's schema, the robot's transform, body and trac
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import re
 from collections import defaultdict
@@ -159,17 +160,19 @@ class TestRecordedChannels:
 
 
 class TestRobotInView:
-    def test_one_transform_per_pose(self, recording: Recording) -> None:
-        """view/tf moves base_link in map to every recorded pose, at the pose's sim time."""
+    def test_transforms_follow_the_poses(self, recording: Recording) -> None:
+        """view/tf moves base_link in map to the pose of its sim time (to the mm), about twice a sim second."""
         topics = _by_topic(recording)
-        poses = [Pose.model_validate(p) for p in topics["sim/pose"]]
+        poses = {p["sim_time"]: Pose.model_validate(p) for p in topics["sim/pose"]}
         transforms = [FrameTransform.model_validate(t) for t in topics["view/tf"]]
-        assert len(transforms) == len(poses) > 10
-        for pose, tf in zip(poses, transforms, strict=True):
+        assert len(transforms) > 10
+        for tf in transforms:
+            pose = poses[tf.sim_time]
             assert (tf.parent_frame_id, tf.child_frame_id) == ("map", "base_link")
-            assert tf.sim_time == pose.sim_time
-            assert (tf.translation.x, tf.translation.y) == (pose.x, pose.y)
-            assert tf.rotation == pose.pose.orientation
+            assert (tf.translation.x, tf.translation.y) == (round(pose.x, 3), round(pose.y, 3))
+            assert tf.rotation.z == pytest.approx(pose.pose.orientation.z, abs=1e-4)
+        gaps = [b.sim_time - a.sim_time for a, b in itertools.pairwise(transforms)]
+        assert max(gaps) <= 0.6 + 1e-9  # every 0.5 s, on the 0.1 s grid of poses
 
     def test_the_scene_draws_the_robot_in_its_frame(self, recording: Recording) -> None:
         """The scene holds a frame-locked robot entity in base_link with a body and wheels."""
@@ -181,17 +184,15 @@ class TestRobotInView:
         assert len(robot["cylinders"]) == 4
 
     def test_the_track_ends_where_the_robot_stopped(self, recording: Recording) -> None:
-        """The last view/track message runs from the start pose to within a metre of the last pose."""
+        """The last view/track message runs from the first recorded pose to the last one."""
         topics = _by_topic(recording)
         tracks = [PoseTrack.model_validate(t) for t in topics["view/track"]]
         first, last = Pose.model_validate(topics["sim/pose"][0]), Pose.model_validate(topics["sim/pose"][-1])
         assert tracks
         path = tracks[-1].poses
         assert (path[0].position.x, path[0].position.y) == (round(first.x, 3), round(first.y, 3))
-        end = path[-1].position
-        assert abs(end.x - last.x) <= 1.0
-        assert abs(end.y - last.y) <= 1.0
-        assert [len(t.poses) for t in tracks] == sorted(len(t.poses) for t in tracks)
+        assert (path[-1].position.x, path[-1].position.y) == (round(last.x, 3), round(last.y, 3))
+        assert [t.sim_time for t in tracks] == sorted(t.sim_time for t in tracks)
 
 
 class TestRunLog:
