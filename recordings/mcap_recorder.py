@@ -12,6 +12,7 @@ most about a second of the run) is readable.
 
 from __future__ import annotations
 
+import struct
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -271,7 +272,7 @@ def read_recording(path: str | Path) -> Recording:
             stream.seek(0)
             try:
                 return _read_indexed(make_reader(stream))
-            except (McapError, ValueError, EOFError, AssertionError):
+            except (McapError, ValueError, EOFError, AssertionError, struct.error):
                 pass
         stream.seek(0)
         return _read_stream(stream, path)
@@ -311,7 +312,8 @@ def _read_stream(stream: BinaryIO, path: Path) -> Recording:
                 metadata[record.name] = dict(record.metadata)
             elif isinstance(record, McapAttachment):
                 attachments[record.name] = record.data
-    except (McapError, ValueError, EOFError, KeyError, AssertionError, OSError):
+    except (McapError, ValueError, EOFError, KeyError, AssertionError, OSError, struct.error):
+        # struct.error: the cut fell inside a record's fixed-size fields (a message index, say)
         if not messages and not metadata:
             raise RecordingError(f"{path} holds no readable MCAP records") from None
     return Recording(messages, metadata, attachments, complete=False, schemas=documents)
