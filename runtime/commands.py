@@ -51,6 +51,12 @@ def register(sub: Any) -> None:
     _network_args(p)
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument(
+        "--timing",
+        choices=["free", "lockstep"],
+        default="free",
+        help="free (default): decide as messages come; lockstep: with arcus sim --timing lockstep and a harness",
+    )
     p.set_defaults(handler=_daemon)
 
     p = sub.add_parser("sim", help="the robot process alone")
@@ -251,6 +257,7 @@ def _daemon(args: argparse.Namespace) -> int:
     from runtime.zenoh_bus import ZenohBus
 
     settings = _settings(args)
+    settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": args.timing})})
     configure_logging()
     env = _map(args.map)
     keys = _keys(args, settings, required=False)
@@ -426,6 +433,8 @@ def _rerun(args: argparse.Namespace) -> int:
     recording, env, settings = _open_run(args.recording)
     if not recording.complete:
         print(_cut_note(recording, args.recording), file=sys.stderr)
+    if recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
+        print(f"{args.recording} was recorded in free timing: a lockstep rerun may decide otherwise", file=sys.stderr)
     configure_logging(quiet=True)
     result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
     if result is None:
