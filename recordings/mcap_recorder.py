@@ -1,20 +1,26 @@
 """McapRecorder: every sample of a run into one MCAP file. The only module that imports mcap.
 
-One channel per key (topic = key), JSON messages with JSON Schema schemas from the pydantic models, log time =
-the message's sim time in ns, publish time = wall time of arrival, metadata and attachments. Chunks are finished and
+One channel per key (topic = key), JSON messages with JSON Schema schemas (``recordings.schemas``: Foxglove's own
+documents for its well-known names, self-contained flattened ones for Arcus's), log time = the message's sim time in
+ns, publish time = wall time of arrival, metadata and attachments. Beside the samples it records what viewers need
+and nothing on the bus carries (``recordings.view``: the robot's transform and track), and the process's log lines
+handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. Observers see everything it writes, as written:
+the live view (``recordings.live``), the terminal's status line (``recordings.status``). Chunks are finished and
 flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at
 most about a second of the run) is readable.
 """
 
 from __future__ import annotations
 
-import json
+import struct
 import time
+from collections import deque
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, Protocol
 
+import structlog
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment as McapAttachment
@@ -25,14 +31,14 @@ from mcap.records import Schema as McapSchema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from recordings.schemas import channel_schema
+from recordings.view import ViewDeriver, log_sample, sim_time_ns
 from runtime.errors import RecordingError
-from runtime.messages import schema_class
 from runtime.ports import Sample
 
-__all__ = ["Attachment", "McapRecorder", "RecordedMessage", "Recording", "read_recording"]
+__all__ = ["Attachment", "McapRecorder", "RecordObserver", "RecordedMessage", "Recording", "read_recording"]
 
 _FLUSH_EVERY_S = 1.0
-_MAX_SIM_S = 1e9  # a sim time beyond this (30 years) is no log time: the last one is kept
 _MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -45,24 +51,17 @@ class Attachment:
     data: bytes
 
 
-def sim_time_ns(payload: bytes) -> int | None:
-    """Return the ``sim_time`` of a JSON payload in ns, or None when it has none."""
-    start = payload.find(b'"sim_time":', 0, 64)  # our messages put it second: read it without parsing the whole
-    if start >= 0:
-        end = payload.find(b",", start)
-        try:
-            value: object = float(payload[start + 11 : end if end > 0 else None])
-        except ValueError:
-            value = None
-        if isinstance(value, float) and 0 <= value < _MAX_SIM_S:
-            return round(value * 1e9)
-    try:
-        value = json.loads(payload).get("sim_time")
-    except (ValueError, AttributeError):
-        return None
-    if isinstance(value, int | float) and 0 <= value < _MAX_SIM_S:
-        return round(value * 1e9)
-    return None
+class RecordObserver(Protocol):
+    """Sees every message the recorder writes: opened when the recorder opens, closed when it closes."""
+
+    def open(self) -> None:
+        """Start (a server, a display); raise RecordingError if it cannot."""
+
+    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
+        """One message as recorded: its topic, schema name and document, JSON payload and log time (sim ns)."""
+
+    def close(self) -> None:
+        """Stop; called once, after the file is finished."""
 
 
 class McapRecorder:
@@ -75,6 +74,8 @@ class McapRecorder:
         metadata: dict[str, str],
         attachments: Sequence[Attachment] = (),
         chunk_size: int = 256 * 1024,
+        views: bool = True,
+        observers: Sequence[RecordObserver] = (),
     ) -> None:
         self.path = Path(path)
         self._metadata = metadata
@@ -87,6 +88,9 @@ class McapRecorder:
         self._last_log_ns = 0
         self._last_flush = 0.0
         self._closed = False
+        self._view = ViewDeriver() if views else None
+        self._observers = tuple(observers)
+        self._logs: deque[tuple[str, int, str, str]] = deque()
         self.count = 0
 
     def __enter__(self) -> McapRecorder:
@@ -104,6 +108,8 @@ class McapRecorder:
         """
         if self._closed or self._writer is not None:
             raise RecordingError("a recorder cannot be reopened")
+        for observer in self._observers:
+            observer.open()
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
@@ -127,18 +133,41 @@ class McapRecorder:
         assert self._writer is not None
         schema_id = self._schemas.get(schema)
         if schema_id is None:
-            cls = schema_class(schema)
-            body = json.dumps(cls.model_json_schema() if cls else {"type": "object"}).encode()
+            body = channel_schema(schema)
             schema_id = self._writer.register_schema(name=schema or "json", encoding="jsonschema", data=body)
             self._schemas[schema] = schema_id
         channel = self._writer.register_channel(topic=key, message_encoding="json", schema_id=schema_id)
         self._channels[key] = channel
         return channel
 
+    def log(self, topic: str, level: int, message: str, name: str) -> None:
+        """Queue a log line for ``topic`` (``foxglove.Log``; level 1 debug .. 5 fatal); any thread may call this.
+
+        It is written with the next sample (or at close), at the latest sim time recorded by then.
+        """
+        self._logs.append((topic, level, message, name))
+
     def write(self, sample: Sample) -> None:
-        """Append one sample; its log time is its sim time (the last one seen if it carries none)."""
+        """Append one sample and what it derives; its log time is its sim time (the last one seen if it has none)."""
         if self._writer is None:
             raise RecordingError("the recorder is not open")
+        self._write_logs(sample.wall_ns)
+        self._write(sample)
+        if self._view is not None:
+            for derived in self._view.derive(sample):
+                self._write(derived)
+
+    def _write_logs(self, wall_ns: int) -> None:
+        while self._logs:
+            topic, level, message, name = self._logs.popleft()
+            self._write(
+                log_sample(
+                    topic, level, message, name, sim_time=self._last_log_ns / 1e9, seq=self.count, wall_ns=wall_ns
+                )
+            )
+
+    def _write(self, sample: Sample) -> None:
+        assert self._writer is not None
         log_ns = sim_time_ns(sample.payload)
         if log_ns is None:
             log_ns = self._last_log_ns
@@ -151,8 +180,22 @@ class McapRecorder:
             sequence=self.count,
         )
         self.count += 1
+        if self._observers:
+            document = channel_schema(sample.schema)
+            for observer in self._observers:
+                try:
+                    observer.publish(sample.key, sample.schema, document, sample.payload, log_ns)
+                except Exception as exc:  # a viewer's fault must not cost the recording
+                    self._observer_failed(observer, exc)
         if time.monotonic() - self._last_flush >= _FLUSH_EVERY_S:
             self.flush()
+
+    def _observer_failed(self, observer: RecordObserver, exc: Exception) -> None:
+        """Drop an observer that raised, and say so once on the terminal and in the log."""
+        self._observers = tuple(o for o in self._observers if o is not observer)
+        structlog.get_logger(component="recorder").warning(
+            "observer_failed", observer=type(observer).__name__, error=f"{type(exc).__name__}: {exc}"
+        )
 
     def flush(self) -> None:
         """Finish the chunk in progress and write it out."""
@@ -166,9 +209,15 @@ class McapRecorder:
             return
         self._closed = True
         if self._writer is not None:
+            now = time.time_ns()
+            self._write_logs(now)
+            for derived in self._view.finish(now) if self._view is not None else ():
+                self._write(derived)
             self._writer.finish()
         if self._file is not None:
             self._file.close()
+        for observer in self._observers:
+            observer.close()
 
 
 # --- reading back --------------------------------------------------------------------------------------
@@ -187,12 +236,14 @@ class RecordedMessage:
 
 @dataclass
 class Recording:
-    """What a file holds: its messages (in file order), metadata and attachments, and whether it was complete."""
+    """What a file holds: its messages (in file order), metadata, attachments, whether it was complete, and the
+    schema documents by schema name."""
 
     messages: list[RecordedMessage]
     metadata: dict[str, dict[str, str]]
     attachments: dict[str, bytes]
     complete: bool
+    schemas: dict[str, bytes] = field(default_factory=dict)
 
     def topics(self) -> dict[str, int]:
         """Return message counts per topic."""
@@ -221,7 +272,7 @@ def read_recording(path: str | Path) -> Recording:
             stream.seek(0)
             try:
                 return _read_indexed(make_reader(stream))
-            except (McapError, ValueError, EOFError, AssertionError):
+            except (McapError, ValueError, EOFError, AssertionError, struct.error):
                 pass
         stream.seek(0)
         return _read_stream(stream, path)
@@ -234,11 +285,14 @@ def _read_indexed(reader: Any) -> Recording:
     ]
     metadata = {md.name: dict(md.metadata) for md in reader.iter_metadata()}
     attachments = {a.name: a.data for a in reader.iter_attachments()}
-    return Recording(messages, metadata, attachments, complete=True)
+    summary = reader.get_summary()
+    schemas = {s.name: s.data for s in summary.schemas.values()} if summary is not None else {}
+    return Recording(messages, metadata, attachments, complete=True, schemas=schemas)
 
 
 def _read_stream(stream: BinaryIO, path: Path) -> Recording:
     schemas: dict[int, str] = {}
+    documents: dict[str, bytes] = {}
     channels: dict[int, tuple[str, str]] = {}
     messages: list[RecordedMessage] = []
     metadata: dict[str, dict[str, str]] = {}
@@ -248,6 +302,7 @@ def _read_stream(stream: BinaryIO, path: Path) -> Recording:
         for record in records:
             if isinstance(record, McapSchema):
                 schemas[record.id] = record.name
+                documents[record.name] = record.data
             elif isinstance(record, McapChannel):
                 channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
             elif isinstance(record, McapMessage):
@@ -257,7 +312,8 @@ def _read_stream(stream: BinaryIO, path: Path) -> Recording:
                 metadata[record.name] = dict(record.metadata)
             elif isinstance(record, McapAttachment):
                 attachments[record.name] = record.data
-    except (McapError, ValueError, EOFError, KeyError, AssertionError, OSError):
+    except (McapError, ValueError, EOFError, KeyError, AssertionError, OSError, struct.error):
+        # struct.error: the cut fell inside a record's fixed-size fields (a message index, say)
         if not messages and not metadata:
             raise RecordingError(f"{path} holds no readable MCAP records") from None
-    return Recording(messages, metadata, attachments, complete=False)
+    return Recording(messages, metadata, attachments, complete=False, schemas=documents)

@@ -18,6 +18,7 @@ import sys
 import tempfile
 import time
 import uuid
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -25,7 +26,7 @@ from typing import Any
 
 import structlog
 
-from recordings.mcap_recorder import Attachment, McapRecorder
+from recordings.mcap_recorder import Attachment, McapRecorder, RecordObserver
 from recordings.record import record_run
 from robot_sim import COMPONENT as ROBOT
 from runtime.domain.envmap import EnvMap
@@ -57,6 +58,8 @@ log = structlog.get_logger(component="app")
 _ROBOT_START_TIMEOUT_S = 60.0
 _STOP_TIMEOUT_S = 5.0
 _QUIET_S = 0.3
+#: What orders a message on the wire; a run's summary leaves it out (issue 13).
+_WIRE_FIELDS = {"schema_version", "seq", "source"}
 
 
 def new_run_id() -> str:
@@ -205,6 +208,7 @@ def _recorder(
     truth: Truth,
     settings: ArcusSettings,
     seed: int,
+    observers: Sequence[RecordObserver] = (),
 ) -> McapRecorder:
     return McapRecorder(
         path,
@@ -226,6 +230,7 @@ def _recorder(
             Attachment("speed_model.json", "application/json", json.dumps(truth.speed.to_json()).encode()),
         ],
         chunk_size=settings.recorder.chunk_size,
+        observers=observers,
     )
 
 
@@ -295,6 +300,7 @@ async def run_mission(
     out_dir: str | Path | None = None,
     seed: int = 0,
     attach: ZenohSettings | None = None,
+    observers: Sequence[RecordObserver] = (),
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
@@ -307,7 +313,9 @@ async def run_mission(
         settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "free"})})
     keys = Keys(run_id, settings.robot)
     path = Path(out_dir or settings.recorder.directory) / f"{run_id}.mcap"
-    recorder = _recorder(path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed)
+    recorder = _recorder(
+        path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed, observers=observers
+    )
     schedule = schedule_of(spec) if spec.level != "a" else []
     endpoint = free_endpoint()
     credentials = RunCredentials.new(keys)  # the run's bus admits only the sessions this run starts
@@ -373,8 +381,8 @@ async def run_mission(
         recording=str(path),
         messages_recorded=recorder.count,
         level=spec.level,
-        adaptations=[a.model_dump() for a in done.adaptations],
-        perturbations=[p.model_dump() for p in driver.applied],
+        adaptations=[a.model_dump(exclude=_WIRE_FIELDS) for a in done.adaptations],
+        perturbations=[p.model_dump(exclude=_WIRE_FIELDS) for p in driver.applied],
     )
 
 

@@ -18,6 +18,9 @@ from runtime.errors import InputError
 __all__ = ["register"]
 
 
+_LIVE_HELP = "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live])"
+
+
 def register(sub: Any) -> None:
     """Add the spine's subcommands to the ``arcus`` parser."""
     p = sub.add_parser("run", help="run a mission: robot process, daemon and recorder; print its summary")
@@ -41,6 +44,7 @@ def register(sub: Any) -> None:
         help="start nothing: join the daemon and robot already running under run id RUN (see arcus daemon/sim)",
     )
     p.add_argument("--connect", action="append", help="with --attach: Zenoh endpoint of the daemon")
+    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
@@ -51,6 +55,7 @@ def register(sub: Any) -> None:
         help="make the run's credentials, write them to FILE (mode 0600) and admit only sessions holding them",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
+    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],
@@ -79,8 +84,8 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=_sim)
 
     p = sub.add_parser("info", help="channels, message counts, duration and metadata of a recording")
-    p.add_argument("recording")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("recording", help="an MCAP file written by arcus run")
+    p.add_argument("--json", action="store_true", help="print the description as JSON")
     p.set_defaults(handler=_info)
 
     p = sub.add_parser(
@@ -110,7 +115,7 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=_rerun)
 
     p = sub.add_parser("replay", help="re-publish a recording onto the bus")
-    p.add_argument("recording")
+    p.add_argument("recording", help="an MCAP file written by arcus run")
     _network_args(p)
     p.add_argument("--rate", type=float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
     p.add_argument("--start", type=float, default=0.0, help="sim second to start from")
@@ -231,6 +236,7 @@ def _run(args: argparse.Namespace) -> int:
         attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
         attach.check()
     run_id = args.attach or args.run_id
+    observers = _observers(args)
     summary = _main_task(
         run_mission(
             spec,
@@ -243,6 +249,7 @@ def _run(args: argparse.Namespace) -> int:
             out_dir=args.out,
             seed=args.seed,
             attach=attach,
+            observers=observers,
         )
     )
     if summary is None:
@@ -252,8 +259,23 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _observers(args: argparse.Namespace) -> list[Any]:
+    """What watches the run besides the recording: the live view (--live), a status line on a terminal."""
+    observers: list[Any] = []
+    if args.live is not None:
+        from recordings.live import FoxgloveLiveView
+
+        observers.append(FoxgloveLiveView(args.live))
+        print(f"arcus: live view on ws://127.0.0.1:{args.live} (Foxglove: Open connection, WebSocket)", file=sys.stderr)
+    if sys.stderr.isatty():
+        from recordings.status import RunStatusLine
+
+        observers.append(RunStatusLine(sys.stderr))
+    return observers
+
+
 def _daemon(args: argparse.Namespace) -> int:
-    from runtime.logs import configure_logging
+    from runtime.logs import bind_log_context, configure_logging
     from runtime.loop import run_loop
     from runtime.zenoh_bus import ZenohBus
 
@@ -262,6 +284,7 @@ def _daemon(args: argparse.Namespace) -> int:
     configure_logging()
     env = _map(args.map)
     keys = _keys(args, settings, required=False)
+    bind_log_context(run=keys.run_id, robot=keys.robot)
     secured = ""
     if args.credentials:  # the daemon makes the run's credentials and is its hub
         from runtime.security import RunCredentials
@@ -272,22 +295,44 @@ def _daemon(args: argparse.Namespace) -> int:
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
-            ready = asyncio.Event()
-            task = asyncio.create_task(run_loop(bus, env, settings, ready))
-            await ready.wait()
-            print(
-                f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}{secured}",
-                flush=True,
-            )
-            await task
+            live = await _start_live(bus, args.live) if args.live is not None else None
+            try:
+                ready = asyncio.Event()
+                task = asyncio.create_task(run_loop(bus, env, settings, ready))
+                await ready.wait()
+                print(
+                    f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}"
+                    f"{secured}",
+                    flush=True,
+                )
+                await task
+            finally:
+                if live is not None:
+                    live.cancel()
+                    await asyncio.wait({live}, timeout=5.0)
 
     _main_task(main())
     return 0
 
 
+async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
+    """The daemon's live view, in its own task so the loop never waits on a viewer."""
+    from recordings.live import FoxgloveLiveView, feed_live
+
+    ready = asyncio.Event()
+    task = asyncio.create_task(feed_live(bus, FoxgloveLiveView(port), ready))
+    waiting = asyncio.create_task(ready.wait())
+    await asyncio.wait({task, waiting}, return_when=asyncio.FIRST_COMPLETED)
+    waiting.cancel()
+    if task.done():
+        task.result()  # it failed before serving (the port is taken): raise that
+    print(f"arcus daemon: live view on ws://127.0.0.1:{port}", flush=True)
+    return task
+
+
 def _sim(args: argparse.Namespace) -> int:
     from robot_sim.process import serve_robot
-    from runtime.logs import configure_logging
+    from runtime.logs import bind_log_context, configure_logging
     from runtime.zenoh_bus import ZenohBus
 
     settings = _settings(args)
@@ -299,6 +344,7 @@ def _sim(args: argparse.Namespace) -> int:
     else:
         env = _map(args.map)
     keys = _keys(args, settings, required=True)
+    bind_log_context(run=keys.run_id, robot=keys.robot)
     network = _zenoh(args, settings, client=True, identity="robot")
 
     async def orphaned(parent: int) -> None:

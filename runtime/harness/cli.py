@@ -34,7 +34,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--credentials", metavar="FILE", help="join a secured run with its credentials (default $ARCUS_CREDENTIALS)"
     )
-    kinds = p.add_subparsers(dest="kind", required=True)
+    kinds = p.add_subparsers(dest="kind", required=True, help="what to perturb")
     obstacle = kinds.add_parser("obstacle", help="place a 1.8 m box")
     where = obstacle.add_mutually_exclusive_group(required=True)
     where.add_argument("--at", metavar="X,Y", help="X,Y in metres (a negative X as in --at -21.0,11.0 is fine)")
@@ -42,7 +42,7 @@ def register(sub: Any) -> None:
     # "-21.081,11.081" is a coordinate pair, not an option: argparse only knows plain negative numbers.
     obstacle._negative_number_matcher = _NEGATIVE
     remove = kinds.add_parser("remove", help="remove an obstacle")
-    remove.add_argument("obstacle_id")
+    remove.add_argument("obstacle_id", help="the id the robot gave when it placed the obstacle")
     battery = kinds.add_parser("battery", help="set the battery (never above its charge)")
     level = battery.add_mutually_exclusive_group(required=True)
     level.add_argument("--charge", metavar="MWH", help="the charge to set, in mWh (0 or more)")
