@@ -48,7 +48,7 @@ def main() -> None:
             wall = time.perf_counter() - started
             sim = max(m.log_time_ns for m in recording.messages) / 1e9
             rows.append((sim, len(recording.messages), sum(report.compared.values()), wall, report.ok))
-    print(f"recording: {path.name}, {path.stat().st_size / 1e6:.1f} MB")
+        print(f"recording: {path.name}, {path.stat().st_size / 1e6:.1f} MB")
     print("| run | sim s | messages | decisions compared | wall s | sim/wall | reproduced |")
     print("|---:|---:|---:|---:|---:|---:|---|")
     for k, (sim, messages, compared, wall, ok) in enumerate(rows, 1):
