@@ -44,6 +44,11 @@ def register(sub: Any) -> None:
         help="start nothing: join the daemon and robot already running under run id RUN (see arcus daemon/sim)",
     )
     p.add_argument("--connect", action="append", help="with --attach: Zenoh endpoint of the daemon")
+    p.add_argument(
+        "--credentials",
+        metavar="FILE",
+        help="with --attach: the secured daemon's credentials file (default $ARCUS_CREDENTIALS)",
+    )
     p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
@@ -233,7 +238,14 @@ def _run(args: argparse.Namespace) -> int:
         from runtime.zenoh_bus import ZenohSettings
 
         connect = args.connect or settings.zenoh.listen
-        attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
+        credentials = _credentials_path(args)
+        if credentials:  # a secured daemon (arcus daemon --credentials): join as the harness
+            from runtime.security import RunCredentials
+            from runtime.zenoh_bus import member_settings
+
+            attach = member_settings(RunCredentials.read(credentials), "harness", connect)
+        else:
+            attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
         attach.check()
     run_id = args.attach or args.run_id
     observers = _observers(args)
