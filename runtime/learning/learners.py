@@ -8,7 +8,8 @@
   fewer samples than candidates; speeds (options that slow the robot) are not, and then the lasso wins. The
   choice is the data's, per target.
 - ``lasso``: the signed relaxed lasso alone.
-- ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``uniform``.
+- ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``uniform``: a pair
+  enters only once both its options have. ``stepwise-flat`` lets every pair compete from the first step.
 - ``cart``: scikit-learn's ``DecisionTreeRegressor`` with its defaults (the paper's baseline), sampler ``uniform``.
 - ``ensemble`` (the default for measured tables): a cross-validated blend of polynomial, boosted-tree, forest and
   Gaussian-process families (:mod:`runtime.learning.ensemble`), sampler ``uniform``.
@@ -270,7 +271,15 @@ LEARNERS: dict[str, Learner] = {
         FRONT_SHARE,
     ),
     "lasso": Learner("lasso", fit_lasso, "pairwise", "lasso (CV alpha) refitted by least squares"),
-    "stepwise": Learner("stepwise", fit_stepwise, "uniform", "forward/backward stepwise, F-test at 0.05"),
+    "stepwise": Learner(
+        "stepwise", fit_stepwise, "uniform", "the paper's stepwise: F-tests at 0.05, a pair only after its options"
+    ),
+    "stepwise-flat": Learner(
+        "stepwise-flat",
+        partial(fit_stepwise, hierarchical=False),
+        "uniform",
+        "stepwise with every pair a candidate from the first step (Arcus's earlier baseline)",
+    ),
     "cart": Learner("cart", fit_cart, "uniform", "DecisionTreeRegressor with defaults"),
     "ensemble": Learner(
         "ensemble",

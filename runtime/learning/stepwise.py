@@ -3,7 +3,8 @@
 Candidates are every option and (by default) every pair of options. Starting from the intercept alone:
 
 1. while some candidate outside the model would enter with an F-test p-value below ``p_enter``, add the one with
-   the smallest p-value;
+   the smallest p-value; with ``hierarchical`` (the paper's recipe, the default of :func:`fit_stepwise`) a pair is
+   a candidate only once both of its options are in the model;
 2. if some term in the model has a p-value above ``p_remove``, remove the one with the largest and go back to 1;
 3. otherwise stop: neither step changes the model.
 
@@ -29,9 +30,9 @@ import statsmodels.api as sm
 
 from runtime.domain.power import PolynomialModel
 from runtime.errors import InputError
-from runtime.learning.features import pairwise_terms, to_polynomial
+from runtime.learning.features import TermSet, pairwise_terms, to_polynomial
 
-__all__ = ["Step", "StepwiseResult", "fit_stepwise", "stepwise_select"]
+__all__ = ["Step", "StepwiseResult", "fit_stepwise", "stepwise_select", "term_parents"]
 
 #: Relative residual below which the samples count as fitted exactly (noise-free data).
 EXACT_FIT = 1e-12
@@ -56,6 +57,12 @@ class StepwiseResult:
     intercept: float
     coefs: tuple[float, ...]
     steps: tuple[Step, ...]
+
+
+def term_parents(candidates: TermSet) -> tuple[tuple[int, ...], ...]:
+    """For each candidate term, the indices of its one-option terms (none for a main effect): the hierarchy."""
+    mains = {term[0]: k for k, term in enumerate(candidates.terms) if len(term) == 1}
+    return tuple(tuple(mains[i] for i in term if i in mains) if len(term) > 1 else () for term in candidates.terms)
 
 
 def _ols(y: npt.NDArray[np.float64], x: npt.NDArray[np.float64]) -> sm.regression.linear_model.RegressionResults:
@@ -84,8 +91,24 @@ def _design(x_all: npt.NDArray[np.float64], selected: list[int]) -> npt.NDArray[
     return np.column_stack([np.ones(x_all.shape[0]), x_all[:, selected]])
 
 
+def _eligible(n_candidates: int, selected: list[int], parents: tuple[tuple[int, ...], ...] | None) -> list[int]:
+    """The candidates outside the model that may enter: every one, or (with ``parents``) those whose parents are in."""
+    inside = set(selected)
+    return [
+        k
+        for k in range(n_candidates)
+        if k not in inside and (parents is None or all(parent in inside for parent in parents[k]))
+    ]
+
+
 def _best_entry(
-    x_all: npt.NDArray[np.float64], y: npt.NDArray[np.float64], selected: list[int], tss: float, fits: _Fits
+    x_all: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    selected: list[int],
+    tss: float,
+    fits: _Fits,
+    *,
+    parents: tuple[tuple[int, ...], ...] | None = None,
 ) -> tuple[int, float] | None:
     """Return the candidate with the largest partial F and its statsmodels p-value, or None if none can enter."""
     n = len(y)
@@ -98,7 +121,9 @@ def _best_entry(
     ssr = float(resid @ resid)
     if ssr <= EXACT_FIT * tss:
         return None
-    outside = np.setdiff1d(np.arange(x_all.shape[1]), np.asarray(selected, dtype=np.int64))
+    outside = np.asarray(_eligible(x_all.shape[1], selected, parents), dtype=np.int64)
+    if outside.size == 0:
+        return None
     cand = x_all[:, outside]
     perp = cand - q @ (q.T @ cand)
     norms = (perp * perp).sum(axis=0)
@@ -121,6 +146,8 @@ def stepwise_select(
     p_enter: float = 0.05,
     p_remove: float = 0.05,
     max_steps: int | None = None,
+    *,
+    parents: tuple[tuple[int, ...], ...] | None = None,
 ) -> StepwiseResult:
     """Run stepwise selection over the columns of ``x_all`` (an intercept is always in the model).
 
@@ -130,6 +157,9 @@ def stepwise_select(
         p_enter: a candidate enters when its F-test p-value is below this.
         p_remove: a term leaves when its p-value is above this (at least ``p_enter``, or the steps could cycle).
         max_steps: a bound on changes (default: ten per candidate); a model seen before also ends the search.
+        parents: for each candidate, the candidates that must be in the model before it may enter (the paper's
+            hierarchy: a pair's two options); None lets every candidate enter at any time. A term may leave
+            whatever stays in the model (exit is by p-value alone, as the recipe states).
 
     Raises:
         InputError: when the thresholds are outside (0, 1) or ``p_remove < p_enter``.
@@ -138,6 +168,8 @@ def stepwise_select(
         raise InputError("stepwise", "p_enter", "entry and exit thresholds must be in (0, 1)")
     if p_remove < p_enter:
         raise InputError("stepwise", "p_remove", f"exit threshold {p_remove} is below entry {p_enter}")
+    if parents is not None and len(parents) != x_all.shape[1]:
+        raise InputError("stepwise", "parents", f"{len(parents)} parent lists for {x_all.shape[1]} candidates")
     y = np.asarray(y, dtype=np.float64)
     tss = float(((y - y.mean()) ** 2).sum()) or 1.0
     limit = max_steps if max_steps is not None else 10 * max(x_all.shape[1], 1)
@@ -146,7 +178,7 @@ def stepwise_select(
     seen: set[frozenset[int]] = {frozenset()}
     fits = _Fits(x_all, y)
     while len(steps) < limit:
-        entry = _best_entry(x_all, y, selected, tss, fits)
+        entry = _best_entry(x_all, y, selected, tss, fits, parents=parents)
         if entry is not None and entry[1] < p_enter:
             selected.append(entry[0])
             steps.append(Step("add", entry[0], entry[1]))
@@ -182,11 +214,17 @@ def fit_stepwise(
     p_enter: float = 0.05,
     p_remove: float = 0.05,
     interactions: bool = True,
+    hierarchical: bool = True,
 ) -> PolynomialModel:
-    """Learn a polynomial by stepwise regression over options and pairs (``seed`` is unused: it is exact)."""
+    """Learn a polynomial by stepwise regression over options and pairs (``seed`` is unused: it is exact).
+
+    ``hierarchical`` (the paper's recipe) lets a pair enter only once both its options are in the model; without
+    it every pair competes with the options from the first step (Arcus's earlier, weaker baseline).
+    """
     del seed
     candidates = pairwise_terms(len(options), interactions)
-    result = stepwise_select(candidates.matrix(configs), y, p_enter, p_remove)
+    parents = term_parents(candidates) if hierarchical else None
+    result = stepwise_select(candidates.matrix(configs), y, p_enter, p_remove, parents=parents)
     coefs = np.zeros(len(candidates.terms))
     coefs[list(result.selected)] = result.coefs
     return to_polynomial(options, candidates, result.intercept, coefs)

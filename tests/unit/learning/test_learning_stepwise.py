@@ -105,3 +105,62 @@ class TestRecovery:
         configs = rng.choice(64, size=8, replace=False)
         learned = fit_stepwise(configs, rng.normal(size=8), OPTIONS, p_enter=0.5, p_remove=0.5)
         assert len(learned.terms) <= len(configs) - 2
+
+
+def _interaction_case() -> tuple[np.ndarray, np.ndarray]:
+    """Four options, every configuration three times: ``10 * a * b + 3 * c`` plus seeded noise (sigma 0.3)."""
+    from runtime.learning.features import pairwise_terms
+
+    configs = np.concatenate([np.arange(16, dtype=np.int64)] * 3)
+    x = pairwise_terms(4).matrix(configs)
+    y = 10.0 * x[:, 0] * x[:, 1] + 3.0 * x[:, 2] + np.random.default_rng(0).normal(0.0, 0.3, configs.size)
+    return x, y
+
+
+class TestHierarchy:
+    """The paper's recipe: an interaction is a candidate only once both its options are in the model."""
+
+    def test_pair_enters_only_after_both_its_options(self) -> None:
+        """With the hierarchy, a and b enter before a * b, though a * b alone explains most of the variance."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.stepwise import term_parents
+
+        candidates = pairwise_terms(4)
+        x, y = _interaction_case()
+        result = stepwise_select(x, y, parents=term_parents(candidates))
+        added = [candidates.terms[s.term] for s in result.steps if s.action == "add"]
+        for k, term in enumerate(added):
+            if len(term) == 2:
+                assert {(term[0],), (term[1],)} <= set(added[:k]), f"{term} entered before its options"
+        assert (0, 1) in added
+
+    def test_options_that_only_carried_the_pair_leave_again(self) -> None:
+        """Once a * b is in, a and b no longer pass the exit test at 0.05 and are removed; a * b and c stay."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.stepwise import term_parents
+
+        candidates = pairwise_terms(4)
+        x, y = _interaction_case()
+        result = stepwise_select(x, y, parents=term_parents(candidates))
+        removed = [(candidates.terms[s.term], s.p_value) for s in result.steps if s.action == "remove"]
+        assert {term for term, _ in removed} == {(0,), (1,)}
+        assert all(p > 0.05 for _, p in removed)
+        assert sorted(candidates.terms[k] for k in result.selected) == [(0, 1), (2,)]
+
+    def test_without_hierarchy_the_pair_enters_first(self) -> None:
+        """``parents=None`` lets every pair compete from the first step: a * b, the strongest, enters first."""
+        from runtime.learning.features import pairwise_terms
+
+        candidates = pairwise_terms(4)
+        x, y = _interaction_case()
+        result = stepwise_select(x, y)
+        assert candidates.terms[result.steps[0].term] == (0, 1)
+
+    def test_fit_stepwise_is_hierarchical_by_default(self) -> None:
+        """The ``stepwise`` learner, given a noisy sample, keeps no pair the truth lacks."""
+        truth = PolynomialModel(OPTIONS, 1.0, (Term((0,), 2.0), Term((1,), 1.0), Term((1, 4), 6.0), Term((2, 3), 4.0)))
+        configs = np.random.default_rng(1).choice(64, size=40, replace=False).astype(np.int64)
+        y = truth.predict(configs) + np.random.default_rng(2).normal(0.0, 0.05, configs.size)
+        learned = fit_stepwise(configs, y, OPTIONS)
+        pairs = {t.indices for t in learned.terms if len(t.indices) == 2}
+        assert pairs <= {(1, 4), (2, 3)}
