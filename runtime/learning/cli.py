@@ -37,9 +37,9 @@ def register(sub: Any) -> None:
     learn.add_argument("--seed", type=int, default=0, help="seeds sampling, noise and the learner (default 0)")
     learn.add_argument(
         "--learner",
-        help="sparse, ensemble, lasso, stepwise or cart (default: sparse for models, ensemble for --data)",
+        help="shrunk, sparse, ensemble, lasso, stepwise, stepwise-flat or cart (default: shrunk, ensemble for --data)",
     )
-    learn.add_argument("--sampler", help="uniform or pairwise (default: the learner's own)")
+    learn.add_argument("--sampler", help="uniform, pairwise or designed (default: the learner's own)")
     learn.add_argument("--noise", type=float, default=0.0, help="relative measurement noise sigma (default 0)")
     learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
     learn.set_defaults(handler=_learn)

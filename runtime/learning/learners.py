@@ -1,6 +1,9 @@
 """The learners, by name: each turns measured configurations into a :class:`~runtime.learning.Predictor`.
 
-- ``sparse`` (the default): every option and pair as a candidate; two sparse fits — non-negative least squares
+- ``shrunk`` (the default): the shrunk polynomial (:mod:`runtime.learning.shrunk`: main effects as alike as the
+  samples allow, pairs likewise, every sample fitted), non-negative or signed, or ``sparse``'s fit, whichever
+  cross-validates best on the samples (5 folds). Sampler ``pairwise``; part of the budget on the learned front.
+- ``sparse``: every option and pair as a candidate; two sparse fits — non-negative least squares
   (NNLS), and a signed lasso (alpha by cross-validation) refitted by least squares on the terms it keeps — and the one
   with the lower 5-fold cross-validated error on the samples wins and is refitted on all of them (when NNLS
   already predicts held-out samples to rounding error, the lasso is not tried). Its sampler is
@@ -14,7 +17,7 @@
 - ``ensemble`` (the default for measured tables): a cross-validated blend of polynomial, boosted-tree, forest and
   Gaussian-process families (:mod:`runtime.learning.ensemble`), sampler ``uniform``.
 
-The default depends on what is learned: ``sparse`` for a robot's power and speed models (polynomials the front
+The default depends on what is learned: ``shrunk`` for a robot's power and speed models (polynomials the front
 evaluates over all 2^20 configurations in milliseconds, and the truths are sums of option contributions),
 ``ensemble`` for a table of measured configurations (:func:`default_learner`).
 """
@@ -43,6 +46,7 @@ __all__ = [
     "default_learner",
     "fit_cart",
     "fit_lasso",
+    "fit_shrunk_or_sparse",
     "fit_sparse",
     "learner",
 ]
@@ -53,7 +57,7 @@ FitFn = Callable[[npt.NDArray[np.int64], npt.NDArray[np.float64], tuple[str, ...
 #: ``(design matrix, measurements, seed) -> (intercept, coefficients)``
 FitCoef = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64], int], tuple[float, npt.NDArray[np.float64]]]
 
-DEFAULT_LEARNER = "sparse"
+DEFAULT_LEARNER = "shrunk"
 DEFAULT_TABLE_LEARNER = "ensemble"
 FOLDS = 5
 #: Cross-validated error (relative to the variance) below which a fit counts as exact.
@@ -192,29 +196,26 @@ def _cv_error(
     return float(np.mean(errors))
 
 
-def fit_sparse(
-    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
-) -> PolynomialModel:
-    """Fit NNLS, the reweighted non-negative basis pursuit or the relaxed lasso, as cross-validation says.
+def _sparse_cv(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], mains: int, seed: int
+) -> tuple[float, npt.NDArray[np.float64], float, bool]:
+    """The ``sparse`` learner's intercept and coefficients, the 5-fold CV error of the fit it chose, and whether
+    that fit is the basis pursuit.
 
-    NNLS is kept outright when it predicts held-out samples (5-fold) to rounding error. Otherwise, when some
-    non-negative model fits every sample, the pursuit is kept unless the lasso's cross-validated error is under
-    :data:`PURSUIT_MARGIN` of the pursuit's; when none does, NNLS or the lasso, whichever cross-validates better.
+    The error is the one that chose it (NNLS's, the pursuit's at two rounds, or the lasso's), on the folds of
+    :func:`_cv_error`; infinite below 4 samples, where nothing is cross-validated.
     """
-    candidates = pairwise_terms(len(options))
-    x = candidates.matrix(configs)
-    y = np.asarray(y, dtype=np.float64)
     if len(y) < 4:
         # Too few to cross-validate: the minimum-norm least-squares fit spreads each difference over the terms.
         design = np.column_stack([np.ones(len(y)), x])
         solution = np.linalg.lstsq(design, y, rcond=None)[0]
-        return to_polynomial(options, candidates, float(solution[0]), np.asarray(solution[1:], dtype=np.float64))
+        return float(solution[0]), np.asarray(solution[1:], dtype=np.float64), np.inf, False
     exact = EXACT_CV * float(np.var(y))
     nn = _cv_error(_nnls, x, y, seed)
     if nn <= exact:
         # NNLS predicting held-out samples to rounding error cannot be beaten; skip the rest.
         intercept, coef = _nnls(x, y, seed)
-        return to_polynomial(options, candidates, intercept, coef)
+        return intercept, coef, nn, False
     lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
     if not np.any(lasso_coef):
         # A lasso that keeps no term predicts the mean: it says nothing about any option, so it never wins (with
@@ -225,14 +226,76 @@ def fit_sparse(
         # Some non-negative model interpolates the samples: take the sparsest such, unless the lasso is far
         # better. Cross-validation undersells the pursuit near the recovery threshold (each fold fits 4/5 of the
         # samples, too few to recover what all of them recover), hence the margin.
-        pursuit = partial(_reweighted_l1, mains=len(options))
+        pursuit = partial(_reweighted_l1, mains=mains)
         # Two rounds per fold (of four on all samples) rank the pursuit against the lasso well enough.
-        if lasso_cv >= PURSUIT_MARGIN * _cv_error(partial(pursuit, rounds=2), x, y, seed):
+        pursuit_cv = _cv_error(partial(pursuit, rounds=2), x, y, seed)
+        if lasso_cv >= PURSUIT_MARGIN * pursuit_cv:
             intercept, coef = pursuit(x, y, seed)
-            return to_polynomial(options, candidates, intercept, coef)
+            return intercept, coef, pursuit_cv, True
     elif nn <= lasso_cv:
+        return intercept, coef, nn, False
+    return lasso_intercept, lasso_coef, lasso_cv, False
+
+
+def fit_sparse(
+    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
+) -> PolynomialModel:
+    """Fit NNLS, the reweighted non-negative basis pursuit or the relaxed lasso, as cross-validation says.
+
+    NNLS is kept outright when it predicts held-out samples (5-fold) to rounding error. Otherwise, when some
+    non-negative model fits every sample, the pursuit is kept unless the lasso's cross-validated error is under
+    :data:`PURSUIT_MARGIN` of the pursuit's; when none does, NNLS or the lasso, whichever cross-validates better.
+    """
+    candidates = pairwise_terms(len(options))
+    intercept, coef, _, _ = _sparse_cv(candidates.matrix(configs), np.asarray(y, dtype=np.float64), len(options), seed)
+    return to_polynomial(options, candidates, intercept, coef)
+
+
+def fit_shrunk_or_sparse(
+    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
+) -> PolynomialModel:
+    """Fit the shrunk polynomial (non-negative or signed) or ``sparse``'s, whichever cross-validates best.
+
+    All three are scored by mean squared error over the same 5 folds (``sparse`` by the error that chose its
+    own fit, halved when that fit is the basis pursuit, which cross-validation undersells); ties go to the
+    shrunk fit, non-negative first. Below 4 samples the non-negative shrunk fit (or the
+    signed one if no non-negative model fits) is kept: there is nothing to cross-validate.
+    """
+    from runtime.learning.shrunk import shrunk_coefficients
+
+    candidates = pairwise_terms(len(options))
+    x = candidates.matrix(configs)
+    y = np.asarray(y, dtype=np.float64)
+    mains = len(options)
+    shrunk_pos = partial(_shrunk, mains=mains, nonneg=True)
+    shrunk_signed = partial(_shrunk, mains=mains, nonneg=False)
+    if len(y) < 4:
+        intercept, coef = shrunk_coefficients(x, y, mains, nonneg=True)
+        if not np.allclose(x @ coef + intercept, y, rtol=1e-6, atol=1e-9):
+            intercept, coef = shrunk_coefficients(x, y, mains, nonneg=False)
         return to_polynomial(options, candidates, intercept, coef)
-    return to_polynomial(options, candidates, lasso_intercept, lasso_coef)
+    scored: list[tuple[float, int]] = [
+        (_cv_error(shrunk_pos, x, y, seed), 0),
+        (_cv_error(shrunk_signed, x, y, seed), 1),
+    ]
+    sparse_intercept, sparse_coef, sparse_cv, pursuit = _sparse_cv(x, y, mains, seed)
+    # The pursuit is undersold by cross-validation near its recovery threshold (see fit_sparse): the shrunk fit
+    # must then cross-validate under PURSUIT_MARGIN of its error, as the lasso must.
+    scored.append((PURSUIT_MARGIN * sparse_cv if pursuit else sparse_cv, 2))
+    _, winner = min(scored)
+    if winner == 2:
+        return to_polynomial(options, candidates, sparse_intercept, sparse_coef)
+    intercept, coef = (shrunk_pos if winner == 0 else shrunk_signed)(x, y, seed)
+    return to_polynomial(options, candidates, intercept, coef)
+
+
+def _shrunk(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int, *, mains: int, nonneg: bool
+) -> tuple[float, npt.NDArray[np.float64]]:
+    from runtime.learning.shrunk import shrunk_coefficients
+
+    del seed
+    return shrunk_coefficients(x, y, mains, nonneg=nonneg)
 
 
 def fit_lasso(
@@ -263,6 +326,13 @@ def _fit_ensemble(
 
 
 LEARNERS: dict[str, Learner] = {
+    "shrunk": Learner(
+        "shrunk",
+        fit_shrunk_or_sparse,
+        "pairwise",
+        "the shrunk polynomial (options alike, pairs alike, fitting every sample) or sparse's, by 5-fold CV",
+        FRONT_SHARE,
+    ),
     "sparse": Learner(
         "sparse",
         fit_sparse,
@@ -291,7 +361,7 @@ LEARNERS: dict[str, Learner] = {
 
 
 def default_learner(table: bool) -> str:
-    """Return the default learner's name: ``ensemble`` for a measured table, ``sparse`` for power and speed models."""
+    """Return the default learner's name: ``ensemble`` for a measured table, ``shrunk`` for power and speed models."""
     return DEFAULT_TABLE_LEARNER if table else DEFAULT_LEARNER
 
 

@@ -4,6 +4,9 @@ Every sampler returns distinct configuration ids and, for a budget of at least 2
 all-on configurations (a budget of 2 is exactly those two). ``uniform`` fills the rest uniformly at random;
 ``pairwise`` fills it greedily so that every option, and every pair of options, sees each of its value
 combinations (00, 01, 10, 11) as evenly as possible — a covering array that keeps balancing once it covers.
+``designed`` measures, after the extremes, each option alone (Siegmund et al.'s option-wise sampling: with the
+all-off configuration these pin every main effect, since a pair needs two options on), then each option alone off
+(all-on against all-but-one measures the sum of the option's interactions), then goes on as ``pairwise``.
 """
 
 from __future__ import annotations
@@ -16,7 +19,15 @@ import numpy.typing as npt
 from runtime.errors import InputError
 from runtime.learning.features import bits
 
-__all__ = ["SAMPLERS", "Sampler", "pairwise_sample", "sample", "uniform_sample"]
+__all__ = [
+    "SAMPLERS",
+    "Sampler",
+    "designed_sample",
+    "pairwise_sample",
+    "sample",
+    "structured_configs",
+    "uniform_sample",
+]
 
 #: ``(population or None for the full space, n_options, budget, rng) -> ids``
 Sampler = Callable[[npt.NDArray[np.int64] | None, int, int, np.random.Generator], npt.NDArray[np.int64]]
@@ -76,14 +87,16 @@ def pairwise_sample(
     budget: int,
     rng: np.random.Generator,
     candidates: int = 64,
+    *,
+    first: list[int] | None = None,
 ) -> npt.NDArray[np.int64]:
-    """All-off, all-on, then greedily the candidate that best evens out option-pair value combinations.
+    """All-off, all-on (or ``first``), then greedily the candidate that best evens out option-pair combinations.
 
     Each step draws ``candidates`` random unmeasured configurations and keeps the one whose pair combinations
     (for every pair i < j, the value of ``2 * x_i + x_j``) have been seen least so far, scoring a combination seen
     ``c`` times as ``1 / (1 + c)``; single options are scored the same way. Ties go to the first candidate drawn.
     """
-    chosen = _extremes(population, n_options)[:budget]
+    chosen = (first if first is not None else _extremes(population, n_options))[:budget]
     taken = set(chosen)
     iu, ju = np.triu_indices(n_options, k=1)
     pair_counts = np.zeros((len(iu), 4), dtype=np.float64)
@@ -113,7 +126,31 @@ def pairwise_sample(
     return np.asarray(chosen, dtype=np.int64)
 
 
-SAMPLERS: dict[str, Sampler] = {"uniform": uniform_sample, "pairwise": pairwise_sample}
+def structured_configs(n_options: int) -> list[int]:
+    """All-off, all-on, each option alone on, each option alone off: the fixed start of the ``designed`` sample."""
+    full = 2**n_options - 1
+    alone = [1 << i for i in range(n_options)]
+    others = [full ^ (1 << i) for i in range(n_options)]
+    out: list[int] = []
+    for c in [0, full, *alone, *others]:
+        if c not in out:
+            out.append(c)
+    return out
+
+
+def designed_sample(
+    population: npt.NDArray[np.int64] | None, n_options: int, budget: int, rng: np.random.Generator
+) -> npt.NDArray[np.int64]:
+    """The extremes, each option alone on, each alone off (as the budget allows), then the pairwise design.
+
+    A measured table may lack those configurations, so there the sample is the pairwise one.
+    """
+    if population is not None:
+        return pairwise_sample(population, n_options, budget, rng)
+    return pairwise_sample(None, n_options, budget, rng, first=structured_configs(n_options))
+
+
+SAMPLERS: dict[str, Sampler] = {"uniform": uniform_sample, "pairwise": pairwise_sample, "designed": designed_sample}
 
 
 def sample(
@@ -126,7 +163,7 @@ def sample(
     """Return ``budget`` distinct configuration ids chosen by sampler ``name``, deterministic for ``seed``.
 
     Args:
-        name: ``uniform`` or ``pairwise``.
+        name: ``uniform``, ``pairwise`` or ``designed``.
         n_options: the number of options.
         budget: how many configurations to choose.
         seed: seeds the choice.

@@ -46,7 +46,7 @@ class TestLearn:
         ids = np.arange(0, 2**20, 331)
         assert power.predict(ids) == pytest.approx(power_model(17).predict(ids), abs=1e-6)
         assert models["speed"].predict(ids) == pytest.approx(shipped_speed_model(17).predict(ids), abs=1e-6)
-        assert raw["learner"] == "sparse"
+        assert raw["learner"] == "shrunk"
         assert raw["queries"] == 100
 
     def test_prints_terms_and_accuracy(self, capsys: pytest.CaptureFixture[str]) -> None:

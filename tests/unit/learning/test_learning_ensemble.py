@@ -36,7 +36,7 @@ def _sample(n: int, seed: int) -> np.ndarray:
 def test_default_by_what_is_learned() -> None:
     """Tables get the ensemble; a robot's power and speed models stay polynomial."""
     assert default_learner(table=True) == "ensemble"
-    assert default_learner(table=False) == "sparse"
+    assert default_learner(table=False) == "shrunk"
     assert learner("ensemble").sampler == "uniform"
 
 

@@ -16,12 +16,13 @@ from runtime.learning.sampling import sample
 from runtime.learning.space import space_values
 
 
-def test_default_is_sparse() -> None:
-    """The default learner is the sparse one, fed by the pairwise design; stepwise stays available."""
-    assert DEFAULT_LEARNER == "sparse"
+def test_default_is_shrunk() -> None:
+    """The default learner is the shrunk one, fed by the pairwise design; sparse and stepwise stay available."""
+    assert DEFAULT_LEARNER == "shrunk"
+    assert learner("shrunk").sampler == "pairwise"
     assert learner("sparse").sampler == "pairwise"
     assert learner("stepwise").sampler == "uniform"
-    assert set(LEARNERS) >= {"sparse", "stepwise", "cart", "lasso"}
+    assert set(LEARNERS) >= {"shrunk", "sparse", "stepwise", "stepwise-flat", "cart", "lasso"}
 
 
 def test_unknown_learner() -> None:
@@ -124,3 +125,32 @@ def test_ten_samples_still_rank_configurations() -> None:
     assert power.terms
     ids = np.arange(0, 2**20, 101)
     assert spearman(power_model(77).predict(ids), power.predict(ids)) > 0.3
+
+
+class TestShrunkOrSparse:
+    """The default chooses between the shrunk fit and the sparse one by cross-validation on the samples alone."""
+
+    def test_sparse_truth_comes_back_exactly(self) -> None:
+        """CP1 hard model 24 at budget 100: the sparse fit predicts held-out samples exactly, so it is kept."""
+        truth = power_model(24)
+        configs = sample("pairwise", 20, 100, seed=24)
+        model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 24)
+        assert mape(space_values(truth), space_values(model)) < 1e-6
+
+    def test_dense_truth_from_few_samples_beats_sparse(self) -> None:
+        """CP1 medium model 55 (56 pairs) at budget 50: the default ranks configurations better than sparse alone."""
+        truth = power_model(55)
+        configs = sample("pairwise", 20, 50, seed=55)
+        y = truth.predict(configs)
+        t = space_values(truth)
+        shrunk = space_values(learner("shrunk").fit(configs, y, CP1_OPTIONS, 55))
+        sparse = space_values(learner("sparse").fit(configs, y, CP1_OPTIONS, 55))
+        assert spearman(t, shrunk) > spearman(t, sparse)
+        assert mape(t, shrunk) < mape(t, sparse)
+
+    def test_signed_speed_is_learned(self) -> None:
+        """A speed model with an option that slows the robot is learned exactly at 60 samples (no sign forced)."""
+        truth = shipped_speed_model(3)
+        configs = sample("pairwise", 20, 60, seed=3)
+        model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 3)
+        assert mape(space_values(truth), space_values(model)) < 1e-6

@@ -10,7 +10,7 @@ from runtime.learning.features import bits
 from runtime.learning.sampling import sample
 
 
-@pytest.mark.parametrize("name", ["uniform", "pairwise"])
+@pytest.mark.parametrize("name", ["uniform", "pairwise", "designed"])
 class TestEverySampler:
     """What both samplers promise."""
 
@@ -47,6 +47,40 @@ def test_pairwise_covers_every_pair_value() -> None:
     for i in range(20):
         for j in range(i + 1, 20):
             assert len(set(zip(b[:, i], b[:, j], strict=True))) == 4
+
+
+class TestDesigned:
+    """The designed sample: each option alone on, each alone off, then the pairwise design, within the budget."""
+
+    @pytest.mark.parametrize("budget", [5, 22, 42, 43, 100])
+    def test_exactly_the_budget_never_twice(self, budget: int) -> None:
+        """Whatever the budget, the sample has that many configurations and none twice."""
+        ids = sample("designed", 20, budget, seed=9).tolist()
+        assert len(ids) == budget == len(set(ids))
+
+    def test_each_option_alone_then_each_alone_off(self) -> None:
+        """After all-off and all-on come the 20 one-option and the 20 all-but-one configurations."""
+        full = 2**20 - 1
+        ids = sample("designed", 20, 60, seed=2).tolist()
+        assert ids[:2] == [0, full]
+        assert ids[2:22] == [1 << i for i in range(20)]
+        assert ids[22:42] == [full ^ (1 << i) for i in range(20)]
+
+    def test_one_option_samples_pin_main_effects(self) -> None:
+        """From all-off and each option alone, every learner of a pairwise model reads each main effect exactly."""
+        from runtime.domain.cp1 import power_model
+        from runtime.learning.shrunk import fit_shrunk
+
+        truth = power_model(40)
+        ids = sample("designed", 20, 22, seed=0)
+        learned = fit_shrunk(ids, truth.predict(ids), truth.options)
+        alone = np.asarray([1 << i for i in range(20)], dtype=np.int64)
+        assert learned.predict(alone) == pytest.approx(truth.predict(alone), abs=1e-6)
+
+    def test_a_table_gets_the_pairwise_design(self) -> None:
+        """A measured table may lack the one-option configurations: there the designed sample is pairwise."""
+        population = np.arange(3, 200, 7, dtype=np.int64)
+        assert np.array_equal(sample("designed", 8, 10, 4, population), sample("pairwise", 8, 10, 4, population))
 
 
 def test_unknown_sampler() -> None:
