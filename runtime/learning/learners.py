@@ -36,7 +36,6 @@ from runtime.domain.power import PolynomialModel
 from runtime.errors import InputError
 from runtime.learning.features import TINY, bits, pairwise_terms, to_polynomial
 from runtime.learning.predictor import CartModel, Predictor
-from runtime.learning.stepwise import fit_stepwise
 
 __all__ = [
     "DEFAULT_LEARNER",
@@ -181,29 +180,48 @@ def _relaxed_lasso(
     return intercept, coef
 
 
+def kfold(n: int, folds: int, seed: int) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]]:
+    """The (train, test) index pairs of scikit-learn's ``KFold(folds, shuffle=True, random_state=seed)``.
+
+    The same folds, without importing scikit-learn (a few tenths of a second) where only folds are needed.
+    """
+    order = np.arange(n, dtype=np.int64)
+    np.random.RandomState(seed).shuffle(order)  # KFold's own generator and shuffle, so the folds are identical
+    sizes = np.full(folds, n // folds, dtype=np.int64)
+    sizes[: n % folds] += 1
+    out = []
+    start = 0
+    for size in sizes.tolist():
+        test = order[start : start + size]
+        mask = np.ones(n, dtype=bool)
+        mask[test] = False
+        out.append((np.flatnonzero(mask).astype(np.int64), np.sort(test)))
+        start += size
+    return out
+
+
 def _cv_error(
     fit: FitCoef,
     x: npt.NDArray[np.float64],
     y: npt.NDArray[np.float64],
     seed: int,
 ) -> float:
-    from sklearn.model_selection import KFold
-
     errors = []
-    for train, test in KFold(min(FOLDS, len(y)), shuffle=True, random_state=seed).split(x):
+    for train, test in kfold(len(y), min(FOLDS, len(y)), seed):
         intercept, coef = fit(x[train], y[train], seed)
         errors.append(np.mean((x[test] @ coef + intercept - y[test]) ** 2))
     return float(np.mean(errors))
 
 
 def _sparse_cv(
-    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], mains: int, seed: int
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], mains: int, seed: int, *, lasso_if_nonneg: bool = True
 ) -> tuple[float, npt.NDArray[np.float64], float, bool]:
     """The ``sparse`` learner's intercept and coefficients, the 5-fold CV error of the fit it chose, and whether
     that fit is the basis pursuit.
 
     The error is the one that chose it (NNLS's, the pursuit's at two rounds, or the lasso's), on the folds of
-    :func:`_cv_error`; infinite below 4 samples, where nothing is cross-validated.
+    :func:`_cv_error`; infinite below 4 samples, where nothing is cross-validated. Without ``lasso_if_nonneg``
+    the lasso is tried only when no non-negative model fits the samples (the caller has a signed fit of its own).
     """
     if len(y) < 4:
         # Too few to cross-validate: the minimum-norm least-squares fit spreads each difference over the terms.
@@ -216,13 +234,17 @@ def _sparse_cv(
         # NNLS predicting held-out samples to rounding error cannot be beaten; skip the rest.
         intercept, coef = _nnls(x, y, seed)
         return intercept, coef, nn, False
-    lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
+    intercept, coef = _nnls(x, y, seed)
+    interpolates = float(np.mean((x @ coef + intercept - y) ** 2)) <= exact
+    if interpolates and not lasso_if_nonneg:
+        lasso_cv, lasso_intercept, lasso_coef = np.inf, 0.0, np.zeros(x.shape[1])
+    else:
+        lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
     if not np.any(lasso_coef):
         # A lasso that keeps no term predicts the mean: it says nothing about any option, so it never wins (with
         # ten samples of CP1's 210 candidates its folds often prefer the mean to any term).
         lasso_cv = np.inf
-    intercept, coef = _nnls(x, y, seed)
-    if float(np.mean((x @ coef + intercept - y) ** 2)) <= exact:
+    if interpolates:
         # Some non-negative model interpolates the samples: take the sparsest such, unless the lasso is far
         # better. Cross-validation undersells the pursuit near the recovery threshold (each fold fits 4/5 of the
         # samples, too few to recover what all of them recover), hence the margin.
@@ -256,7 +278,9 @@ def fit_shrunk_or_sparse(
 ) -> PolynomialModel:
     """Fit the shrunk polynomial (non-negative or signed) or ``sparse``'s, whichever cross-validates best.
 
-    All three are scored by mean squared error over the same 5 folds (``sparse`` by the error that chose its
+    ``sparse`` here tries the lasso only when no non-negative model fits the samples (the signed shrunk fit
+    stands in for it otherwise, and the lasso is half the cost). All three are scored by mean squared error over
+    the same 5 folds (``sparse`` by the error that chose its
     own fit, halved when that fit is the basis pursuit, which cross-validation undersells); ties go to the
     shrunk fit, non-negative first. Below 4 samples the non-negative shrunk fit (or the
     signed one if no non-negative model fits) is kept: there is nothing to cross-validate.
@@ -278,7 +302,7 @@ def fit_shrunk_or_sparse(
         (_cv_error(shrunk_pos, x, y, seed), 0),
         (_cv_error(shrunk_signed, x, y, seed), 1),
     ]
-    sparse_intercept, sparse_coef, sparse_cv, pursuit = _sparse_cv(x, y, mains, seed)
+    sparse_intercept, sparse_coef, sparse_cv, pursuit = _sparse_cv(x, y, mains, seed, lasso_if_nonneg=False)
     # The pursuit is undersold by cross-validation near its recovery threshold (see fit_sparse): the shrunk fit
     # must then cross-validate under PURSUIT_MARGIN of its error, as the lasso must.
     scored.append((PURSUIT_MARGIN * sparse_cv if pursuit else sparse_cv, 2))
@@ -317,6 +341,20 @@ def fit_cart(
     return CartModel.from_sklearn(tree, options)
 
 
+def _fit_stepwise(
+    configs: npt.NDArray[np.int64],
+    y: npt.NDArray[np.float64],
+    options: tuple[str, ...],
+    seed: int = 0,
+    *,
+    hierarchical: bool = True,
+) -> PolynomialModel:
+    # Imported here: statsmodels takes a second or two to import, and only stepwise needs it.
+    from runtime.learning.stepwise import fit_stepwise
+
+    return fit_stepwise(configs, y, options, seed, hierarchical=hierarchical)
+
+
 def _fit_ensemble(
     configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
 ) -> Predictor:
@@ -342,11 +380,11 @@ LEARNERS: dict[str, Learner] = {
     ),
     "lasso": Learner("lasso", fit_lasso, "pairwise", "lasso (CV alpha) refitted by least squares"),
     "stepwise": Learner(
-        "stepwise", fit_stepwise, "uniform", "the paper's stepwise: F-tests at 0.05, a pair only after its options"
+        "stepwise", _fit_stepwise, "uniform", "the paper's stepwise: F-tests at 0.05, a pair only after its options"
     ),
     "stepwise-flat": Learner(
         "stepwise-flat",
-        partial(fit_stepwise, hierarchical=False),
+        partial(_fit_stepwise, hierarchical=False),
         "uniform",
         "stepwise with every pair a candidate from the first step (Arcus's earlier baseline)",
     ),

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.stats import rankdata, spearmanr
 
 from runtime.learning.pareto import Front, nondominated, pareto_front
 from runtime.learning.predictor import Predictor
@@ -29,6 +28,7 @@ __all__ = [
     "hypervolume",
     "mape",
     "mre",
+    "ranks",
     "spearman",
 ]
 
@@ -43,13 +43,30 @@ def evaluation_configs(n_options: int, seed: int = 0) -> npt.NDArray[np.int64]:
     return np.unique(rng.integers(0, 2**n_options, size=SAMPLED, dtype=np.int64))
 
 
+def ranks(values: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Average ranks (ties share the mean of their positions, from 1), as ``scipy.stats.rankdata`` gives.
+
+    One sort by ``np.unique``; this module does not import scipy.stats, which takes longer to import than the
+    2^20-configuration ranking takes to run.
+    """
+    _, inverse, counts = np.unique(np.asarray(values, dtype=np.float64), return_inverse=True, return_counts=True)
+    ends = np.cumsum(counts).astype(np.float64)
+    return np.asarray((ends - (counts - 1) / 2.0)[inverse.reshape(-1)], dtype=np.float64)
+
+
+def _pearson(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> float:
+    a = a - a.mean()
+    b = b - b.mean()
+    return float((a @ b) / np.sqrt((a @ a) * (b @ b)))
+
+
 def spearman(truth: npt.ArrayLike, pred: npt.ArrayLike) -> float:
     """Spearman's rank correlation, 1.0 when both are constant and equal, 0.0 when only one is constant."""
     t = np.round(np.asarray(truth, dtype=np.float64), 9)
     p = np.round(np.asarray(pred, dtype=np.float64), 9)
     if np.ptp(t) == 0 or np.ptp(p) == 0:
         return 1.0 if np.array_equal(t, p) else 0.0
-    return float(spearmanr(t, p).statistic)
+    return _pearson(ranks(t), ranks(p))
 
 
 class RankedTruth:
@@ -57,14 +74,14 @@ class RankedTruth:
 
     def __init__(self, truth: npt.ArrayLike) -> None:
         self.values = np.round(np.asarray(truth, dtype=np.float64), 9)
-        self._ranks = rankdata(self.values)
+        self._ranks = ranks(self.values)
 
     def spearman(self, pred: npt.ArrayLike) -> float:
         """Equal to :func:`spearman` of the truth and ``pred``."""
         p = np.round(np.asarray(pred, dtype=np.float64), 9)
         if np.ptp(self.values) == 0 or np.ptp(p) == 0:
             return 1.0 if np.array_equal(self.values, p) else 0.0
-        return float(np.corrcoef(self._ranks, rankdata(p))[0, 1])
+        return _pearson(self._ranks, ranks(p))
 
 
 def mape(truth: npt.ArrayLike, pred: npt.ArrayLike) -> float:

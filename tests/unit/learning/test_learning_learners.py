@@ -154,3 +154,15 @@ class TestShrunkOrSparse:
         configs = sample("pairwise", 20, 60, seed=3)
         model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 3)
         assert mape(space_values(truth), space_values(model)) < 1e-6
+
+
+def test_folds_are_scikit_learns() -> None:
+    """The folds the learners cross-validate on are scikit-learn's shuffled KFold folds for the same seed."""
+    from sklearn.model_selection import KFold
+
+    from runtime.learning.learners import kfold
+
+    for n, seed in ((7, 0), (50, 57), (90, 3)):
+        ours = [(a.tolist(), b.tolist()) for a, b in kfold(n, 5, seed)]
+        theirs = [(a.tolist(), b.tolist()) for a, b in KFold(5, shuffle=True, random_state=seed).split(np.zeros(n))]
+        assert ours == theirs

@@ -46,3 +46,25 @@ class TestFront:
         q = front_quality(power, speed, front, front)
         assert (q.recall, q.hypervolume_ratio) == (1.0, pytest.approx(1.0))
         assert q.true_size == q.learned_size == front.configs.size
+
+
+class TestRanks:
+    """Average ranks and Spearman without scipy.stats, equal to scipy's on ties and on continuous values."""
+
+    def test_ties_share_the_mean_position(self) -> None:
+        """Equal values get the mean of the positions they span, from 1."""
+        from runtime.learning.metrics import ranks
+
+        assert ranks([3.0, 1.0, 3.0, 2.0, 3.0]).tolist() == [4.0, 1.0, 4.0, 2.0, 4.0]
+
+    def test_matches_scipy(self) -> None:
+        """On rounded noisy data (many ties) the ranks and the correlation are scipy's."""
+        from scipy.stats import rankdata, spearmanr
+
+        from runtime.learning.metrics import ranks, spearman
+
+        rng = np.random.default_rng(4)
+        a = np.round(rng.normal(size=500), 1)
+        b = a + rng.normal(size=500)
+        assert ranks(a) == pytest.approx(rankdata(a))
+        assert spearman(a, b) == pytest.approx(float(spearmanr(a, b).statistic), abs=1e-12)
