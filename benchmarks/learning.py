@@ -1,9 +1,10 @@
 """Learning under a budget on CP1's 100 power models: stepwise (the paper) vs Arcus's default vs CART.
 
-For each budget in {10, 25, 50, 100, 200, 500} and each CP1 power model (paired with shipped speed model N), every
-learner measures ``budget`` configurations (its own sampler, seed = model number), learns power and speed, and is
-judged over all 2^20 configurations: power Spearman and MAPE, speed MAPE, front recall and hypervolume ratio of the
-learned energy/time front, and seconds to learn both models. Prints the table by difficulty class, writes
+For each budget (default 10, 25, 50, 100; others with --budgets) and each CP1 power model (paired with shipped
+speed model N), every learner measures ``budget`` configurations (its own sampler, seed = model number), learns
+power and speed, and is judged over all 2^20 configurations: power Spearman and MAPE, speed MAPE, front recall and
+hypervolume ratio of the learned energy/time front, the share of models whose learned front reaches the true
+front's cheapest and fastest ends, and seconds to learn both models. Prints the table by difficulty class, writes
 ``benchmarks/out/learning.csv`` (one row per model), ``learning_summary.csv`` and ``learning.png``.
 
     .venv/bin/python benchmarks/learning.py [--models 0,17,99] [--budgets 50,100] [--jobs 2]
@@ -30,13 +31,16 @@ from runtime.learning.space import space_values
 
 OUT = Path(__file__).resolve().parent / "out"
 REFERENCE = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "cp1"
-BUDGETS = (10, 25, 50, 100, 200, 500)
-#: (label, learner, sampler): stepwise on the paper's random sample and on Arcus's pairwise design, to separate
-#: what the design buys from what the learner buys.
+BUDGETS = (10, 25, 50, 100)
+#: (label, learner, sampler): the paper's stepwise (pairs after their options) on its random sample, the earlier
+#: flat stepwise, the earlier default (sparse), the default (shrunk) on the pairwise design and on the designed
+#: sample, and CART.
 RUNS = (
-    ("stepwise", "stepwise", "uniform"),
-    ("stepwise+pairwise", "stepwise", "pairwise"),
-    ("sparse (default)", "sparse", "pairwise"),
+    ("stepwise (paper)", "stepwise", "uniform"),
+    ("stepwise-flat", "stepwise-flat", "uniform"),
+    ("sparse", "sparse", "pairwise"),
+    ("shrunk (default)", "shrunk", "pairwise"),
+    ("shrunk+designed", "shrunk", "designed"),
     ("cart", "cart", "uniform"),
 )
 CLASSES = ("easy", "medium", "hard")
@@ -78,6 +82,8 @@ def _one_model(args: tuple[int, tuple[int, ...], tuple[str, ...]]) -> list[dict[
                     "speed_mape": mape(tv, pv),
                     "recall": quality.recall,
                     "hv_ratio": quality.hypervolume_ratio,
+                    "cheapest": float(quality.cheapest_found),
+                    "fastest": float(quality.fastest_found),
                     "seconds": seconds,
                     "front_seconds": front_seconds,
                 }
@@ -117,6 +123,8 @@ def summarise(rows: list[dict[str, object]], difficulty: dict[int, str]) -> list
                         "recall_median": float(np.median(col("recall"))),
                         "recall_mean": float(np.mean(col("recall"))),
                         "hv_ratio_median": float(np.median(col("hv_ratio"))),
+                        "cheapest_share": float(np.mean(col("cheapest"))),
+                        "fastest_share": float(np.mean(col("fastest"))),
                         "seconds_mean": float(np.mean(col("seconds"))),
                         "seconds_max": float(np.max(col("seconds"))),
                     }
@@ -166,7 +174,7 @@ def main() -> None:
     """Run the benchmark and write its outputs."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", help="comma-separated CP1 model numbers (default all 100)")
-    parser.add_argument("--budgets", help="comma-separated budgets (default 10,25,50,100,200,500)")
+    parser.add_argument("--budgets", help="comma-separated budgets (default 10,25,50,100; 200 and 500 also run)")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=OUT, help="output directory (default benchmarks/out)")
     parser.add_argument("--learners", help="comma-separated labels of RUNS (default all), e.g. 'sparse (default)'")
@@ -195,7 +203,7 @@ def main() -> None:
     plot(summary, out / "learning.png")
     head = (
         f"{'budget':>6} {'learner':<18} {'class':<6} {'sp med':>7} {'sp p10':>7} {'MAPE med':>8} {'MAPE p90':>8} "
-        f"{'v MAPE':>7} {'recall':>6} {'HV':>6} {'s/model':>7}"
+        f"{'v MAPE':>7} {'recall':>6} {'HV':>6} {'cheap':>5} {'fast':>5} {'s/model':>7}"
     )
     print(head)
     for s in summary:
@@ -203,7 +211,7 @@ def main() -> None:
             f"{s['budget']:>6} {s['learner']:<18} {s['class']:<6} {s['spearman_median']:>7.4f} "
             f"{s['spearman_p10']:>7.4f} {s['mape_median']:>8.2f} {s['mape_p90']:>8.2f} "
             f"{s['speed_mape_median']:>7.2f} {s['recall_mean']:>6.2f} {s['hv_ratio_median']:>6.3f} "
-            f"{s['seconds_mean']:>7.3f}"
+            f"{s['cheapest_share']:>5.2f} {s['fastest_share']:>5.2f} {s['seconds_mean']:>7.3f}"
         )
     fronts = [float(str(r["front_seconds"])) for r in rows]
     print(f"exact true front over 2^20 configurations: median {np.median(fronts):.3f} s, max {max(fronts):.3f} s")

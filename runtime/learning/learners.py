@@ -65,6 +65,8 @@ EXACT_CV = 1e-12
 REWEIGHT_ROUNDS = 4
 #: Share of the budget the default keeps for the configurations its first fit puts on the front.
 FRONT_SHARE = 0.1
+#: A basis-pursuit fit with this many fewer terms than samples is kept without cross-validation.
+SPARE_EQUATIONS = 3
 #: The lasso replaces the pursuit only when its cross-validated error is below this share of the pursuit's.
 PURSUIT_MARGIN = 0.5
 
@@ -278,12 +280,14 @@ def fit_shrunk_or_sparse(
 ) -> PolynomialModel:
     """Fit the shrunk polynomial (non-negative or signed) or ``sparse``'s, whichever cross-validates best.
 
-    ``sparse`` here tries the lasso only when no non-negative model fits the samples (the signed shrunk fit
-    stands in for it otherwise, and the lasso is half the cost). All three are scored by mean squared error over
-    the same 5 folds (``sparse`` by the error that chose its
-    own fit, halved when that fit is the basis pursuit, which cross-validation undersells); ties go to the
-    shrunk fit, non-negative first. Below 4 samples the non-negative shrunk fit (or the
-    signed one if no non-negative model fits) is kept: there is nothing to cross-validate.
+    All three are scored by mean squared error over the same 5 folds (``sparse`` by the error that chose its own
+    fit); ties go to the shrunk fit, non-negative first. ``sparse`` here tries the lasso only when no non-negative
+    model fits the samples (the signed shrunk fit stands in for it otherwise, at a fraction of the cost). From
+    ``mains + 1 + SPARE_EQUATIONS`` samples on, where the basis pursuit can recover a model (it leaves main
+    effects unpenalised), a pursuit fit that interpolates the samples with :data:`SPARE_EQUATIONS` fewer terms
+    than samples is kept outright (see :func:`_overdetermined`), and otherwise its error is halved
+    (:data:`PURSUIT_MARGIN`: cross-validation undersells it near its recovery threshold). Below 4 samples the
+    non-negative shrunk fit (or the signed one if no non-negative model fits) is kept: nothing to cross-validate.
     """
     from runtime.learning.shrunk import shrunk_coefficients
 
@@ -303,14 +307,32 @@ def fit_shrunk_or_sparse(
         (_cv_error(shrunk_signed, x, y, seed), 1),
     ]
     sparse_intercept, sparse_coef, sparse_cv, pursuit = _sparse_cv(x, y, mains, seed, lasso_if_nonneg=False)
-    # The pursuit is undersold by cross-validation near its recovery threshold (see fit_sparse): the shrunk fit
-    # must then cross-validate under PURSUIT_MARGIN of its error, as the lasso must.
-    scored.append((PURSUIT_MARGIN * sparse_cv if pursuit else sparse_cv, 2))
+    # The pursuit leaves main effects unpenalised, so it can recover a model only from more samples than mains.
+    identifiable = pursuit and len(y) >= mains + 1 + SPARE_EQUATIONS
+    if identifiable and _overdetermined(sparse_intercept, sparse_coef, len(y)):
+        return to_polynomial(options, candidates, sparse_intercept, sparse_coef)
+    # Past that, cross-validation undersells the pursuit near its recovery threshold (see fit_sparse): the shrunk
+    # fit must then cross-validate under PURSUIT_MARGIN of its error, as the lasso must.
+    scored.append((PURSUIT_MARGIN * sparse_cv if identifiable else sparse_cv, 2))
     _, winner = min(scored)
     if winner == 2:
         return to_polynomial(options, candidates, sparse_intercept, sparse_coef)
     intercept, coef = (shrunk_pos if winner == 0 else shrunk_signed)(x, y, seed)
     return to_polynomial(options, candidates, intercept, coef)
+
+
+def _overdetermined(intercept: float, coef: npt.NDArray[np.float64], samples: int) -> bool:
+    """Whether an exact fit uses at least :data:`SPARE_EQUATIONS` fewer terms than there are samples.
+
+    A linear program's solution (a vertex) fitting ``n`` samples exactly has ``n`` non-zero terms unless the samples
+    are consistent with a sparser model; with samples drawn by a design that knows nothing of the truth, an exact
+    fit with a few equations to spare is the data's evidence that the model is that sparse. (The pursuit leaves
+    main effects unpenalised, so with no more samples than main effects its optimum is not unique and a sparse
+    vertex proves nothing: the caller asks only past that.)
+    """
+    scale = max(float(np.abs(coef).max(initial=0.0)), abs(intercept), 1e-300)
+    used = int(np.count_nonzero(np.abs(coef) > TINY * scale)) + int(abs(intercept) > TINY * scale)
+    return used <= samples - SPARE_EQUATIONS
 
 
 def _shrunk(

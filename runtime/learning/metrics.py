@@ -6,7 +6,9 @@ broken by rounding error in a prediction. MAPE skips configurations whose true v
 configuration draws 0 W). Front recall is the share of the true front's objective points (distinct
 (energy, time) pairs) that some configuration on the learned front reaches, judged by the truth; the hypervolume
 ratio is the area the learned front's configurations dominate (by their true objectives) over the area the true
-front dominates, both up to a reference point 10 % of the true front's range past its worst energy and time.
+front dominates, both up to a reference point 10 % of the true front's range past its worst energy and time;
+and whether the learned front holds a configuration as cheap (energy per metre) and one as fast as the true
+front's two ends.
 """
 
 from __future__ import annotations
@@ -141,6 +143,10 @@ class FrontQuality:
     hypervolume_ratio: float
     true_size: int
     learned_size: int
+    #: Some learned-front configuration reaches the true front's lowest energy per metre (the cheapest end).
+    cheapest_found: bool = False
+    #: Some learned-front configuration reaches the true front's lowest time per metre (the fastest end).
+    fastest_found: bool = False
 
 
 def front_quality(
@@ -159,9 +165,13 @@ def front_quality(
     ref = (_beyond(te), _beyond(tt))
     hv_true = hypervolume(te, tt, ref)
     hv_learned = hypervolume(le, lt, ref)
+    cheapest = bool(le.size) and round(float(le.min()), 9) <= round(float(te.min()), 9)
+    fastest = bool(lt.size) and round(float(lt.min()), 9) <= round(float(tt.min()), 9)
     return FrontQuality(
         hits / len(true_points),
         hv_learned / hv_true if hv_true > 0 else 1.0,
         int(truth.configs.size),
         int(learned.configs.size),
+        cheapest,
+        fastest,
     )
