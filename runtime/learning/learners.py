@@ -309,7 +309,7 @@ def fit_shrunk_or_sparse(
     sparse_intercept, sparse_coef, sparse_cv, pursuit = _sparse_cv(x, y, mains, seed, lasso_if_nonneg=False)
     # The pursuit leaves main effects unpenalised, so it can recover a model only from more samples than mains.
     identifiable = pursuit and len(y) >= mains + 1 + SPARE_EQUATIONS
-    if identifiable and _overdetermined(sparse_intercept, sparse_coef, len(y)):
+    if identifiable and _overdetermined(x, sparse_intercept, sparse_coef, len(y)):
         return to_polynomial(options, candidates, sparse_intercept, sparse_coef)
     # Past that, cross-validation undersells the pursuit near its recovery threshold (see fit_sparse): the shrunk
     # fit must then cross-validate under PURSUIT_MARGIN of its error, as the lasso must.
@@ -321,18 +321,25 @@ def fit_shrunk_or_sparse(
     return to_polynomial(options, candidates, intercept, coef)
 
 
-def _overdetermined(intercept: float, coef: npt.NDArray[np.float64], samples: int) -> bool:
-    """Whether an exact fit uses at least :data:`SPARE_EQUATIONS` fewer terms than there are samples.
+def _overdetermined(x: npt.NDArray[np.float64], intercept: float, coef: npt.NDArray[np.float64], samples: int) -> bool:
+    """Whether an exact fit uses at least :data:`SPARE_EQUATIONS` fewer terms than there are samples, and every
+    sample is checked by the others.
 
     A linear program's solution (a vertex) fitting ``n`` samples exactly has ``n`` non-zero terms unless the samples
-    are consistent with a sparser model; with samples drawn by a design that knows nothing of the truth, an exact
-    fit with a few equations to spare is the data's evidence that the model is that sparse. (The pursuit leaves
-    main effects unpenalised, so with no more samples than main effects its optimum is not unique and a sparse
-    vertex proves nothing: the caller asks only past that.)
+    are consistent with a sparser model; with samples from a design that knows nothing of the truth, an exact fit
+    with a few equations to spare is the data's evidence that the model is that sparse. A structured design breaks
+    that: from all-off and each option alone, every model fits the one-option samples with its main effects alone,
+    whatever its pairs. So each sample must also have leverage below 1 in the least-squares fit on the terms used
+    (leaving it out, the others still determine the model); a sample with leverage 1 is fitted by construction.
     """
     scale = max(float(np.abs(coef).max(initial=0.0)), abs(intercept), 1e-300)
-    used = int(np.count_nonzero(np.abs(coef) > TINY * scale)) + int(abs(intercept) > TINY * scale)
-    return used <= samples - SPARE_EQUATIONS
+    support = np.flatnonzero(np.abs(coef) > TINY * scale)
+    if support.size + 1 > samples - SPARE_EQUATIONS:
+        return False
+    design = np.column_stack([np.ones(samples), x[:, support]])
+    q, _ = np.linalg.qr(design)
+    leverage = (q * q).sum(axis=1)
+    return bool(leverage.max(initial=0.0) < 1.0 - 1e-6)
 
 
 def _shrunk(
