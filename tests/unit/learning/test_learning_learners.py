@@ -166,3 +166,45 @@ def test_folds_are_scikit_learns() -> None:
         ours = [(a.tolist(), b.tolist()) for a, b in kfold(n, 5, seed)]
         theirs = [(a.tolist(), b.tolist()) for a, b in KFold(5, shuffle=True, random_state=seed).split(np.zeros(n))]
         assert ours == theirs
+
+
+class TestSpareEquations:
+    """An exact sparse fit is evidence of a sparse truth only when the samples did not force it."""
+
+    def test_generic_samples_with_equations_to_spare(self) -> None:
+        """Forty pairwise-design samples fitted exactly by 21 mains and 2 pairs: 16 equations to spare."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.learners import _overdetermined
+
+        x = pairwise_terms(20).matrix(sample("pairwise", 20, 40, seed=1))
+        coef = np.zeros(x.shape[1])
+        coef[:20] = 1.0
+        coef[[25, 90]] = 2.0
+        assert _overdetermined(x, 0.5, coef, 40)
+        assert not _overdetermined(x[:23], 0.5, coef, 23)
+
+    def test_one_option_samples_prove_nothing(self) -> None:
+        """CP1 model 60 from the designed sample (each option alone first) at budget 25: the pursuit fits all 25
+        samples with 22 terms, 3 to spare, yet that is no evidence, because the one-option rows force the fit."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.learners import _overdetermined, _sparse_cv
+
+        oracle = ModelOracle(power_model(60), shipped_speed_model(60), 25, seed=60)
+        result = learn(oracle, "shrunk", "designed", seed=60)
+        x = pairwise_terms(20).matrix(result.configs)
+        intercept, coef, _, pursuit = _sparse_cv(x, result.measured["power"], 20, 60, lasso_if_nonneg=False)
+        assert pursuit
+        assert np.count_nonzero(coef) + 1 <= 22
+        assert not _overdetermined(x, intercept, coef, 25)
+
+    def test_a_recovered_model_is_taken(self) -> None:
+        """CP1 hard model 24 from 100 pairwise samples: the pursuit's fit has equations to spare and is kept."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.learners import _overdetermined, _sparse_cv
+
+        truth = power_model(24)
+        configs = sample("pairwise", 20, 100, seed=24)
+        x = pairwise_terms(20).matrix(configs)
+        intercept, coef, _, pursuit = _sparse_cv(x, truth.predict(configs), 20, 24, lasso_if_nonneg=False)
+        assert pursuit
+        assert _overdetermined(x, intercept, coef, 100)
