@@ -1,6 +1,9 @@
 """The learners, by name: each turns measured configurations into a :class:`~runtime.learning.Predictor`.
 
-- ``sparse`` (the default): every option and pair as a candidate; two sparse fits — non-negative least squares
+- ``shrunk`` (the default): the shrunk polynomial (:mod:`runtime.learning.shrunk`: main effects as alike as the
+  samples allow, pairs likewise, every sample fitted), non-negative or signed, or ``sparse``'s fit, whichever
+  cross-validates best on the samples (5 folds). Sampler ``pairwise``; part of the budget on the learned front.
+- ``sparse``: every option and pair as a candidate; two sparse fits — non-negative least squares
   (NNLS), and a signed lasso (alpha by cross-validation) refitted by least squares on the terms it keeps — and the one
   with the lower 5-fold cross-validated error on the samples wins and is refitted on all of them (when NNLS
   already predicts held-out samples to rounding error, the lasso is not tried). Its sampler is
@@ -8,12 +11,13 @@
   fewer samples than candidates; speeds (options that slow the robot) are not, and then the lasso wins. The
   choice is the data's, per target.
 - ``lasso``: the signed relaxed lasso alone.
-- ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``uniform``.
+- ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``uniform``: a pair
+  enters only once both its options have. ``stepwise-flat`` lets every pair compete from the first step.
 - ``cart``: scikit-learn's ``DecisionTreeRegressor`` with its defaults (the paper's baseline), sampler ``uniform``.
 - ``ensemble`` (the default for measured tables): a cross-validated blend of polynomial, boosted-tree, forest and
   Gaussian-process families (:mod:`runtime.learning.ensemble`), sampler ``uniform``.
 
-The default depends on what is learned: ``sparse`` for a robot's power and speed models (polynomials the front
+The default depends on what is learned: ``shrunk`` for a robot's power and speed models (polynomials the front
 evaluates over all 2^20 configurations in milliseconds, and the truths are sums of option contributions),
 ``ensemble`` for a table of measured configurations (:func:`default_learner`).
 """
@@ -32,7 +36,6 @@ from runtime.domain.power import PolynomialModel
 from runtime.errors import InputError
 from runtime.learning.features import TINY, bits, pairwise_terms, to_polynomial
 from runtime.learning.predictor import CartModel, Predictor
-from runtime.learning.stepwise import fit_stepwise
 
 __all__ = [
     "DEFAULT_LEARNER",
@@ -42,6 +45,7 @@ __all__ = [
     "default_learner",
     "fit_cart",
     "fit_lasso",
+    "fit_shrunk_or_sparse",
     "fit_sparse",
     "learner",
 ]
@@ -52,7 +56,7 @@ FitFn = Callable[[npt.NDArray[np.int64], npt.NDArray[np.float64], tuple[str, ...
 #: ``(design matrix, measurements, seed) -> (intercept, coefficients)``
 FitCoef = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64], int], tuple[float, npt.NDArray[np.float64]]]
 
-DEFAULT_LEARNER = "sparse"
+DEFAULT_LEARNER = "shrunk"
 DEFAULT_TABLE_LEARNER = "ensemble"
 FOLDS = 5
 #: Cross-validated error (relative to the variance) below which a fit counts as exact.
@@ -61,6 +65,8 @@ EXACT_CV = 1e-12
 REWEIGHT_ROUNDS = 4
 #: Share of the budget the default keeps for the configurations its first fit puts on the front.
 FRONT_SHARE = 0.1
+#: A basis-pursuit fit with this many fewer terms than samples is kept without cross-validation.
+SPARE_EQUATIONS = 3
 #: The lasso replaces the pursuit only when its cross-validated error is below this share of the pursuit's.
 PURSUIT_MARGIN = 0.5
 
@@ -176,19 +182,83 @@ def _relaxed_lasso(
     return intercept, coef
 
 
+def kfold(n: int, folds: int, seed: int) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]]:
+    """The (train, test) index pairs of scikit-learn's ``KFold(folds, shuffle=True, random_state=seed)``.
+
+    The same folds, without importing scikit-learn (a few tenths of a second) where only folds are needed.
+    """
+    order = np.arange(n, dtype=np.int64)
+    np.random.RandomState(seed).shuffle(order)  # KFold's own generator and shuffle, so the folds are identical
+    sizes = np.full(folds, n // folds, dtype=np.int64)
+    sizes[: n % folds] += 1
+    out = []
+    start = 0
+    for size in sizes.tolist():
+        test = order[start : start + size]
+        mask = np.ones(n, dtype=bool)
+        mask[test] = False
+        out.append((np.flatnonzero(mask).astype(np.int64), np.sort(test)))
+        start += size
+    return out
+
+
 def _cv_error(
     fit: FitCoef,
     x: npt.NDArray[np.float64],
     y: npt.NDArray[np.float64],
     seed: int,
 ) -> float:
-    from sklearn.model_selection import KFold
-
     errors = []
-    for train, test in KFold(min(FOLDS, len(y)), shuffle=True, random_state=seed).split(x):
+    for train, test in kfold(len(y), min(FOLDS, len(y)), seed):
         intercept, coef = fit(x[train], y[train], seed)
         errors.append(np.mean((x[test] @ coef + intercept - y[test]) ** 2))
     return float(np.mean(errors))
+
+
+def _sparse_cv(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], mains: int, seed: int, *, lasso_if_nonneg: bool = True
+) -> tuple[float, npt.NDArray[np.float64], float, bool]:
+    """The ``sparse`` learner's intercept and coefficients, the 5-fold CV error of the fit it chose, and whether
+    that fit is the basis pursuit.
+
+    The error is the one that chose it (NNLS's, the pursuit's at two rounds, or the lasso's), on the folds of
+    :func:`_cv_error`; infinite below 4 samples, where nothing is cross-validated. Without ``lasso_if_nonneg``
+    the lasso is tried only when no non-negative model fits the samples (the caller has a signed fit of its own).
+    """
+    if len(y) < 4:
+        # Too few to cross-validate: the minimum-norm least-squares fit spreads each difference over the terms.
+        design = np.column_stack([np.ones(len(y)), x])
+        solution = np.linalg.lstsq(design, y, rcond=None)[0]
+        return float(solution[0]), np.asarray(solution[1:], dtype=np.float64), np.inf, False
+    exact = EXACT_CV * float(np.var(y))
+    nn = _cv_error(_nnls, x, y, seed)
+    if nn <= exact:
+        # NNLS predicting held-out samples to rounding error cannot be beaten; skip the rest.
+        intercept, coef = _nnls(x, y, seed)
+        return intercept, coef, nn, False
+    intercept, coef = _nnls(x, y, seed)
+    interpolates = float(np.mean((x @ coef + intercept - y) ** 2)) <= exact
+    if interpolates and not lasso_if_nonneg:
+        lasso_cv, lasso_intercept, lasso_coef = np.inf, 0.0, np.zeros(x.shape[1])
+    else:
+        lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
+    if not np.any(lasso_coef):
+        # A lasso that keeps no term predicts the mean: it says nothing about any option, so it never wins (with
+        # ten samples of CP1's 210 candidates its folds often prefer the mean to any term).
+        lasso_cv = np.inf
+    if interpolates:
+        # Some non-negative model interpolates the samples: take the sparsest such, unless the lasso is far
+        # better. Cross-validation undersells the pursuit near the recovery threshold (each fold fits 4/5 of the
+        # samples, too few to recover what all of them recover), hence the margin.
+        pursuit = partial(_reweighted_l1, mains=mains)
+        # Two rounds per fold (of four on all samples) rank the pursuit against the lasso well enough.
+        pursuit_cv = _cv_error(partial(pursuit, rounds=2), x, y, seed)
+        if lasso_cv >= PURSUIT_MARGIN * pursuit_cv:
+            intercept, coef = pursuit(x, y, seed)
+            return intercept, coef, pursuit_cv, True
+    elif nn <= lasso_cv:
+        return intercept, coef, nn, False
+    return lasso_intercept, lasso_coef, lasso_cv, False
 
 
 def fit_sparse(
@@ -201,37 +271,84 @@ def fit_sparse(
     :data:`PURSUIT_MARGIN` of the pursuit's; when none does, NNLS or the lasso, whichever cross-validates better.
     """
     candidates = pairwise_terms(len(options))
+    intercept, coef, _, _ = _sparse_cv(candidates.matrix(configs), np.asarray(y, dtype=np.float64), len(options), seed)
+    return to_polynomial(options, candidates, intercept, coef)
+
+
+def fit_shrunk_or_sparse(
+    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
+) -> PolynomialModel:
+    """Fit the shrunk polynomial (non-negative or signed) or ``sparse``'s, whichever cross-validates best.
+
+    All three are scored by mean squared error over the same 5 folds (``sparse`` by the error that chose its own
+    fit); ties go to the shrunk fit, non-negative first. ``sparse`` here tries the lasso only when no non-negative
+    model fits the samples (the signed shrunk fit stands in for it otherwise, at a fraction of the cost). From
+    ``mains + 1 + SPARE_EQUATIONS`` samples on, where the basis pursuit can recover a model (it leaves main
+    effects unpenalised), a pursuit fit that interpolates the samples with :data:`SPARE_EQUATIONS` fewer terms
+    than samples is kept outright (see :func:`_overdetermined`), and otherwise its error is halved
+    (:data:`PURSUIT_MARGIN`: cross-validation undersells it near its recovery threshold). Below 4 samples the
+    non-negative shrunk fit (or the signed one if no non-negative model fits) is kept: nothing to cross-validate.
+    """
+    from runtime.learning.shrunk import shrunk_coefficients
+
+    candidates = pairwise_terms(len(options))
     x = candidates.matrix(configs)
     y = np.asarray(y, dtype=np.float64)
+    mains = len(options)
+    shrunk_pos = partial(_shrunk, mains=mains, nonneg=True)
+    shrunk_signed = partial(_shrunk, mains=mains, nonneg=False)
     if len(y) < 4:
-        # Too few to cross-validate: the minimum-norm least-squares fit spreads each difference over the terms.
-        design = np.column_stack([np.ones(len(y)), x])
-        solution = np.linalg.lstsq(design, y, rcond=None)[0]
-        return to_polynomial(options, candidates, float(solution[0]), np.asarray(solution[1:], dtype=np.float64))
-    exact = EXACT_CV * float(np.var(y))
-    nn = _cv_error(_nnls, x, y, seed)
-    if nn <= exact:
-        # NNLS predicting held-out samples to rounding error cannot be beaten; skip the rest.
-        intercept, coef = _nnls(x, y, seed)
+        intercept, coef = shrunk_coefficients(x, y, mains, nonneg=True)
+        if not np.allclose(x @ coef + intercept, y, rtol=1e-6, atol=1e-9):
+            intercept, coef = shrunk_coefficients(x, y, mains, nonneg=False)
         return to_polynomial(options, candidates, intercept, coef)
-    lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
-    if not np.any(lasso_coef):
-        # A lasso that keeps no term predicts the mean: it says nothing about any option, so it never wins (with
-        # ten samples of CP1's 210 candidates its folds often prefer the mean to any term).
-        lasso_cv = np.inf
-    intercept, coef = _nnls(x, y, seed)
-    if float(np.mean((x @ coef + intercept - y) ** 2)) <= exact:
-        # Some non-negative model interpolates the samples: take the sparsest such, unless the lasso is far
-        # better. Cross-validation undersells the pursuit near the recovery threshold (each fold fits 4/5 of the
-        # samples, too few to recover what all of them recover), hence the margin.
-        pursuit = partial(_reweighted_l1, mains=len(options))
-        # Two rounds per fold (of four on all samples) rank the pursuit against the lasso well enough.
-        if lasso_cv >= PURSUIT_MARGIN * _cv_error(partial(pursuit, rounds=2), x, y, seed):
-            intercept, coef = pursuit(x, y, seed)
-            return to_polynomial(options, candidates, intercept, coef)
-    elif nn <= lasso_cv:
-        return to_polynomial(options, candidates, intercept, coef)
-    return to_polynomial(options, candidates, lasso_intercept, lasso_coef)
+    scored: list[tuple[float, int]] = [
+        (_cv_error(shrunk_pos, x, y, seed), 0),
+        (_cv_error(shrunk_signed, x, y, seed), 1),
+    ]
+    sparse_intercept, sparse_coef, sparse_cv, pursuit = _sparse_cv(x, y, mains, seed, lasso_if_nonneg=False)
+    # The pursuit leaves main effects unpenalised, so it can recover a model only from more samples than mains.
+    identifiable = pursuit and len(y) >= mains + 1 + SPARE_EQUATIONS
+    if identifiable and _overdetermined(x, sparse_intercept, sparse_coef, len(y)):
+        return to_polynomial(options, candidates, sparse_intercept, sparse_coef)
+    # Past that, cross-validation undersells the pursuit near its recovery threshold (see fit_sparse): the shrunk
+    # fit must then cross-validate under PURSUIT_MARGIN of its error, as the lasso must.
+    scored.append((PURSUIT_MARGIN * sparse_cv if identifiable else sparse_cv, 2))
+    _, winner = min(scored)
+    if winner == 2:
+        return to_polynomial(options, candidates, sparse_intercept, sparse_coef)
+    intercept, coef = (shrunk_pos if winner == 0 else shrunk_signed)(x, y, seed)
+    return to_polynomial(options, candidates, intercept, coef)
+
+
+def _overdetermined(x: npt.NDArray[np.float64], intercept: float, coef: npt.NDArray[np.float64], samples: int) -> bool:
+    """Whether an exact fit uses at least :data:`SPARE_EQUATIONS` fewer terms than there are samples, and every
+    sample is checked by the others.
+
+    A linear program's solution (a vertex) fitting ``n`` samples exactly has ``n`` non-zero terms unless the samples
+    are consistent with a sparser model; with samples from a design that knows nothing of the truth, an exact fit
+    with a few equations to spare is the data's evidence that the model is that sparse. A structured design breaks
+    that: from all-off and each option alone, every model fits the one-option samples with its main effects alone,
+    whatever its pairs. So each sample must also have leverage below 1 in the least-squares fit on the terms used
+    (leaving it out, the others still determine the model); a sample with leverage 1 is fitted by construction.
+    """
+    scale = max(float(np.abs(coef).max(initial=0.0)), abs(intercept), 1e-300)
+    support = np.flatnonzero(np.abs(coef) > TINY * scale)
+    if support.size + 1 > samples - SPARE_EQUATIONS:
+        return False
+    design = np.column_stack([np.ones(samples), x[:, support]])
+    q, _ = np.linalg.qr(design)
+    leverage = (q * q).sum(axis=1)
+    return bool(leverage.max(initial=0.0) < 1.0 - 1e-6)
+
+
+def _shrunk(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int, *, mains: int, nonneg: bool
+) -> tuple[float, npt.NDArray[np.float64]]:
+    from runtime.learning.shrunk import shrunk_coefficients
+
+    del seed
+    return shrunk_coefficients(x, y, mains, nonneg=nonneg)
 
 
 def fit_lasso(
@@ -253,6 +370,20 @@ def fit_cart(
     return CartModel.from_sklearn(tree, options)
 
 
+def _fit_stepwise(
+    configs: npt.NDArray[np.int64],
+    y: npt.NDArray[np.float64],
+    options: tuple[str, ...],
+    seed: int = 0,
+    *,
+    hierarchical: bool = True,
+) -> PolynomialModel:
+    # Imported here: statsmodels takes a second or two to import, and only stepwise needs it.
+    from runtime.learning.stepwise import fit_stepwise
+
+    return fit_stepwise(configs, y, options, seed, hierarchical=hierarchical)
+
+
 def _fit_ensemble(
     configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
 ) -> Predictor:
@@ -262,6 +393,13 @@ def _fit_ensemble(
 
 
 LEARNERS: dict[str, Learner] = {
+    "shrunk": Learner(
+        "shrunk",
+        fit_shrunk_or_sparse,
+        "pairwise",
+        "the shrunk polynomial (options alike, pairs alike, fitting every sample) or sparse's, by 5-fold CV",
+        FRONT_SHARE,
+    ),
     "sparse": Learner(
         "sparse",
         fit_sparse,
@@ -270,7 +408,15 @@ LEARNERS: dict[str, Learner] = {
         FRONT_SHARE,
     ),
     "lasso": Learner("lasso", fit_lasso, "pairwise", "lasso (CV alpha) refitted by least squares"),
-    "stepwise": Learner("stepwise", fit_stepwise, "uniform", "forward/backward stepwise, F-test at 0.05"),
+    "stepwise": Learner(
+        "stepwise", _fit_stepwise, "uniform", "the paper's stepwise: F-tests at 0.05, a pair only after its options"
+    ),
+    "stepwise-flat": Learner(
+        "stepwise-flat",
+        partial(_fit_stepwise, hierarchical=False),
+        "uniform",
+        "stepwise with every pair a candidate from the first step (Arcus's earlier baseline)",
+    ),
     "cart": Learner("cart", fit_cart, "uniform", "DecisionTreeRegressor with defaults"),
     "ensemble": Learner(
         "ensemble",
@@ -282,7 +428,7 @@ LEARNERS: dict[str, Learner] = {
 
 
 def default_learner(table: bool) -> str:
-    """Return the default learner's name: ``ensemble`` for a measured table, ``sparse`` for power and speed models."""
+    """Return the default learner's name: ``ensemble`` for a measured table, ``shrunk`` for power and speed models."""
     return DEFAULT_TABLE_LEARNER if table else DEFAULT_LEARNER
 
 

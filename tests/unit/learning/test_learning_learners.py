@@ -16,12 +16,13 @@ from runtime.learning.sampling import sample
 from runtime.learning.space import space_values
 
 
-def test_default_is_sparse() -> None:
-    """The default learner is the sparse one, fed by the pairwise design; stepwise stays available."""
-    assert DEFAULT_LEARNER == "sparse"
+def test_default_is_shrunk() -> None:
+    """The default learner is the shrunk one, fed by the pairwise design; sparse and stepwise stay available."""
+    assert DEFAULT_LEARNER == "shrunk"
+    assert learner("shrunk").sampler == "pairwise"
     assert learner("sparse").sampler == "pairwise"
     assert learner("stepwise").sampler == "uniform"
-    assert set(LEARNERS) >= {"sparse", "stepwise", "cart", "lasso"}
+    assert set(LEARNERS) >= {"shrunk", "sparse", "stepwise", "stepwise-flat", "cart", "lasso"}
 
 
 def test_unknown_learner() -> None:
@@ -124,3 +125,86 @@ def test_ten_samples_still_rank_configurations() -> None:
     assert power.terms
     ids = np.arange(0, 2**20, 101)
     assert spearman(power_model(77).predict(ids), power.predict(ids)) > 0.3
+
+
+class TestShrunkOrSparse:
+    """The default chooses between the shrunk fit and the sparse one by cross-validation on the samples alone."""
+
+    def test_sparse_truth_comes_back_exactly(self) -> None:
+        """CP1 hard model 24 at budget 100: the sparse fit predicts held-out samples exactly, so it is kept."""
+        truth = power_model(24)
+        configs = sample("pairwise", 20, 100, seed=24)
+        model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 24)
+        assert mape(space_values(truth), space_values(model)) < 1e-6
+
+    def test_dense_truth_from_few_samples_beats_sparse(self) -> None:
+        """CP1 medium model 55 (56 pairs) at budget 50: the default ranks configurations better than sparse alone."""
+        truth = power_model(55)
+        configs = sample("pairwise", 20, 50, seed=55)
+        y = truth.predict(configs)
+        t = space_values(truth)
+        shrunk = space_values(learner("shrunk").fit(configs, y, CP1_OPTIONS, 55))
+        sparse = space_values(learner("sparse").fit(configs, y, CP1_OPTIONS, 55))
+        assert spearman(t, shrunk) > spearman(t, sparse)
+        assert mape(t, shrunk) < mape(t, sparse)
+
+    def test_signed_speed_is_learned(self) -> None:
+        """A speed model with an option that slows the robot is learned exactly at 60 samples (no sign forced)."""
+        truth = shipped_speed_model(3)
+        configs = sample("pairwise", 20, 60, seed=3)
+        model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 3)
+        assert mape(space_values(truth), space_values(model)) < 1e-6
+
+
+def test_folds_are_scikit_learns() -> None:
+    """The folds the learners cross-validate on are scikit-learn's shuffled KFold folds for the same seed."""
+    from sklearn.model_selection import KFold
+
+    from runtime.learning.learners import kfold
+
+    for n, seed in ((7, 0), (50, 57), (90, 3)):
+        ours = [(a.tolist(), b.tolist()) for a, b in kfold(n, 5, seed)]
+        theirs = [(a.tolist(), b.tolist()) for a, b in KFold(5, shuffle=True, random_state=seed).split(np.zeros(n))]
+        assert ours == theirs
+
+
+class TestSpareEquations:
+    """An exact sparse fit is evidence of a sparse truth only when the samples did not force it."""
+
+    def test_generic_samples_with_equations_to_spare(self) -> None:
+        """Forty pairwise-design samples fitted exactly by 21 mains and 2 pairs: 16 equations to spare."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.learners import _overdetermined
+
+        x = pairwise_terms(20).matrix(sample("pairwise", 20, 40, seed=1))
+        coef = np.zeros(x.shape[1])
+        coef[:20] = 1.0
+        coef[[25, 90]] = 2.0
+        assert _overdetermined(x, 0.5, coef, 40)
+        assert not _overdetermined(x[:23], 0.5, coef, 23)
+
+    def test_one_option_samples_prove_nothing(self) -> None:
+        """CP1 model 60 from the designed sample (each option alone first) at budget 25: the pursuit fits all 25
+        samples with 22 terms, 3 to spare, yet that is no evidence, because the one-option rows force the fit."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.learners import _overdetermined, _sparse_cv
+
+        oracle = ModelOracle(power_model(60), shipped_speed_model(60), 25, seed=60)
+        result = learn(oracle, "shrunk", "designed", seed=60)
+        x = pairwise_terms(20).matrix(result.configs)
+        intercept, coef, _, pursuit = _sparse_cv(x, result.measured["power"], 20, 60, lasso_if_nonneg=False)
+        assert pursuit
+        assert np.count_nonzero(coef) + 1 <= 22
+        assert not _overdetermined(x, intercept, coef, 25)
+
+    def test_a_recovered_model_is_taken(self) -> None:
+        """CP1 hard model 24 from 100 pairwise samples: the pursuit's fit has equations to spare and is kept."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.learners import _overdetermined, _sparse_cv
+
+        truth = power_model(24)
+        configs = sample("pairwise", 20, 100, seed=24)
+        x = pairwise_terms(20).matrix(configs)
+        intercept, coef, _, pursuit = _sparse_cv(x, truth.predict(configs), 20, 24, lasso_if_nonneg=False)
+        assert pursuit
+        assert _overdetermined(x, intercept, coef, 100)
