@@ -25,7 +25,7 @@ from runtime.domain.envmap import EnvMap
 from runtime.errors import InputError
 from runtime.flow import Offload, Publish, Query, run_flow
 from runtime.loop import DAEMON, TELEMETRY, build_loop
-from runtime.messages import SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, schema_class
+from runtime.messages import SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, Tick, schema_class
 from runtime.settings import ArcusSettings
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "Emitted",
     "RegressionReport",
     "check_version",
+    "consumed_upto",
     "decisions",
     "diff",
     "messages_of",
@@ -251,6 +252,7 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
     effects = sorted(
         (m for k, m in messages if k == "tactic/effects" and isinstance(m, EffectExchange)), key=lambda m: m.seq
     )
+    robot = robot[: consumed_upto(messages, robot)]
     loop = build_loop(env, settings)
     regenerated: list[Emitted] = []
     versions: dict[tuple[str, int], int] = {}
@@ -303,6 +305,23 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
             if d.sim_time - _CONTEXT_S <= m.sim_time <= d.sim_time and k not in ("sim/scene", "sim/tick")
         ][-40:]
     return report
+
+
+def consumed_upto(messages: list[tuple[str, Message]], robot: list[tuple[str, Message]]) -> int:
+    """How many of the robot's messages the recorded daemon consumed.
+
+    In lockstep the daemon feeds the loop a tick's messages only once its marker arrives, so what the robot published
+    after the last marker the daemon answered (the graph cancelled as the mission ended) was never consumed. In free
+    timing there are no markers: every message counts.
+    """
+    answered = {(m.tick, m.round) for k, m in messages if k == "lockstep/consumed" and isinstance(m, Tick)}
+    if not answered:
+        return len(robot)
+    for i in range(len(robot) - 1, -1, -1):
+        marker = robot[i][1]
+        if isinstance(marker, Tick) and (marker.tick, marker.round) in answered:
+            return i + 1
+    return 0
 
 
 def _summary(message: Message) -> str:

@@ -146,7 +146,10 @@ class Loop:
         if isinstance(message, IgEvent):
             self._driving = message.status not in ("graph-done", "graph-failed", "graph-cancelled")
         yield from self._release_held()
-        yield from self._run([(key, message)])
+        mission = self.model.mission
+        if not (mission.outcome and mission.ended_at is not None and message.sim_time >= mission.ended_at):
+            # Once a mission has ended, what its robot still sends decides nothing (until a reset restarts sim time).
+            yield from self._run([(key, message)])
         if isinstance(message, Tick):  # everything before the marker is consumed, nothing is in flight
             marker = Tick(
                 sim_time=message.sim_time,

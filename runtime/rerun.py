@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from recordings.mcap_recorder import Recording, read_recording
-from recordings.regress import Difference, decisions, diff, messages_of
+from recordings.regress import Difference, Emitted, consumed_upto, decisions, diff, messages_of
 from robot_sim import COMPONENT as ROBOT
 from runtime.app import RunSummary, run_mission
 from runtime.domain.envmap import EnvMap
@@ -96,7 +96,7 @@ async def rerun(
     )
     old = messages_of(recording)
     new = messages_of(read_recording(summary.recording))
-    compared, difference = diff(decisions(old), decisions(new), tolerance)
+    compared, difference = diff(_settled(old), _settled(new), tolerance)
     telemetry_compared, telemetry_difference = diff(_telemetry(old), _telemetry(new), max(tolerance, 1e-9))
     for key, count in telemetry_compared.items():
         compared[key] = count
@@ -105,11 +105,20 @@ async def rerun(
     return RerunResult(summary, dict(sorted(compared.items())), difference)
 
 
-def _telemetry(messages: list[Any]) -> list[Any]:
-    from recordings.regress import Emitted
+def _ended_at(messages: list[Any]) -> float:
+    return min((m.sim_time for k, m in messages if k == "mission/done"), default=float("inf"))
 
+
+def _settled(messages: list[Any]) -> list[Any]:
+    """The decisions, less the lockstep markers once the mission has ended (shutdown cuts them anywhere)."""
+    end = _ended_at(messages)
+    return [e for e in decisions(messages) if not (e.key.startswith("lockstep/") and e.sim_time >= end)]
+
+
+def _telemetry(messages: list[Any]) -> list[Any]:
+    """The robot's messages the daemon consumed (what it published as it was being stopped may be cut anywhere)."""
+    robot = sorted(((k, m) for k, m in messages if k in TELEMETRY and m.source == ROBOT), key=lambda km: km[1].seq)
     return [
         Emitted(k, m.source, m.seq, m.sim_time, m.model_dump(mode="json"))
-        for k, m in messages
-        if k in TELEMETRY and m.source == ROBOT
+        for k, m in robot[: consumed_upto(messages, robot)]
     ]
