@@ -37,6 +37,7 @@ __all__ = [
     "consumed_upto",
     "decisions",
     "diff",
+    "emitted",
     "messages_of",
     "regress",
 ]
@@ -174,13 +175,14 @@ def messages_of(recording: Recording) -> list[tuple[str, Message]]:
     return out
 
 
-def _emitted(key: str, message: Message) -> Emitted:
+def emitted(key: str, message: Message) -> Emitted:
+    """``message`` on ``key`` (``layer/name``) as the diff compares it."""
     return Emitted(key, message.source, message.seq, message.sim_time, message.model_dump(mode="json"))
 
 
 def decisions(messages: list[tuple[str, Message]]) -> list[Emitted]:
     """The decisions among ``messages``: what the loop's components, the daemon and the harness published."""
-    return [_emitted(k, m) for k, m in messages if m.source in DECISION_SOURCES and not k.startswith("sim/")]
+    return [emitted(k, m) for k, m in messages if m.source in DECISION_SOURCES and not k.startswith("sim/")]
 
 
 def _wall(name: str) -> bool:
@@ -260,9 +262,9 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
 
     def answer(request: Any) -> Any:
         if isinstance(request, Publish):
-            emitted = _emitted(request.key, request.message)
-            regenerated.append(emitted)
-            versions[(emitted.source, emitted.seq)] = loop.model.version
+            out = emitted(request.key, request.message)
+            regenerated.append(out)
+            versions[(out.source, out.seq)] = loop.model.version
             return None
         if isinstance(request, Query):
             recorded = next(answers, None)

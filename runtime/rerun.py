@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from recordings.mcap_recorder import Recording, read_recording
-from recordings.regress import Difference, Emitted, consumed_upto, decisions, diff, messages_of
+from recordings.regress import Difference, consumed_upto, decisions, diff, emitted, messages_of
 from robot_sim import COMPONENT as ROBOT
 from runtime.app import RunSummary, run_mission
 from runtime.domain.envmap import EnvMap
@@ -118,7 +118,4 @@ def _settled(messages: list[Any]) -> list[Any]:
 def _telemetry(messages: list[Any]) -> list[Any]:
     """The robot's messages the daemon consumed (what it published as it was being stopped may be cut anywhere)."""
     robot = sorted(((k, m) for k, m in messages if k in TELEMETRY and m.source == ROBOT), key=lambda km: km[1].seq)
-    return [
-        Emitted(k, m.source, m.seq, m.sim_time, m.model_dump(mode="json"))
-        for k, m in robot[: consumed_upto(messages, robot)]
-    ]
+    return [emitted(k, m) for k, m in robot[: consumed_upto(messages, robot)]]
