@@ -192,9 +192,7 @@ class Loop:
             while True:
                 result: Any = None
                 if isinstance(request, Emit):
-                    out = self._publish(request.key, request.message, request.source)
-                    yield out
-                    queue.append((out.key, out.message))
+                    yield from self._emit_all([request], queue)
                 else:
                     result = yield request
                     if isinstance(request, Query):
@@ -210,6 +208,7 @@ class Loop:
             return stop.value
 
     def _emit_all(self, emits: Iterable[Emit], queue: deque[tuple[str, Message]]) -> Flow[None]:
+        """Number, publish and queue each output for its consumers (the one way anything leaves a component)."""
         for emit in emits:
             if isinstance(emit.message, Problem):
                 self._problem_for = emit.message.graph_id or "<first>"
