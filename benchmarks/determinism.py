@@ -27,7 +27,7 @@ from recordings.regress import decisions, diff, messages_of
 from runtime.app import RunSummary, run_mission
 from runtime.domain import cp1
 from runtime.domain.spec import parse_spec
-from runtime.harness.levels import learn_offline, truth_of
+from runtime.harness.levels import level_inputs, truth_of
 from runtime.logs import configure_logging
 from runtime.settings import ArcusSettings
 
@@ -39,16 +39,15 @@ def run_spec(raw: dict, level: str, out: str, run_id: str, settings: ArcusSettin
     raw = json.loads(json.dumps(raw))
     raw["test_configuration"]["level"] = level
     spec = parse_spec(raw)
-    truth = truth_of(spec)
-    front, learning = learn_offline(truth, spec.discharge_budget, SEED) if level in ("c", "d") else ([], None)
+    given = level_inputs(spec, SEED)
     return asyncio.run(
         run_mission(
             spec,
             cp1.default_map(),
-            truth,
+            given.truth,
             settings,
-            front=front,
-            learning=learning if level == "d" else None,
+            front=given.front,
+            learning=given.learning,
             run_id=run_id,
             out_dir=out,
             seed=SEED,

@@ -216,7 +216,7 @@ def _run(args: argparse.Namespace) -> int:
     from runtime.domain import cp1
     from runtime.domain.spec import load_spec
     from runtime.harness.driver import schedule_of
-    from runtime.harness.levels import learn_offline, truth_of
+    from runtime.harness.levels import level_inputs
 
     settings = _settings(args)
     env = _map(args.map)
@@ -226,8 +226,7 @@ def _run(args: argparse.Namespace) -> int:
         spec = dataclasses.replace(spec, level=args.level)
     spec.check_against(env, source)
     schedule_of(spec, source)  # refuse a malformed perturbation list before starting anything
-    truth = truth_of(spec, source)
-    front, learning = learn_offline(truth, spec.discharge_budget, args.seed) if spec.level in ("c", "d") else ([], None)
+    given = level_inputs(spec, args.seed, source)
     # Only now, with the input known good, load the adapters (PyBullet, Zenoh, MCAP) and start anything.
     from runtime.app import run_mission
     from runtime.logs import configure_logging
@@ -253,10 +252,10 @@ def _run(args: argparse.Namespace) -> int:
         run_mission(
             spec,
             env,
-            truth,
+            given.truth,
             settings,
-            front=front,
-            learning=learning if spec.level == "d" else None,
+            front=given.front,
+            learning=given.learning,
             run_id=run_id,
             out_dir=args.out,
             seed=args.seed,

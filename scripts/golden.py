@@ -18,7 +18,7 @@ from pathlib import Path
 from runtime.app import run_mission
 from runtime.domain import cp1
 from runtime.domain.spec import parse_spec
-from runtime.harness.levels import learn_offline, truth_of
+from runtime.harness.levels import level_inputs
 from runtime.logs import configure_logging
 from runtime.settings import ArcusSettings
 
@@ -33,17 +33,16 @@ def record(spec_path: Path, out_dir: Path) -> Path:
     if isinstance(model, str) and not model.isdigit():
         raw["test_configuration"]["power-model"] = str(spec_path.parent / model)
     spec = parse_spec(raw, str(spec_path))
-    truth = truth_of(spec, str(spec_path))
-    front, learning = learn_offline(truth, spec.discharge_budget, SEED) if spec.level in ("c", "d") else ([], None)
+    given = level_inputs(spec, SEED, str(spec_path))
     with tempfile.TemporaryDirectory() as tmp:
         summary = asyncio.run(
             run_mission(
                 spec,
                 cp1.default_map(),
-                truth,
+                given.truth,
                 ArcusSettings(),
-                front=front,
-                learning=learning if spec.level == "d" else None,
+                front=given.front,
+                learning=given.learning,
                 run_id=f"golden-{spec_path.stem}",
                 out_dir=tmp,
                 seed=SEED,

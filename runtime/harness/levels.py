@@ -16,7 +16,7 @@ from runtime.errors import InputError
 from runtime.messages import FrontEntry, LearningState
 from tactics.planner import front_entries
 
-__all__ = ["Truth", "learn_offline", "learned_front", "truth_of"]
+__all__ = ["LevelInputs", "Truth", "learn_offline", "learned_front", "level_inputs", "truth_of"]
 
 #: The fewest measurements a learner can work with (all-off and all-on).
 MIN_BUDGET = 2
@@ -42,6 +42,25 @@ def truth_of(spec: MissionSpec, source: str = "spec") -> Truth:
         raise InputError(source, "power-model", f"{spec.power_model!r}: {exc}") from None
     number = spec.power_model if isinstance(spec.power_model, int) else 0
     return Truth(power, shipped_speed_model(number % cp1.N_POWER_MODELS))
+
+
+@dataclass(frozen=True)
+class LevelInputs:
+    """What a mission at the spec's level is given: the truth the robot follows, the front (c, d), the offline
+    measurements to re-learn from (d only)."""
+
+    truth: Truth
+    front: list[FrontEntry]
+    learning: LearningState | None
+
+
+def level_inputs(spec: MissionSpec, seed: int, source: str = "spec") -> LevelInputs:
+    """The truth of ``spec``; in levels c and d the front learned under its budget, and in d the measurements."""
+    truth = truth_of(spec, source)
+    if spec.level not in ("c", "d"):
+        return LevelInputs(truth, [], None)
+    front, learning = learn_offline(truth, spec.discharge_budget, seed)
+    return LevelInputs(truth, front, learning if spec.level == "d" else None)
 
 
 def learned_front(truth: Truth, budget: int, seed: int) -> list[FrontEntry]:

@@ -16,7 +16,7 @@ from recordings.regress import decisions, diff, messages_of, regress
 from runtime.app import RunSummary, run_mission
 from runtime.domain import cp1
 from runtime.domain.spec import parse_spec
-from runtime.harness.levels import learn_offline, truth_of
+from runtime.harness.levels import level_inputs
 from runtime.ports import Sample
 from runtime.settings import ArcusSettings
 
@@ -143,18 +143,18 @@ class TestRepeatedRuns:
         raw = json.loads((GOLDEN / "specs" / "d_drift_relearn.json").read_text())
         raw["test_configuration"]["power-model"] = str(GOLDEN / "specs" / "interaction_model.json")
         spec = parse_spec(raw)
-        truth = truth_of(spec)
-        front, learning = learn_offline(truth, spec.discharge_budget, seed=0)
+        given = level_inputs(spec, seed=0)
+        assert given.learning is not None  # level d: the run may re-learn
         streams = []
         for k in range(3):
             summary = asyncio.run(
                 run_mission(
                     spec,
                     cp1.default_map(),
-                    truth,
+                    given.truth,
                     ArcusSettings(),
-                    front=front,
-                    learning=learning,
+                    front=given.front,
+                    learning=given.learning,
                     run_id=f"repeat{k}",
                     out_dir=tmp_path,
                     seed=0,
@@ -174,12 +174,13 @@ class TestStatedDecisionTime:
         s after its problem; the first (the robot standing, no sim time passing) at once; the run replays."""
         raw = json.loads((GOLDEN / "specs" / "c_battery_charge.json").read_text())
         spec = parse_spec(raw)
-        truth = truth_of(spec)
-        front, _ = learn_offline(truth, spec.discharge_budget, seed=0)
+        given = level_inputs(spec, seed=0)
         base = ArcusSettings()
         settings = base.model_copy(update={"timing": base.timing.model_copy(update={"decision_sim_s": 3.0})})
         summary = asyncio.run(
-            run_mission(spec, cp1.default_map(), truth, settings, front=front, run_id="slow", out_dir=tmp_path)
+            run_mission(
+                spec, cp1.default_map(), given.truth, settings, front=given.front, run_id="slow", out_dir=tmp_path
+            )
         )
         first, *later = summary.adaptations
         assert first["reaction_sim_s"] == 0.0
