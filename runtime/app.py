@@ -267,14 +267,12 @@ async def _drive(
     """
     keys = harness.keys
     await _wait_alive(harness, ROBOT, robot_process)
-    released = driver.released
+    driver.release_sent.clear()
     reply = decode(EffectReply, (await harness.query(keys.key("effect", "reset"), reset, 10.0)).payload)
     if not reply.ok:
         raise SimulatorError(f"the robot refused the reset: {reply.cause}: {reply.message}")
     if lockstep:
-        async with asyncio.timeout(_ROBOT_START_TIMEOUT_S):
-            while driver.released == released:  # noqa: ASYNC110 - the driver releases from its own task
-                await asyncio.sleep(0.005)
+        await asyncio.wait_for(driver.release_sent.wait(), _ROBOT_START_TIMEOUT_S)
     async with (
         harness.subscribe(keys.key("mission", "done")) as done_inbox,
         harness.watch_alive(keys.alive(ROBOT)) as robot_alive,

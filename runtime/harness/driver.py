@@ -117,7 +117,7 @@ class PerturbationDriver:
         self._obstacle = ""  # the obstacle standing now: RoboTest keeps one at a time
         self._replica = Replica()
         self.applied: list[Perturbed] = []
-        self.released = 0
+        self.release_sent = asyncio.Event()  # set at each lockstep release
 
     async def _on_message(self, key: str, message: Message) -> None:
         """Free timing: decide on every change. Lockstep: decide once per marker, on the model it names.
@@ -144,7 +144,7 @@ class PerturbationDriver:
                 await self._consider(self._replica.model, adapting=marker.adapting)
             release = Tick(sim_time=marker.sim_time, tick=marker.tick, round=marker.round)
             await self._bus.publish(self._bus.keys.key("lockstep", "release"), release, COMPONENT)
-            self.released += 1
+            self.release_sent.set()
 
     async def _consider(self, model: Knowledge, *, adapting: bool) -> None:
         """Apply the next perturbation of the leg if it is due on ``model`` and no adaptation is under way."""
