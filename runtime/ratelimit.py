@@ -8,23 +8,20 @@ since the last line. :meth:`RejectionLimiter.pending` gives the summaries still 
 lost. At most ``max_streams`` distinct ``(key, source)`` pairs are tracked; the rest share one overflow stream, so
 an input that varies its source cannot grow memory without bound.
 
-Example::
+:class:`RejectionLog` writes those lines for a logger; every place that refuses input logs through one::
 
-    limiter = RejectionLimiter()
-    report = limiter.rejected(sample.key, source, now=clock_sim_time)
-    if report is not None and report.kind == "detail":
-        log.warning("input_rejected", key=sample.key, source=source, error=str(exc), rejected=report.count)
-    elif report is not None:
-        log.warning("inputs_rejected", key=sample.key, source=source, suppressed=report.suppressed,
-                    rejected=report.count)
+    rejections = RejectionLog(log, "input_rejected")
+    rejections.rejected(sample.key, source, str(exc), now=clock_sim_time)
+    ...
+    rejections.flush()  # at shutdown: the counts still owed
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
-__all__ = ["OVERFLOW", "RejectionLimiter", "Report"]
+__all__ = ["OVERFLOW", "RejectionLimiter", "RejectionLog", "Report"]
 
 #: The ``(key, source)`` every stream beyond ``max_streams`` is counted under.
 OVERFLOW = ("*", "*")
@@ -118,3 +115,42 @@ class RejectionLimiter:
         """Return the rejections counted on ``(key, source)`` (0 if none, or if it went to the overflow stream)."""
         stream = self._streams.get((key, source))
         return stream.count if stream is not None else 0
+
+
+class RejectionLog:
+    """A logger's lines for rejected input, as a :class:`RejectionLimiter` allows them.
+
+    ``event`` is the detailed line (key, source, error, count); ``event`` with ``s`` after its noun
+    (``input_rejected`` -> ``inputs_rejected``) is the summary (key, source, suppressed, count). ``fields`` given to
+    either call go on the line (a schema name, say).
+    """
+
+    def __init__(self, log: Any, event: str, limiter: RejectionLimiter | None = None) -> None:
+        self._log = log
+        self._event = event
+        noun, _, verb = event.partition("_")
+        self._summary = f"{noun}s_{verb}"
+        self.limiter = limiter if limiter is not None else RejectionLimiter()
+
+    def rejected(self, key: str, source: str, error: str, now: float | None = None, **fields: Any) -> None:
+        """Count one rejection; log it in full, as a summary, or not at all."""
+        report = self.limiter.rejected(key, source, now=now)
+        if report is not None and report.kind == "detail":
+            self._log.warning(self._event, key=key, source=source, **fields, error=error, rejected=report.count)
+        elif report is not None:
+            self._summarise(report, fields)
+
+    def flush(self, **fields: Any) -> None:
+        """Log the summaries still owed (at shutdown, so no count is lost)."""
+        for report in self.limiter.pending():
+            self._summarise(report, fields)
+
+    def _summarise(self, report: Report, fields: dict[str, Any]) -> None:
+        self._log.warning(
+            self._summary,
+            key=report.key,
+            source=report.source,
+            **fields,
+            suppressed=report.suppressed,
+            rejected=report.count,
+        )

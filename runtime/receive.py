@@ -13,7 +13,7 @@ from typing import Any, TypeVar
 from runtime.errors import InputError
 from runtime.messages import Message, decode
 from runtime.ports import Sample, Subscription
-from runtime.ratelimit import RejectionLimiter
+from runtime.ratelimit import RejectionLimiter, RejectionLog
 
 __all__ = ["received", "sample_source"]
 
@@ -34,41 +34,14 @@ async def received(
     inbox: Subscription[Sample], cls: type[M], log: Any, limiter: RejectionLimiter | None = None
 ) -> AsyncIterator[tuple[Sample, M]]:
     """Yield ``(sample, message)`` for each sample that parses as ``cls``; log the others (rate-limited)."""
-    limiter = limiter if limiter is not None else RejectionLimiter()
+    rejections = RejectionLog(log, "message_rejected", limiter)
     try:
         async for sample in inbox:
             try:
                 message = decode(cls, sample.payload, sample.key)
             except InputError as exc:
-                source = sample_source(sample.payload)
-                report = limiter.rejected(sample.key, source)
-                if report is not None and report.kind == "detail":
-                    log.warning(
-                        "message_rejected",
-                        key=sample.key,
-                        source=source,
-                        schema=cls.SCHEMA,
-                        error=str(exc),
-                        rejected=report.count,
-                    )
-                elif report is not None:
-                    log.warning(
-                        "messages_rejected",
-                        key=report.key,
-                        source=report.source,
-                        schema=cls.SCHEMA,
-                        suppressed=report.suppressed,
-                        rejected=report.count,
-                    )
+                rejections.rejected(sample.key, sample_source(sample.payload), str(exc), schema=cls.SCHEMA)
                 continue
             yield sample, message
     finally:
-        for report in limiter.pending():
-            log.warning(
-                "messages_rejected",
-                key=report.key,
-                source=report.source,
-                schema=cls.SCHEMA,
-                suppressed=report.suppressed,
-                rejected=report.count,
-            )
+        rejections.flush(schema=cls.SCHEMA)
