@@ -61,6 +61,8 @@ from runtime.messages import (
 from runtime.model.knowledge import Knowledge
 from runtime.model.manager import ModelManager
 from runtime.ports import Bus, Sample
+from runtime.ratelimit import RejectionLog
+from runtime.receive import sample_source
 from runtime.settings import ArcusSettings
 from runtime.stage import Stage, StageRunner
 from tactics.executor import NO_ANSWER, MissionExecutor
@@ -351,9 +353,13 @@ async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asynci
         tasks = [group.create_task(forward(telemetry)), group.create_task(watch(robot))]
         if ready is not None:
             ready.set()
+        rejections = RejectionLog(log, "input_rejected")
         try:
-            await _consume(driver, inputs)
+            await _consume(driver, inputs, rejections)
         finally:
+            rejections.flush()
+            for runner in loop.stages:
+                runner.rejections.flush()
             for task in tasks:
                 task.cancel()
             if loop.executor.running_graph:
@@ -394,7 +400,11 @@ class TelemetryOrder:
         return out
 
 
-async def _consume(driver: _LiveDriver, inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]]) -> None:
+async def _consume(
+    driver: _LiveDriver,
+    inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]],
+    rejections: RejectionLog,
+) -> None:
     """Take inputs one at a time. In lockstep, the robot's messages are held until the marker that ends their tick
     comes: then the loop's queries reach the robot while it waits on that marker, and never race the harness's
     release of the one before."""
@@ -419,9 +429,13 @@ async def _consume(driver: _LiveDriver, inputs: asyncio.Queue[tuple[str, Any, as
             cls = TELEMETRY.get(key)
             if cls is None:
                 continue
-            message = decode(cls, sample.payload, sample.key)
+            try:
+                message = decode(cls, sample.payload, sample.key)
+            except InputError as exc:
+                rejections.rejected(sample.key, sample_source(sample.payload), str(exc), now=loop.sim_time)
+                continue
             if message.source != ROBOT:
-                log.warning("input_rejected", key=sample.key, source=message.source, error="not the robot's")
+                rejections.rejected(sample.key, message.source, "not the robot's", now=loop.sim_time)
                 continue
             batch += order.push(key, message)
             ends = [i for i, (_, m) in enumerate(batch) if isinstance(m, Tick)] if lockstep else [len(batch) - 1]
@@ -433,8 +447,6 @@ async def _consume(driver: _LiveDriver, inputs: asyncio.Queue[tuple[str, Any, as
                     await driver.execute(loop.feed(in_order_key, in_order))
                 except Exception as exc:  # one input's failure, never the daemon's
                     log.exception("input_failed", key=in_order_key, seq=in_order.seq, error=f"{type(exc).__name__}")
-        except InputError as exc:
-            log.warning("input_rejected", key=getattr(item, "key", kind), error=str(exc))
         except Exception as exc:  # one input's failure, never the daemon's
             log.exception("input_failed", key=getattr(item, "key", kind), error=f"{type(exc).__name__}: {exc}")
             if done is not None and not done.done():

@@ -15,6 +15,7 @@ import structlog
 from runtime.errors import InputError
 from runtime.messages import Heartbeat, Message, decode
 from runtime.ports import Bus
+from runtime.ratelimit import RejectionLog
 
 __all__ = ["HEARTBEAT_PERIOD_S", "Stage", "StageRunner", "run_stage"]
 
@@ -63,11 +64,12 @@ class StageRunner:
         self.rejected = 0
         self._next_heartbeat = 0.0
         self._log = structlog.get_logger(component=stage.name)
+        self.rejections = RejectionLog(self._log, "input_rejected")
 
     def reject(self, key: str, source: str, error: str) -> None:
-        """Count and log an input that could not be used (it did not parse, or the step refused it)."""
+        """Count and log (rate-limited) an input that could not be used (it did not parse, or the step refused it)."""
         self.rejected += 1
-        self._log.warning("input_rejected", key=key, source=source, error=error, rejected=self.rejected)
+        self.rejections.rejected(key, source, error)
 
     def step(self, message: Message) -> list[tuple[str, Message]]:
         """Return the stage's outputs for ``message`` (none if it is rejected), then a heartbeat when one is due."""

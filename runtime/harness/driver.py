@@ -44,6 +44,8 @@ from runtime.messages import (
 from runtime.model.knowledge import Knowledge
 from runtime.model.replica import Replica
 from runtime.ports import Bus
+from runtime.ratelimit import RejectionLog
+from runtime.receive import sample_source
 
 __all__ = ["COMPONENT", "Perturbation", "PerturbationDriver", "schedule_of"]
 
@@ -222,20 +224,24 @@ class PerturbationDriver:
     async def run(self, ready: asyncio.Event | None = None) -> None:
         """Drive until cancelled."""
         keys = self._bus.keys
-        async with self._bus.subscribe(*(keys.key(*k.split("/")) for k in _CONSUMES)) as inbox:
-            if ready is not None:
-                ready.set()
-            async for sample in inbox:
-                key = keys.relative(sample.key)
-                cls = _CONSUMES.get(key)
-                if cls is None:
-                    continue
-                try:
-                    message = decode(cls, sample.payload, sample.key)
-                except InputError as exc:
-                    log.warning("message_rejected", key=sample.key, error=str(exc))
-                    continue
-                await self._on_message(key, message)
+        rejections = RejectionLog(log, "message_rejected")
+        try:
+            async with self._bus.subscribe(*(keys.key(*k.split("/")) for k in _CONSUMES)) as inbox:
+                if ready is not None:
+                    ready.set()
+                async for sample in inbox:
+                    key = keys.relative(sample.key)
+                    cls = _CONSUMES.get(key)
+                    if cls is None:
+                        continue
+                    try:
+                        message = decode(cls, sample.payload, sample.key)
+                    except InputError as exc:
+                        rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+                        continue
+                    await self._on_message(key, message)
+        finally:
+            rejections.flush()
 
 
 _CONSUMES: dict[str, type[Message]] = {

@@ -178,3 +178,23 @@ class TestObstacleProbe:
         assert isinstance(out, ModelOp)
         model = apply(Knowledge(), out.operation, 3.0)
         assert model.robot.obstacle_seen == (3.0, 15.0, 0.0)
+
+
+class TestRejectionsInTheLoop:
+    def test_a_flood_of_refused_reports_writes_a_few_lines_and_the_counts_stay_exact(self) -> None:
+        """2,000 impossible charges into a gauge in the loop: each counted, 5 logged in full, then summaries only."""
+        from structlog.testing import capture_logs
+
+        from runtime.stage import StageRunner
+
+        runner = StageRunner(BatteryGauge())
+        bad = BatteryReport(sim_time=1.0, charge_mwh=-5.0, capacity_mwh=9.0, charging=False, power_w=1.0, config=0)
+        with capture_logs() as lines:
+            for _ in range(2000):
+                assert runner.step(bad) == []
+            runner.rejections.flush()
+        events = [line["event"] for line in lines]
+        assert runner.rejected == 2000
+        assert events.count("input_rejected") == 5
+        assert events.count("inputs_rejected") == 2  # one at 1,000 more, the rest at the flush
+        assert sum(line.get("suppressed", 0) for line in lines) == 1995
