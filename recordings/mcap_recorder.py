@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
 import structlog
+import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment as McapAttachment
@@ -253,6 +254,11 @@ class Recording:
         return dict(sorted(counts.items()))
 
 
+#: What reading a damaged file raises: a cut inside a record's fixed-size fields (struct.error), a chunk whose
+#: compressed bytes were altered (ZstdError), a record that does not parse (the rest).
+_DAMAGED = (McapError, ValueError, EOFError, KeyError, AssertionError, OSError, struct.error, zstandard.ZstdError)
+
+
 def read_recording(path: str | Path) -> Recording:
     """Read every record of an MCAP file; a file cut short (SIGKILL) yields what its complete chunks hold.
 
@@ -272,7 +278,7 @@ def read_recording(path: str | Path) -> Recording:
             stream.seek(0)
             try:
                 return _read_indexed(make_reader(stream))
-            except (McapError, ValueError, EOFError, AssertionError, struct.error):
+            except _DAMAGED:
                 pass
         stream.seek(0)
         return _read_stream(stream, path)
@@ -312,8 +318,7 @@ def _read_stream(stream: BinaryIO, path: Path) -> Recording:
                 metadata[record.name] = dict(record.metadata)
             elif isinstance(record, McapAttachment):
                 attachments[record.name] = record.data
-    except (McapError, ValueError, EOFError, KeyError, AssertionError, OSError, struct.error):
-        # struct.error: the cut fell inside a record's fixed-size fields (a message index, say)
+    except _DAMAGED:
         if not messages and not metadata:
             raise RecordingError(f"{path} holds no readable MCAP records") from None
     return Recording(messages, metadata, attachments, complete=False, schemas=documents)

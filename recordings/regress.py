@@ -33,6 +33,8 @@ __all__ = [
     "Difference",
     "Emitted",
     "RegressionReport",
+    "arcus_metadata",
+    "before_cut",
     "check_version",
     "consumed_upto",
     "decisions",
@@ -143,15 +145,25 @@ def _short(value: Any) -> str:
     return text if len(text) <= 160 else text[:157] + "..."
 
 
+def arcus_metadata(recording: Recording, source: str) -> dict[str, str]:
+    """The recording's Arcus metadata.
+
+    Raises:
+        InputError: when it has none (an MCAP file from something else).
+    """
+    meta = recording.metadata.get("arcus")
+    if meta is None:
+        raise InputError(source, "metadata", "no arcus metadata: not an arcus run recording")
+    return meta
+
+
 def check_version(recording: Recording, source: str) -> None:
     """Refuse a recording of another message schema version, naming both.
 
     Raises:
         InputError: when the recording's ``schema_version`` is not this Arcus's.
     """
-    meta = recording.metadata.get("arcus")
-    if meta is None:
-        raise InputError(source, "metadata", "no arcus metadata: not an arcus run recording")
+    meta = arcus_metadata(recording, source)
     found = meta.get("schema_version", "1")
     if found != str(SCHEMA_VERSION):
         raise InputError(
@@ -293,10 +305,9 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
     recorded = [e for e in decisions(messages) if e.source != "harness"]
     report = RegressionReport(outcome=loop.model.mission.outcome)
     if not recording.complete:
-        cut = max((m.sim_time for _, m in messages), default=0.0)
-        report.cut_at_s = cut
-        recorded = [e for e in recorded if e.sim_time <= cut - 1.0]
-        regenerated = [e for e in regenerated if e.sim_time <= cut - 1.0]
+        report.cut_at_s = max((m.sim_time for _, m in messages), default=0.0)
+        recorded = before_cut(recording, messages, recorded)
+        regenerated = before_cut(recording, messages, regenerated)
     report.compared, report.difference = diff(recorded, regenerated, tolerance)
     if report.difference is not None:
         d = report.difference
@@ -307,6 +318,14 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
             if d.sim_time - _CONTEXT_S <= m.sim_time <= d.sim_time and k not in ("sim/scene", "sim/tick")
         ][-40:]
     return report
+
+
+def before_cut(recording: Recording, messages: list[tuple[str, Message]], stream: list[Emitted]) -> list[Emitted]:
+    """``stream`` up to a sim second before where a cut-short recording stops (all of it if it is complete)."""
+    if recording.complete:
+        return stream
+    cut = max((m.sim_time for _, m in messages), default=0.0)
+    return [e for e in stream if e.sim_time <= cut - 1.0]
 
 
 def consumed_upto(messages: list[tuple[str, Message]], robot: list[tuple[str, Message]]) -> int:

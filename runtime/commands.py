@@ -383,13 +383,8 @@ def _sim(args: argparse.Namespace) -> int:
 
 def _info(args: argparse.Namespace) -> int:
     from recordings.info import describe
-    from recordings.mcap_recorder import read_recording
-    from runtime.errors import RecordingError
 
-    try:
-        recording = read_recording(args.recording)
-    except RecordingError as exc:
-        raise InputError(args.recording, "", str(exc)) from None
+    recording = _read_arcus(args.recording)
     info = describe(recording)
     status = 0 if recording.complete else EXIT_CUT_SHORT
     if args.json:
@@ -414,22 +409,35 @@ EXIT_DIFFERENT = 3
 EXIT_CUT_SHORT = 4
 
 
-def _open_run(path: str) -> tuple[Any, Any, Any]:
-    """Read an arcus run recording: (recording, map, settings).
+def _read_arcus(path: str) -> Any:
+    """Read an Arcus recording, of any schema version (a damaged one as far as it goes).
 
     Raises:
-        InputError: not MCAP, no arcus metadata, another schema version, no map (exit 2, one line).
+        InputError: not MCAP, or no arcus metadata (exit 2, one line).
     """
     from recordings.mcap_recorder import read_recording
-    from recordings.regress import check_version
-    from runtime.domain.envmap import parse_map
+    from recordings.regress import arcus_metadata
     from runtime.errors import RecordingError
-    from runtime.settings import ArcusSettings
 
     try:
         recording = read_recording(path)
     except RecordingError as exc:
         raise InputError(path, "", str(exc)) from None
+    arcus_metadata(recording, path)
+    return recording
+
+
+def _open_run(path: str) -> tuple[Any, Any, Any]:
+    """Read an arcus run recording of this schema version: (recording, map, settings).
+
+    Raises:
+        InputError: not MCAP, no arcus metadata, another schema version, no map (exit 2, one line).
+    """
+    from recordings.regress import check_version
+    from runtime.domain.envmap import parse_map
+    from runtime.settings import ArcusSettings
+
+    recording = _read_arcus(path)
     check_version(recording, path)
     if "map.json" not in recording.attachments:
         raise InputError(path, "attachments", "no map.json: not an arcus run recording")
@@ -441,7 +449,7 @@ def _open_run(path: str) -> tuple[Any, Any, Any]:
 def _cut_note(recording: Any, path: str) -> str:
     times = [m.log_time_ns for m in recording.messages]
     end = max(times) / 1e9 if times else 0.0
-    return f"{path} is cut short: it stops at sim {end:.1f} s (read up to its last complete chunk)"
+    return f"{path} is cut short: it stops at sim {end:.1f} s (the rest is missing or damaged)"
 
 
 def _regress(args: argparse.Namespace) -> int:
@@ -493,19 +501,14 @@ def _rerun(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from recordings.mcap_recorder import read_recording
     from recordings.replay import ReplayOptions, plan_replay, replay
-    from runtime.errors import RecordingError
     from runtime.messages import Keys
     from runtime.zenoh_bus import ZenohBus
 
     if args.rate < 0:
         raise InputError("arguments", "--rate", "must be 0 (flat out) or more")
     settings = _settings(args)
-    try:
-        recording = read_recording(args.recording)
-    except RecordingError as exc:
-        raise InputError(args.recording, "", str(exc)) from None
+    recording = _read_arcus(args.recording)
     options = ReplayOptions(args.rate, args.start, args.until, args.topics, args.loop, args.same_run)
     old_run = recording.metadata.get("arcus", {}).get("run_id", "replay")
     keys = Keys(old_run if args.same_run else (args.run or f"{old_run}-replay"), args.robot or settings.robot)

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from recordings.mcap_recorder import Recording, read_recording
-from recordings.regress import Difference, consumed_upto, decisions, diff, emitted, messages_of
+from recordings.regress import Difference, before_cut, consumed_upto, decisions, diff, emitted, messages_of
 from robot_sim import COMPONENT as ROBOT
 from runtime.app import RunSummary, run_mission
 from runtime.domain.envmap import EnvMap
@@ -96,8 +96,13 @@ async def rerun(
     )
     old = messages_of(recording)
     new = messages_of(read_recording(summary.recording))
-    compared, difference = diff(_settled(old), _settled(new), tolerance)
-    telemetry_compared, telemetry_difference = diff(_telemetry(old), _telemetry(new), max(tolerance, 1e-9))
+    # A recording cut short is compared up to where it stops, as regress does.
+    compared, difference = diff(
+        before_cut(recording, old, _settled(old)), before_cut(recording, old, _settled(new)), tolerance
+    )
+    telemetry_compared, telemetry_difference = diff(
+        before_cut(recording, old, _telemetry(old)), before_cut(recording, old, _telemetry(new)), max(tolerance, 1e-9)
+    )
     for key, count in telemetry_compared.items():
         compared[key] = count
     if difference is None or (telemetry_difference is not None and telemetry_difference.sim_time < difference.sim_time):

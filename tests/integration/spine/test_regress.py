@@ -188,3 +188,45 @@ class TestStatedDecisionTime:
         assert all(a["reaction_sim_s"] >= 3.0 for a in later)
         report = regress(read_recording(summary.recording), cp1.default_map(), settings)
         assert report.ok, report.difference and report.difference.render()
+
+
+class TestMoreDamage:
+    def test_a_corrupt_chunk_is_read_up_to_and_said(self, tmp_path: Path) -> None:
+        """Bytes altered inside a compressed chunk: info and regress use what is before it and exit 4, no traceback."""
+        data = bytearray((GOLDEN / "c_obstacle_reroute.mcap").read_bytes())
+        middle = len(data) // 2
+        data[middle : middle + 4000] = bytes(b ^ 0x5A for b in data[middle : middle + 4000])
+        corrupt = tmp_path / "corrupt.mcap"
+        corrupt.write_bytes(bytes(data))
+        for command in ("info", "regress"):
+            result = _arcus(command, str(corrupt))
+            assert result.returncode == 4, (command, result.stderr)
+            assert "Traceback" not in result.stderr
+            assert "cut short: it stops at sim" in result.stdout
+
+    def test_an_mcap_file_without_arcus_metadata_is_one_line_and_exit_2(self, tmp_path: Path) -> None:
+        """An MCAP file from something else: info, replay, regress and rerun refuse it in one line naming it."""
+        from mcap.writer import Writer
+
+        foreign = tmp_path / "foreign.mcap"
+        with foreign.open("wb") as f:
+            writer = Writer(f)
+            writer.start()
+            schema = writer.register_schema("x", "jsonschema", b"{}")
+            writer.add_message(writer.register_channel("t", "json", schema), 0, b"{}", 0)
+            writer.finish()
+        for command in ("info", "replay", "regress", "rerun"):
+            result = _arcus(command, str(foreign))
+            assert result.returncode == 2, (command, result.stderr)
+            assert "no arcus metadata" in result.stderr
+            assert len(result.stderr.strip().splitlines()) == 1
+
+    def test_a_truncated_recording_reruns_up_to_where_it_stops(self, tmp_path: Path) -> None:
+        """rerun of a file cut in half: the new run is compared up to the cut, and the exit says the file is short."""
+        data = (GOLDEN / "c_battery_charge.mcap").read_bytes()
+        cut = tmp_path / "cut.mcap"
+        cut.write_bytes(data[: len(data) // 2])
+        result = _arcus("rerun", str(cut), "--out", str(tmp_path))
+        assert result.returncode == 4, result.stdout + result.stderr
+        assert "the rerun made every recorded decision" in result.stdout
+        assert "cut short: it stops at sim" in result.stderr
