@@ -42,6 +42,7 @@ Run `arcus COMMAND --help` for a command's arguments."""
 COMMAND_MODULES = (
     "runtime.commands",
     "runtime.harness.cli",
+    "runtime.harness.commands",
     "runtime.learning.cli",
     "runtime.planning.cli",
 )
