@@ -1,0 +1,112 @@
+"""What a campaign writes: one JSON line per (test, level) run in ``results.jsonl``, and ``campaign.json``.
+
+The rows are the contract between ``arcus harness run`` (which writes them), ``arcus harness report`` and the
+verdicts (which read them) and ``benchmarks/harness.py``. A row is appended once its run has finished (or failed to
+run), so an interrupted campaign loses nothing it finished, and a rerun skips every pair that has a row.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from runtime.errors import InputError
+
+__all__ = [
+    "LEVELS",
+    "MANIFEST",
+    "RESULTS",
+    "CampaignManifest",
+    "ResultRow",
+    "append_row",
+    "read_rows",
+]
+
+#: The levels a campaign can run: RoboTest's a-d and ``o``, level c with the true front (perfect learning).
+LEVELS = ("a", "b", "c", "d", "o")
+RESULTS = "results.jsonl"
+MANIFEST = "campaign.json"
+#: The version of the row format; a results directory of another format is refused.
+FORMAT = 1
+
+Level = Literal["a", "b", "c", "d", "o"]
+
+
+class ResultRow(BaseModel):
+    """One (test, level) run of a campaign."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    test: str  # the test's id: its spec file's stem without the ``_{level}`` suffix
+    spec: str  # the spec file the run used, relative to the specs directory
+    level: Level
+    status: Literal["ok", "error"]  # error: the run itself broke (bad spec, a crash); never counted as a verdict
+    error: str = ""  # the cause, when status is error
+    outcome: str = ""  # at-goal, out-of-battery, other-outcome
+    reason: str = ""
+    tasks_total: int = 0
+    tasks_reached: int = 0
+    sim_seconds: float = 0.0
+    wall_seconds: float = 0.0
+    final_charge_mwh: float = 0.0
+    energy_mwh: float = 0.0  # drawn from the battery over the mission (charging not subtracted)
+    charge_stops: int = 0
+    adaptations: list[dict[str, Any]] = Field(default_factory=list)  # the run summary's entries
+    perturbations: list[dict[str, Any]] = Field(default_factory=list)  # applied and not applied, with the cause
+    skipped: list[dict[str, Any]] = Field(default_factory=list)  # scheduled, never applied: label, leg, why
+    recording: str = ""  # relative to the results directory
+    arcus_version: str = ""
+    seed: int = 0
+    budget: int = 0
+    power_model: int = -1
+    power_class: str = ""  # easy, medium, hard (power_model_difficulty.json), "" when not one of CP1's
+    perturbation_kind: str = ""  # obstacle, battery, mixed, none
+    severity: str = ""  # the spec's perturbation class: easy, medium, hard ("" when none)
+
+
+class CampaignManifest(BaseModel):
+    """What identifies a campaign: a results directory holds the rows of exactly one."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    format: int = FORMAT
+    specs: dict[str, str]  # test id -> sha256 of its spec files' bytes
+    seed: int
+    arcus_version: str
+
+
+def append_row(results_dir: Path, row: ResultRow) -> None:
+    """Append ``row`` to the results file and flush it to disk."""
+    with (results_dir / RESULTS).open("a", encoding="utf-8") as f:
+        f.write(row.model_dump_json() + "\n")
+        f.flush()
+
+
+def read_rows(results_dir: Path) -> list[ResultRow]:
+    """Read every row; a torn last line (a campaign killed mid-write) is dropped, any other bad line refused.
+
+    Raises:
+        InputError: naming the file and line that is not a row.
+    """
+    path = results_dir / RESULTS
+    if not path.exists():
+        return []
+    lines = path.read_text(encoding="utf-8").splitlines()
+    return list(_parse(path, lines))
+
+
+def _parse(path: Path, lines: Iterable[str]) -> Iterator[ResultRow]:
+    lines = list(lines)
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            yield ResultRow.model_validate(json.loads(line))
+        except (ValueError, TypeError) as exc:
+            if n == len(lines):  # the write a kill interrupted: that pair runs again
+                return
+            raise InputError(str(path), f"line {n}", f"not a result row: {exc}") from None
