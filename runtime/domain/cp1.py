@@ -5,6 +5,7 @@ The files live in ``runtime/data/cp1/`` (``SOURCES.md`` there says where each ca
 
 from __future__ import annotations
 
+import json
 from importlib import resources
 from pathlib import Path
 
@@ -13,7 +14,7 @@ from runtime.domain.power import PolynomialModel, load_model
 from runtime.domain.spec import MissionSpec, load_spec
 from runtime.errors import InputError
 
-__all__ = ["N_POWER_MODELS", "data_dir", "default_map", "default_spec", "power_model", "power_model_path"]
+__all__ = ["N_POWER_MODELS", "data_dir", "default_map", "default_spec", "power_model", "power_model_difficulty", "power_model_path"]
 
 N_POWER_MODELS = 100
 
@@ -50,3 +51,9 @@ def power_model_path(ref: int | str, source: str = "spec") -> Path:
 def power_model(ref: int | str, source: str = "spec") -> PolynomialModel:
     """Load a power model by CP1 number or path."""
     return load_model(power_model_path(ref, source))
+
+
+def power_model_difficulty() -> dict[str, list[int]]:
+    """RoboTest's classes of CP1's power models: ``{"easy": [...], "medium": [...], "hard": [...]}``."""
+    data = json.loads((data_dir() / "power_model_difficulty.json").read_text(encoding="utf-8"))
+    return {name: [int(i) for i in data[name]] for name in ("easy", "medium", "hard")}

@@ -16,7 +16,7 @@ from runtime.errors import InputError
 from runtime.messages import FrontEntry, LearningState
 from tactics.planner import front_entries
 
-__all__ = ["LevelInputs", "Truth", "learn_offline", "learned_front", "level_inputs", "truth_of"]
+__all__ = ["LevelInputs", "Truth", "learn_offline", "learned_front", "level_inputs", "true_front", "truth_of"]
 
 #: The fewest measurements a learner can work with (all-off and all-on).
 MIN_BUDGET = 2
@@ -54,9 +54,15 @@ class LevelInputs:
     learning: LearningState | None
 
 
-def level_inputs(spec: MissionSpec, seed: int, source: str = "spec") -> LevelInputs:
-    """The truth of ``spec``; in levels c and d the front learned under its budget, and in d the measurements."""
+def level_inputs(spec: MissionSpec, seed: int, source: str = "spec", *, oracle: bool = False) -> LevelInputs:
+    """The truth of ``spec``; in levels c and d the front learned under its budget, and in d the measurements.
+
+    With ``oracle`` (the campaign's level ``o``, run as level c) the front is the true one: what perfect learning
+    would give, so a campaign can tell what learning costs a mission.
+    """
     truth = truth_of(spec, source)
+    if oracle:
+        return LevelInputs(truth, true_front(truth), None)
     if spec.level not in ("c", "d"):
         return LevelInputs(truth, [], None)
     front, learning = learn_offline(truth, spec.discharge_budget, seed)
@@ -66,6 +72,14 @@ def level_inputs(spec: MissionSpec, seed: int, source: str = "spec") -> LevelInp
 def learned_front(truth: Truth, budget: int, seed: int) -> list[FrontEntry]:
     """Learn power and speed with ``budget`` measurements and return the exact Pareto front of what was learned."""
     return learn_offline(truth, budget, seed)[0]
+
+
+def true_front(truth: Truth) -> list[FrontEntry]:
+    """Return the exact Pareto front of the true power and speed models."""
+    from runtime.learning import pareto_front
+
+    front = pareto_front(truth.power, truth.speed)
+    return list(front_entries(front.configs.tolist(), front.power.tolist(), front.speed.tolist()))
 
 
 def learn_offline(truth: Truth, budget: int, seed: int) -> tuple[list[FrontEntry], LearningState]:

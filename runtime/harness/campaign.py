@@ -1,0 +1,586 @@
+"""``arcus harness run``: every (test, level) of a spec directory as a headless lockstep run, on a Dask cluster.
+
+One code path for one machine and for many: the pairs are Dask tasks, on a local cluster of ``--jobs`` worker
+processes (one thread each: one mission per worker at a time) by default, or on a running scheduler
+(``--scheduler tcp://HOST:8786``). A task gets the spec's bytes (not its path) and returns the result row and the
+recording's bytes, so a remote worker needs Arcus installed and nothing else; the recordings land in the client's
+``results/recordings/``. Each finished pair's row is appended to ``results.jsonl`` at once, so an interrupted
+campaign loses nothing it finished and a second ``run`` skips it.
+
+Levels: RoboTest's a-d, each run with the spec's level replaced, and ``o``: level c given the true Pareto front
+(what perfect learning would give). The same perturbations land at the same sim times in b, c, d and o, since every
+run steps in lockstep and the driver decides on the model alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import dataclasses
+import hashlib
+import json
+import sys
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from runtime.errors import InputError
+from runtime.harness.results import (
+    LEVELS,
+    MANIFEST,
+    CampaignManifest,
+    ResultRow,
+    append_row,
+    read_rows,
+)
+
+__all__ = ["BatteryMeter", "Pair", "discover", "plan_campaign", "register", "run_campaign", "run_pair"]
+
+#: A bound on one run's wall time (an infrastructure fault, not a decision): the run becomes an error row.
+RUN_TIMEOUT_S = 900.0
+#: How long to wait for ``--scheduler`` to answer.
+SCHEDULER_TIMEOUT_S = 10.0
+_SPEC_LEVELS = ("a", "b", "c", "d")
+
+
+def register(kinds: Any) -> None:
+    """Add ``arcus harness run``."""
+    p = kinds.add_parser(
+        "run",
+        help="run every test of a spec directory at each level, recorded, on a Dask cluster (resumable)",
+        description="Run every (test, level) pair of SPECS headless in lockstep; rows go to OUT/results.jsonl, "
+        "recordings to OUT/recordings/. Pairs already in OUT are skipped.",
+    )
+    p.add_argument("specs", metavar="SPECS", help="a directory of RoboTest-form specs (or one spec file)")
+    p.add_argument("-o", "--out", required=True, metavar="OUT", help="the results directory (created if missing)")
+    p.add_argument(
+        "--levels", default="a,b,c,d,o", help="comma-separated levels from a, b, c, d, o (default: all five)"
+    )
+    p.add_argument("--jobs", type=int, default=2, help="worker processes of the local cluster (default 2)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://HOST:8786")
+    p.add_argument("--seed", type=int, default=0, help="the learning seed of levels c and d (default 0)")
+    p.add_argument("--config", help="arcus.toml settings file for every run")
+    p.add_argument("--retry-errors", action="store_true", help="run again the pairs that ended as errors")
+    p.add_argument("--json", action="store_true", help="print the campaign's counts as JSON at the end")
+    p.set_defaults(handler=_run)
+
+
+# --- the campaign: which pairs, which results directory ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Test:
+    """One test: its spec files by level (RoboTest writes one per level; one file serves every level)."""
+
+    id: str
+    files: dict[str, Path]  # spec level ("a".."d", or "" for a file without a level suffix) -> path
+
+    def file_for(self, level: str) -> Path:
+        """The spec file to run ``level`` from: the one of that level, else c's for o, else the first."""
+        wanted = "c" if level == "o" else level
+        if wanted in self.files:
+            return self.files[wanted]
+        return self.files[sorted(self.files)[0]]
+
+    def digest(self) -> str:
+        """sha256 over the test's files (names and bytes): what a campaign's manifest pins."""
+        h = hashlib.sha256()
+        for key in sorted(self.files):
+            h.update(self.files[key].name.encode() + b"\0" + self.files[key].read_bytes() + b"\0")
+        return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One run to do."""
+
+    test: str
+    level: str
+    spec_name: str
+    spec_bytes: bytes
+
+
+def test_id(path: Path) -> tuple[str, str]:
+    """Split a spec file's stem into the test id and its level (``""`` when it names none).
+
+    The level is a suffix in the generator's names (``B100_..._T2_c``) and a prefix in RoboTest's own
+    (``c_M71_B100_1T_EasyP``).
+    """
+    stem = path.stem
+    head, sep, tail = stem.rpartition("_")
+    if sep and tail in _SPEC_LEVELS and head:
+        return head, tail
+    first, sep, rest = stem.partition("_")
+    if sep and first in _SPEC_LEVELS and rest:
+        return rest, first
+    return stem, ""
+
+
+def discover(specs: Path) -> list[Test]:
+    """Return the tests of a directory of spec files (``*.json``), or of one file.
+
+    Raises:
+        InputError: when the path does not exist or holds no spec file.
+    """
+    if specs.is_file():
+        files = [specs]
+    elif specs.is_dir():
+        files = sorted(p for p in specs.iterdir() if p.suffix == ".json" and p.is_file())
+    else:
+        raise InputError(str(specs), "", "no such file or directory")
+    if not files:
+        raise InputError(str(specs), "", "no spec files (*.json) in it")
+    grouped: dict[str, dict[str, Path]] = {}
+    for path in files:
+        tid, level = test_id(path)
+        grouped.setdefault(tid, {})[level] = path
+    return [Test(tid, grouped[tid]) for tid in sorted(grouped)]
+
+
+def parse_levels(text: str) -> list[str]:
+    """Parse ``--levels``.
+
+    Raises:
+        InputError: naming a level that is not one of a, b, c, d, o.
+    """
+    levels = [x.strip() for x in text.split(",") if x.strip()]
+    for level in levels:
+        if level not in LEVELS:
+            raise InputError("arguments", "--levels", f"unknown level {level!r}; expected some of a, b, c, d, o")
+    if not levels:
+        raise InputError("arguments", "--levels", "no level given")
+    return list(dict.fromkeys(levels))
+
+
+def open_results(out: Path, tests: Sequence[Test], seed: int) -> CampaignManifest:
+    """Create the results directory, or check that it holds this campaign's results.
+
+    Raises:
+        InputError: when ``out`` holds another campaign's results (other specs, another seed, another format).
+    """
+    from runtime.cli import _version
+
+    manifest = CampaignManifest(specs={t.id: t.digest() for t in tests}, seed=seed, arcus_version=_version())
+    path = out / MANIFEST
+    if path.exists():
+        try:
+            held = CampaignManifest.model_validate_json(path.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise InputError(str(path), "", f"not a campaign manifest: {exc}") from None
+        if held.format != manifest.format:
+            raise InputError(str(out), MANIFEST, f"results of format {held.format}; this Arcus writes {manifest.format}")
+        if held.seed != seed:
+            raise InputError(str(out), MANIFEST, f"another campaign's results: its seed is {held.seed}, not {seed}")
+        changed = sorted(
+            set(held.specs) ^ set(manifest.specs) | {t for t in held.specs if manifest.specs.get(t) != held.specs[t]}
+        )
+        if changed:
+            shown = ", ".join(changed[:3]) + (f" and {len(changed) - 3} more" if len(changed) > 3 else "")
+            raise InputError(str(out), MANIFEST, f"another campaign's results: its specs differ ({shown})")
+        return held
+    if out.exists() and any(out.iterdir()):
+        raise InputError(str(out), "", "not empty and not a campaign's results directory (no campaign.json)")
+    (out / "recordings").mkdir(parents=True, exist_ok=True)
+    path.write_text(manifest.model_dump_json(indent=2) + "\n", encoding="utf-8")
+    return manifest
+
+
+def plan_campaign(tests: Sequence[Test], levels: Sequence[str], done: set[tuple[str, str]]) -> list[Pair]:
+    """Every (test, level) pair not in ``done``, tests in name order, levels in the order given."""
+    pairs = []
+    for t in tests:
+        for level in levels:
+            if (t.id, level) in done:
+                continue
+            path = t.file_for(level)
+            pairs.append(Pair(t.id, level, path.name, path.read_bytes()))
+    return pairs
+
+
+# --- one pair, on a worker ---------------------------------------------------------------------------------
+
+
+class BatteryMeter:
+    """A recorder observer that integrates the true power drawn (mWh) and counts charge stops from ``sim/battery``."""
+
+    def __init__(self) -> None:
+        self.energy_mwh = 0.0
+        self.charge_stops = 0
+        self._last: tuple[float, float] | None = None  # (sim s, W)
+        self._charging = False
+
+    def open(self) -> None:
+        """Nothing to open."""
+
+    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
+        """Fold one battery report in: the power held since the last report, a charge stop when charging starts."""
+        if not (topic == "sim/battery" or topic.endswith("/sim/battery")):
+            return
+        try:
+            body = json.loads(payload)
+            power, charging = float(body["power_w"]), bool(body["charging"])
+        except (ValueError, KeyError, TypeError):
+            return
+        t = log_ns / 1e9
+        if self._last is not None and t > self._last[0]:
+            self.energy_mwh += self._last[1] * (t - self._last[0]) / 3.6  # W x s = J; 1 mWh = 3.6 J
+        self._last = (t, power)
+        if charging and not self._charging:
+            self.charge_stops += 1
+        self._charging = charging
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
+def _kind_and_severity(perturbation: dict[str, Any]) -> tuple[str, str]:
+    labels = [
+        e.get("type", "")
+        for entries in (perturbation.get("perturbSeqs") or {}).values()
+        if isinstance(entries, list)
+        for e in entries
+        if isinstance(e, dict)
+    ]
+    kinds = {str(x)[:2] for x in labels}
+    kind = {frozenset(): "none", frozenset({"op"}): "obstacle", frozenset({"bp"}): "battery"}.get(
+        frozenset(kinds), "mixed"
+    )
+    severities = Counter(str(x)[3:] for x in labels)
+    severity = severities.most_common(1)[0][0] if len(severities) == 1 else ("mixed" if severities else "")
+    return kind, severity
+
+
+def _power_class(model: int | str) -> str:
+    from runtime.domain import cp1
+
+    if not isinstance(model, int):
+        return ""
+    for name, ids in cp1.power_model_difficulty().items():
+        if model in ids:
+            return name
+    return ""
+
+
+def run_pair(pair: Pair, seed: int, settings_json: str) -> dict[str, Any]:
+    """Run one pair to its end; return ``{"row": ..., "recording": bytes | None}``. Never raises for a bad spec
+    or a broken run: those are error rows (the campaign goes on)."""
+    from runtime.cli import _version
+
+    base: dict[str, Any] = {
+        "test": pair.test,
+        "spec": pair.spec_name,
+        "level": pair.level,
+        "arcus_version": _version(),
+        "seed": seed,
+    }
+    wall_start = time.monotonic()
+    try:
+        return _run_pair(pair, seed, settings_json, base, wall_start)
+    except InputError as exc:
+        row = ResultRow(**base, status="error", error=str(exc), wall_seconds=time.monotonic() - wall_start)
+    except Exception as exc:  # the run itself broke: reported apart, never a verdict
+        row = ResultRow(
+            **base,
+            status="error",
+            error=f"the run broke: {type(exc).__name__}: {exc}",
+            wall_seconds=time.monotonic() - wall_start,
+        )
+    return {"row": row.model_dump(), "recording": None}
+
+
+def _run_pair(pair: Pair, seed: int, settings_json: str, base: dict[str, Any], wall_start: float) -> dict[str, Any]:
+    from runtime.domain import cp1
+    from runtime.domain.spec import parse_spec
+    from runtime.harness.driver import schedule_of
+    from runtime.harness.levels import level_inputs
+    from runtime.settings import ArcusSettings
+
+    source = pair.spec_name
+    try:
+        data = json.loads(pair.spec_bytes)
+    except ValueError as exc:
+        raise InputError(source, "", f"not JSON: {exc}") from None
+    spec = parse_spec(data, source)
+    oracle = pair.level == "o"
+    spec = dataclasses.replace(spec, level="c" if oracle else pair.level)
+    spec.check_budget(source)
+    env = cp1.default_map()
+    spec.check_against(env, source)
+    schedule_of(spec, source)
+    kind, severity = _kind_and_severity(spec.perturbation)
+    base |= {
+        "budget": spec.discharge_budget,
+        "power_model": spec.power_model if isinstance(spec.power_model, int) else -1,
+        "power_class": _power_class(spec.power_model),
+        "perturbation_kind": kind,
+        "severity": severity,
+        "tasks_total": len(spec.targets),
+    }
+    given = level_inputs(spec, seed, source, oracle=oracle)
+    settings = ArcusSettings.model_validate_json(settings_json)
+    settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
+
+    from runtime.app import run_mission
+    from runtime.logs import configure_logging
+
+    configure_logging(quiet=True)
+    meter = BatteryMeter()
+    with tempfile.TemporaryDirectory(prefix="arcus-campaign-") as tmp:
+
+        async def mission() -> Any:
+            return await asyncio.wait_for(
+                run_mission(
+                    spec,
+                    env,
+                    given.truth,
+                    settings,
+                    front=given.front,
+                    learning=given.learning,
+                    out_dir=tmp,
+                    seed=seed,
+                    observers=[meter],
+                ),
+                RUN_TIMEOUT_S,
+            )
+
+        summary = asyncio.run(mission())
+        recording = Path(summary.recording).read_bytes()
+    wall = time.monotonic() - wall_start
+    perturbations = summary.perturbations
+    row = ResultRow(
+        **base,
+        status="ok",
+        outcome=summary.outcome,
+        reason=summary.reason,
+        tasks_reached=sum(1 for t in summary.tasks if t["reached_at"] is not None),
+        sim_seconds=summary.sim_seconds,
+        wall_seconds=wall,  # the whole pair: learning, starting the robot, the mission, reading the recording
+        final_charge_mwh=summary.final_charge_mwh,
+        energy_mwh=meter.energy_mwh,
+        charge_stops=meter.charge_stops,
+        adaptations=summary.adaptations,
+        perturbations=[p for p in perturbations if p.get("cause") != "skipped"],
+        skipped=[p for p in perturbations if p.get("cause") == "skipped"],
+        recording=f"recordings/{pair.test}_{pair.level}.mcap",
+    )
+    return {"row": row.model_dump(), "recording": recording}
+
+
+# --- the client: schedule, collect, show progress ----------------------------------------------------------
+
+
+@dataclass
+class CampaignCounts:
+    """What a campaign has done so far."""
+
+    total: int
+    done: int = 0
+    failed: int = 0
+    running: int = 0
+    outcomes: Counter[str] = field(default_factory=Counter)
+
+    def to_json(self) -> dict[str, Any]:
+        """Return the counts as JSON."""
+        return {
+            "pairs": self.total,
+            "done": self.done,
+            "errors": self.failed,
+            "outcomes": dict(sorted(self.outcomes.items())),
+        }
+
+
+def _store(out: Path, result: dict[str, Any]) -> ResultRow:
+    row = ResultRow.model_validate(result["row"])
+    if result.get("recording") is not None:
+        path = out / row.recording
+        part = path.with_suffix(".mcap.part")
+        part.write_bytes(result["recording"])
+        part.replace(path)  # a kill mid-write leaves no truncated .mcap behind
+    append_row(out, row)
+    return row
+
+
+@contextlib.contextmanager
+def _client(jobs: int, scheduler: str | None) -> Iterator[Any]:
+    """A Dask client on a running scheduler, or on a local cluster of ``jobs`` single-threaded worker processes.
+
+    Raises:
+        InputError: when the scheduler does not answer.
+    """
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise InputError(
+                "arguments", "--scheduler", f"{scheduler} did not answer in {SCHEDULER_TIMEOUT_S:.0f} s ({exc})"
+            ) from None
+        with client:
+            yield client
+        return
+    cluster = LocalCluster(
+        n_workers=jobs,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    with cluster, Client(cluster) as client:
+        yield client
+
+
+def run_campaign(
+    specs: Path,
+    out: Path,
+    levels: Sequence[str],
+    *,
+    jobs: int = 2,
+    scheduler: str | None = None,
+    seed: int = 0,
+    settings_json: str = "{}",
+    retry_errors: bool = False,
+    progress: Any = None,
+) -> CampaignCounts:
+    """Run what is left of a campaign; return its counts. ``progress`` gets ``update(counts, row | None)``.
+
+    Raises:
+        InputError: for a specs path with no spec, a results directory of another campaign, a scheduler that does
+            not answer.
+    """
+    from distributed import as_completed
+
+    tests = discover(specs)
+    out.mkdir(parents=True, exist_ok=True)
+    open_results(out, tests, seed)
+    rows = read_rows(out)
+    done = {(r.test, r.level) for r in rows if r.status == "ok" or not retry_errors}
+    pairs = plan_campaign(tests, levels, done)
+    counts = CampaignCounts(total=len(pairs))
+    if progress is not None:
+        progress.update(counts, None)
+    if not pairs:
+        return counts
+    with _client(jobs, scheduler) as client:
+        futures = [
+            client.submit(run_pair, p, seed, settings_json, key=f"{p.test}-{p.level}-{seed}", pure=False)
+            for p in pairs
+        ]
+        counts.running = min(len(futures), _slots(client))
+        if progress is not None:
+            progress.update(counts, None)
+        for future in as_completed(futures):
+            row = _store(out, future.result())
+            counts.done += 1
+            counts.failed += row.status == "error"
+            counts.outcomes[row.outcome or "error"] += 1
+            counts.running = min(counts.total - counts.done, _slots(client))
+            if progress is not None:
+                progress.update(counts, row)
+            future.release()
+    return counts
+
+
+def _slots(client: Any) -> int:
+    try:
+        return max(1, sum(w["nthreads"] for w in client.scheduler_info()["workers"].values()))
+    except (KeyError, TypeError):
+        return 1
+
+
+class CampaignProgress:
+    """Shows a campaign as it runs: a live line on a terminal (rich), one plain line per finished pair otherwise."""
+
+    def __init__(self, stream: Any = None) -> None:
+        self._stream = stream if stream is not None else sys.stderr
+        self._start = time.monotonic()
+        self._live: Any = None
+        self._task: Any = None
+        self._announced = False
+        if self._stream.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            from rich.progress import TimeRemainingColumn
+
+            self._live = Progress(
+                TextColumn("campaign"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("running {task.fields[running]}  failed {task.fields[failed]}"),
+                TimeElapsedColumn(),
+                TextColumn("eta"),
+                TimeRemainingColumn(),
+                console=Console(file=self._stream),
+                transient=False,
+            )
+
+    def __enter__(self) -> CampaignProgress:
+        if self._live is not None:
+            self._live.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._live is not None:
+            self._live.stop()
+
+    def update(self, counts: CampaignCounts, row: ResultRow | None) -> None:
+        """Redraw (terminal) or print the finished pair (plain)."""
+        if self._live is not None:
+            if self._task is None:
+                self._task = self._live.add_task("campaign", total=counts.total, running=0, failed=0)
+            self._live.update(self._task, completed=counts.done, running=counts.running, failed=counts.failed)
+            if row is not None and row.status == "error":
+                self._live.console.print(f"error  {row.test} {row.level}: {row.error}")
+            return
+        if row is None:
+            if not self._announced:
+                self._announced = True
+                print(f"campaign: {counts.total} runs to do", file=self._stream, flush=True)
+            return
+        elapsed = time.monotonic() - self._start
+        eta = elapsed / counts.done * (counts.total - counts.done)
+        what = (
+            f"{row.outcome} {row.tasks_reached}/{row.tasks_total}" if row.status == "ok" else f"error: {row.error}"
+        )
+        print(
+            f"[{counts.done}/{counts.total}] {row.test} {row.level}: {what} ({row.wall_seconds:.1f} wall s)  "
+            f"running {counts.running}  failed {counts.failed}  elapsed {elapsed:.0f} s  eta {eta:.0f} s",
+            file=self._stream,
+            flush=True,
+        )
+
+
+def _run(args: argparse.Namespace) -> int:
+    from runtime.commands import _settings
+
+    levels = parse_levels(args.levels)
+    if args.jobs < 1:
+        raise InputError("arguments", "--jobs", "must be 1 or more")
+    settings = _settings(args)
+    with CampaignProgress() as progress:
+        counts = run_campaign(
+            Path(args.specs),
+            Path(args.out),
+            levels,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            seed=args.seed,
+            settings_json=settings.model_dump_json(),
+            retry_errors=args.retry_errors,
+            progress=progress,
+        )
+    if args.json:
+        print(json.dumps(counts.to_json(), indent=2))
+    else:
+        outcomes = ", ".join(f"{n} {k}" for k, n in sorted(counts.outcomes.items())) or "nothing left to run"
+        print(f"campaign   {counts.done} of {counts.total} runs ({outcomes})")
+        print(f"results    {Path(args.out) / 'results.jsonl'}")
+    return 0
