@@ -19,7 +19,13 @@ from runtime.model.progress import progress
 from runtime.planning.problem import MWH_PER_JOULE as MWH_PER_WATT_SECOND
 from tactics.mission import ADAPTIVE_LEVELS
 
-__all__ = ["EnergyPredictor", "energy_needed"]
+__all__ = ["EnergyPredictor", "charge_stop_ahead", "energy_needed"]
+
+
+def charge_stop_ahead(model: Knowledge) -> bool:
+    """Whether the running plan charges somewhere ahead of the robot."""
+    where = progress(model)
+    return where is not None and any(step.kind == "charge" for step in model.mission.steps[where.index :])
 
 
 def energy_needed(env: EnvMap, model: Knowledge) -> float | None:
@@ -66,11 +72,14 @@ class EnergyPredictor:
         need = energy_needed(self._env, model)
         if need is None:
             return []
-        spare = model.robot.charge_mwh - self._floor
+        charge = model.robot.charge_mwh
+        # Below the floor the floor is a margin, not the end of the battery: a plan on its way to a charge stop may
+        # spend what is left (the planner's rescue, tactics/planner.py).
+        rescue = charge < self._floor and charge_stop_ahead(model)
+        spare = charge if rescue else charge - self._floor
         if need * self._margin <= spare:
             return []
         self._raised_for = mission.graph_id
-        detail = (
-            f"plan needs {need:.0f} mWh (x{self._margin:g}) before its next charge, {spare:.0f} mWh above the floor"
-        )
+        above = "left" if rescue else "above the floor"
+        detail = f"plan needs {need:.0f} mWh (x{self._margin:g}) before its next charge, {spare:.0f} mWh {above}"
         return [Finding("energy", detail)]

@@ -35,8 +35,15 @@ from runtime.model.knowledge import Knowledge, apply
 from runtime.model.progress import progress
 from runtime.planning.instructions import Instruction
 from runtime.planning.native import plan_native
-from runtime.planning.plan import plan_instructions
-from runtime.planning.problem import MWH_PER_JOULE, FrontConfig, OperationsView, PowerView, build_problem
+from runtime.planning.plan import Plan, plan_instructions
+from runtime.planning.problem import (
+    MWH_PER_JOULE,
+    FrontConfig,
+    OperationsView,
+    PlanningProblem,
+    PowerView,
+    build_problem,
+)
 from runtime.planning.reactive import plan_reactive
 from runtime.settings import PlannerSettings
 from tactics.mission import plan_steps
@@ -157,47 +164,111 @@ class Replanner:
         heading = math.atan2(wp.y - robot[1], wp.x - robot[0]) if lead > _AT_WAYPOINT_M else model.robot.yaw
         charge = model.robot.charge_mwh - lead_cfg.power_w * lead / lead_cfg.speed * MWH_PER_JOULE
         targets = mission.targets[mission.next_task :]
-        # Obstacles come and go (RoboTest keeps one at a time): when every edge found blocked together leaves no
-        # way, plan again believing only the latest.
-        attempts = [mission.blocked] + ([mission.blocked[-1:]] if len(mission.blocked) > 1 else [])
-        for blocked in attempts:
-            try:
-                planning = build_problem(
-                    self._env,
-                    configs,
-                    start,
-                    targets,
-                    max(charge, 0.0),
-                    heading=heading,
-                    config=start_cfg.id,
-                    reconfs=self._s.reconfigurations,
-                    blocked=blocked,
-                    operations=self._ops,
-                    power=self._power,
-                )
-            except InputError as exc:
-                return Replan("infeasible", exc.message)
-            plan = plan_native(planning, max_expansions=self._s.max_expansions, fallback=plan_reactive)
-            if plan.status == "ok":
-                break
-        if plan.status != "ok":
-            return Replan("infeasible", plan.reason)
+        parts: list[tuple[PlanningProblem, Plan]] = []
+        if any(t != start for t in targets):  # else the lead-in reaches the last target: nothing left to plan
+            found = self._plan_parts(
+                configs, start, targets, charge=max(charge, 0.0), heading=heading, config=start_cfg.id,
+                blocked=mission.blocked,
+            )  # fmt: skip
+            if isinstance(found, str):
+                return Replan("infeasible", found)
+            parts = found
         instructions: list[Instruction] = []
         if lead > _AT_WAYPOINT_M:
             instructions.append(Instruction("MoveAbsH", (wp.x, wp.y, lead_cfg.speed, round(heading, 4))))
         if current is None:
             instructions.append(Instruction("SetConfig", (float(start_cfg.bitmask),)))
-        instructions += [self._with_reserve(ins) for ins in plan_instructions(planning, plan)]
+        for part_problem, part_plan in parts:
+            instructions += [self._with_reserve(ins) for ins in plan_instructions(part_problem, part_plan)]
         steps = plan_steps(self._env, instructions, origin, model.robot.config)
-        status = "bounded" if plan.bounded else "ok"
+        plans = [part_plan for _, part_plan in parts]
+        status = "bounded" if any(p.bounded for p in plans) else "ok"
         return Replan(
             status,
-            plan.fallback,
+            next((p.fallback for p in plans if p.fallback), ""),
             tuple(instructions),
             tuple(steps),
             origin,
-            plan.time_s,
-            plan.energy_mwh,
+            sum(p.time_s for p in plans),
+            sum(p.energy_mwh for p in plans),
             relearned,
-            int(plan.stats.get("expansions", 0)),
+            sum(int(p.stats.get("expansions", 0)) for p in plans),
         )
+
+    def _plan_parts(
+        self,
+        configs: tuple[FrontConfig, ...],
+        start: str,
+        targets: tuple[str, ...],
+        *,
+        charge: float,
+        heading: float,
+        config: int,
+        blocked: tuple[tuple[str, str], ...],
+    ) -> list[tuple[PlanningProblem, Plan]] | str:
+        """Plan the rest of the mission from ``start``: one optimal plan, or the rescue below the floor (two
+        parts); the reason when there is none."""
+        # Obstacles come and go (RoboTest keeps one at a time): when every edge found blocked together leaves no
+        # way, plan again believing only the latest.
+        attempts = [blocked] + ([blocked[-1:]] if len(blocked) > 1 else [])
+        for believed in attempts:
+            try:
+                planning = build_problem(
+                    self._env, configs, start, targets, charge, heading=heading, config=config,
+                    reconfs=self._s.reconfigurations, blocked=believed, operations=self._ops, power=self._power,
+                )  # fmt: skip
+            except InputError as exc:
+                return exc.message
+            plan = plan_native(planning, max_expansions=self._s.max_expansions, fallback=plan_reactive)
+            if plan.status == "ok":
+                return [(planning, plan)]
+            if charge < self._power.floor and start not in self._env.stations:
+                rescued = self._rescue(
+                    configs, start, targets, charge=charge, heading=heading, config=config, blocked=believed
+                )
+                if rescued is not None:
+                    return rescued
+        return plan.reason
+
+    def _rescue(
+        self,
+        configs: tuple[FrontConfig, ...],
+        start: str,
+        targets: tuple[str, ...],
+        *,
+        charge: float,
+        heading: float,
+        config: int,
+        blocked: tuple[tuple[str, str], ...],
+    ) -> list[tuple[PlanningProblem, Plan]] | None:
+        """Below the floor away from a station: the floor is a margin, not the end of the battery. Drive to a
+        station on what is left (down to empty), charge, and plan the rest from there with the floor; of the
+        stations, the one whose two parts finish soonest. None when no station can be reached."""
+        empty = PowerView(capacity=self._power.capacity, floor=0.0)
+        best: list[tuple[PlanningProblem, Plan]] | None = None
+        best_time = math.inf
+        for station in self._env.stations:
+            try:
+                leg = build_problem(
+                    self._env, configs, start, [station], charge, heading=heading, config=config,
+                    reconfs=self._s.reconfigurations, blocked=blocked, operations=self._ops, power=empty,
+                )  # fmt: skip
+            except InputError:
+                continue
+            first = plan_native(leg, max_expansions=self._s.max_expansions, fallback=plan_reactive)
+            if first.status != "ok" or not first.steps or first.time_s >= best_time:
+                continue
+            last = first.steps[-1]
+            used = sum(1 for step in first.steps if step.kind == "reconfigure")
+            try:
+                rest = build_problem(
+                    self._env, configs, station, targets, last.charge_after, heading=last.heading_after,
+                    config=last.config, reconfs=max(self._s.reconfigurations - used, 0), blocked=blocked,
+                    operations=self._ops, power=self._power,
+                )  # fmt: skip
+            except InputError:
+                continue
+            second = plan_native(rest, max_expansions=self._s.max_expansions, fallback=plan_reactive)
+            if second.status == "ok" and first.time_s + second.time_s < best_time:
+                best, best_time = [(leg, first), (rest, second)], first.time_s + second.time_s
+        return best

@@ -14,7 +14,15 @@ from runtime.domain.power import PolynomialModel, load_model
 from runtime.domain.spec import MissionSpec, load_spec
 from runtime.errors import InputError
 
-__all__ = ["N_POWER_MODELS", "data_dir", "default_map", "default_spec", "power_model", "power_model_difficulty", "power_model_path"]
+__all__ = [
+    "N_POWER_MODELS",
+    "data_dir",
+    "default_map",
+    "default_spec",
+    "power_model",
+    "power_model_difficulty",
+    "power_model_path",
+]
 
 N_POWER_MODELS = 100
 

@@ -173,7 +173,8 @@ def open_results(out: Path, tests: Sequence[Test], seed: int) -> CampaignManifes
         except ValueError as exc:
             raise InputError(str(path), "", f"not a campaign manifest: {exc}") from None
         if held.format != manifest.format:
-            raise InputError(str(out), MANIFEST, f"results of format {held.format}; this Arcus writes {manifest.format}")
+            why = f"results of format {held.format}; this Arcus writes {manifest.format}"
+            raise InputError(str(out), MANIFEST, why)
         if held.seed != seed:
             raise InputError(str(out), MANIFEST, f"another campaign's results: its seed is {held.seed}, not {seed}")
         changed = sorted(
@@ -462,7 +463,7 @@ def run_campaign(
     out.mkdir(parents=True, exist_ok=True)
     open_results(out, tests, seed)
     rows = read_rows(out)
-    done = {(r.test, r.level) for r in rows if r.status == "ok" or not retry_errors}
+    done: set[tuple[str, str]] = {(r.test, r.level) for r in rows if r.status == "ok" or not retry_errors}
     pairs = plan_campaign(tests, levels, done)
     counts = CampaignCounts(total=len(pairs))
     if progress is not None:
@@ -471,8 +472,7 @@ def run_campaign(
         return counts
     with _client(jobs, scheduler) as client:
         futures = [
-            client.submit(run_pair, p, seed, settings_json, key=f"{p.test}-{p.level}-{seed}", pure=False)
-            for p in pairs
+            client.submit(run_pair, p, seed, settings_json, key=f"{p.test}-{p.level}-{seed}", pure=False) for p in pairs
         ]
         counts.running = min(len(futures), _slots(client))
         if progress is not None:
@@ -491,7 +491,7 @@ def run_campaign(
 
 def _slots(client: Any) -> int:
     try:
-        return max(1, sum(w["nthreads"] for w in client.scheduler_info()["workers"].values()))
+        return max(1, sum(int(w["nthreads"]) for w in client.scheduler_info()["workers"].values()))
     except (KeyError, TypeError):
         return 1
 
@@ -507,8 +507,14 @@ class CampaignProgress:
         self._announced = False
         if self._stream.isatty():
             from rich.console import Console
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-            from rich.progress import TimeRemainingColumn
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
 
             self._live = Progress(
                 TextColumn("campaign"),
@@ -547,9 +553,7 @@ class CampaignProgress:
             return
         elapsed = time.monotonic() - self._start
         eta = elapsed / counts.done * (counts.total - counts.done)
-        what = (
-            f"{row.outcome} {row.tasks_reached}/{row.tasks_total}" if row.status == "ok" else f"error: {row.error}"
-        )
+        what = f"{row.outcome} {row.tasks_reached}/{row.tasks_total}" if row.status == "ok" else f"error: {row.error}"
         print(
             f"[{counts.done}/{counts.total}] {row.test} {row.level}: {what} ({row.wall_seconds:.1f} wall s)  "
             f"running {counts.running}  failed {counts.failed}  elapsed {elapsed:.0f} s  eta {eta:.0f} s",

@@ -1,12 +1,16 @@
 """The perturbation driver: applies a spec's RoboTest perturbations to a running mission over the bus.
 
 RoboTest gives, per target, an ordered list of ``{type, ratio}`` (``op_*`` an obstacle on the path, ``bp_*`` a
-battery drop). Arcus spreads a leg's k perturbations along it: the j-th (from 0) is applied once what is left of the
+battery drop). Arcus spreads a leg's k perturbations along it: the j-th (from 0) is due once what is left of the
 leg (along the running plan, to the leg's target) is at most ``(k - j) / (k + 1)`` of what it was when the leg began
-(the previous task reached, or the first plan running). One at a time, and never while an adaptation is under way
-(a problem raised for the running plan and not yet answered by a new one). A perturbation whose leg ends before it
-is due is not applied. As in RoboTest, one obstacle stands at a time: placing the next removes the last. Each one
-applied, or refused, is published on ``perturb/applied``, so the recording holds it.
+(the previous task reached, or the first plan running). It is then applied as RoboTest's harness would: one at a
+time; never while an adaptation is under way (a problem raised for the running plan and not yet answered) or the
+robot charges; an obstacle never while the robot is within 1 m of a waypoint, only with at least 5 m of path left
+(3 m clear of the robot, 2 m of the target) and never on an edge whose loss would leave a remaining target
+unreachable; a battery drop only above RoboTest's floor of 3255 mWh. A due perturbation held back waits for the
+next moment that allows it. As in RoboTest one obstacle stands at a time (placing the next removes the last) and an
+obstacle is removed once its leg's target is reached. Each one applied, refused, or skipped (its leg ended first,
+the mission ended, no spot, below the floor) is published on ``perturb/applied`` with why, so the recording holds it.
 
 It reads the daemon's messages in the order the daemon published them (one subscription). In lockstep it is the
 robot's gate: on each ``lockstep/consumed`` marker it has seen every change before it and applied what they call
@@ -17,7 +21,6 @@ In free timing a perturbation lands wherever the robot is when the request reach
 from __future__ import annotations
 
 import asyncio
-import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -27,7 +30,15 @@ import structlog
 from runtime.domain.envmap import EnvMap
 from runtime.domain.spec import MissionSpec
 from runtime.errors import BusError, InputError
-from runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
+from runtime.harness.perturbations import (
+    BATTERY_FLOOR_MWH,
+    MIN_PATH_LEFT_M,
+    Point,
+    battery_after,
+    cut_edges,
+    remaining_legs,
+    spot_on_path,
+)
 from runtime.messages import (
     EffectReply,
     Message,
@@ -52,7 +63,9 @@ __all__ = ["COMPONENT", "Perturbation", "PerturbationDriver", "schedule_of"]
 COMPONENT = "harness"
 #: RoboTest's perturbation types: an obstacle (op) or a battery drop (bp) of a severity.
 _LABELS = tuple(f"{kind}_{severity}" for kind in ("op", "bp") for severity in ("easy", "medium", "hard"))
-_SHIFTS = (0.0, 0.05, -0.05, 0.1, -0.1, 0.15)  # ratios tried around the asked one when a spot is refused
+_SHIFTS = (0.0, 0.05, -0.05, 0.1, -0.1, 0.15, -0.15, 0.2, -0.2)  # ratios tried around the asked one when refused
+#: RoboTest placed no obstacle while the robot was this close to a waypoint.
+NEAR_WAYPOINT_M = 1.0
 log = structlog.get_logger(component=COMPONENT)
 
 
@@ -98,10 +111,6 @@ def schedule_of(spec: MissionSpec, source: str = "spec") -> list[Perturbation]:
     return sorted(out, key=lambda p: p.leg)  # stable: each leg keeps its listed order
 
 
-def _length(route: list[tuple[float, float]]) -> float:
-    return sum(math.dist(a, b) for a, b in itertools.pairwise(route))
-
-
 class PerturbationDriver:
     """Follows the model and applies the schedule; ``applied`` lists what it did."""
 
@@ -112,11 +121,13 @@ class PerturbationDriver:
         self._env = env
         self._pending = list(schedule)
         self._leg = -1
-        self._leg_length = 0.0
+        self._leg_length: float | None = None  # the leg's path when it began (the first time it was known)
         self._in_leg = 0
         self._fired_in_leg = 0
+        self._waiting: dict[Perturbation, str] = {}  # due, held back: the last reason
         self._problem_for = ""
         self._obstacle = ""  # the obstacle standing now: RoboTest keeps one at a time
+        self._obstacle_leg = -1
         self._replica = Replica()
         self.applied: list[Perturbed] = []
         self.release_sent = asyncio.Event()  # set at each lockstep release
@@ -149,40 +160,102 @@ class PerturbationDriver:
             self.release_sent.set()
 
     async def _consider(self, model: Knowledge, *, adapting: bool) -> None:
-        """Apply the next perturbation of the leg if it is due on ``model`` and no adaptation is under way."""
+        """Apply the next perturbation of the leg if it is due on ``model`` and RoboTest's rules allow it now."""
         mission = model.mission
-        if not mission.targets or mission.outcome or not mission.graph_id:
+        if not mission.targets or not mission.graph_id:
             return
-        try:
-            left = _length(remaining_route(self._env, model))
-        except InputError:
+        if mission.outcome:
+            await self._skip_all(model, lambda p: "the mission ended before it was due")
             return
         if mission.next_task != self._leg:
-            self._leg, self._leg_length, self._fired_in_leg = mission.next_task, left, 0
-            self._pending = [p for p in self._pending if p.leg >= self._leg]
-            self._in_leg = sum(1 for p in self._pending if p.leg == self._leg)
+            await self._leg_changed(model)
+        try:
+            legs = remaining_legs(self._env, model)
+        except InputError:
+            return
+        left = sum(math.dist(a, b) for a, b, _ in legs)
+        if self._leg_length is None:
+            self._leg_length = left
         due = [p for p in self._pending if p.leg == self._leg]
-        if not due or adapting:
+        if not due:
             return
         k, j = self._in_leg, self._fired_in_leg
         if left > self._leg_length * (k - j) / (k + 1):
             return
         perturbation = due[0]
+        wait = self._wait_reason(model, perturbation, adapting=adapting, left=left)
+        if wait:
+            self._waiting[perturbation] = wait
+            return
         self._pending.remove(perturbation)
         self._fired_in_leg += 1
-        record = await self._apply(model, perturbation)
+        if perturbation.kind == "battery" and model.robot.charge_mwh <= BATTERY_FLOOR_MWH:
+            why = f"the charge {model.robot.charge_mwh:.0f} mWh is at or below RoboTest's floor {BATTERY_FLOOR_MWH:.0f}"
+            await self._record(self._skipped(model, perturbation, why))
+            return
+        await self._record(await self._apply(model, perturbation, legs))
+
+    def _wait_reason(self, model: Knowledge, p: Perturbation, *, adapting: bool, left: float) -> str:
+        """Why ``p`` cannot be applied at this moment (it stays due), or ``""``."""
+        if adapting:
+            return "an adaptation was under way"
+        if model.robot.charging:
+            return "the robot was charging"
+        if p.kind == "obstacle":
+            name, distance = self._env.nearest_waypoint(model.robot.x, model.robot.y)
+            if distance < NEAR_WAYPOINT_M:
+                return f"the robot was within {NEAR_WAYPOINT_M:.0f} m of {name}"
+            if left < MIN_PATH_LEFT_M:
+                return f"only {left:.1f} m of path was left (RoboTest needs {MIN_PATH_LEFT_M:.0f} m)"
+        return ""
+
+    async def _leg_changed(self, model: Knowledge) -> None:
+        """A task was reached (or the first plan runs): skip what the last leg left, remove its obstacle."""
+        mission = model.mission
+        await self._skip_all(
+            model,
+            lambda p: (
+                "its leg ended before it was due" + (f" ({self._waiting[p]} when it was)" if p in self._waiting else "")
+            ),
+            before=mission.next_task,
+        )
+        if self._obstacle and self._obstacle_leg < mission.next_task:  # RoboTest: removed once its target is reached
+            await self._remove_obstacle()
+        self._leg, self._leg_length, self._fired_in_leg = mission.next_task, None, 0
+        self._in_leg = sum(1 for p in self._pending if p.leg == self._leg)
+
+    async def _skip_all(self, model: Knowledge, why: Any, before: int | None = None) -> None:
+        for p in [p for p in self._pending if before is None or p.leg < before]:
+            self._pending.remove(p)
+            await self._record(self._skipped(model, p, why(p)))
+
+    def _skipped(self, model: Knowledge, p: Perturbation, why: str) -> Perturbed:
+        log.info("perturbation_skipped", label=p.label, leg=p.leg, why=why)
+        return Perturbed(**self._base(model, p), ok=False, cause="skipped", message=why)
+
+    async def _record(self, record: Perturbed) -> None:
         self.applied.append(record)
         await self._bus.publish(self._bus.keys.key("perturb", "applied"), record, COMPONENT)
 
-    async def _apply(self, model: Knowledge, p: Perturbation) -> Perturbed:
+    @staticmethod
+    def _base(model: Knowledge, p: Perturbation) -> dict[str, Any]:
+        return {"sim_time": model.sim_time, "label": p.label, "kind": p.kind, "ratio": p.ratio, "leg": p.leg}
+
+    async def _remove_obstacle(self) -> None:
         keys = self._bus.keys
-        base: dict[str, Any] = {
-            "sim_time": model.sim_time,
-            "label": p.label,
-            "kind": p.kind,
-            "ratio": p.ratio,
-            "leg": p.leg,
-        }
+        obstacle, self._obstacle = self._obstacle, ""
+        try:
+            await self._bus.query(
+                keys.key("perturb", "remove_obstacle"), RemoveObstacle(sim_time=0.0, obstacle_id=obstacle)
+            )
+        except BusError as exc:
+            log.warning("obstacle_not_removed", obstacle_id=obstacle, error=str(exc))
+
+    async def _apply(
+        self, model: Knowledge, p: Perturbation, legs: list[tuple[Point, Point, tuple[str, str]]]
+    ) -> Perturbed:
+        keys = self._bus.keys
+        base = self._base(model, p)
         try:
             if p.kind == "battery":
                 charge = battery_after(model.robot.charge_mwh, p.ratio)
@@ -196,23 +269,29 @@ class PerturbationDriver:
                 reply = decode(EffectReply, sample.payload, sample.key)
                 log.info("perturbed", label=p.label, charge=round(charge), ok=reply.ok)
                 return Perturbed(**base, ok=reply.ok, cause=reply.cause, message=reply.message, charge_mwh=charge)
-            route = remaining_route(self._env, model)
+            route = [legs[0][0]] + [b for _, b, _ in legs]
+            mission = model.mission
+            cut = cut_edges(self._env, legs[0][2][0], mission.targets[mission.next_task :])
             if self._obstacle:
-                await self._bus.query(
-                    keys.key("perturb", "remove_obstacle"), RemoveObstacle(sim_time=0.0, obstacle_id=self._obstacle)
-                )
-                self._obstacle = ""
-            reply, x, y = EffectReply(sim_time=0.0, ok=False, cause="no-spot"), 0.0, 0.0
+                await self._remove_obstacle()
+            reply, x, y, tried = EffectReply(sim_time=0.0, ok=False, cause="no-spot"), 0.0, 0.0, 0
             for shift in _SHIFTS:
                 ratio = min(1.0, max(0.0, p.ratio + shift))
-                x, y = obstacle_on_path(route, ratio)
+                (x, y), i = spot_on_path(route, ratio)
+                if legs[i][2] in cut:  # its loss would leave a remaining target unreachable: RoboTest never does that
+                    continue
+                tried += 1
                 sample = await self._bus.query(
                     keys.key("perturb", "place_obstacle"), PlaceObstacle(sim_time=0.0, x=x, y=y)
                 )
                 reply = decode(EffectReply, sample.payload, sample.key)
                 if reply.ok or reply.cause != "bad-coordinates":
                     break
-            self._obstacle = reply.obstacle_id if reply.ok else ""
+            if not tried:
+                why = "every spot near its ratio lies on an edge whose loss leaves a remaining target unreachable"
+                return self._skipped(model, p, why)
+            if reply.ok:
+                self._obstacle, self._obstacle_leg = reply.obstacle_id, p.leg
             log.info("perturbed", label=p.label, x=round(x, 2), y=round(y, 2), ok=reply.ok, cause=reply.cause)
             return Perturbed(
                 **base, ok=reply.ok, cause=reply.cause, message=reply.message, x=x, y=y, obstacle_id=reply.obstacle_id

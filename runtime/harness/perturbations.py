@@ -1,7 +1,9 @@
 """Where RoboTest's perturbations land, computed from the model: an obstacle on the path, a battery drop.
 
 RoboTest places an obstacle on the current planned path at ``ratio`` x the remaining distance to the next target
-(at least 3 m from the robot and 2 m from the target), and sets the battery to ``charge - ratio x (charge - 3255)``.
+(at least 3 m from the robot and 2 m from the target, so only with at least 5 m left), never on an edge whose loss
+would leave a remaining target unreachable (RoboTest dropped CP1's stubs ``l1`` and ``l8`` from the plan before
+choosing), and sets the battery to ``charge - ratio x (charge - 3255)``, only above that floor.
 """
 
 from __future__ import annotations
@@ -15,10 +17,23 @@ from runtime.errors import InputError
 from runtime.model.knowledge import Knowledge
 from runtime.model.progress import progress
 
-__all__ = ["BATTERY_FLOOR_MWH", "battery_after", "obstacle_on_path", "remaining_route"]
+__all__ = [
+    "BATTERY_FLOOR_MWH",
+    "MIN_PATH_LEFT_M",
+    "battery_after",
+    "cut_edges",
+    "obstacle_on_path",
+    "remaining_legs",
+    "remaining_route",
+    "spot_on_path",
+]
 
 #: RoboTest's floor for battery perturbations (10 % of CP1's capacity).
 BATTERY_FLOOR_MWH = 3255.0
+#: The clearances RoboTest keeps around an obstacle: from the robot, from the target; so the path it needs left.
+FROM_ROBOT_M = 3.0
+FROM_TARGET_M = 2.0
+MIN_PATH_LEFT_M = FROM_ROBOT_M + FROM_TARGET_M
 
 
 def battery_after(charge_mwh: float, ratio: float, floor_mwh: float = BATTERY_FLOOR_MWH) -> float:
@@ -40,6 +55,20 @@ def remaining_route(env: EnvMap, model: Knowledge) -> list[tuple[float, float]]:
     Raises:
         InputError: when no mission is running or every target is reached.
     """
+    legs = remaining_legs(env, model)
+    return [legs[0][0]] + [b for _, b, _ in legs] if legs else [(model.robot.x, model.robot.y)]
+
+
+Point = tuple[float, float]
+
+
+def remaining_legs(env: EnvMap, model: Knowledge) -> list[tuple[Point, Point, tuple[str, str]]]:
+    """Return the segments from the robot to the next target along the running plan, each with the map edge it
+    lies on (the first from the robot's position, on the edge it is driving).
+
+    Raises:
+        InputError: when no mission is running or every target is reached.
+    """
     mission = model.mission
     where = progress(model)
     if where is None or mission.outcome:
@@ -52,18 +81,53 @@ def remaining_route(env: EnvMap, model: Knowledge) -> list[tuple[float, float]]:
         end = moves.index(target, where.index)
     except ValueError:
         raise InputError("model", "mission.steps", f"the plan does not reach {target}") from None
-    points = [(model.robot.x, model.robot.y)]
+    legs: list[tuple[Point, Point, tuple[str, str]]] = []
+    here: Point = (model.robot.x, model.robot.y)
+    last = where.frm
     for w in moves[where.index : end + 1]:
         point = (env.waypoints[w].x, env.waypoints[w].y)
-        if point != points[-1]:
-            points.append(point)
-    return points
+        if point != here:
+            legs.append((here, point, (last, w)))
+        here, last = point, w
+    return legs
+
+
+def cut_edges(env: EnvMap, frm: str, targets: Sequence[str]) -> set[tuple[str, str]]:
+    """The edges whose loss alone leaves one of ``targets`` unreachable from ``frm`` (both orders of each)."""
+    out: set[tuple[str, str]] = set()
+    for a in env.waypoints:
+        for b in env.neighbours(a):
+            if (a, b) in out:
+                continue
+            without = env.without_edges([(a, b)])
+            if any(without.shortest_path(frm, t) is None for t in targets if t != frm):
+                out |= {(a, b), (b, a)}
+    return out
 
 
 def obstacle_on_path(
-    route: Sequence[tuple[float, float]], ratio: float, *, from_robot_m: float = 3.0, from_target_m: float = 2.0
+    route: Sequence[tuple[float, float]],
+    ratio: float,
+    *,
+    from_robot_m: float = FROM_ROBOT_M,
+    from_target_m: float = FROM_TARGET_M,
 ) -> tuple[float, float]:
     """Return the point at ``ratio`` of the route's length, kept ``from_robot_m`` and ``from_target_m`` clear.
+
+    Raises:
+        InputError: when the ratio is outside 0..1 or the route is too short to keep both clearances.
+    """
+    return spot_on_path(route, ratio, from_robot_m=from_robot_m, from_target_m=from_target_m)[0]
+
+
+def spot_on_path(
+    route: Sequence[tuple[float, float]],
+    ratio: float,
+    *,
+    from_robot_m: float = FROM_ROBOT_M,
+    from_target_m: float = FROM_TARGET_M,
+) -> tuple[tuple[float, float], int]:
+    """As :func:`obstacle_on_path`, with the index of the route's segment the point lies on.
 
     Raises:
         InputError: when the ratio is outside 0..1 or the route is too short to keep both clearances.
@@ -75,9 +139,9 @@ def obstacle_on_path(
     if total < from_robot_m + from_target_m:
         raise InputError("perturb obstacle", "--on-path", f"only {total:.1f} m left to the target: no room")
     along = min(max(ratio * total, from_robot_m), total - from_target_m)
-    for (a, b), length in zip(itertools.pairwise(route), lengths, strict=True):
+    for i, ((a, b), length) in enumerate(zip(itertools.pairwise(route), lengths, strict=True)):
         if along <= length and length > 0:
             t = along / length
-            return (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
+            return (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])), i
         along -= length
-    return route[-1]
+    return route[-1], len(lengths) - 1
