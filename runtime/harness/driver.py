@@ -21,6 +21,7 @@ In free timing a perturbation lands wherever the robot is when the request reach
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -36,8 +37,8 @@ from runtime.harness.perturbations import (
     Point,
     battery_after,
     cut_edges,
+    obstacle_on_path,
     remaining_legs,
-    spot_on_path,
 )
 from runtime.messages import (
     EffectReply,
@@ -183,6 +184,9 @@ class PerturbationDriver:
         if left > self._leg_length * (k - j) / (k + 1):
             return
         perturbation = due[0]
+        if perturbation.kind == "obstacle":  # what is left where RoboTest would place one
+            route = self._placeable(model, legs)
+            left = sum(math.dist(a, b) for a, b in itertools.pairwise(route))
         wait = self._wait_reason(model, perturbation, adapting=adapting, left=left)
         if wait:
             self._waiting[perturbation] = wait
@@ -195,6 +199,18 @@ class PerturbationDriver:
             return
         await self._record(await self._apply(model, perturbation, legs))
 
+    def _placeable(self, model: Knowledge, legs: list[tuple[Point, Point, tuple[str, str]]]) -> list[Point]:
+        """The remaining route up to its first edge whose loss would leave a remaining target unreachable: RoboTest
+        dropped such stubs (CP1's ``l1``, ``l8``) from the plan before choosing where an obstacle goes."""
+        mission = model.mission
+        cut = cut_edges(self._env, legs[0][2][0], mission.targets[mission.next_task :])
+        route = [legs[0][0]]
+        for _, b, edge in legs:
+            if edge in cut:
+                break
+            route.append(b)
+        return route
+
     def _wait_reason(self, model: Knowledge, p: Perturbation, *, adapting: bool, left: float) -> str:
         """Why ``p`` cannot be applied at this moment (it stays due), or ``""``."""
         if adapting:
@@ -206,7 +222,7 @@ class PerturbationDriver:
             if distance < NEAR_WAYPOINT_M:
                 return f"the robot was within {NEAR_WAYPOINT_M:.0f} m of {name}"
             if left < MIN_PATH_LEFT_M:
-                return f"only {left:.1f} m of path was left (RoboTest needs {MIN_PATH_LEFT_M:.0f} m)"
+                return f"only {left:.1f} m of path clear of dead-end stubs was left (RoboTest: {MIN_PATH_LEFT_M:.0f} m)"
         return ""
 
     async def _leg_changed(self, model: Knowledge) -> None:
@@ -269,27 +285,19 @@ class PerturbationDriver:
                 reply = decode(EffectReply, sample.payload, sample.key)
                 log.info("perturbed", label=p.label, charge=round(charge), ok=reply.ok)
                 return Perturbed(**base, ok=reply.ok, cause=reply.cause, message=reply.message, charge_mwh=charge)
-            route = [legs[0][0]] + [b for _, b, _ in legs]
-            mission = model.mission
-            cut = cut_edges(self._env, legs[0][2][0], mission.targets[mission.next_task :])
+            route = self._placeable(model, legs)
             if self._obstacle:
                 await self._remove_obstacle()
-            reply, x, y, tried = EffectReply(sim_time=0.0, ok=False, cause="no-spot"), 0.0, 0.0, 0
+            reply, x, y = EffectReply(sim_time=0.0, ok=False, cause="no-spot"), 0.0, 0.0
             for shift in _SHIFTS:
                 ratio = min(1.0, max(0.0, p.ratio + shift))
-                (x, y), i = spot_on_path(route, ratio)
-                if legs[i][2] in cut:  # its loss would leave a remaining target unreachable: RoboTest never does that
-                    continue
-                tried += 1
+                x, y = obstacle_on_path(route, ratio)
                 sample = await self._bus.query(
                     keys.key("perturb", "place_obstacle"), PlaceObstacle(sim_time=0.0, x=x, y=y)
                 )
                 reply = decode(EffectReply, sample.payload, sample.key)
                 if reply.ok or reply.cause != "bad-coordinates":
                     break
-            if not tried:
-                why = "every spot near its ratio lies on an edge whose loss leaves a remaining target unreachable"
-                return self._skipped(model, p, why)
             if reply.ok:
                 self._obstacle, self._obstacle_leg = reply.obstacle_id, p.leg
             log.info("perturbed", label=p.label, x=round(x, 2), y=round(y, 2), ok=reply.ok, cause=reply.cause)

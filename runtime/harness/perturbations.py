@@ -25,7 +25,6 @@ __all__ = [
     "obstacle_on_path",
     "remaining_legs",
     "remaining_route",
-    "spot_on_path",
 ]
 
 #: RoboTest's floor for battery perturbations (10 % of CP1's capacity).
@@ -117,21 +116,6 @@ def obstacle_on_path(
     Raises:
         InputError: when the ratio is outside 0..1 or the route is too short to keep both clearances.
     """
-    return spot_on_path(route, ratio, from_robot_m=from_robot_m, from_target_m=from_target_m)[0]
-
-
-def spot_on_path(
-    route: Sequence[tuple[float, float]],
-    ratio: float,
-    *,
-    from_robot_m: float = FROM_ROBOT_M,
-    from_target_m: float = FROM_TARGET_M,
-) -> tuple[tuple[float, float], int]:
-    """As :func:`obstacle_on_path`, with the index of the route's segment the point lies on.
-
-    Raises:
-        InputError: when the ratio is outside 0..1 or the route is too short to keep both clearances.
-    """
     if not 0.0 <= ratio <= 1.0:
         raise InputError("perturb obstacle", "--on-path", f"{ratio} is outside 0..1")
     lengths = [math.dist(a, b) for a, b in itertools.pairwise(route)]
@@ -139,9 +123,9 @@ def spot_on_path(
     if total < from_robot_m + from_target_m:
         raise InputError("perturb obstacle", "--on-path", f"only {total:.1f} m left to the target: no room")
     along = min(max(ratio * total, from_robot_m), total - from_target_m)
-    for i, ((a, b), length) in enumerate(zip(itertools.pairwise(route), lengths, strict=True)):
+    for (a, b), length in zip(itertools.pairwise(route), lengths, strict=True):
         if along <= length and length > 0:
             t = along / length
-            return (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])), i
+            return (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
         along -= length
-    return route[-1], len(lengths) - 1
+    return route[-1]
