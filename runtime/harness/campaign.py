@@ -466,8 +466,6 @@ def run_campaign(
     done: set[tuple[str, str]] = {(r.test, r.level) for r in rows if r.status == "ok" or not retry_errors}
     pairs = plan_campaign(tests, levels, done)
     counts = CampaignCounts(total=len(pairs))
-    if progress is not None:
-        progress.update(counts, None)
     if not pairs:
         return counts
     with _client(jobs, scheduler) as client:
