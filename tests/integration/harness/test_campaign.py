@@ -117,3 +117,46 @@ def test_a_scheduler_that_does_not_answer(tmp_path: Path) -> None:
     assert refused.returncode == 2
     assert "--scheduler" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1
+
+
+def test_the_same_campaign_on_a_running_scheduler(cp1_reference: Path, tmp_path: Path) -> None:
+    """--scheduler: a Dask scheduler and a worker started apart (as on a cluster) run the pair; the recording comes
+    back to the client's results directory."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    worker_cmd = [sys.executable, "-m", "distributed.cli.dask_worker"]
+    scheduler = subprocess.Popen(
+        [*dask, "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = subprocess.Popen(
+        [*worker_cmd, address, "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1", "--local-directory",
+         str(tmp_path / "worker")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        specs = tmp_path / "specs"
+        specs.mkdir()
+        shutil.copy(cp1_reference / "test_specs" / "c_M71_B100_1T_EasyP.json", specs)
+        out = tmp_path / "results"
+        done = _arcus("harness", "run", str(specs), "--levels", "a", "--scheduler", address, "-o", str(out))
+        assert done.returncode == 0, done.stderr
+        [row] = read_rows(out)
+        assert (row.test, row.level, row.status) == ("M71_B100_1T_EasyP", "a", "ok")
+        assert read_recording(out / row.recording).complete
+    finally:
+        for process in (worker, scheduler):
+            process.terminate()
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
