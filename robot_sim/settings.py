@@ -16,8 +16,8 @@ class SimSettings(BaseModel):
     real_time_factor: float = Field(
         default=0.0, ge=0.0, description="cap on sim seconds per wall second; 0 steps as fast as it can"
     )
-    clock_hz: float = Field(default=10.0, gt=0.0, description="sim/clock rate in sim time")
-    pose_hz: float = Field(default=10.0, gt=0.0, description="sim/pose rate in sim time")
+    clock_hz: float = Field(default=2.0, gt=0.0, description="sim/clock rate in sim time")
+    pose_hz: float = Field(default=5.0, gt=0.0, description="sim/pose rate in sim time")
     battery_period_s: float = Field(default=1.0, gt=0.0, description="sim/battery period in sim time")
     capacity_mwh: float = Field(default=32560.0, gt=0.0, description="battery capacity (CP1 controller's)")
     charge_rate_mwh_per_s: float = Field(default=69.9555, gt=0.0, description="charging rate (CP1 config.json)")

@@ -80,7 +80,7 @@ class TimingSettings(BaseModel):
         "free: the robot steps as fast as it can while the loop decides (for --attach and perturbing by hand)",
     )
     tick_s: float = Field(
-        default=0.2, gt=0.0, le=5.0, description="lockstep: sim seconds the robot steps per tick (10 physics steps)"
+        default=0.5, gt=0.0, le=5.0, description="lockstep: sim seconds the robot steps per tick (25 physics steps)"
     )
     decision_sim_s: float = Field(
         default=0.0,

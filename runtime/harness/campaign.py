@@ -157,15 +157,20 @@ def parse_levels(text: str) -> list[str]:
     return list(dict.fromkeys(levels))
 
 
-def open_results(out: Path, tests: Sequence[Test], seed: int) -> CampaignManifest:
+def open_results(out: Path, tests: Sequence[Test], seed: int, settings_json: str = "{}") -> CampaignManifest:
     """Create the results directory, or check that it holds this campaign's results.
 
     Raises:
-        InputError: when ``out`` holds another campaign's results (other specs, another seed, another format).
+        InputError: when ``out`` holds another campaign's results (other specs, seed, settings or format).
     """
     from runtime.cli import _version
+    from runtime.settings import ArcusSettings
 
-    manifest = CampaignManifest(specs={t.id: t.digest() for t in tests}, seed=seed, arcus_version=_version())
+    canonical = ArcusSettings.model_validate_json(settings_json).model_dump_json()  # defaults spelled out
+    settings = hashlib.sha256(canonical.encode()).hexdigest()
+    manifest = CampaignManifest(
+        specs={t.id: t.digest() for t in tests}, seed=seed, settings=settings, arcus_version=_version()
+    )
     path = out / MANIFEST
     if path.exists():
         try:
@@ -177,6 +182,8 @@ def open_results(out: Path, tests: Sequence[Test], seed: int) -> CampaignManifes
             raise InputError(str(out), MANIFEST, why)
         if held.seed != seed:
             raise InputError(str(out), MANIFEST, f"another campaign's results: its seed is {held.seed}, not {seed}")
+        if held.settings != settings:
+            raise InputError(str(out), MANIFEST, "another campaign's results: its runs used other settings")
         changed = sorted(
             set(held.specs) ^ set(manifest.specs) | {t for t in held.specs if manifest.specs.get(t) != held.specs[t]}
         )
@@ -461,7 +468,7 @@ def run_campaign(
 
     tests = discover(specs)
     out.mkdir(parents=True, exist_ok=True)
-    open_results(out, tests, seed)
+    open_results(out, tests, seed, settings_json)
     rows = read_rows(out)
     done: set[tuple[str, str]] = {(r.test, r.level) for r in rows if r.status == "ok" or not retry_errors}
     pairs = plan_campaign(tests, levels, done)

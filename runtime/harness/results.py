@@ -76,6 +76,7 @@ class CampaignManifest(BaseModel):
     format: int = FORMAT
     specs: dict[str, str]  # test id -> sha256 of its spec files' bytes
     seed: int
+    settings: str = ""  # sha256 of the settings every run used (canonical JSON)
     arcus_version: str
 
 
