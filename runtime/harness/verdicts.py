@@ -11,8 +11,10 @@ A test is the same mission and perturbations run at each level. From its rows:
 - **fail**: c < b.
 
 The time verdict compares sim time when b and c both reached every task: pass if c's <= b's, degraded up to twice
-b's, fail beyond. Level d is judged against b the same way. Plan quality compares c and d with o (level c given the
-true front) on the tests both finish: the ratio of sim time and of energy, per learning budget, median and worst.
+b's, fail beyond (b finishing means b lost no task, so these are mostly invalid tests: the aggregates count time
+verdicts over every test where both finished). Level d is judged against b the same way. Plan quality compares c
+and d with o (level c given the true front) on the tests both finish: the ratio of sim time and of energy, per
+learning budget, median and worst.
 
 Everything here is a pure function of :class:`~runtime.harness.results.ResultRow` values.
 """
@@ -220,10 +222,14 @@ def judge(rows: Iterable[ResultRow]) -> list[TestVerdict]:
 
 @dataclass(frozen=True)
 class KindTally:
-    """The verdicts of one system over the valid tests of one perturbation kind."""
+    """The verdicts of one system over the valid tests of one perturbation kind, and its time verdicts.
+
+    A time verdict needs b to reach every task, and then b lost no task and the test is invalid: so time verdicts
+    are counted over every test of the kind where both finished, not over the valid ones only.
+    """
 
     counts: dict[str, int]  # pass, degraded, fail
-    time: dict[str, int]  # the time verdicts given (both finished): pass, degraded, fail
+    time: dict[str, int]  # time verdicts on every test of the kind where b and the system finished (valid or not)
     errors: int  # valid tests whose run of this system broke (not counted)
     missing: int
 
@@ -275,10 +281,13 @@ def summarise(verdicts: Sequence[TestVerdict], rows: Iterable[ResultRow] = ()) -
     for level in levels:
         by_kind: dict[str, KindTally] = {}
         for kind in KINDS:
-            chosen = [v for v in verdicts if v.validity == "valid" and kind in ("all", v.kind)]
+            of_kind = [v for v in verdicts if kind in ("all", v.kind)]
+            chosen = [v for v in of_kind if v.validity == "valid"]
             judged = [v.systems[level] for v in chosen if level in v.systems]
             counts: Counter[str] = Counter(s.verdict for s in judged if s.verdict in VERDICTS)
-            time: Counter[str] = Counter(s.time for s in judged if s.time)
+            # b finishing means b lost no task, which makes the test invalid: time verdicts come from every test
+            # where both finished, valid or not.
+            time: Counter[str] = Counter(v.systems[level].time for v in of_kind if level in v.systems)
             by_kind[kind] = KindTally(
                 counts={x: counts.get(x, 0) for x in VERDICTS},
                 time={x: time.get(x, 0) for x in VERDICTS},

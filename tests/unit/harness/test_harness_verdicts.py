@@ -144,6 +144,12 @@ class TestTimeVerdict:
         assert system.time == verdict
         assert system.time_ratio == pytest.approx(c_time / 100.0)
 
+    def test_aggregates_count_time_verdicts_of_invalid_tests(self) -> None:
+        """b finished (so the test is invalid by tasks) but c took 1.5x as long: counted as a degraded time."""
+        rows = [row("t", "a", 4), row("t", "b", 4, sim_seconds=100.0), row("t", "c", 4, sim_seconds=150.0)]
+        tally = summarise(judge(rows)).systems["c"]["obstacle"]
+        assert (tally.judged, tally.time) == (0, {"pass": 0, "degraded": 1, "fail": 0})
+
     def test_no_time_verdict_unless_both_finish(self) -> None:
         """b stopped short: there is no time to compare."""
         system = judge(rows_of("t", a=4, b=2, c=4))[0].systems["c"]
