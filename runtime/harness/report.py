@@ -452,6 +452,10 @@ def _adaptation_figure(grouped: dict[str, dict[str, ResultRow]], levels: Sequenc
                 box.set_alpha(0.55)
             ticks = [f"{level}\nn={len(data[level])}, median {statistics.median(data[level]):.3g}" for level in shown]
             ax.set_xticks(range(1, len(shown) + 1), ticks, fontsize=8)
+            top = max(max(data[level]) for level in shown)
+            ax.set_ylim(0, top * 1.08 if top > 0 else 1.0)
+            if top == 0:  # lockstep holds the robot while the loop adapts: no sim time passes
+                ax.text(0.5, 0.6, "all 0", ha="center", va="center", transform=ax.transAxes, color="#555")
         else:
             _nothing(ax)
         ax.set_title(label, fontsize=10)
@@ -461,14 +465,14 @@ def _adaptation_figure(grouped: dict[str, dict[str, ResultRow]], levels: Sequenc
         (axes[1][1], stops, "charge stops per run"),
     ):
         shown = [level for level in levels if data.get(level)]
-        if shown and any(any(data[level]) for level in shown):
+        if shown:
             means = [statistics.fmean(data[level]) for level in shown]
             ax.bar(range(len(shown)), means, color=[LEVEL_COLOURS[x] for x in shown], alpha=0.75, width=0.55)
             for k, level in enumerate(shown):
                 values = data[level]
                 ax.text(k, means[k], f"{means[k]:.2g}\n(max {max(values):.0f})", ha="center", va="bottom", fontsize=8)
             ax.set_xticks(range(len(shown)), [f"{x}\n{len(data[x])} runs" for x in shown], fontsize=8)
-            ax.set_ylim(0, max(means) * 1.35 + 0.1)
+            ax.set_ylim(0, max(means) * 1.35 + 0.5)
             ax.set_ylabel("mean per run")
         else:
             _nothing(ax)
