@@ -248,9 +248,9 @@ class SimEngine:
         self._config = request.config
         return self._reply(), [self._battery_msg()]
 
-    def cancel(self, _request: Cancel) -> tuple[EffectReply, list[Output]]:
-        """Stop the robot and drop its graph."""
-        outputs = self._end_graph("cancelled", "cancel requested") if self._graph else []
+    def cancel(self, _request: Cancel, reason: str = "cancel requested") -> tuple[EffectReply, list[Output]]:
+        """Stop the robot and drop its graph (``reason`` goes on the cancelled instruction's event)."""
+        outputs = self._end_graph("cancelled", reason) if self._graph else []
         self._world.drive(0.0, 0.0)
         return self._reply(), outputs
 

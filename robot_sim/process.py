@@ -9,6 +9,12 @@ its telemetry and steps no further until the marker comes back released (``locks
 ``lockstep/consumed`` when no harness takes part). It still executes effects and perturbations while it waits, in
 the order they come, so where a decision or a perturbation lands in sim time depends on the messages only. In free
 timing it steps as fast as it can (or at ``real_time_factor``), as a robot would.
+
+The robot watches the daemon's liveliness token (``alive/daemon``): once seen, if it goes (the daemon stopped,
+crashed or was killed), the robot cancels its graph and stops (reason ``daemon-lost``) rather than drive on
+unsupervised; it stays up and obeys the next daemon. Every perturbation request it answers is reported on
+``perturb/report`` with who asked (``runtime.security.requester_of``: the key it was asked on names the requester,
+and on a secured run the hub has checked it).
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from typing import Any
 
 import structlog
 
-from robot_sim import COMPONENT
+from robot_sim import COMPONENT, DAEMON, REPORTER
 from robot_sim.engine import Output, SimEngine
 from robot_sim.pybullet_world import PyBulletWorld
 from robot_sim.settings import SimSettings
@@ -35,6 +41,7 @@ from runtime.messages import (
     Cancel,
     EffectReply,
     Message,
+    PerturbReport,
     PlaceObstacle,
     RemoveObstacle,
     Reset,
@@ -45,6 +52,9 @@ from runtime.messages import (
     decode,
 )
 from runtime.ports import Bus, Sample
+from runtime.ratelimit import RejectionLog
+from runtime.receive import sample_source
+from runtime.security import requester_of
 from runtime.settings import TimingSettings
 
 __all__ = ["COMPONENT", "serve_robot"]
@@ -68,6 +78,9 @@ _QUERYABLES: tuple[tuple[str, str, type[Message]], ...] = (
 
 _Command = tuple[str, Message, "concurrent.futures.Future[EffectReply] | None"]
 _RELEASE = "release"
+_DAEMON_LOST = "daemon_lost"
+#: The reason on the instruction the robot cancels when the daemon's token goes.
+DAEMON_LOST_REASON = "daemon-lost"
 
 
 class _Pace:
@@ -121,6 +134,7 @@ class _PhysicsThread(threading.Thread):
             "place_obstacle": engine.place_obstacle,
             "remove_obstacle": engine.remove_obstacle,
             "set_battery": engine.set_battery,
+            _DAEMON_LOST: lambda request: engine.cancel(request, DAEMON_LOST_REASON),
         }
         self.started_ok.set_result(None)
         pace = _Pace(self._settings.real_time_factor)
@@ -203,23 +217,54 @@ async def serve_robot(
     """Run the robot on ``bus`` until cancelled; sets ``ready`` once its queryables answer.
 
     ``timing`` None (or mode free) steps freely; in lockstep the robot waits at each tick for ``timing.release_on``.
+    A bus that says it is ``secured`` (a member of a run's hub) has had each perturbation's requester checked.
     """
     outbox = Inbox[list[Output]](asyncio.get_running_loop())
     physics = _PhysicsThread(env, settings, outbox, timing)
     physics.start()
     await asyncio.wrap_future(physics.started_ok)
     keys = bus.keys
+    checked = bool(getattr(bus, "secured", False))
+    rejections = RejectionLog(log, "effect_rejected")
+
+    async def execute(name: str, request: Message) -> EffectReply:
+        future = concurrent.futures.Future[EffectReply]()
+        physics.commands.put((name, request, future))
+        return await asyncio.wrap_future(future)
+
+    def decoded(cls: type[Message], sample: Sample) -> Message | EffectReply:
+        try:
+            return decode(cls, sample.payload, sample.key)
+        except InputError as exc:
+            rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+            return EffectReply(sim_time=0.0, ok=False, cause="bad-request", message=str(exc))
 
     def effect(name: str, cls: type[Message]) -> Callable[[Sample], Any]:
         async def handle(sample: Sample) -> EffectReply:
+            request = decoded(cls, sample)
+            return request if isinstance(request, EffectReply) else await execute(name, request)
+
+        return handle
+
+    def perturbation(name: str, cls: type[Message]) -> Callable[[Sample], Any]:
+        async def handle(sample: Sample) -> EffectReply:
+            relative = keys.relative(sample.key)
+            requester = requester_of(relative)
+            if requester is None or relative.split("/")[1] != name:
+                error = f"ask on perturb/{name} or perturb/{name}/<identity>, not {relative}"
+                rejections.rejected(sample.key, sample_source(sample.payload), error)
+                return EffectReply(sim_time=0.0, ok=False, cause="bad-request", message=f"{sample.key}: {error}")
+            request = decoded(cls, sample)
+            if isinstance(request, EffectReply):
+                return request
+            reply = await execute(name, request)
+            report = _report(name, request, reply, requester, checked)
             try:
-                request = decode(cls, sample.payload, sample.key)
-            except InputError as exc:
-                log.warning("effect_rejected", key=sample.key, error=str(exc))
-                return EffectReply(sim_time=0.0, ok=False, cause="bad-request", message=str(exc))
-            future = concurrent.futures.Future[EffectReply]()
-            physics.commands.put((name, request, future))
-            return await asyncio.wrap_future(future)
+                await bus.publish(keys.key("perturb", "report"), report, REPORTER)
+            except Exception:  # the perturbation was applied; a report that cannot leave is logged, not raised
+                log.exception("perturb_report_failed", effect=name, requester=requester)
+            log.info("perturbed", effect=name, requester=requester, checked=checked, ok=reply.ok, cause=reply.cause)
+            return reply
 
         return handle
 
@@ -228,9 +273,18 @@ async def serve_robot(
             try:
                 marker = decode(Tick, sample.payload, sample.key)
             except InputError as exc:
-                log.warning("release_rejected", key=sample.key, error=str(exc))
+                rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
                 continue
             physics.commands.put((_RELEASE, marker, None))
+
+    async def supervised(daemon: Any) -> None:
+        """Cancel the graph whenever the daemon's token goes (it is back when it comes again)."""
+        async for change in daemon:
+            if change.alive:
+                continue
+            log.warning("daemon_lost", token=change.key)
+            with contextlib.suppress(Exception):
+                await execute(_DAEMON_LOST, Cancel(sim_time=0.0))
 
     async def publish() -> None:
         async for batch in outbox:
@@ -241,11 +295,19 @@ async def serve_robot(
     try:
         async with contextlib.AsyncExitStack() as stack:
             for layer, name, cls in _QUERYABLES:
-                await stack.enter_async_context(bus.serve(keys.key(layer, name), effect(name, cls)))
+                key = keys.key(layer, name)
+                if layer == "perturb":
+                    handler = perturbation(name, cls)
+                    await stack.enter_async_context(bus.serve(key, handler))
+                    await stack.enter_async_context(bus.serve(f"{key}/*", handler))  # perturb/<name>/<identity>
+                else:
+                    await stack.enter_async_context(bus.serve(key, effect(name, cls)))
             tasks = []
             if timing is not None and timing.mode == "lockstep":
                 inbox = await stack.enter_async_context(bus.subscribe(keys.key("lockstep", timing.release_on)))
                 tasks.append(asyncio.create_task(releases(inbox)))
+            daemon = await stack.enter_async_context(bus.watch_alive(keys.alive(DAEMON)))
+            tasks.append(asyncio.create_task(supervised(daemon)))
             await stack.enter_async_context(bus.alive(COMPONENT))
             publisher = asyncio.create_task(publish())
             tasks.append(publisher)
@@ -258,6 +320,7 @@ async def serve_robot(
                 for task in tasks:
                     task.cancel()
                 await asyncio.gather(*tasks, return_exceptions=True)
+                rejections.flush()
     finally:
         physics.stopping.set()
         await asyncio.to_thread(physics.join, 5.0)
@@ -265,3 +328,25 @@ async def serve_robot(
             for relative, message in batch:
                 with contextlib.suppress(Exception):
                     await bus.publish(keys.key(*relative.split("/", 1)), message, COMPONENT)
+
+
+def _report(name: str, request: Message, reply: EffectReply, requester: str, checked: bool) -> PerturbReport:
+    """The robot's record of one perturbation it answered: what was asked, by whom, and its answer."""
+    where: dict[str, Any] = {}
+    if isinstance(request, PlaceObstacle):
+        where = {"x": request.x, "y": request.y, "obstacle_id": reply.obstacle_id}
+    elif isinstance(request, RemoveObstacle):
+        where = {"obstacle_id": request.obstacle_id}
+    elif isinstance(request, SetBattery):
+        where = {"charge_mwh": request.charge_mwh}
+    return PerturbReport(
+        sim_time=reply.sim_time,
+        requester=requester,
+        checked=checked,
+        effect=name,  # type: ignore[arg-type]
+        kind="battery" if name == "set_battery" else "obstacle",
+        ok=reply.ok,
+        cause=reply.cause,
+        message=reply.message,
+        **where,
+    )

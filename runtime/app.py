@@ -3,6 +3,11 @@
 ``run_mission`` is what ``arcus run`` does: it opens a recorder session that listens on a free loopback port, starts
 the robot process and the daemon connected to it, places the robot, starts the mission, waits for its outcome and
 stops everything it started, in reverse order, each step under a deadline.
+
+While a mission runs, the harness watches the daemon's liveliness token as well as the robot's: if the daemon goes
+(killed, crashed, or the attached run's hub gone), the run ends ``other-outcome`` with that reason, from the last
+progress it saw, and the recording is finished as on any other end. The summary lists every perturbation: the
+harness's own, and those the robot reports (``perturb/report``) having answered for anyone else (``arcus perturb``).
 """
 
 from __future__ import annotations
@@ -32,19 +37,23 @@ from robot_sim import COMPONENT as ROBOT
 from runtime.domain.envmap import EnvMap
 from runtime.domain.options import DEFAULT_CONFIG
 from runtime.domain.spec import MissionSpec
-from runtime.errors import BusError, SimulatorError
+from runtime.errors import BusError, InputError, SimulatorError
 from runtime.harness.driver import PerturbationDriver, schedule_of
 from runtime.harness.levels import Truth
-from runtime.loop import run_loop
+from runtime.loop import DAEMON, run_loop
 from runtime.messages import (
     SCHEMA_VERSION,
+    Battery,
     EffectReply,
     FrontEntry,
     Keys,
     LearningState,
     MissionDone,
     MissionStart,
+    MissionStatus,
+    PerturbReport,
     Reset,
+    TaskResult,
     decode,
 )
 from runtime.security import RunCredentials
@@ -273,17 +282,59 @@ async def _drive(
         raise SimulatorError(f"the robot refused the reset: {reply.cause}: {reply.message}")
     if lockstep:
         await asyncio.wait_for(driver.release_sent.wait(), _ROBOT_START_TIMEOUT_S)
+    progress = _Progress(start)
     async with (
         harness.subscribe(keys.key("mission", "done")) as done_inbox,
+        harness.subscribe(keys.key("mission", "status"), keys.key("sim", "battery")) as progress_inbox,
         harness.watch_alive(keys.alive(ROBOT)) as robot_alive,
+        harness.watch_alive(keys.alive(DAEMON)) as daemon_alive,
     ):
-        wall_start = time.monotonic()
-        sample = await harness.query(keys.key("mission", "start"), start, 10.0)
-        started = decode(EffectReply, sample.payload, sample.key)
-        if not started.ok:
-            raise SimulatorError(f"the mission did not start: {started.cause}: {started.message}")
-        done, missing = await _wait_done(done_inbox, robot_alive)
+        follow = asyncio.create_task(progress.follow(progress_inbox))
+        try:
+            wall_start = time.monotonic()
+            sample = await harness.query(keys.key("mission", "start"), start, 10.0)
+            started = decode(EffectReply, sample.payload, sample.key)
+            if not started.ok:
+                raise SimulatorError(f"the mission did not start: {started.cause}: {started.message}")
+            done, missing = await _wait_done(done_inbox, robot_alive, daemon_alive, progress)
+        finally:
+            follow.cancel()
+            await asyncio.gather(follow, return_exceptions=True)
     return done, missing, time.monotonic() - wall_start
+
+
+class _Progress:
+    """What the harness last saw of the mission (tasks, charge, sim time): the outcome it writes if the daemon goes."""
+
+    def __init__(self, start: MissionStart) -> None:
+        targets = start.spec.get("target-locs", [])
+        self.tasks = [TaskResult(target=str(t)) for t in targets] if isinstance(targets, list) else []
+        self.charge_mwh = 0.0
+        self.sim_time = 0.0
+
+    async def follow(self, inbox: Any) -> None:
+        async for sample in inbox:
+            try:
+                if sample.key.endswith("/mission/status"):
+                    status = decode(MissionStatus, sample.payload, sample.key)
+                    self.tasks, self.charge_mwh, sim_time = list(status.tasks), status.charge_mwh, status.sim_time
+                else:
+                    battery = decode(Battery, sample.payload, sample.key)
+                    self.charge_mwh, sim_time = battery.charge_mwh, battery.sim_time
+            except InputError:
+                continue  # the harness only keeps what it can read; the recording keeps everything
+            self.sim_time = max(self.sim_time, sim_time)
+
+    def lost(self, reason: str) -> MissionDone:
+        """The mission's end as the harness saw it when the daemon went."""
+        return MissionDone(
+            sim_time=self.sim_time,
+            source="harness",
+            outcome="other-outcome",
+            reason=reason,
+            tasks=self.tasks,
+            charge_mwh=self.charge_mwh,
+        )
 
 
 async def run_mission(
@@ -332,6 +383,10 @@ async def run_mission(
             driver_ready = asyncio.Event()
             driver_task = asyncio.create_task(driver.run(driver_ready))
             await driver_ready.wait()
+            reports: list[PerturbReport] = []
+            reports_ready = asyncio.Event()
+            reports_task = asyncio.create_task(_collect_reports(harness, reports, reports_ready))
+            await reports_ready.wait()
             try:
                 if attach is None:
                     daemon_net = member_settings(credentials, "daemon", [endpoint])
@@ -363,6 +418,8 @@ async def run_mission(
                 driver_task.cancel()
                 await asyncio.gather(driver_task, return_exceptions=True)
                 await _quiesce(recorder)
+                reports_task.cancel()
+                await asyncio.gather(reports_task, return_exceptions=True)
                 record_task.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
                     await record_task
@@ -380,36 +437,65 @@ async def run_mission(
         messages_recorded=recorder.count,
         level=spec.level,
         adaptations=[a.model_dump(exclude=_WIRE_FIELDS) for a in done.adaptations],
-        perturbations=[p.model_dump(exclude=_WIRE_FIELDS) for p in driver.applied],
+        perturbations=_perturbations(driver.applied, reports),
     )
 
 
-async def _wait_done(done_inbox: Any, robot_alive: Any) -> tuple[MissionDone | None, str]:
-    """Wait for mission/done. If the robot's token goes first, give the daemon a moment to end the mission."""
+async def _wait_done(
+    done_inbox: Any, robot_alive: Any, daemon_alive: Any, progress: _Progress
+) -> tuple[MissionDone | None, str]:
+    """Wait for mission/done. If the robot's token goes first, give the daemon a moment to end the mission; if the
+    daemon's token goes before mission/done comes, the mission ends other-outcome at what was last seen of it."""
 
     async def next_done() -> MissionDone:
         async for sample in done_inbox:
             return decode(MissionDone, sample.payload, sample.key)
         raise BusError("mission/done subscription closed")
 
-    async def robot_gone() -> None:
-        async for change in robot_alive:
+    async def gone(changes: Any) -> None:
+        async for change in changes:
             if not change.alive:
                 return
 
     done_task = asyncio.create_task(next_done())
-    gone_task = asyncio.create_task(robot_gone())
+    robot_task = asyncio.create_task(gone(robot_alive))
+    daemon_task = asyncio.create_task(gone(daemon_alive))
     try:
-        await asyncio.wait({done_task, gone_task}, return_when=asyncio.FIRST_COMPLETED)
-        if not done_task.done():
+        await asyncio.wait({done_task, robot_task, daemon_task}, return_when=asyncio.FIRST_COMPLETED)
+        if not done_task.done() and not daemon_task.done():  # the robot went: the daemon should end the mission
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(asyncio.shield(done_task), _STOP_TIMEOUT_S)
+                async with asyncio.timeout(_STOP_TIMEOUT_S):
+                    await asyncio.wait({done_task, daemon_task}, return_when=asyncio.FIRST_COMPLETED)
         if done_task.done() and not done_task.cancelled() and done_task.exception() is None:
             return done_task.result(), ""
+        if daemon_task.done():
+            reason = "the daemon went away (its liveliness token alive/daemon was dropped) before the mission ended"
+            log.warning("daemon_lost", reason=reason, sim_time=progress.sim_time)
+            return progress.lost(reason), ""
         return None, "the robot process went away and the daemon did not end the mission"
     finally:
-        for task in (done_task, gone_task):
+        for task in (done_task, robot_task, daemon_task):
             task.cancel()
+
+
+async def _collect_reports(bus: ZenohBus, reports: list[PerturbReport], ready: asyncio.Event) -> None:
+    """Keep the robot's perturbation reports (``perturb/report``) until cancelled."""
+    async with bus.subscribe(bus.keys.key("perturb", "report")) as inbox:
+        ready.set()
+        async for sample in inbox:
+            with contextlib.suppress(InputError):  # the recording keeps what cannot be read
+                reports.append(decode(PerturbReport, sample.payload, sample.key))
+
+
+def _perturbations(applied: Sequence[Any], reports: Sequence[PerturbReport]) -> list[dict[str, Any]]:
+    """The run's perturbations: the harness's own records, and the robot's reports of anyone else's, in sim time."""
+    out = [{**p.model_dump(exclude=_WIRE_FIELDS), "requester": "harness"} for p in applied]
+    for r in reports:
+        if r.requester == "harness":
+            continue  # the harness's own are above, with the severity and leg they were applied for
+        entry = r.model_dump(exclude=_WIRE_FIELDS | {"effect"})
+        out.append({**entry, "label": f"{r.requester}:{r.effect}", "ratio": None, "leg": None})
+    return sorted(out, key=lambda p: p["sim_time"])
 
 
 async def _quiesce(recorder: McapRecorder) -> None:

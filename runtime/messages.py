@@ -52,6 +52,7 @@ __all__ = [
     "OpSetCharge",
     "OpSetPose",
     "OpTask",
+    "PerturbReport",
     "Perturbed",
     "PlaceObstacle",
     "PlanMessage",
@@ -401,6 +402,28 @@ class Perturbed(Message):
     kind: Literal["obstacle", "battery"]
     ratio: float
     leg: int = Field(ge=0, description="index of the target the robot was heading to")
+    ok: bool
+    cause: str = ""
+    message: str = ""
+    x: float | None = None
+    y: float | None = None
+    charge_mwh: float | None = None
+    obstacle_id: str = ""
+
+
+class PerturbReport(Message):
+    """The robot's own record of one perturbation request it answered (``perturb/report``, the robot's alone).
+
+    ``requester`` is the identity the request came from, read from the key it asked on (``perturb/<name>`` is the
+    harness's, ``perturb/<name>/<identity>`` that identity's). On a secured run the hub admits each identity only on
+    its own keys, so ``checked`` is true and the name is proven; on an open run it is what the key claims.
+    """
+
+    SCHEMA: ClassVar[str] = "arcus.PerturbReport"
+    requester: str = Field(description="harness, perturber, ...: who asked (see checked)")
+    checked: bool = Field(description="the run's hub admitted the request under the requester's own grant")
+    effect: Literal["place_obstacle", "remove_obstacle", "set_battery"]
+    kind: Literal["obstacle", "battery"]
     ok: bool
     cause: str = ""
     message: str = ""
@@ -870,6 +893,7 @@ _ALL: tuple[type[Message], ...] = (
     PlanMessage,
     TacticOutcome,
     Perturbed,
+    PerturbReport,
     Tick,
     EffectExchange,
     LoopInput,

@@ -34,6 +34,8 @@ __all__ = [
     "Grant",
     "RunCredentials",
     "grants_for",
+    "perturb_key",
+    "requester_of",
 ]
 
 #: Environment variable a child process may read the path of its credentials file from.
@@ -61,8 +63,9 @@ class Grant:
 
 #: Who owns what, relative to ``arcus/<run>/<robot>/``. Anything not granted here is refused by the hub.
 GRANTS: tuple[Grant, ...] = (
-    # The robot alone reports telemetry, answers effects and perturbations, and may report what it applied.
-    Grant("robot", "publish", ("sim/**", "perturb/applied")),
+    # The robot alone reports telemetry, answers effects and perturbations, and reports each perturbation it
+    # answered, with who asked (perturb/report).
+    Grant("robot", "publish", ("sim/**", "perturb/report")),
     Grant("robot", "serve", ("effect/**", "perturb/**")),
     Grant("robot", "token", ("alive/robot_sim",)),
     # The daemon's components publish their layers (and the loop's record of its inputs, and its lockstep marker),
@@ -89,14 +92,46 @@ GRANTS: tuple[Grant, ...] = (
     # The harness (recorder, CP1's test harness, the perturbation driver) places the robot, starts the mission and
     # perturbs it, records what it applied, and releases the robot's next lockstep tick.
     Grant("harness", "publish", ("perturb/applied", "lockstep/release")),
-    Grant("harness", "query", ("effect/reset", "mission/start", "model/snapshot", "perturb/*")),
-    # `arcus perturb`: perturbations and the snapshot they are placed from, and the record of what it did.
+    # Its perturbations go to perturb/<name> (or perturb/<name>/harness): the robot names the harness as their
+    # requester, and no other identity may ask there.
+    Grant("harness", "query", ("effect/reset", "mission/start", "model/snapshot", "perturb/*", "perturb/*/harness")),
+    # `arcus perturb`: perturbations on its own keys (perturb/<name>/perturber, so the robot's report names it), the
+    # snapshot they are placed from, and the record of what it did.
     Grant("perturber", "publish", ("perturb/applied",)),
-    Grant("perturber", "query", ("model/snapshot", "perturb/*")),
+    Grant("perturber", "query", ("model/snapshot", "perturb/*/perturber")),
 )
 
 #: Liveliness tokens no identity but the owner may hold, even under a broader grant (``daemon: alive/*``).
 RESERVED_TOKENS: Mapping[str, str] = {"alive/robot_sim": "robot"}
+
+
+#: Who asks on the plain ``perturb/<name>`` key (the only identity granted it).
+_PLAIN_REQUESTER = "harness"
+
+
+def perturb_key(name: str, identity: str) -> str:
+    """Return the run-relative key on which ``identity`` asks for the perturbation ``name``.
+
+    Each identity may ask only on its own (:data:`GRANTS`), so the robot learns from the key who asked, and on a
+    secured run the hub has proven it.
+    """
+    return f"perturb/{name}/{identity}"
+
+
+def requester_of(relative: str) -> str | None:
+    """Return who asked for a perturbation from the run-relative key of the query, None if the key names nobody.
+
+    ``perturb/<name>`` is the harness's; ``perturb/<name>/<identity>`` is ``identity``'s (one of
+    :data:`IDENTITIES`); anything else (a wildcard, another chunk, an unknown identity) is no one's.
+    """
+    parts = relative.split("/")
+    if len(parts) < 2 or parts[0] != "perturb" or "*" in parts[1]:
+        return None
+    if len(parts) == 2:
+        return _PLAIN_REQUESTER
+    if len(parts) == 3 and parts[2] in IDENTITIES:
+        return parts[2]
+    return None
 
 
 def grants_for(keys: Keys) -> list[Grant]:

@@ -215,6 +215,12 @@ class ZenohBus:
         self._seq: dict[str, int] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
 
+    @property
+    def secured(self) -> bool:
+        """Whether this session holds a run's credentials: what it receives from others passed the run's access control
+        (enforced by the hub; the hub's own session is the run's trust root)."""
+        return self._settings.credentials is not None
+
     async def __aenter__(self) -> ZenohBus:
         if self._closed or self._session is not None:
             raise BusError("a ZenohBus cannot be reopened")

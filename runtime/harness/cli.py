@@ -1,7 +1,9 @@
 """``arcus perturb``: inject obstacles and battery drops into a running mission over Zenoh; prints the reply.
 
-Each perturbation sent, applied or refused, is also published on ``perturb/applied`` (source ``perturber``), as the
-harness's driver does for a spec's, so the recording says what was done to the robot and by whom.
+It asks on its own keys (``perturb/<name>/perturber``), so the robot's report of the perturbation
+(``perturb/report``) names it as the requester; on a secured run the hub admits it there and nowhere else. Each
+perturbation sent, applied or refused, is also published on ``perturb/applied`` (source ``perturber``) with the
+severity it was asked as, as the harness's driver does for a spec's.
 """
 
 from __future__ import annotations
@@ -95,7 +97,7 @@ def _perturb(args: argparse.Namespace) -> int:
         decode,
     )
     from runtime.model.knowledge import knowledge_from_json
-    from runtime.security import CREDENTIALS_ENV, RunCredentials
+    from runtime.security import CREDENTIALS_ENV, RunCredentials, perturb_key
     from runtime.settings import load_settings
     from runtime.zenoh_bus import ZenohBus, ZenohSettings, member_settings
 
@@ -146,7 +148,7 @@ def _perturb(args: argparse.Namespace) -> int:
                     charge = battery_after(known.robot.charge_mwh, ratio or 0.0)
                 request, key = SetBattery(sim_time=0.0, charge_mwh=charge), "set_battery"
                 record.update(label="cli_battery", kind="battery", ratio=ratio or 0.0, charge_mwh=charge)
-            sample = await bus.query(keys.key("perturb", key), request, 5.0)
+            sample = await bus.query(keys.key(*perturb_key(key, COMPONENT).split("/", 1)), request, 5.0)
             reply = decode(EffectReply, sample.payload, sample.key)
             record.update(ok=reply.ok, cause=reply.cause, message=reply.message)
             if reply.obstacle_id:

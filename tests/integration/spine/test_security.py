@@ -44,6 +44,7 @@ async def _run(name: str) -> AsyncIterator[tuple[Keys, RunCredentials, str, Zeno
         ZenohBus(keys, member_settings(credentials, "robot", [endpoint])) as robot,
         robot.serve(keys.key("effect", "run_graph"), _answer),
         robot.serve(keys.key("perturb", "set_battery"), _answer),
+        robot.serve(keys.key("perturb", "set_battery") + "/*", _answer),
     ):
         yield keys, credentials, endpoint, hub, robot
 
@@ -118,7 +119,8 @@ class TestAccessControl:
             assert "0" * 64 not in str(refused.value)
 
     async def test_each_identity_may_only_use_the_keys_it_owns(self) -> None:
-        """The perturber's forged sim/ig is dropped and effect/* is closed to it; its own keys work; the daemon may
+        """The perturber's forged sim/ig is dropped and effect/* is closed to it; it perturbs on its own keys only
+        (perturb/<name>/perturber: the robot's report names it, and it cannot ask as the harness); the daemon may
         drive the robot."""
         async with (
             _run("sec-grants") as (keys, credentials, endpoint, hub, _robot),
@@ -132,8 +134,12 @@ class TestAccessControl:
             assert await _until(inbox, "perturber-applied") == ["perturber-applied"]
             with pytest.raises(BusError, match="no answer"):
                 await perturber.query(keys.key("effect", "run_graph"), _GRAPH, 1.0)
-            reply = await perturber.query(keys.key("perturb", "set_battery"), SetBattery(sim_time=0, charge_mwh=9))
+            own = keys.key("perturb", "set_battery/perturber")
+            reply = await perturber.query(own, SetBattery(sim_time=0, charge_mwh=9))
             assert decode(EffectReply, reply.payload).ok
+            for claimed in ("set_battery", "set_battery/harness"):  # the harness's keys: it cannot pass for it
+                with pytest.raises(BusError, match="no answer"):
+                    await perturber.query(keys.key("perturb", claimed), SetBattery(sim_time=0, charge_mwh=9), 1.0)
             reply = await daemon.query(keys.key("effect", "run_graph"), _GRAPH, 5.0)
             assert decode(EffectReply, reply.payload).message == "obeyed"
 
@@ -156,10 +162,10 @@ class TestAccessControl:
 
 
 _LAYERS = ("sim/ig", "probe/ig", "gauge/ops", "model/changes", "analysis/problems", "plan/plans", "tactic/ops")
-_LAYERS += ("mission/done", "log/x", "perturb/applied", "effect/run_graph", "alive/x")
+_LAYERS += ("mission/done", "log/x", "perturb/applied", "perturb/report", "effect/run_graph", "alive/x")
 _OWN = {"robot": "sim/clock", "daemon": "gauge/ops", "harness": "perturb/applied", "perturber": "perturb/applied"}
 _OWNED = {
-    "robot": ("sim/", "perturb/applied"),
+    "robot": ("sim/", "perturb/report"),
     "daemon": ("probe/", "gauge/", "model/", "analysis/", "plan/", "tactic/", "mission/", "log/"),
     "harness": ("perturb/applied",),
     "perturber": ("perturb/applied",),

@@ -1,0 +1,157 @@
+"""Liveness both ways, and every perturbation recorded: daemon, robot and `arcus run --attach` as real processes.
+
+The daemon is SIGKILLed (by pid) mid-mission: the robot cancels its graph, the attached run ends other-outcome with
+the reason and a finished recording. A perturbation from `arcus perturb` during an attached run is reported by the
+robot with its requester, and reaches the recording and the run's summary.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from recordings.mcap_recorder import read_recording
+from runtime.messages import Clock, Keys, decode
+from runtime.security import RunCredentials
+from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
+
+pytestmark = pytest.mark.integration
+
+ARCUS = [sys.executable, "-m", "runtime.cli"]
+#: How long an attached run may take to end once its daemon is killed (it noticed within a second when measured).
+_ENDS_WITHIN_S = 20
+
+
+@contextlib.contextmanager
+def _daemon_and_robot(
+    run: str, endpoint: str, secured: Path | None
+) -> Iterator[tuple[subprocess.Popen[str], list[str]]]:
+    """`arcus daemon` and `arcus sim` (at 10x real time) on ``endpoint``; yields the daemon and the credential flags."""
+    flags = ["--credentials", str(secured)] if secured is not None else []
+    daemon = subprocess.Popen(
+        [*ARCUS, "daemon", "--run", run, "--listen", endpoint, *flags], stdout=subprocess.PIPE, text=True
+    )
+    robot: subprocess.Popen[str] | None = None
+    try:
+        assert daemon.stdout is not None
+        assert "arcus daemon" in daemon.stdout.readline()
+        robot = subprocess.Popen(
+            [*ARCUS, "sim", "--run", run, "--connect", endpoint, "--rtf", "10", *flags],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        yield daemon, flags
+    finally:
+        for process in (robot, daemon):
+            if process is not None and process.poll() is None:
+                process.terminate()
+        for process in (robot, daemon):
+            if process is not None:
+                process.wait(15)
+        if daemon.stdout is not None:
+            daemon.stdout.close()
+
+
+def _attach(run: str, endpoint: str, out: Path, flags: list[str]) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [*ARCUS, "run", "--attach", run, "--connect", endpoint, "--out", str(out), "--json", *flags],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+async def _until_sim_time(network: ZenohSettings, keys: Keys, sim_time: float, timeout: float = 60) -> None:
+    """Return once the robot's clock has passed ``sim_time`` (its mission is under way)."""
+    async with ZenohBus(keys, network) as bus, bus.subscribe(keys.key("sim", "clock")) as clock:
+        async with asyncio.timeout(timeout):
+            async for sample in clock:
+                if decode(Clock, sample.payload, sample.key).sim_time >= sim_time:
+                    return
+
+
+def test_an_attached_run_ends_when_its_daemon_is_killed(tmp_path: Path) -> None:
+    """SIGKILL of the daemon 10 sim s into the mission: the attached run exits 0 within a bound, other-outcome with
+    the reason, the task reached before still reached; its recording reads back whole, and holds the robot cancelling
+    its graph because the daemon went (it does not drive on unsupervised)."""
+    endpoint = free_endpoint()
+    keys = Keys("lost")
+    with _daemon_and_robot("lost", endpoint, None) as (daemon, flags):
+        mission = _attach("lost", endpoint, tmp_path, flags)
+        try:
+            asyncio.run(_until_sim_time(ZenohSettings(connect=[endpoint]), keys, 15.0))
+            os.kill(daemon.pid, signal.SIGKILL)
+            stdout, stderr = mission.communicate(timeout=_ENDS_WITHIN_S)
+        finally:
+            if mission.poll() is None:
+                mission.kill()
+                mission.wait()
+    assert mission.returncode == 0, stderr
+    summary = json.loads(stdout)
+    assert summary["outcome"] == "other-outcome"
+    assert "daemon went away" in summary["reason"]
+    assert summary["tasks"][0] == {"target": "l2", "reached_at": pytest.approx(12.7, abs=1.0)}
+    assert summary["sim_seconds"] >= 15.0
+    recording = read_recording(tmp_path / "lost.mcap")
+    assert recording.complete
+    events = [json.loads(m.data) for m in recording.messages if m.topic == keys.key("sim", "ig")]
+    cancelled = [e for e in events if e["status"] == "cancelled"]
+    assert cancelled, [e["status"] for e in events][-5:]
+    assert cancelled[-1]["reason"] == "daemon-lost"
+
+
+def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_path: Path) -> None:
+    """On a secured daemon: `arcus perturb battery` mid-mission is reported by the robot on perturb/report with the
+    requester the hub checked (perturber), recorded, and listed in the attached run's summary; then the daemon is
+    killed and the run still ends other-outcome with a finished recording (the robot's hub went with it)."""
+    endpoint = free_endpoint()
+    keys = Keys("told")
+    credentials = tmp_path / "told.credentials"
+    with _daemon_and_robot("told", endpoint, credentials) as (daemon, flags):
+        mission = _attach("told", endpoint, tmp_path, flags)
+        try:
+            watcher = member_settings(RunCredentials.read(credentials), "perturber", [endpoint])
+            asyncio.run(_until_sim_time(watcher, keys, 15.0))
+            perturb = subprocess.run(
+                [*ARCUS, "perturb", "--run", "told", "--connect", endpoint, *flags, "battery", "--charge", "20000"],
+                capture_output=True,
+                text=True,
+                timeout=30,
+                check=False,
+            )
+            assert perturb.returncode == 0, perturb.stderr
+            asyncio.run(_until_sim_time(watcher, keys, 25.0))  # the report left the robot well before
+            os.kill(daemon.pid, signal.SIGKILL)
+            stdout, stderr = mission.communicate(timeout=_ENDS_WITHIN_S)
+        finally:
+            if mission.poll() is None:
+                mission.kill()
+                mission.wait()
+    assert mission.returncode == 0, stderr
+    summary = json.loads(stdout)
+    assert summary["outcome"] == "other-outcome"
+    (perturbation,) = summary["perturbations"]
+    assert perturbation["requester"] == "perturber"
+    assert perturbation["checked"] is True
+    assert perturbation["label"] == "perturber:set_battery"
+    assert perturbation["ok"] is True
+    assert perturbation["charge_mwh"] == 20000
+    assert summary["final_charge_mwh"] < 20000
+    recording = read_recording(tmp_path / "told.mcap")
+    assert recording.complete
+    reports = [json.loads(m.data) for m in recording.messages if m.topic == keys.key("perturb", "report")]
+    assert [(r["source"], r["requester"], r["checked"], r["effect"], r["ok"]) for r in reports] == [
+        ("robot_sim.perturb", "perturber", True, "set_battery", True)
+    ]
+    applied = [json.loads(m.data) for m in recording.messages if m.topic == keys.key("perturb", "applied")]
+    assert [(a["source"], a["label"]) for a in applied] == [("perturber", "cli_battery")]
