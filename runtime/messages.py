@@ -10,6 +10,7 @@ per-publisher sequence number, set by the bus) and ``source`` (the publishing co
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
@@ -907,12 +908,50 @@ def schema_class(name: str) -> type[Message] | None:
     return _BY_SCHEMA.get(name)
 
 
+class _NotFinite:
+    """A number in a payload that is no finite float (NaN, Infinity, or a literal beyond the float range)."""
+
+    __slots__ = ("text",)
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+def _finite(text: str) -> float | _NotFinite:
+    value = float(text)
+    return value if math.isfinite(value) else _NotFinite(text)
+
+
+def _first_not_finite(value: Any, path: tuple[str, ...] = ()) -> tuple[tuple[str, ...], str] | None:
+    """The path and text of the first number that is not finite in a parsed payload, None if there is none."""
+    if isinstance(value, _NotFinite):
+        return path, value.text
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for name, inner in items:
+        found = _first_not_finite(inner, (*path, str(name)))
+        if found is not None:
+            return found
+    return None
+
+
 def decode(cls: type[M], payload: bytes, key: str = "") -> M:
-    """Parse a payload as ``cls``.
+    """Parse a payload as ``cls``. Every number in it must be finite (no message of ours carries NaN or Infinity:
+    they serialise as null), wherever it is: a pose at x NaN would reach every component.
 
     Raises:
         InputError: naming the key and the first field that is wrong.
     """
+    try:
+        parsed = json.loads(payload, parse_float=_finite, parse_constant=_NotFinite)
+    except (ValueError, RecursionError):
+        pass  # not JSON at all: pydantic names what is wrong, below
+    else:
+        try:
+            found = _first_not_finite(parsed)
+        except RecursionError:
+            found = ((), "a payload nested this deep")
+        if found is not None:
+            raise InputError(key or cls.SCHEMA, ".".join(found[0]) or "payload", f"{found[1]} is not a finite number")
     try:
         return cls.model_validate_json(payload)
     except ValidationError as exc:

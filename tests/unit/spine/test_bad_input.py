@@ -143,3 +143,15 @@ class TestRecorder:
             recorder.write(Sample("k", b'{"sim_time": 3.0}', "", 0))
         times = [m.log_time_ns for m in read_recording(path).messages]
         assert times == [2_000_000_000, 2_000_000_000, 3_000_000_000]
+
+
+class TestFiniteEverywhere:
+    @pytest.mark.parametrize("number", ["NaN", "Infinity", "-Infinity", "1e400"])
+    def test_a_number_that_is_not_finite_is_refused_in_any_field(self, number: str) -> None:
+        """Not only sim_time: a pose at x NaN (or an overflowing 1e400) is refused, naming the field."""
+        from runtime.messages import IgEvent
+
+        fields = '"sim_time": 1, "graph_id": "g", "index": 0, "status": "started", "y": 0, "charge_mwh": 1'
+        payload = "{" + fields + f', "x": {number}' + "}"
+        with pytest.raises(InputError, match=f"x: {number} is not a finite number"):
+            decode(IgEvent, payload.encode(), "arcus/r/bot/sim/ig")
