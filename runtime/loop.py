@@ -83,6 +83,9 @@ TELEMETRY: dict[str, type[Message]] = {
     "sim/scene": Scene,
     "sim/tick": Tick,
 }
+#: How far ahead of the loop's time one robot message may be (a mission's default timeout, ``mission.timeout_s``):
+#: beyond it the message is refused, so one clock at 1e300 cannot end every later mission at once (issue 14).
+TELEMETRY_AHEAD_S = 3600.0
 _OPS = ("gauge/ops", "analysis/ops", "tactic/ops")
 log = structlog.get_logger(component=DAEMON)
 
@@ -126,6 +129,7 @@ class Loop:
         self._held: list[PlanMessage] = []  # plans waiting out the stated decision time
         self._problem_for = ""  # the plan the last problem was about, until a plan answers it
         self._driving = False  # a graph runs on the robot, so sim time passes
+        self.rejections = RejectionLog(log, "telemetry_rejected")  # robot messages too far ahead in sim time
 
     @property
     def components(self) -> list[str]:
@@ -141,7 +145,14 @@ class Loop:
     # --- inputs --------------------------------------------------------------------------------------
 
     def feed(self, key: str, message: Message) -> Flow[None]:
-        """One message of the robot's telemetry (``key`` relative, ``sim/...``), and all that follows from it."""
+        """One message of the robot's telemetry (``key`` relative, ``sim/...``), and all that follows from it.
+
+        A message more than :data:`TELEMETRY_AHEAD_S` ahead of the loop's time is refused (logged, rate-limited).
+        """
+        if message.sim_time > self.sim_time + TELEMETRY_AHEAD_S:
+            ahead = f"sim_time {message.sim_time:g} is more than {TELEMETRY_AHEAD_S:g} s ahead of {self.sim_time:g}"
+            self.rejections.rejected(key, message.source, ahead, now=self.sim_time)
+            return
         self.consumed += 1
         self.sim_time = max(self.sim_time, message.sim_time)
         self.executor.clock = self.sim_time
@@ -358,6 +369,7 @@ async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asynci
             await _consume(driver, inputs, rejections)
         finally:
             rejections.flush()
+            loop.rejections.flush()
             for runner in loop.stages:
                 runner.rejections.flush()
             for task in tasks:
