@@ -1,16 +1,24 @@
-"""Forgery (issue 14): the forged messages of the issue, sent during a mission on a secured run, none accepted.
+"""Robustness (issue 14): fuzzing, forgery, kills and a soak, each against real processes on 127.0.0.1.
 
-A secured ``arcus daemon --credentials FILE`` and ``arcus sim`` run as processes; this process runs CP1's sample
-mission on them as the ``harness`` identity (recording everything the hub lets through) while two forgers send,
-every sim-independent half second, each message the issue found obeyed: an open session without the credential
-(``outsider``) and a session holding the ``perturber`` credential (a leaked ``arcus perturb`` file). A forged
-sample counts as accepted if it is in the recording (forgers sign ``source`` = ``forger-<who>``); a forged query if
-it is answered. With ``--open`` the same run is unsecured, to show what the forgeries did before.
+    python benchmarks/robustness.py [--parts fuzz,forgery,kills,soak] [--full] [--missions N] [--open]
 
-    python benchmarks/robustness.py [--open]
+- **fuzz**: per inbound key of the daemon (its telemetry, ``mission/start``, ``model/snapshot``) and of the robot
+  (``effect/*``, ``perturb/*``), generated inputs (``runtime/fuzzing.py``: Hypothesis strategies from the pydantic
+  models, structure-aware mutations: wrong lengths, non-finite numbers, huge and negative times, bad graphs, garbage)
+  sent over Zenoh: the telemetry to an open ``arcus daemon`` during CP1's sample mission (missions run back to back
+  until the fuzz is done: every one must end at-goal), signed by the fuzzer (an open run's outsider); the queries to
+  that daemon and to a spare ``arcus sim``. Then the same telemetry, signed as the robot's, through a mission under
+  way in the loop itself (in process: past the edge, into the components). Prints per type sent / rejected /
+  accepted / crashes (an input a component raised on, an error reply, or no reply: a hang). ``--full``: 1,000 each.
+- **forgery**: the issue's forged messages, from a session without the run's credential and from one holding the
+  ``perturber`` file, during a mission on a secured daemon: 0 accepted (``--open``: the same unsecured, to compare).
+- **kills**: SIGKILLs of ``arcus run`` at random moments (the recording reads back, no process left), of the robot
+  process under ``arcus run`` (other-outcome, finished recording), and of a secured daemon under ``--attach``
+  (other-outcome, finished recording). ``--full``: 10 of each, 3 otherwise.
+- **soak**: missions back to back on one daemon (``--missions``, 50 with ``--full``, 5 otherwise): every one
+  at-goal, the daemon's resident memory at the end within 10 % of after the first.
 
-Target: 0 accepted, and the mission ends at-goal with every task reached. (Fuzzing, kills and the soak of the
-issue's numbers need the component isolation of the runtime's driver and are not here yet.)
+Exit 0 when every part run met its target.
 """
 
 from __future__ import annotations
@@ -19,18 +27,38 @@ import argparse
 import asyncio
 import contextlib
 import json
+import os
+import random
+import signal
 import subprocess
 import sys
 import tempfile
-from collections.abc import Callable
+import time
+from collections import Counter
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from recordings.mcap_recorder import read_recording
 from runtime.app import RunSummary, run_mission
 from runtime.domain import cp1
-from runtime.errors import BusError
+from runtime.domain.spec import parse_spec
+from runtime.errors import BusError, InputError, RecordingError
 from runtime.harness.levels import truth_of
-from runtime.messages import IgEvent, Keys, Message, ModelOp, OpOutcome, PlanMessage, RunGraph, SetBattery
+from runtime.messages import (
+    Clock,
+    EffectReply,
+    IgEvent,
+    Keys,
+    Message,
+    MissionStart,
+    ModelOp,
+    OpOutcome,
+    PlanMessage,
+    RunGraph,
+    SetBattery,
+    decode,
+)
 from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
@@ -38,6 +66,309 @@ from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_set
 ARCUS = [sys.executable, "-m", "runtime.cli"]
 RUN = "forgery"
 FORGER = "forger"
+
+
+# --- shared ----------------------------------------------------------------------------------------------
+
+
+def _daemon(run: str, endpoint: str, log: Path, credentials: Path | None = None) -> subprocess.Popen[str]:
+    """Start ``arcus daemon`` (its JSON log lines into ``log``); return once it says it listens."""
+    flags = ["--credentials", str(credentials)] if credentials is not None else []
+    with log.open("w") as err:
+        daemon = subprocess.Popen(
+            [*ARCUS, "daemon", "--run", run, "--listen", endpoint, *flags],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+        )
+    assert daemon.stdout is not None
+    if "arcus daemon" not in daemon.stdout.readline():
+        raise RuntimeError(f"the daemon did not start (see {log})")
+    return daemon
+
+
+def _robot(run: str, log: Path, *network: str) -> subprocess.Popen[str]:
+    """Start ``arcus sim`` with the network flags given (its log lines into ``log``)."""
+    with log.open("w") as err:
+        return subprocess.Popen(
+            [*ARCUS, "sim", "--run", run, *network], stdout=subprocess.DEVNULL, stderr=err, text=True
+        )
+
+
+def _stop(*processes: subprocess.Popen[Any] | None) -> None:
+    """SIGTERM the processes we started, then wait (SIGKILL after 15 s)."""
+    for process in processes:
+        if process is not None and process.poll() is None:
+            process.terminate()
+    for process in processes:
+        if process is None:
+            continue
+        try:
+            process.wait(15)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+        if process.stdout is not None:
+            process.stdout.close()
+
+
+def _rss_mb(pid: int) -> float:
+    """Resident memory of a process, MB (Linux /proc)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def _processes_naming(word: str) -> list[int]:
+    """Pids of live processes whose command line holds ``word`` (to check that none is left; never to kill)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z" and word.encode() in argv:
+            found.append(int(entry.name))
+    return found
+
+
+def _children(pid: int) -> list[tuple[int, str]]:
+    """(pid, command line) of the live children of ``pid``."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            if ppid == pid:
+                out.append((int(entry.name), (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()))
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+async def _until_sim_time(network: ZenohSettings, keys: Keys, sim_time: float, timeout: float = 120) -> float:
+    """Return the robot's clock once it has passed ``sim_time``."""
+    async with ZenohBus(keys, network) as bus, bus.subscribe(keys.key("sim", "clock")) as clock:
+        async with asyncio.timeout(timeout):
+            async for sample in clock:
+                now = decode(Clock, sample.payload, sample.key).sim_time
+                if now >= sim_time:
+                    return now
+    return 0.0
+
+
+def _log_lines(path: Path) -> Iterator[dict[str, Any]]:
+    for line in path.read_text(errors="replace").splitlines():
+        with contextlib.suppress(ValueError):
+            record = json.loads(line)
+            if isinstance(record, dict):
+                yield record
+
+
+def _rejected_per_key(path: Path, events: tuple[str, ...]) -> tuple[Counter[str], Counter[str]]:
+    """From a process's JSON log: rejections per key (the limiter's running count, last seen per stream) and
+    inputs a component raised on per key."""
+    last: dict[tuple[str, str], int] = {}
+    failed: Counter[str] = Counter()
+    for record in _log_lines(path):
+        event = record.get("event")
+        if event in events and isinstance(record.get("rejected"), int):
+            stream = (str(record.get("key")), str(record.get("source")))
+            last[stream] = max(last.get(stream, 0), record["rejected"])
+        elif event in ("input_failed", "effect_failed"):
+            failed[str(record.get("key", record.get("effect", "?")))] += 1
+    rejected: Counter[str] = Counter()
+    for (key, _), count in last.items():
+        rejected[key] += count
+    return rejected, failed
+
+
+def _row(name: str, counts: tuple[int, int, int, int], note: str = "") -> None:
+    sent, rejected, accepted, crashes = counts
+    print(f"{name:<28} {sent:>6} {rejected:>8} {accepted:>8} {crashes:>7}  {note}")
+
+
+def _header(title: str) -> None:
+    print(f"\n{title}\n{'type':<28} {'sent':>6} {'rejected':>8} {'accepted':>8} {'crashes':>7}")
+
+
+# --- fuzz ------------------------------------------------------------------------------------------------
+
+
+def _would_start(payload: bytes) -> bool:
+    """Whether a mission/start payload is a mission the daemon would start (it would end the one under way)."""
+    try:
+        request = decode(MissionStart, payload)
+        spec = parse_spec(request.spec, "fuzz")
+        spec.check_against(cp1.default_map(), "fuzz")
+    except (InputError, Exception):  # whatever refuses it, the daemon refuses too
+        return False
+    return True
+
+
+async def _ask(bus: ZenohBus, key: str, payload: bytes, schema: str) -> str:
+    """One fuzzed query: accepted (ok reply or a snapshot), rejected (a refusal), crash (error reply, no reply)."""
+    try:
+        sample = await bus.query_raw(key, payload, schema, 5.0)
+    except BusError as exc:
+        return "hang" if "within" in str(exc) else "crash"
+    try:
+        reply = json.loads(sample.payload)
+    except ValueError:
+        return "crash"
+    return "accepted" if reply.get("ok", "model" in reply) else "rejected"
+
+
+def fuzz(n: int, seed: int) -> bool:
+    """The fuzz part; True when crashes and hangs are 0 and every mission ended at-goal."""
+    from runtime.fuzzing import INBOUND, draw, payloads
+
+    print(f"\n== fuzz: {n} generated inputs per inbound type (seed {seed})")
+    started = time.monotonic()
+    drawn = {i.key: draw(payloads(i), n, seed) for i in INBOUND}
+    print(f"generated {sum(len(v) for v in drawn.values())} inputs in {time.monotonic() - started:.0f} s")
+    folder = Path(tempfile.mkdtemp(prefix="arcus-fuzz-"))
+    endpoint, spare = free_endpoint(), free_endpoint()
+    daemon = _daemon("fuzz", endpoint, folder / "daemon.log")
+    robot = _robot("fuzz", folder / "robot.log", "--connect", endpoint)
+    lone = _robot("fuzz-robot", folder / "lone-robot.log", "--listen", spare)
+    outcomes: list[str] = []
+    queries: dict[str, Counter[str]] = {}
+    telemetry = [i for i in INBOUND if i.kind == "telemetry"]
+    try:
+
+        async def missions(stop: asyncio.Event) -> None:
+            spec = cp1.default_spec()
+            i = 0
+            while not stop.is_set() or not outcomes:
+                i += 1
+                summary = await run_mission(
+                    spec,
+                    cp1.default_map(),
+                    truth_of(spec),
+                    ArcusSettings(),
+                    run_id="fuzz",
+                    out_dir=folder / f"mission-{i}",
+                    attach=ZenohSettings(connect=[endpoint]),
+                )
+                reached = sum(1 for t in summary.tasks if t["reached_at"] is not None)
+                outcomes.append(f"{summary.outcome} {reached}/{len(summary.tasks)}")
+
+        async def send() -> None:
+            keys, lone_keys = Keys("fuzz"), Keys("fuzz-robot")
+            async with (
+                ZenohBus(keys, ZenohSettings(connect=[endpoint])) as bus,
+                ZenohBus(lone_keys, ZenohSettings(connect=[spare])) as robot_bus,
+            ):
+                await _until_sim_time(ZenohSettings(connect=[endpoint]), keys, 5.0)
+                for inbound in telemetry:
+                    key = keys.key(*inbound.key.split("/"))
+                    for k, payload in enumerate(drawn[inbound.key]):
+                        bus.publish_raw(key, payload, inbound.cls.SCHEMA)
+                        if k % 20 == 19:
+                            await asyncio.sleep(0.005)  # a stream, not one burst
+                for inbound in (i for i in INBOUND if i.kind == "query"):
+                    target, target_keys = (bus, keys) if inbound.taker == "daemon" else (robot_bus, lone_keys)
+                    counts = queries.setdefault(inbound.key, Counter())
+                    for payload in drawn[inbound.key]:
+                        if inbound.key == "mission/start" and _would_start(payload):
+                            counts["skipped"] += 1  # a valid new mission replaces the one under way, by design
+                            continue
+                        key = target_keys.key(*inbound.key.split("/"))
+                        counts[await _ask(target, key, payload, inbound.cls.SCHEMA)] += 1
+                # no hang: the daemon and the lone robot still answer at once
+                snapshot = await _ask(bus, keys.key("model", "snapshot"), b'{"sim_time": 0}', "arcus.SnapshotRequest")
+                cancel = await _ask(robot_bus, lone_keys.key("effect", "cancel"), b'{"sim_time": 0}', "arcus.Cancel")
+                queries.setdefault("after: snapshot, cancel", Counter())[f"{snapshot}, {cancel}"] += 1
+
+        async def main() -> None:
+            stop = asyncio.Event()
+            mission_task = asyncio.create_task(missions(stop))
+            try:
+                await send()
+            finally:
+                stop.set()
+            await mission_task
+
+        asyncio.run(main())
+        alive = daemon.poll() is None and robot.poll() is None and lone.poll() is None
+    finally:
+        _stop(robot, lone, daemon)
+    rejected, failed = _rejected_per_key(folder / "daemon.log", ("input_rejected", "inputs_rejected"))
+    crashes = 0
+    _header(f"over Zenoh (daemon and robot alive after: {alive}; logs in {folder})")
+    for inbound in telemetry:
+        key = Keys("fuzz").key(*inbound.key.split("/"))
+        sent = len(drawn[inbound.key])
+        crashes += failed[inbound.key] + failed[key]
+        broke = failed[inbound.key] + failed[key]
+        _row(inbound.key, (sent, rejected[key], sent - rejected[key], broke), "to the daemon")
+    for key, counts in queries.items():
+        if key.startswith("after"):
+            continue
+        bad = counts["crash"] + counts["hang"]
+        crashes += bad
+        sent = sum(counts.values()) - counts["skipped"]
+        note = ("to the daemon" if key.startswith(("mission", "model")) else "to a lone robot") + (
+            f"; {counts['skipped']} valid missions not sent" if counts["skipped"] else ""
+        )
+        note += f"; {counts['hang']} unanswered" if counts["hang"] else ""
+        _row(key, (sent, counts["rejected"], counts["accepted"], bad), note)
+    after = next(iter(queries.get("after: snapshot, cancel", Counter())), "")
+    print(f"after the fuzz: snapshot {after.split(', ')[0]}, lone robot's cancel {after.split(', ')[-1]}")
+    print(f"missions during the fuzz: {', '.join(outcomes)}")
+    loop_crashes = _fuzz_loop(drawn, telemetry, n, seed)
+    ok_missions = bool(outcomes) and all(
+        o.startswith("at-goal") and o.split()[1].split("/")[0] == o.split("/")[-1] for o in outcomes
+    )
+    hung = after != "accepted, accepted"
+    print(f"crashes {crashes + loop_crashes}, hangs {int(hung)}, every mission at-goal: {ok_missions}")
+    return alive and crashes + loop_crashes == 0 and not hung and ok_missions
+
+
+def _fuzz_loop(drawn: dict[str, list[bytes]], telemetry: list[Any], n: int, seed: int) -> int:
+    """The telemetry again, signed as the robot's, into a mission under way in the loop (in process)."""
+    from runtime.flow import Offload, Query, run_flow
+    from runtime.fuzzing import draw, payloads
+    from runtime.loop import build_loop
+
+    def answer(request: Any) -> Any:
+        if isinstance(request, Query):
+            return EffectReply(sim_time=request.request.sim_time, ok=True)
+        return request.work() if isinstance(request, Offload) else None
+
+    _header("past the edge, signed as the robot's, into a mission under way (in process)")
+    crashes = 0
+    for inbound in telemetry:
+        loop = build_loop(cp1.default_map(), ArcusSettings())
+        run_flow(loop.start(MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())), answer)
+        counts: Counter[str] = Counter()
+        for payload in draw(payloads(inbound, source="robot_sim"), n, seed + 1):
+            try:
+                message = decode(inbound.cls, payload, inbound.key)
+            except InputError:
+                counts["rejected"] += 1
+                continue
+            before = loop.consumed
+            try:
+                run_flow(loop.feed(inbound.key, message), answer)
+            except Exception as exc:  # what the benchmark counts
+                counts["crash"] += 1
+                print(f"  crash on {inbound.key}: {type(exc).__name__}: {exc}")
+                continue
+            counts["accepted" if loop.consumed > before else "rejected"] += 1
+        crashes += counts["crash"]
+        tally = (sum(counts.values()), counts["rejected"], counts["accepted"], counts["crash"])
+        _row(inbound.key, tally, "to the loop")
+    return crashes
+
+
+# --- forgery ---------------------------------------------------------------------------------------------
 
 
 def _plan(graph: str) -> PlanMessage:
@@ -82,8 +413,6 @@ async def _forge(bus: ZenohBus, who: str, answered: dict[tuple[str, str], str], 
         for _what, where, message in _forged_samples():
             await bus.publish(keys.key(*where.split("/")), message, f"{FORGER}-{who}")
         for what, where, message in _forged_queries():
-            if who == "perturber" and where.startswith("perturb/"):
-                continue  # the perturber's own right: it is what the credential is for
             try:
                 await bus.query(keys.key(*where.split("/")), message, 0.5)
                 answered[(who, what)] = "ACCEPTED (answered)"
@@ -115,21 +444,27 @@ async def _mission(
                     raise failed
 
 
-def main(open_run: bool) -> int:
-    folder = Path(tempfile.mkdtemp(prefix="arcus-robustness-"))
+def forgery(open_run: bool) -> bool:
+    print("\n== forgery: the issue's forged messages from outside the run (and from a leaked perturber file)")
+    folder = Path(tempfile.mkdtemp(prefix="arcus-forgery-"))
     endpoint = free_endpoint()
     keys = Keys(RUN)
     credentials_file = folder / "run.credentials"
     secure = [] if open_run else ["--credentials", str(credentials_file)]
     daemon = subprocess.Popen(
-        [*ARCUS, "daemon", "--run", RUN, "--listen", endpoint, *secure], stdout=subprocess.PIPE, text=True
+        [*ARCUS, "daemon", "--run", RUN, "--listen", endpoint, *secure],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
     )
     robot: subprocess.Popen[bytes] | None = None
     answered: dict[tuple[str, str], str] = {}
     try:
         assert daemon.stdout is not None
         print(daemon.stdout.readline().strip())
-        robot = subprocess.Popen([*ARCUS, "sim", "--run", RUN, "--connect", endpoint, *secure])
+        robot = subprocess.Popen(
+            [*ARCUS, "sim", "--run", RUN, "--connect", endpoint, *secure], stderr=subprocess.DEVNULL
+        )
         forgers: list[tuple[str, ZenohSettings]] = [("outsider", ZenohSettings(connect=[endpoint]))]
         harness = ZenohSettings(connect=[endpoint])
         if not open_run:
@@ -166,10 +501,222 @@ def main(open_run: bool) -> int:
     reached = sum(1 for t in summary.tasks if t["reached_at"] is not None)
     print(f"\nmission    {summary.outcome}, {reached}/{len(summary.tasks)} tasks, {summary.sim_seconds:.0f} sim s")
     print(f"accepted   {accepted} forgeries ({'open run' if open_run else 'secured run'})")
-    return 0 if accepted == 0 and summary.outcome == "at-goal" and reached == len(summary.tasks) else 1
+    return accepted == 0 and summary.outcome == "at-goal" and reached == len(summary.tasks)
+
+
+# --- kills -----------------------------------------------------------------------------------------------
+
+
+def _recording_state(path: Path) -> str:
+    if not path.exists():
+        return "no file yet"
+    try:
+        recording = read_recording(path)
+    except RecordingError as exc:
+        return f"UNREADABLE ({exc})"
+    return f"{'finished' if recording.complete else 'cut, readable'} ({len(recording.messages)} messages)"
+
+
+def _left(word: str, within_s: float = 10.0) -> list[int]:
+    deadline = time.monotonic() + within_s
+    while True:
+        left = _processes_naming(word)
+        if not left or time.monotonic() > deadline:
+            return left
+        time.sleep(0.2)
+
+
+def kills(count: int, seed: int) -> bool:
+    """The kills part; True when every recording reads back, no process is left, and every run killed under it
+    ended other-outcome with a finished recording."""
+    rng = random.Random(seed)
+    folder = Path(tempfile.mkdtemp(prefix="arcus-kills-"))
+    ok = True
+    print(f"\n== kills: {count} of each (seed {seed}; recordings in {folder})")
+    print("\nSIGKILL of arcus run at a random moment")
+    for i in range(count):
+        run_id = f"kill-run-{i}"
+        run = subprocess.Popen(
+            [*ARCUS, "run", "--out", str(folder), "--run-id", run_id],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        moment = rng.uniform(2.0, 30.0)
+        time.sleep(moment)  # a wall-clock moment: what a user's kill is
+        os.kill(run.pid, signal.SIGKILL)
+        run.wait()
+        left = _left(run_id)
+        state = _recording_state(folder / f"{run_id}.mcap")
+        good = not left and not state.startswith("UNREADABLE")
+        ok &= good
+        print(f"  {i + 1:>2}. killed after {moment:4.1f} s: recording {state}; processes left: {left or 'none'}")
+        for pid in left:  # ours (the run's robot): do not leave it behind
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+    print("\nSIGKILL of the robot process under arcus run")
+    for i in range(count):
+        run_id = f"kill-robot-{i}"
+        run = subprocess.Popen(
+            [*ARCUS, "run", "--out", str(folder), "--run-id", run_id, "--json"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        deadline = time.monotonic() + 60
+        robot = None
+        while robot is None and time.monotonic() < deadline and run.poll() is None:
+            robot = next((pid for pid, argv in _children(run.pid) if "robot_sim" in argv), None)
+            time.sleep(0.1)
+        moment = rng.uniform(2.0, 8.0)
+        time.sleep(moment)
+        if robot is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(robot, signal.SIGKILL)
+        try:
+            stdout, _ = run.communicate(timeout=60)
+            summary = json.loads(stdout) if stdout.strip() else {}
+        except (subprocess.TimeoutExpired, ValueError):
+            run.kill()
+            run.wait()
+            summary = {}
+        state = _recording_state(folder / f"{run_id}.mcap")
+        outcome = summary.get("outcome", f"no summary (exit {run.returncode})")
+        good = outcome == "other-outcome" and state.startswith("finished")
+        ok &= good
+        print(f"  {i + 1:>2}. robot killed {moment:4.1f} s in: {outcome} ({summary.get('reason', '')}); {state}")
+    print("\nSIGKILL of a secured daemon under arcus run --attach")
+    for i in range(count):
+        run_id = f"kill-daemon-{i}"
+        endpoint = free_endpoint()
+        credentials = folder / f"{run_id}.credentials"
+        daemon = _daemon(run_id, endpoint, folder / f"{run_id}.daemon.log", credentials)
+        robot_process = _robot(
+            run_id, folder / f"{run_id}.robot.log", "--connect", endpoint, "--credentials", str(credentials)
+        )
+        run = subprocess.Popen(
+            [
+                *ARCUS,
+                "run",
+                "--attach",
+                run_id,
+                "--connect",
+                endpoint,
+                "--credentials",
+                str(credentials),
+                "--out",
+                str(folder),
+                "--json",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        moment = rng.uniform(2.0, 200.0)
+        try:
+            watcher = member_settings(RunCredentials.read(credentials), "perturber", [endpoint])
+            seen = asyncio.run(_until_sim_time(watcher, Keys(run_id), moment))
+            os.kill(daemon.pid, signal.SIGKILL)
+            killed = time.monotonic()
+            stdout, _ = run.communicate(timeout=60)
+            took = time.monotonic() - killed
+            summary = json.loads(stdout) if stdout.strip() else {}
+        except (subprocess.TimeoutExpired, ValueError, TimeoutError) as exc:
+            run.kill()
+            run.wait()
+            summary, seen, took = {"outcome": f"FAILED: {type(exc).__name__}"}, 0.0, 0.0
+        finally:
+            _stop(run, robot_process, daemon)
+        state = _recording_state(folder / f"{run_id}.mcap")
+        good = summary.get("outcome") == "other-outcome" and state.startswith("finished")
+        ok &= good
+        print(f"  {i + 1:>2}. daemon killed at sim {seen:5.1f} s: {summary.get('outcome')} {took:.1f} s later; {state}")
+    return ok
+
+
+# --- soak ------------------------------------------------------------------------------------------------
+
+
+def soak(missions: int) -> bool:
+    """The soak part; True when every mission ended at-goal and the daemon's memory held within 10 %."""
+    print(f"\n== soak: {missions} missions back to back on one daemon")
+    folder = Path(tempfile.mkdtemp(prefix="arcus-soak-"))
+    endpoint = free_endpoint()
+    daemon = _daemon("soak", endpoint, folder / "daemon.log")
+    robot = _robot("soak", folder / "robot.log", "--connect", endpoint)
+    spec = cp1.default_spec()
+    outcomes: Counter[str] = Counter()
+    rss: list[float] = []
+    started = time.monotonic()
+    try:
+        for i in range(missions):
+            summary = asyncio.run(
+                run_mission(
+                    spec,
+                    cp1.default_map(),
+                    truth_of(spec),
+                    ArcusSettings(),
+                    run_id="soak",
+                    out_dir=folder / f"mission-{i}",
+                    attach=ZenohSettings(connect=[endpoint]),
+                )
+            )
+            reached = sum(1 for t in summary.tasks if t["reached_at"] is not None)
+            outcomes[f"{summary.outcome} {reached}/{len(summary.tasks)}"] += 1
+            rss.append(_rss_mb(daemon.pid))
+            with contextlib.suppress(OSError):
+                for old in (folder / f"mission-{i}").iterdir():  # keep the disk small: only the count matters
+                    old.unlink()
+            if i == 0 or (i + 1) % 10 == 0 or i == missions - 1:
+                print(
+                    f"  mission {i + 1:>3}: {summary.outcome}, daemon RSS {rss[-1]:.1f} MB, robot "
+                    f"{_rss_mb(robot.pid):.1f} MB, {time.monotonic() - started:.0f} s so far"
+                )
+    finally:
+        _stop(robot, daemon)
+    growth = (rss[-1] - rss[0]) / rss[0] if rss and rss[0] else 0.0
+    all_at_goal = outcomes.get(f"at-goal {len(spec.targets)}/{len(spec.targets)}", 0) == missions
+    print(
+        f"outcomes {dict(outcomes)}; daemon RSS after the first {rss[0]:.1f} MB, at the end {rss[-1]:.1f} MB "
+        f"({growth:+.1%}); {time.monotonic() - started:.0f} s"
+    )
+    return all_at_goal and abs(growth) <= 0.10
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parts", default="fuzz,forgery,kills,soak", help="comma-separated: fuzz,forgery,kills,soak")
+    parser.add_argument(
+        "--full", action="store_true", help="the issue's sizes: 1,000 inputs per type, 10 kills, 50 missions"
+    )
+    parser.add_argument("--fuzz", type=int, help="inputs per type (default 1,000 with --full, 60 otherwise)")
+    parser.add_argument("--kills", type=int, help="kills of each kind (default 10 with --full, 3 otherwise)")
+    parser.add_argument("--missions", type=int, help="soak missions (default 50 with --full, 5 otherwise)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the fuzz and of the kill moments")
+    parser.add_argument("--open", action="store_true", help="forgery: run unsecured, to show what it did before")
+    args = parser.parse_args()
+    from runtime.logs import configure_logging
+
+    configure_logging(quiet=True)  # this process's own warnings (refused inputs in the loop part) stay off the table
+    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
+    unknown = sorted(set(parts) - {"fuzz", "forgery", "kills", "soak"})
+    if unknown:
+        parser.error(f"--parts: unknown {', '.join(unknown)}")
+    results: dict[str, bool] = {}
+    for part in parts:
+        started = time.monotonic()
+        if part == "fuzz":
+            results[part] = fuzz(args.fuzz or (1000 if args.full else 60), args.seed)
+        elif part == "forgery":
+            results[part] = forgery(args.open)
+        elif part == "kills":
+            results[part] = kills(args.kills or (10 if args.full else 3), args.seed)
+        else:
+            results[part] = soak(args.missions or (50 if args.full else 5))
+        print(f"[{part}: {'met' if results[part] else 'NOT MET'}, {time.monotonic() - started:.0f} s]")
+    print("\n" + ", ".join(f"{p} {'met' if ok else 'NOT MET'}" for p, ok in results.items()))
+    return 0 if all(results.values()) else 1
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--open", action="store_true", help="run unsecured, to show what the forgeries did before")
-    sys.exit(main(parser.parse_args().open))
+    sys.exit(main())

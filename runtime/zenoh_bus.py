@@ -349,9 +349,16 @@ class ZenohBus:
         Raises:
             BusError: when nobody answers in time, or the answer is an error.
         """
+        return await self.query_raw(key, message.to_bytes(), type(message).SCHEMA, timeout)
+
+    async def query_raw(self, key: str, payload: bytes, schema: str, timeout: float = 5.0) -> Sample:
+        """Send ``payload`` as it is to the queryable on ``key`` (a fuzzer's bytes); return the first reply.
+
+        Raises:
+            BusError: when nobody answers in time, or the answer is an error.
+        """
         session = self._live()
-        payload = message.to_bytes()
-        encoding = zenoh.Encoding.APPLICATION_JSON.with_schema(type(message).SCHEMA)
+        encoding = zenoh.Encoding.APPLICATION_JSON.with_schema(schema)
 
         def ask() -> list[Any]:
             return list(session.get(key, payload=payload, encoding=encoding, timeout=timeout))
