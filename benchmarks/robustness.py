@@ -272,9 +272,12 @@ def fuzz(n: int, seed: int) -> bool:
                         bus.publish_raw(key, payload, inbound.cls.SCHEMA)
                         if k % 20 == 19:
                             await asyncio.sleep(0.005)  # a stream, not one burst
+                reset = next(i for i in INBOUND if i.key == "effect/reset")
                 for inbound in (i for i in INBOUND if i.kind == "query"):
                     target, target_keys = (bus, keys) if inbound.taker == "daemon" else (robot_bus, lone_keys)
                     counts = queries.setdefault(inbound.key, Counter())
+                    if inbound.taker == "robot":  # a placed robot, so graphs and perturbations get past not-ready
+                        await robot_bus.query(lone_keys.key("effect", "reset"), reset.seed, 5.0)
                     for payload in drawn[inbound.key]:
                         if inbound.key == "mission/start" and _would_start(payload):
                             counts["skipped"] += 1  # a valid new mission replaces the one under way, by design
@@ -563,12 +566,15 @@ def kills(count: int, seed: int) -> bool:
             stderr=subprocess.DEVNULL,
             text=True,
         )
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120
         robot = None
-        while robot is None and time.monotonic() < deadline and run.poll() is None:
+        robot_log = folder / f"{run_id}.robot.log"
+        while time.monotonic() < deadline and run.poll() is None:  # the robot up and serving: the mission starts
             robot = next((pid for pid, argv in _children(run.pid) if "robot_sim" in argv), None)
+            if robot is not None and robot_log.exists() and b"robot_ready" in robot_log.read_bytes():
+                break
             time.sleep(0.1)
-        moment = rng.uniform(2.0, 8.0)
+        moment = rng.uniform(1.0, 8.0)
         time.sleep(moment)
         if robot is not None:
             with contextlib.suppress(ProcessLookupError):
@@ -667,7 +673,7 @@ def soak(missions: int) -> bool:
             with contextlib.suppress(OSError):
                 for old in (folder / f"mission-{i}").iterdir():  # keep the disk small: only the count matters
                     old.unlink()
-            if i == 0 or (i + 1) % 10 == 0 or i == missions - 1:
+            if i <= 1 or (i + 1) % 10 == 0 or i == missions - 1:
                 print(
                     f"  mission {i + 1:>3}: {summary.outcome}, daemon RSS {rss[-1]:.1f} MB, robot "
                     f"{_rss_mb(robot.pid):.1f} MB, {time.monotonic() - started:.0f} s so far"
@@ -680,6 +686,8 @@ def soak(missions: int) -> bool:
         f"outcomes {dict(outcomes)}; daemon RSS after the first {rss[0]:.1f} MB, at the end {rss[-1]:.1f} MB "
         f"({growth:+.1%}); {time.monotonic() - started:.0f} s"
     )
+    if len(rss) > 2:  # the second mission still warms up (docs/security.md): how flat it is from there
+        print(f"daemon RSS after the second {rss[1]:.1f} MB, at the end {(rss[-1] - rss[1]) / rss[1]:+.1%} from there")
     return all_at_goal and abs(growth) <= 0.10
 
 

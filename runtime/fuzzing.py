@@ -88,7 +88,7 @@ def _seeds() -> list[Inbound]:
         x=wp.x,
         y=wp.y,
         config=DEFAULT_CONFIG,
-        power_model={"options": [], "intercept": 5.0, "terms": []},
+        power_model={"options": ["kinect"], "intercept": 5.0, "terms": [{"options": ["kinect"], "coef": 1.5}]},
     )
     telemetry: list[tuple[str, Message]] = [
         ("sim/clock", Clock(sim_time=12.0, running=True)),
