@@ -18,11 +18,11 @@ import sys
 import tempfile
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import structlog
 
@@ -44,6 +44,7 @@ from runtime.messages import (
     LearningState,
     MissionDone,
     MissionStart,
+    Perturbed,
     Reset,
     decode,
 )
@@ -51,7 +52,7 @@ from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings, member_settings
 
-__all__ = ["RunSummary", "new_run_id", "run_mission"]
+__all__ = ["Harness", "HarnessFactory", "RunSummary", "new_run_id", "run_mission"]
 
 log = structlog.get_logger(component="app")
 
@@ -60,6 +61,24 @@ _STOP_TIMEOUT_S = 5.0
 _QUIET_S = 0.3
 #: What orders a message on the wire; a run's summary leaves it out (issue 13).
 _WIRE_FIELDS = {"schema_version", "seq", "source"}
+
+
+class Harness(Protocol):
+    """What plays CP1's test harness on the run's bus: the robot's lockstep gate and the source of perturbations.
+
+    :class:`PerturbationDriver` (a spec's schedule) is one; ``arcus serve-cp1`` passes its own (an external
+    harness's REST requests), and ``arcus rerun`` one that re-applies what a recording holds.
+    """
+
+    release_sent: asyncio.Event  # set at each lockstep release
+    applied: list[Perturbed]  # every perturbation applied or refused, as published on perturb/applied
+
+    async def run(self, ready: asyncio.Event | None = None) -> None:
+        """Follow the run until cancelled; set ``ready`` once subscribed."""
+
+
+#: Builds the harness on the run's harness session; the flag says whether it gates the robot (lockstep).
+HarnessFactory = Callable[[ZenohBus, bool], Harness]
 
 
 def new_run_id() -> str:
@@ -255,13 +274,15 @@ async def _drive(
     reset: Reset,
     robot_process: asyncio.subprocess.Process | None,
     *,
-    driver: PerturbationDriver,
+    driver: Harness,
     lockstep: bool,
+    before_start: Callable[[], Awaitable[None]] | None = None,
 ) -> tuple[MissionDone | None, str, float]:
     """Play CP1's test harness: wait for the robot, place it, start the mission, wait for its end.
 
     In lockstep the mission starts only once the daemon has consumed what the reset published (the robot's marker
-    came back released), so the loop sees the placed robot before the mission, on every run alike.
+    came back released), so the loop sees the placed robot before the mission, on every run alike. Then
+    ``before_start``, if given, is awaited (``arcus serve-cp1`` waits there for the harness's ``/start``).
 
     Returns the mission/done message (None if the robot went away), why it is missing, and the wall seconds.
     """
@@ -273,6 +294,8 @@ async def _drive(
         raise SimulatorError(f"the robot refused the reset: {reply.cause}: {reply.message}")
     if lockstep:
         await asyncio.wait_for(driver.release_sent.wait(), _ROBOT_START_TIMEOUT_S)
+    if before_start is not None:
+        await before_start()
     async with (
         harness.subscribe(keys.key("mission", "done")) as done_inbox,
         harness.watch_alive(keys.alive(ROBOT)) as robot_alive,
@@ -299,12 +322,17 @@ async def run_mission(
     seed: int = 0,
     attach: ZenohSettings | None = None,
     observers: Sequence[RecordObserver] = (),
+    harness_factory: HarnessFactory | None = None,
+    before_start: Callable[[], Awaitable[None]] | None = None,
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
     By default this starts everything: a recorder session listening on a free loopback port, the daemon's
     components on a second session, and the robot process connected to them. With ``attach``, it starts only the
     recorder and the harness, joining a daemon and a robot already running under ``run_id``.
+
+    ``harness_factory`` replaces the spec's perturbation schedule (:class:`PerturbationDriver`) with another source of
+    perturbations; ``before_start`` is awaited once the robot is placed, before the mission starts.
     """
     run_id = run_id or new_run_id()
     if attach is not None:  # the daemon and robot were started by hand: they step freely
@@ -326,8 +354,11 @@ async def run_mission(
             recording_ready = asyncio.Event()
             record_task = asyncio.create_task(record_run(harness, recorder, recording_ready))
             await recording_ready.wait()
-            driver = PerturbationDriver(
-                harness, env, schedule, lockstep=attach is None and settings.timing.mode == "lockstep"
+            gates = attach is None and settings.timing.mode == "lockstep"
+            driver: Harness = (
+                PerturbationDriver(harness, env, schedule, lockstep=gates)
+                if harness_factory is None
+                else harness_factory(harness, gates)
             )
             driver_ready = asyncio.Event()
             driver_task = asyncio.create_task(driver.run(driver_ready))
@@ -351,7 +382,13 @@ async def run_mission(
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
                 lockstep = attach is None and settings.timing.mode == "lockstep"
                 done, missing, wall = await _drive(
-                    harness, start, _reset_for(spec, env, truth), process, driver=driver, lockstep=lockstep
+                    harness,
+                    start,
+                    _reset_for(spec, env, truth),
+                    process,
+                    driver=driver,
+                    lockstep=lockstep,
+                    before_start=before_start,
                 )
             finally:
                 if process is not None:
