@@ -41,6 +41,7 @@ Run `arcus COMMAND --help` for a command's arguments."""
 #: so ``arcus --help`` stays fast.
 COMMAND_MODULES = (
     "runtime.commands",
+    "runtime.cp1ta.cli",
     "runtime.harness.cli",
     "runtime.harness.commands",
     "runtime.learning.cli",

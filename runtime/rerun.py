@@ -2,7 +2,9 @@
 
 The spec, seed and settings come from the recording's metadata, the true power and speed models from its
 attachments, the learned front (and level d's measurements) from the mission start the loop recorded on
-``loop/inputs``; the perturbations follow from the spec. The run is repeated in lockstep under a new run id, and
+``loop/inputs``; the perturbations follow from the spec, or, for a run an external harness perturbed over REST
+(``arcus serve-cp1``), are the recorded ones, each re-applied at the lockstep tick and round it landed at. The run is
+repeated in lockstep, as fast as it can go (a recorded ``--rtf`` paced the wall clock only), under a new run id, and
 its decisions (the loop's and the harness's) are diffed against the recorded ones as ``arcus regress`` does; the
 robot's telemetry is compared within the stated tolerance.
 """
@@ -19,6 +21,7 @@ from recordings.mcap_recorder import Recording, read_recording
 from recordings.regress import Difference, before_cut, consumed_upto, decisions, diff, emitted, messages_of
 from robot_sim import COMPONENT as ROBOT
 from runtime.app import RunSummary, run_mission
+from runtime.cp1ta.gate import RecordedGate, recorded_requests
 from runtime.domain.envmap import EnvMap
 from runtime.domain.power import PolynomialModel
 from runtime.domain.spec import parse_spec
@@ -89,12 +92,33 @@ async def rerun(
     """Run the recorded run again in lockstep and diff the new recording against ``recording``."""
     meta = recording.metadata.get("arcus", {})
     spec, truth, seed, front, learning = _inputs_of(recording, meta.get("run_id", "recording"))
-    lockstep = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
-    run_id = f"{meta.get('run_id', 'run')}-rerun-{uuid.uuid4().hex[:4]}"
-    summary = await run_mission(
-        spec, env, truth, lockstep, front=front, learning=learning, run_id=run_id, out_dir=out_dir, seed=seed
+    lockstep = settings.model_copy(
+        update={
+            "timing": settings.timing.model_copy(update={"mode": "lockstep"}),
+            "sim": settings.sim.model_copy(update={"real_time_factor": 0.0}),
+        }
     )
+    run_id = f"{meta.get('run_id', 'run')}-rerun-{uuid.uuid4().hex[:4]}"
     old = messages_of(recording)
+    requests = recorded_requests(old)
+    factory = None
+    if requests:  # an external harness perturbed it (arcus serve-cp1): the same requests at the same ticks
+
+        def factory(bus: Any, lockstep: bool) -> RecordedGate:
+            return RecordedGate(bus, lockstep, requests)
+
+    summary = await run_mission(
+        spec,
+        env,
+        truth,
+        lockstep,
+        front=front,
+        learning=learning,
+        run_id=run_id,
+        out_dir=out_dir,
+        seed=seed,
+        harness_factory=factory,
+    )
     new = messages_of(read_recording(summary.recording))
     # A recording cut short is compared up to where it stops, as regress does.
     compared, difference = diff(

@@ -1,0 +1,172 @@
+"""``arcus serve-cp1``: one CP1 test, driven by an external harness over REST, run and recorded like ``arcus run``.
+
+The order, as CP1's harness expects it: serve the test-adapter API on ``--port``; post ``/ready`` to the harness
+(retried with backoff) and take the test configuration from the reply; at levels c and d learn the power model under
+its budget (``learning-started`` / ``learning-done``); start the robot process, the runtime and the recorder
+(``runtime.app.run_mission``, with this adapter as the harness); once the robot is placed post ``live`` and wait for
+``/start``; run the mission, reporting statuses as they arise; post ``/done`` (or ``/error``) and exit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import socket
+from dataclasses import dataclass
+
+import structlog
+
+from runtime.cp1ta.adapter import TestAdapter
+from runtime.cp1ta.client import HarnessClient
+from runtime.cp1ta.contract import ErrorParams, ReadyReply, StatusCode, StatusParams
+from runtime.cp1ta.statuses import where
+from runtime.domain.envmap import EnvMap
+from runtime.domain.spec import MissionSpec, parse_spec
+from runtime.errors import ArcusError, InputError
+from runtime.settings import ArcusSettings
+
+__all__ = ["ServeOptions", "ServeResult", "bind", "serve_cp1", "spec_of"]
+
+log = structlog.get_logger(component="cp1ta")
+
+_SERVER_STOP_S = 5.0
+
+
+@dataclass(frozen=True)
+class ServeOptions:
+    """What ``arcus serve-cp1`` was told."""
+
+    th_url: str
+    port: int = 5000
+    host: str = "127.0.0.1"
+    level: str | None = None  # overrides the harness's
+    ready_timeout_s: float = 120.0
+    seed: int = 0
+    out_dir: str | None = None
+
+
+@dataclass
+class ServeResult:
+    """How the test ended: the exit code, and what to print."""
+
+    code: int
+    line: str
+    recording: str = ""
+
+
+def bind(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on ``host:port`` (port 0: a free one).
+
+    Raises:
+        InputError: the address cannot be bound (taken, not local, not an address).
+    """
+    try:
+        sock = socket.create_server((host, port), reuse_port=False)
+    except OSError as exc:
+        raise InputError("arguments", "--port", f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    sock.setblocking(False)
+    return sock
+
+
+def spec_of(reply: ReadyReply, env: EnvMap, level: str | None, source: str) -> MissionSpec:
+    """The mission spec of the harness's ``/ready`` reply (``level`` overriding its level), checked on the map.
+
+    Raises:
+        InputError: naming the field of the reply that is wrong.
+    """
+    body = {
+        "level": level or reply.level,
+        "start-loc": reply.start_loc,
+        "target-locs": list(reply.target_locs),
+        "power-model": reply.power_model,
+        "discharge-budget": reply.discharge_budget,
+    }
+    spec = parse_spec(body, source)
+    spec.check_against(env, source)
+    return spec
+
+
+async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap) -> ServeResult:
+    """Serve one test to the harness at ``options.th_url``; return how it ended.
+
+    Raises:
+        InputError: the port cannot be bound, or the harness's configuration is not one (after posting ``/error``).
+        HarnessUnreachable: the harness never answered ``/ready``.
+    """
+    import uvicorn
+
+    from runtime.app import run_mission
+    from runtime.cp1ta.server import build_app
+    from runtime.harness.levels import level_inputs
+
+    sock = bind(options.host, options.port)
+    address = sock.getsockname()
+    capacity = settings.sim.capacity_mwh
+    async with HarnessClient(options.th_url) as th:
+        adapter = TestAdapter(env, capacity, th.status)
+        app = build_app(adapter)
+        config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off")
+        server = uvicorn.Server(config)
+        server_task = asyncio.create_task(server.serve(sockets=[sock]))
+        print(f"arcus serve-cp1: test adapter on http://{address[0]}:{address[1]}, harness {th.base_url}", flush=True)
+        try:
+            reply = await th.ready(options.ready_timeout_s)
+            source = f"{th.base_url}/ready"
+            try:
+                spec = spec_of(reply, env, options.level, source)
+            except InputError as exc:
+                await th.error(ErrorParams(error="parsing-error", message=str(exc)))
+                raise
+            adapter.configure(spec)
+            log.info("configured", level=spec.level, start=spec.start, targets=list(spec.targets))
+            if spec.level in ("c", "d"):
+                th.status(_early("learning-started", env, spec, capacity))
+                try:
+                    given = await asyncio.to_thread(level_inputs, spec, options.seed, source)
+                except Exception as exc:  # a learner that broke is the harness's learning-error
+                    await th.error(ErrorParams(error="learning-error", message=f"{type(exc).__name__}: {exc}"))
+                    return ServeResult(1, f"arcus: learning failed: {exc}")
+                th.status(_early("learning-done", env, spec, capacity))
+            else:
+                given = level_inputs(spec, options.seed, source)
+            try:
+                summary = await run_mission(
+                    spec,
+                    env,
+                    given.truth,
+                    settings,
+                    front=given.front,
+                    learning=given.learning,
+                    out_dir=options.out_dir,
+                    seed=options.seed,
+                    harness_factory=adapter.harness_factory,
+                    before_start=adapter.before_start,
+                )
+            except ArcusError as exc:
+                await th.error(ErrorParams(error="other-error", message=f"{type(exc).__name__}: {exc}"))
+                return ServeResult(1, f"arcus: {type(exc).__name__}: {exc}")
+            done = adapter.done_body(summary.outcome, summary.reason, summary.final_charge_mwh, summary.sim_seconds)
+            delivered = await th.done(done)
+            line = (
+                f"outcome    {summary.outcome} (sent as {done.outcome}), "
+                f"{len(done.tasks_finished)}/{len(spec.targets)} tasks, t = {summary.sim_seconds:.1f} s\n"
+                f"recording  {summary.recording} ({summary.messages_recorded} messages)"
+            )
+            if not delivered:
+                return ServeResult(1, f"{line}\narcus: the harness did not take /done", summary.recording)
+            return ServeResult(0, line, summary.recording)
+        finally:
+            server.should_exit = True
+            with contextlib.suppress(TimeoutError, asyncio.CancelledError):
+                await asyncio.wait_for(asyncio.shield(server_task), _SERVER_STOP_S)
+            server_task.cancel()
+            await asyncio.gather(server_task, return_exceptions=True)
+            sock.close()
+
+
+def _early(code: StatusCode, env: EnvMap, spec: MissionSpec, capacity: float) -> StatusParams:
+    """A status before the robot exists: at the start waypoint, full, sim time 0."""
+    from runtime.model.knowledge import Knowledge
+
+    x, y, charge, sim_time = where(Knowledge(), env, spec.start, capacity)
+    return StatusParams(status=code, x=x, y=y, charge=charge, sim_time=sim_time)
