@@ -14,15 +14,18 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = [
+    "BatteryError",
     "BatteryParams",
     "BatteryReply",
     "DoneParams",
     "ErrorParams",
     "ErrorReply",
     "Observation",
+    "PlaceError",
     "PlaceParams",
     "PlaceReply",
     "ReadyReply",
+    "RemoveError",
     "RemoveParams",
     "RemoveReply",
     "StartReply",
@@ -139,6 +142,27 @@ class ErrorReply(_Reply):
 
     cause: str = Field(description="a reason for the error condition")
     message: str = Field(description="human readable info about what went wrong")
+
+
+class PlaceError(_Reply):
+    """A 400 of ``/perturb/place-obstacle`` (the contract spells ``bad-coordiantes`` so)."""
+
+    cause: Literal["bad-coordiantes", "other-error"] = Field(description="a reason for the error condition")
+    message: str = Field(description="human readable info about what went wrong")
+
+
+class RemoveError(_Reply):
+    """A 400 of ``/perturb/remove-obstacle``: ``bad-obstacleid`` for an id place-obstacle did not give out."""
+
+    cause: Literal["bad-obstacleid", "other-error"] = Field(description="a reason for the error condition")
+    message: str = Field(description="human readable info about what went wrong")
+
+
+class BatteryError(_Reply):
+    """A 400 of ``/perturb/battery`` (the contract has only ``message``; ``cause`` is Arcus's, as on the others)."""
+
+    message: str = Field(description="human readable info about what went wrong")
+    cause: Literal["bad-charge", "other-error"] = Field(description="a reason for the error condition")
 
 
 # --- the test harness's API (called) -----------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Literal, Protocol
@@ -114,6 +115,8 @@ class LockstepGate:
     def charge_now(self, model: Knowledge, sim_time: float) -> float:
         """The robot's charge at ``sim_time``: the last reported, less what its power drew since (none charging)."""
         robot = model.robot
+        if not robot.reported:
+            return math.inf  # nothing known yet: nothing to clamp to
         if robot.charging:
             return robot.charge_mwh  # it only rose since
         drawn = robot.power_w * max(0.0, sim_time - self._charge_at) * _MWH_PER_WATT_SECOND

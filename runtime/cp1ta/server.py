@@ -19,12 +19,15 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from runtime.cp1ta.adapter import BAD_COORDINATES, Refused, TestAdapter
 from runtime.cp1ta.contract import (
+    BatteryError,
     BatteryParams,
     BatteryReply,
     ErrorReply,
     Observation,
+    PlaceError,
     PlaceParams,
     PlaceReply,
+    RemoveError,
     RemoveParams,
     RemoveReply,
     StartReply,
@@ -34,7 +37,9 @@ __all__ = ["build_app"]
 
 log = structlog.get_logger(component="cp1ta")
 
-_ERRORS: dict[int | str, dict[str, Any]] = {400: {"model": ErrorReply, "description": "nothing was changed"}}
+
+def _errors(model: type[Any]) -> dict[int | str, dict[str, Any]]:
+    return {400: {"model": model, "description": "an error was encountered: nothing was changed"}}
 
 
 def _refused(status: int, cause: str, message: str) -> JSONResponse:
@@ -84,7 +89,12 @@ def build_app(adapter: TestAdapter) -> FastAPI:
         log.info("request_refused", path=request.url.path, cause=exc.cause, message=exc.message)
         return _refused(400, exc.cause, exc.message)
 
-    @app.post("/start", response_model=StartReply, responses=_ERRORS, description="start the turtlebot on the mission")
+    @app.post(
+        "/start",
+        response_model=StartReply,
+        responses=_errors(ErrorReply),
+        description="start the turtlebot on the mission",
+    )
     async def start() -> dict[str, Any]:
         adapter.start()
         return StartReply().body()
@@ -92,7 +102,7 @@ def build_app(adapter: TestAdapter) -> FastAPI:
     @app.get(
         "/observe",
         response_model=Observation,
-        responses=_ERRORS,
+        responses=_errors(ErrorReply),
         description="observe the robot now: position, battery, sim time, and the plan to the next target",
     )
     async def observe() -> dict[str, Any]:
@@ -101,7 +111,7 @@ def build_app(adapter: TestAdapter) -> FastAPI:
     @app.post(
         "/perturb/place-obstacle",
         response_model=PlaceReply,
-        responses=_ERRORS,
+        responses=_errors(PlaceError),
         description="if the test is running, place an obstacle on the map (at the next lockstep tick)",
     )
     async def place_obstacle(params: PlaceParams) -> dict[str, Any]:
@@ -110,7 +120,7 @@ def build_app(adapter: TestAdapter) -> FastAPI:
     @app.post(
         "/perturb/remove-obstacle",
         response_model=RemoveReply,
-        responses=_ERRORS,
+        responses=_errors(RemoveError),
         description="if the test is running, remove a previously placed obstacle",
     )
     async def remove_obstacle(params: RemoveParams) -> dict[str, Any]:
@@ -119,7 +129,8 @@ def build_app(adapter: TestAdapter) -> FastAPI:
     @app.post(
         "/perturb/battery",
         response_model=BatteryReply,
-        responses=_ERRORS,
+        response_model_exclude_none=True,
+        responses=_errors(BatteryError),
         description="set the battery of the running test (no more than its charge: a little more is clamped)",
     )
     async def battery(params: BatteryParams) -> dict[str, Any]:
