@@ -93,13 +93,14 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
         InputError: the port cannot be bound, or the harness's configuration is not one (after posting ``/error``).
         HarnessUnreachable: the harness never answered ``/ready``.
     """
+    sock = bind(options.host, options.port)  # a port that is taken is the first thing to say
+
     import uvicorn
 
     from runtime.app import run_mission
     from runtime.cp1ta.server import build_app
     from runtime.harness.levels import level_inputs
 
-    sock = bind(options.host, options.port)
     address = sock.getsockname()
     capacity = settings.sim.capacity_mwh
     async with HarnessClient(options.th_url) as th:

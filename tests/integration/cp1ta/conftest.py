@@ -86,6 +86,9 @@ def _handler(harness: ScriptedHarness) -> type[BaseHTTPRequestHandler]:
             length = int(self.headers.get("Content-Length") or 0)
             raw = self.rfile.read(length) if length else b""
             body = json.loads(raw) if raw else {}
+            with harness.changed:
+                harness.received.append({"path": self.path, **body})
+                harness.changed.notify_all()
             if self.path == "/ready":
                 if not harness.ready_answers:
                     self._reply(503, {"message": "not yet"})
@@ -96,9 +99,6 @@ def _handler(harness: ScriptedHarness) -> type[BaseHTTPRequestHandler]:
                 self._reply(200, {"ack": True})
             else:
                 self._reply(200, {"ack": True})
-            with harness.changed:
-                harness.received.append({"path": self.path, **body})
-                harness.changed.notify_all()
 
     return Handler
 
@@ -148,15 +148,17 @@ def serve_cp1(tmp_path: Path) -> Iterator[Callable[..., Adapter]]:
     def start(harness_url: str, *args: str) -> Adapter:
         port = free_port()
         log = tmp_path / f"serve-{port}.log"
-        out = log.open("wb")
-        process = subprocess.Popen(
-            [sys.executable, "-m", "runtime.cli", "serve-cp1", "--th", harness_url, "--port", str(port), *args],
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            cwd=tmp_path,
-            env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])},
-        )
+        command = [sys.executable, "-m", "runtime.cli", "serve-cp1", "--th", harness_url, "--port", str(port)]
+        command += ["--out", str(tmp_path / "runs"), *args]
+        with log.open("wb") as out:
+            process = subprocess.Popen(
+                command,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                cwd=tmp_path,
+                env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])},
+            )
         adapter = Adapter(process, f"http://127.0.0.1:{port}", httpx.Client(base_url=f"http://127.0.0.1:{port}"), log)
         started.append(adapter)
         return adapter

@@ -107,7 +107,7 @@ async def _serve(ready: threading.Event, urls: list[str], stop: asyncio.Event, l
             server = uvicorn.Server(uvicorn.Config(build_app(adapter), log_level="warning", lifespan="off"))
             servers.append(server)
             tasks.append(asyncio.create_task(server.serve(sockets=[sock])))
-        while not all(s.started for s in servers):
+        while not all(s.started for s in servers):  # noqa: ASYNC110 - uvicorn offers a flag, not an event
             await asyncio.sleep(0.01)
         ready.set()
         await stop.wait()
@@ -211,7 +211,7 @@ class TestAnyRequest:
         body=bodies,
         content_type=st.sampled_from(["application/json", "application/json", "text/plain", ""]),
     )
-    def test_a_200_or_a_4xx_with_a_cause(
+    def test_a_200_or_a_4xx_with_a_cause(  # noqa: PLR0917 - hypothesis passes what it draws by name
         self, served: Served, client: httpx.Client, phase: str, path: str, method: str, body: Any, content_type: str
     ) -> None:
         """Every request is answered within 5 s, 200 exactly when allowed, otherwise 4xx with cause and message."""
@@ -227,8 +227,10 @@ class TestAnyRequest:
                 assert isinstance(data["sim-time"], int)
         else:
             assert 400 <= response.status_code < 500
-            assert isinstance(data["cause"], str) and data["cause"], data
-            assert isinstance(data["message"], str) and data["message"], data
+            assert isinstance(data["cause"], str), data
+            assert isinstance(data["message"], str), data
+            assert data["cause"], data
+            assert data["message"], data
             assert not expected, f"{method} {path} {body!r} was refused: {data}"
 
     def test_a_fractional_charge_is_taken(self, served: Served) -> None:
@@ -244,8 +246,10 @@ class TestAnyRequest:
         url = served.running + "/perturb/remove-obstacle"
         first = httpx.post(url, json={"obstacleid": placed["obstacleid"]}, timeout=5.0)
         second = httpx.post(url, json={"obstacleid": placed["obstacleid"]}, timeout=5.0)
-        assert first.status_code == 200 and isinstance(first.json()["sim-time"], int)
-        assert second.status_code == 400 and second.json()["cause"] == "bad-obstacleid"
+        assert first.status_code == 200
+        assert isinstance(first.json()["sim-time"], int)
+        assert second.status_code == 400
+        assert second.json()["cause"] == "bad-obstacleid"
 
     def test_off_the_map_is_bad_coordiantes(self, served: Served) -> None:
         """Coordinates the robot refuses are the contract's bad-coordiantes (its spelling)."""

@@ -84,13 +84,14 @@ class TestServedDocument:
             if not theirs:
                 assert ours is None, f"{path}: a body the contract does not have"
                 continue
-            assert ours is not None and ours["required"] is True, path
+            assert ours is not None, path
+            assert ours["required"] is True, path
             schema = _resolve(served, ours["content"]["application/json"]["schema"])
             _compare(f"{method} {path} body", theirs[0]["schema"], schema, set())
             assert set(schema["required"]) == set(theirs[0]["schema"]["required"]), f"{path}: a body requires no more"
 
     def test_responses_match(self, contract: dict[str, Any], served: dict[str, Any]) -> None:
-        """Each response of the contract (200 and 400) is served with the same fields; 422 is not (bad bodies are 400)."""
+        """Each response of the contract (200, 400) is served with its fields; no 422 (a bad body is a 400)."""
         for path, method in sorted(_paths(contract)):
             their_responses = contract["paths"][path][method]["responses"]
             our_responses = served["paths"][path][method]["responses"]
