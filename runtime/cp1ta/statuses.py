@@ -59,8 +59,9 @@ def where(model: Knowledge, env: EnvMap, start: str, capacity_mwh: float) -> tup
     """(x, y, charge, sim-time) of the robot in the model; before any report, the start waypoint and a full battery."""
     robot = model.robot
     wp = env.waypoints[start]
-    x, y = (robot.x, robot.y) if robot.located else (wp.x, wp.y)
-    charge = robot.charge_mwh if robot.reported else capacity_mwh
+    heard = model.last_instruction is not None  # an instruction's event carries the pose and the charge too
+    x, y = (robot.x, robot.y) if robot.located or heard else (wp.x, wp.y)
+    charge = robot.charge_mwh if robot.reported or heard else capacity_mwh
     return x, y, charge_int(charge), math.floor(model.sim_time)
 
 
