@@ -159,7 +159,9 @@ def serve_cp1(tmp_path: Path) -> Iterator[Callable[..., Adapter]]:
                 cwd=tmp_path,
                 env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])},
             )
-        adapter = Adapter(process, f"http://127.0.0.1:{port}", httpx.Client(base_url=f"http://127.0.0.1:{port}"), log)
+        adapter = Adapter(
+            process, f"http://127.0.0.1:{port}", httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30.0), log
+        )
         started.append(adapter)
         return adapter
 

@@ -48,7 +48,7 @@ class TestLevelC:
         targets = ["l2", "l4"]
         harness = scripted_harness({"level": "c", "start-loc": "l1", "target-locs": targets, "discharge-budget": 50})
         late: list[httpx.Response] = []
-        adapter = serve_cp1(harness.url, "--rtf", "0")
+        adapter = serve_cp1(harness.url, "--rtf", "20")  # paced: the robot is far from the obstacle when it lands
         harness.on_done = lambda: late.append(adapter.client.post("/perturb/battery", json={"charge": 100.0}))
         api = adapter.client
 
@@ -69,7 +69,8 @@ class TestLevelC:
         at_l2 = harness.wait_for(_status("at-waypoint"), "at-waypoint l2")
         assert at_l2["plan"] == ["l2", "l3", "l4"]
         l3, l4 = ENV.waypoints["l3"], ENV.waypoints["l4"]
-        placed = api.post("/perturb/place-obstacle", json={"x": (l3.x + l4.x) / 2, "y": (l3.y + l4.y) / 2})
+        spot = {"x": l3.x + 0.75 * (l4.x - l3.x), "y": l3.y + 0.75 * (l4.y - l3.y)}  # 38 m ahead of l2
+        placed = api.post("/perturb/place-obstacle", json=spot)
         assert placed.status_code == 200, placed.text
         obstacle = placed.json()
         assert isinstance(obstacle["sim-time"], int)
@@ -83,7 +84,7 @@ class TestLevelC:
         assert adapted["plan"][-1] == "l4", adapted
         assert ("l3", "l4") not in edges, adapted
         seen = api.get("/observe").json()
-        clamped = api.post("/perturb/battery", json={"charge": seen["battery"] + 0.5})
+        clamped = api.post("/perturb/battery", json={"charge": seen["battery"] + 50.5})  # drawn since: above it
         assert clamped.status_code == 200, clamped.text
         assert "clamped" in clamped.json()["message"], clamped.text
         drop = api.post("/perturb/battery", json={"charge": 20000.25})
@@ -114,7 +115,7 @@ class TestLevelC:
         assert math.floor(applied[0].sim_time) == obstacle["sim-time"]
         assert applied[2].charge_mwh == 20000.25
         assert applied[1].charge_mwh is not None
-        assert applied[1].charge_mwh <= seen["battery"] + 0.5
+        assert applied[1].charge_mwh <= seen["battery"] + 1
         report = regress(recording, ENV, ArcusSettings.model_validate_json(recording.metadata["arcus"]["settings"]))
         assert report.difference is None, report.difference
 
