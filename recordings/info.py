@@ -10,15 +10,16 @@ __all__ = ["describe"]
 
 
 def describe(recording: Recording) -> dict[str, Any]:
-    """Return channels with counts and schema names, message total, sim duration, metadata and attachment sizes."""
+    """Return channels (topics as the file names them) with counts and schema names, message total, sim duration,
+    metadata and attachment sizes."""
     times = [m.log_time_ns for m in recording.messages]
     return {
         "complete": recording.complete,
         "messages": len(recording.messages),
         "duration_s": (max(times) - min(times)) / 1e9 if times else 0.0,
         "start_s": min(times) / 1e9 if times else 0.0,
-        "channels": recording.topics(),
-        "schemas": {m.topic: m.schema for m in recording.messages},
+        "channels": recording.channels(),
+        "schemas": {recording.file_topics.get(m.topic, m.topic): m.schema for m in recording.messages},
         "metadata": recording.metadata,
         "attachments": {name: len(data) for name, data in recording.attachments.items()},
     }

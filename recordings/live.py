@@ -13,6 +13,7 @@ import importlib.util
 from collections import deque
 from typing import Any
 
+from recordings.mcap_recorder import topic_of
 from recordings.schemas import channel_schema
 from recordings.view import ViewDeriver, log_sample, sim_time_ns
 from runtime.errors import InputError, RecordingError
@@ -110,6 +111,7 @@ async def feed_live(bus: Bus, live: FoxgloveLiveView, ready: asyncio.Event | Non
     view = ViewDeriver()
     logs: deque[LogEvent] = deque()
     log_topic = bus.keys.key("log", "daemon")
+    prefix = f"{bus.keys.root}/{bus.keys.robot}/"  # topics as a recording names them (``topic_of``)
     last_ns = 0
     count = 0
 
@@ -117,7 +119,13 @@ async def feed_live(bus: Bus, live: FoxgloveLiveView, ready: asyncio.Event | Non
         nonlocal last_ns, count
         log_ns = sim_time_ns(sample.payload)
         last_ns = max(last_ns, log_ns if log_ns is not None else last_ns)
-        live.publish(sample.key, sample.schema, channel_schema(sample.schema), sample.payload, log_ns or last_ns)
+        live.publish(
+            topic_of(sample.key, prefix),
+            sample.schema,
+            channel_schema(sample.schema),
+            sample.payload,
+            log_ns or last_ns,
+        )
         count += 1
 
     with live, tap_logs(logs.append):

@@ -1,6 +1,6 @@
 """McapRecorder: every sample of a run into one MCAP file. The only module that imports mcap.
 
-One channel per key (topic = key), JSON messages with JSON Schema schemas (``recordings.schemas``: Foxglove's own
+One channel per key, JSON messages with JSON Schema schemas (``recordings.schemas``: Foxglove's own
 documents for its well-known names, self-contained flattened ones for Arcus's), log time = the message's sim time in
 ns, publish time = wall time of arrival, metadata and attachments. Beside the samples it records what viewers need
 and nothing on the bus carries (``recordings.view``: the robot's transform and track), and the process's log lines
@@ -8,6 +8,11 @@ handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. Observers see e
 the live view (``recordings.live``), the terminal's status line (``recordings.status``). Chunks are finished and
 flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at
 most about a second of the run) is readable.
+
+Topics leave out the run's prefix: the key ``arcus/<run>/<robot>/sim/pose`` is the topic ``/sim/pose`` (the run id and
+robot are in the metadata), so one Foxglove layout (``docs/foxglove-layout.json``) fits every recording. Keys of
+another robot keep their full name. Reading a file gives each message its key back (:func:`key_of`), so what reads a
+recording sees keys, from files of either form (recordings made before this change named topics by their keys).
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ from __future__ import annotations
 import struct
 import time
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Protocol
@@ -37,7 +42,17 @@ from recordings.view import ViewDeriver, log_sample, sim_time_ns
 from runtime.errors import RecordingError
 from runtime.ports import Sample
 
-__all__ = ["Attachment", "McapRecorder", "RecordObserver", "RecordedMessage", "Recording", "read_recording"]
+__all__ = [
+    "Attachment",
+    "McapRecorder",
+    "RecordObserver",
+    "RecordedMessage",
+    "Recording",
+    "key_of",
+    "read_recording",
+    "run_prefix",
+    "topic_of",
+]
 
 _FLUSH_EVERY_S = 1.0
 _MAGIC = b"\x89MCAP0\r\n"
@@ -52,6 +67,22 @@ class Attachment:
     data: bytes
 
 
+def run_prefix(metadata: Mapping[str, str]) -> str:
+    """The key prefix a recording's topics leave out, ``arcus/<run>/<robot>/``; "" when the metadata names no run."""
+    run = metadata.get("run_id", "")
+    return f"arcus/{run}/{metadata.get('robot', 'bot')}/" if run else ""
+
+
+def topic_of(key: str, prefix: str) -> str:
+    """The topic a key is recorded on: ``/layer/name`` for a key under ``prefix``, any other key as it is."""
+    return "/" + key[len(prefix) :] if prefix and key.startswith(prefix) else key
+
+
+def key_of(topic: str, prefix: str) -> str:
+    """The key a recorded topic came from (a topic that holds its whole key, as older files do, is that key)."""
+    return prefix + topic[1:] if prefix and topic.startswith("/") else topic
+
+
 class RecordObserver(Protocol):
     """Sees every message the recorder writes: opened when the recorder opens, closed when it closes."""
 
@@ -59,7 +90,8 @@ class RecordObserver(Protocol):
         """Start (a server, a display); raise RecordingError if it cannot."""
 
     def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
-        """One message as recorded: its topic, schema name and document, JSON payload and log time (sim ns)."""
+        """One message as recorded: its topic (``topic_of`` its key), schema name and document, JSON payload and log
+        time (sim ns)."""
 
     def close(self) -> None:
         """Stop; called once, after the file is finished."""
@@ -80,6 +112,7 @@ class McapRecorder:
     ) -> None:
         self.path = Path(path)
         self._metadata = metadata
+        self._prefix = run_prefix(metadata)
         self._attachments = attachments
         self._chunk_size = chunk_size
         self._file: BinaryIO | None = None
@@ -137,7 +170,8 @@ class McapRecorder:
             body = channel_schema(schema)
             schema_id = self._writer.register_schema(name=schema or "json", encoding="jsonschema", data=body)
             self._schemas[schema] = schema_id
-        channel = self._writer.register_channel(topic=key, message_encoding="json", schema_id=schema_id)
+        topic = topic_of(key, self._prefix)
+        channel = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id)
         self._channels[key] = channel
         return channel
 
@@ -183,9 +217,10 @@ class McapRecorder:
         self.count += 1
         if self._observers:
             document = channel_schema(sample.schema)
+            topic = topic_of(sample.key, self._prefix)
             for observer in self._observers:
                 try:
-                    observer.publish(sample.key, sample.schema, document, sample.payload, log_ns)
+                    observer.publish(topic, sample.schema, document, sample.payload, log_ns)
                 except Exception as exc:  # a viewer's fault must not cost the recording
                     self._observer_failed(observer, exc)
         if time.monotonic() - self._last_flush >= _FLUSH_EVERY_S:
@@ -226,7 +261,7 @@ class McapRecorder:
 
 @dataclass(frozen=True, slots=True)
 class RecordedMessage:
-    """One recorded message."""
+    """One recorded message; ``topic`` is the key it was recorded from (``key_of`` the file's topic)."""
 
     topic: str
     schema: str
@@ -237,14 +272,15 @@ class RecordedMessage:
 
 @dataclass
 class Recording:
-    """What a file holds: its messages (in file order), metadata, attachments, whether it was complete, and the
-    schema documents by schema name."""
+    """What a file holds: its messages (in file order), metadata, attachments, whether it was complete, the
+    schema documents by schema name, and each key's topic in the file."""
 
     messages: list[RecordedMessage]
     metadata: dict[str, dict[str, str]]
     attachments: dict[str, bytes]
     complete: bool
     schemas: dict[str, bytes] = field(default_factory=dict)
+    file_topics: dict[str, str] = field(default_factory=dict)
 
     def topics(self) -> dict[str, int]:
         """Return message counts per topic."""
@@ -252,6 +288,10 @@ class Recording:
         for m in self.messages:
             counts[m.topic] = counts.get(m.topic, 0) + 1
         return dict(sorted(counts.items()))
+
+    def channels(self) -> dict[str, int]:
+        """Return message counts per topic as the file names it (what a viewer lists)."""
+        return {self.file_topics.get(key, key): count for key, count in self.topics().items()}
 
 
 #: What reading a damaged file raises: a cut inside a record's fixed-size fields (struct.error), a chunk whose
@@ -293,7 +333,19 @@ def _read_indexed(reader: Any) -> Recording:
     attachments = {a.name: a.data for a in reader.iter_attachments()}
     summary = reader.get_summary()
     schemas = {s.name: s.data for s in summary.schemas.values()} if summary is not None else {}
-    return Recording(messages, metadata, attachments, complete=True, schemas=schemas)
+    return _with_keys(Recording(messages, metadata, attachments, complete=True, schemas=schemas))
+
+
+def _with_keys(recording: Recording) -> Recording:
+    """Give every message its key back, and remember each key's topic in the file."""
+    prefix = run_prefix(recording.metadata.get("arcus", {}))
+    keyed = []
+    for m in recording.messages:
+        key = key_of(m.topic, prefix)
+        recording.file_topics.setdefault(key, m.topic)
+        keyed.append(m if key == m.topic else RecordedMessage(key, m.schema, m.log_time_ns, m.publish_time_ns, m.data))
+    recording.messages = keyed
+    return recording
 
 
 def _read_stream(stream: BinaryIO, path: Path) -> Recording:
@@ -321,4 +373,4 @@ def _read_stream(stream: BinaryIO, path: Path) -> Recording:
     except _DAMAGED:
         if not messages and not metadata:
             raise RecordingError(f"{path} holds no readable MCAP records") from None
-    return Recording(messages, metadata, attachments, complete=False, schemas=documents)
+    return _with_keys(Recording(messages, metadata, attachments, complete=False, schemas=documents))

@@ -40,8 +40,9 @@ def plan_replay(
         t = message.log_time_ns / 1e9
         if t < options.start_s or (options.until_s is not None and t > options.until_s):
             continue
-        if not fnmatch.fnmatchcase(message.topic, options.topics):
-            continue
+        topic = recording.file_topics.get(message.topic, message.topic)
+        if not (fnmatch.fnmatchcase(message.topic, options.topics) or fnmatch.fnmatchcase(topic, options.topics)):
+            continue  # the glob may name keys (``*/sim/*``) or the file's topics (``/sim/*``)
         key = message.topic
         if new_keys is not None and old_run and key.startswith(f"arcus/{old_run}/"):
             key = f"{new_keys.root}/{key[len(f'arcus/{old_run}/') :]}"

@@ -115,7 +115,7 @@ def test_daemon_feed_serves_bus_samples_and_derived_channels() -> None:
                             if message["op"] == "advertise":
                                 topics |= {c["topic"] for c in message["channels"]}
                                 pose_channel = next(c for c in message["channels"] if c["topic"].endswith("sim/pose"))
-                                if "arcus/d1/bot/view/tf" in topics:
+                                if "/view/tf" in topics:
                                     return topics, pose_channel
                     raise AssertionError("closed before the transform was advertised")
             finally:
@@ -123,5 +123,5 @@ def test_daemon_feed_serves_bus_samples_and_derived_channels() -> None:
                 await asyncio.wait({feed}, timeout=5.0)
 
     topics, pose_channel = asyncio.run(asyncio.wait_for(main(), 30))
-    assert {"arcus/d1/bot/sim/pose", "arcus/d1/bot/view/tf", "arcus/d1/bot/view/track"} <= topics
+    assert {"/sim/pose", "/view/tf", "/view/track"} <= topics  # as a recording names them
     assert pose_channel["schemaName"] == "foxglove.PoseInFrame"

@@ -60,3 +60,44 @@ class TestDerivation:
         with McapRecorder(tmp_path / "r.mcap", metadata={}) as recorder:
             recorder.write(Sample(KEY, b'{"sim_time": 1.0, "pose": "nowhere"}', Pose.SCHEMA, 0))
         assert read_recording(tmp_path / "r.mcap").topics() == {KEY: 1}
+
+
+class TestTopics:
+    """A file's topics leave out the run's prefix, so one Foxglove layout fits every recording."""
+
+    def test_topics_leave_out_the_run_and_robot(self, tmp_path: Path) -> None:
+        """The channel of arcus/r/bot/sim/pose is /sim/pose in the file and for observers; reading gives the key."""
+        seen = _Seen()
+        with McapRecorder(tmp_path / "r.mcap", metadata={"run_id": "r", "robot": "bot"}, observers=[seen]) as rec:
+            rec.write(_pose(0.5))
+            rec.write(Sample("arcus/r/other/sim/pose", b'{"sim_time": 0.5}', "", 0))
+        assert seen.topics[:3] == ["/sim/pose", "/view/tf", "/view/track"]
+        recording = read_recording(tmp_path / "r.mcap")
+        assert set(recording.topics()) == {
+            KEY,
+            "arcus/r/bot/view/tf",
+            "arcus/r/bot/view/track",
+            "arcus/r/other/sim/pose",
+        }
+        assert recording.channels() == {
+            "arcus/r/other/sim/pose": 1,  # another robot's key keeps its whole name
+            "/sim/pose": 1,
+            "/view/tf": 1,
+            "/view/track": 1,
+        }
+
+    def test_files_that_name_topics_by_key_read_the_same(self, tmp_path: Path) -> None:
+        """A recording made before topics dropped the prefix (topic = key) reads back with the same keys."""
+        from mcap.writer import Writer
+
+        with (tmp_path / "old.mcap").open("wb") as stream:
+            writer = Writer(stream)
+            writer.start()
+            writer.add_metadata("arcus", {"run_id": "r", "robot": "bot"})
+            schema = writer.register_schema(name="foxglove.PoseInFrame", encoding="jsonschema", data=b"{}")
+            channel = writer.register_channel(topic=KEY, message_encoding="json", schema_id=schema)
+            writer.add_message(channel, log_time=1, data=_pose(0.5).payload, publish_time=1)
+            writer.finish()
+        recording = read_recording(tmp_path / "old.mcap")
+        assert recording.topics() == {KEY: 1}
+        assert recording.channels() == {KEY: 1}
