@@ -35,6 +35,7 @@ from runtime.domain.spec import MissionSpec
 from runtime.errors import BusError, SimulatorError
 from runtime.harness.driver import PerturbationDriver, schedule_of
 from runtime.harness.levels import Truth
+from runtime.logs import relay_logs
 from runtime.loop import run_loop
 from runtime.messages import (
     SCHEMA_VERSION,
@@ -319,6 +320,7 @@ async def run_mission(
     credentials = RunCredentials.new(keys)  # the run's bus admits only the sessions this run starts
     process: asyncio.subprocess.Process | None = None
     loop_task: asyncio.Task[None] | None = None
+    relay_task: asyncio.Task[None] | None = None
     with recorder:
         async with contextlib.AsyncExitStack() as stack:
             hub = attach or hub_settings(credentials, [endpoint])
@@ -345,8 +347,10 @@ async def run_mission(
                         *robot_command(settings, run_id, endpoint, env, robot_credentials),
                         stdin=subprocess.DEVNULL,
                         stdout=robot_log,
-                        stderr=robot_log,
+                        stderr=subprocess.PIPE,  # its log events join the run's (runtime.logs.relay_logs)
                     )
+                    assert process.stderr is not None
+                    relay_task = asyncio.create_task(relay_logs(process.stderr, robot_log, component=ROBOT))
                     await asyncio.wait_for(loop_ready.wait(), _ROBOT_START_TIMEOUT_S)
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
                 lockstep = attach is None and settings.timing.mode == "lockstep"
@@ -356,6 +360,9 @@ async def run_mission(
             finally:
                 if process is not None:
                     await _stop_process(process)
+                if relay_task is not None:  # the robot's last lines, up to the end of its stderr
+                    with contextlib.suppress(TimeoutError):
+                        await asyncio.wait_for(relay_task, _STOP_TIMEOUT_S)
                 if loop_task is not None:
                     loop_task.cancel()
                     with contextlib.suppress(asyncio.CancelledError, Exception):

@@ -125,7 +125,9 @@ def register(sub: Any) -> None:
     p.add_argument("--rate", type=float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
     p.add_argument("--start", type=float, default=0.0, help="sim second to start from")
     p.add_argument("--until", type=float, help="sim second to stop at")
-    p.add_argument("--topics", default="*", help="glob over topics (keys) to replay")
+    p.add_argument(
+        "--topics", default="*", help="glob over the topics to replay: keys ('*/sim/*') or the file's ('/sim/*')"
+    )
     p.add_argument("--loop", action="store_true", help="start again at the end")
     p.add_argument("--paused", action="store_true", help="wait for Enter before starting")
     p.add_argument("--same-run", action="store_true", help="publish under the recorded run id")
@@ -347,7 +349,7 @@ def _sim(args: argparse.Namespace) -> int:
     from runtime.zenoh_bus import ZenohBus
 
     settings = _settings(args)
-    configure_logging(quiet=bool(args.settings_json))
+    configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events (runtime.logs)
     if args.map_json:
         from runtime.domain.envmap import parse_map
 

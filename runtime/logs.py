@@ -7,12 +7,17 @@ Every event goes through one chain of processors and then to each *sink* that wa
 - log files (:func:`log_to_file`): JSON lines, every level, one event per line;
 - taps (:func:`tap_logs`): a callback per event, every level, such as the recorder's ``foxglove.Log`` channel.
 
+A child process's events join them (:func:`relay_logs`): the robot process that ``arcus run`` starts logs every
+event as a JSON line on its stderr (``configure_logging(relay=True)``), and the run hands each line to its own sinks,
+so the robot's events reach the terminal, the run's log file and the recording like the daemon's.
+
 JSON lines carry exceptions as structured tracebacks (structlog's ``dict_tracebacks``), and every line carries the
 context bound with :func:`bind_log_context` (the run id and robot), from any thread.
 """
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import json
 import logging
@@ -21,7 +26,7 @@ import threading
 from collections.abc import Callable, Iterator, MutableMapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, BinaryIO, TextIO
 
 import structlog
 
@@ -31,6 +36,7 @@ __all__ = [
     "bind_log_context",
     "configure_logging",
     "log_to_file",
+    "relay_logs",
     "set_verbosity",
     "tap_logs",
 ]
@@ -74,11 +80,16 @@ def set_verbosity(verbosity: int) -> None:
     _sinks.verbosity = verbosity
 
 
-def configure_logging(*, quiet: bool = False) -> None:
-    """Configure structlog for this process; the terminal shows info (``quiet``: warnings), moved by the verbosity."""
+def configure_logging(*, quiet: bool = False, relay: bool = False) -> None:
+    """Configure structlog for this process; the terminal shows info (``quiet``: warnings), moved by the verbosity.
+
+    ``relay``: for a process whose parent reads its stderr (:func:`relay_logs`): every event, all levels, as JSON.
+    """
     base = logging.WARNING if quiet else logging.INFO
     _sinks.terminal_level = min(max(base - 10 * _sinks.verbosity, logging.DEBUG), logging.CRITICAL)
     _sinks.terminal_json = not sys.stderr.isatty()
+    if relay:
+        _sinks.terminal_level, _sinks.terminal_json = logging.DEBUG, True
     structlog.configure(
         processors=[
             _drop_below_every_sink,
@@ -164,6 +175,11 @@ def _fan_out(logger: Any, method: str, event: EventDict) -> str:
     if level >= _sinks.terminal_level:
         line = json_line if _sinks.terminal_json else str(_console(logger, method, dict(event)))
         print(line, file=sys.stderr, flush=True)
+    _to_files_and_taps(method, event, json_line)
+    raise structlog.DropEvent
+
+
+def _to_files_and_taps(method: str, event: EventDict, json_line: str) -> None:
     with _sinks.lock:  # one line at a time into each file, whichever thread logs
         taps = list(_sinks.taps)
         for stream in _sinks.files:
@@ -175,18 +191,77 @@ def _fan_out(logger: Any, method: str, event: EventDict) -> str:
         )
         for tap in taps:
             tap(record)
-    raise structlog.DropEvent
 
 
 def _one_line(event: EventDict) -> str:
     """``event key=value ...``, then the traceback of an exception, if one was logged."""
-    skip = {"event", "timestamp", "level", "exc_info", "component", *_sinks.context}  # the channel says run and robot
+    skip = {"event", "timestamp", "level", "exc_info", "traceback", "component", *_sinks.context}  # run, robot
     fields = {k: v for k, v in event.items() if k not in skip}
     text = str(event.get("event", "")) + "".join(f" {k}={_short(v)}" for k, v in fields.items())
     exc_info = event.get("exc_info")
     if exc_info:
         text += "\n" + structlog.processors.format_exc_info(None, "", {"exc_info": exc_info}).get("exception", "")
+    elif event.get("traceback"):  # a relayed event's, already text
+        text += "\n" + str(event["traceback"])
     return text
+
+
+def _traceback_text(exception: Any) -> str:
+    """A traceback as text from its ``dict_tracebacks`` form (a relayed event carries no exception object)."""
+    lines = []
+    for exc in exception if isinstance(exception, list) else []:
+        lines.append("Traceback (most recent call last):")
+        for frame in exc.get("frames", []) if isinstance(exc, dict) else []:
+            lines.append(f'  File "{frame.get("filename")}", line {frame.get("lineno")}, in {frame.get("name")}')
+        lines.append(f"{exc.get('exc_type')}: {exc.get('exc_value')}" if isinstance(exc, dict) else str(exc))
+    return "\n".join(lines)
+
+
+def _relay_line(line: str, component: str) -> None:
+    """Hand one JSON log line of another process to this process's sinks (anything else is not an event)."""
+    try:
+        event = json.loads(line)
+    except ValueError:
+        return
+    if not isinstance(event, dict) or "event" not in event or event.get("level") not in _LEVELS:
+        return
+    method = str(event["level"])
+    level = _LEVELS[method]
+    if level < _sinks.lowest():
+        return
+    event.setdefault("component", component)
+    for key, value in _sinks.context.items():
+        event.setdefault(key, value)
+    json_line = json.dumps(event, default=str)
+    if level >= _sinks.terminal_level:
+        if _sinks.terminal_json:
+            print(json_line, file=sys.stderr, flush=True)
+        else:
+            shown = {k: v for k, v in event.items() if k != "exception"}
+            text = str(_console(None, method, shown))
+            trace = _traceback_text(event.get("exception"))
+            print(text + ("\n" + trace if trace else ""), file=sys.stderr, flush=True)
+    exception = event.pop("exception", None)
+    if exception is not None:  # the one-line text of a tap ends with the traceback, as for this process's events
+        event["traceback"] = _traceback_text(exception)
+    _to_files_and_taps(method, event, json_line)
+
+
+async def relay_logs(stream: asyncio.StreamReader, raw: BinaryIO | None = None, *, component: str) -> None:
+    """Read a child process's stderr to its end: each line to ``raw`` as it came (the child's own output, such as
+    PyBullet's banner), and each JSON log event to this process's sinks (terminal, files, taps), its ``component``
+    defaulting to ``component``. A line too long to read is kept in ``raw`` and skipped."""
+    while True:
+        try:
+            data = await stream.readline()
+        except ValueError:  # longer than the stream's limit: the rest of it arrives as the next lines
+            continue
+        if not data:
+            return
+        if raw is not None:
+            raw.write(data)
+            raw.flush()
+        _relay_line(data.decode("utf-8", "replace"), component)
 
 
 def _short(value: Any) -> str:

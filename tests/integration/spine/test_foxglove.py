@@ -9,6 +9,7 @@ import json
 import re
 from collections import defaultdict
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -204,6 +205,13 @@ class TestRunLog:
         assert started[0]["level"] == 2
         assert started[0]["name"] == "executor"
 
+    def test_robot_events_reach_the_log_channel(self, recording: Recording) -> None:
+        """robot_ready, logged by the robot process, is on log/daemon too, named robot_sim, at info level."""
+        logs = [decode_log(m) for m in _by_topic(recording)["log/daemon"]]
+        ready = [entry for entry in logs if entry["message"].startswith("robot_ready")]
+        assert len(ready) == 1
+        assert (ready[0]["level"], ready[0]["name"]) == (2, "robot_sim")
+
     def test_log_file_beside_the_recording(self, short_mission: RunSummary) -> None:
         """<run>.log holds the run's events as JSON lines, each bound to the run id and the robot."""
         path = short_mission.recording.removesuffix(".mcap") + ".log"
@@ -212,7 +220,9 @@ class TestRunLog:
         events = [line["event"] for line in lines]
         assert "mission_started" in events
         assert "mission_ended" in events
+        assert "robot_ready" in events  # the robot process's, relayed
         assert all(line["run"] == "short" and line["robot"] == "bot" for line in lines)
+        assert {line["component"] for line in lines if line["event"] == "robot_ready"} == {"robot_sim"}
 
 
 def decode_log(payload: dict[str, Any]) -> dict[str, Any]:
@@ -220,3 +230,64 @@ def decode_log(payload: dict[str, Any]) -> dict[str, Any]:
     from runtime.messages import LogRecord
 
     return decode(LogRecord, json.dumps(payload).encode()).model_dump()
+
+
+LAYOUT = Path(__file__).parents[3] / "docs" / "foxglove-layout.json"
+#: The panel types the layout uses, as Foxglove (and Lichtblick) register them.
+PANEL_TYPES = {"3D", "Plot", "StateTransitions", "RawMessages", "RosOut"}
+
+
+def _mosaic_leaves(node: Any) -> list[str]:
+    """The panel ids of a react-mosaic tree, checking each split on the way."""
+    if isinstance(node, str):
+        return [node]
+    assert set(node) <= {"direction", "first", "second", "splitPercentage"}, node
+    assert node["direction"] in ("row", "column")
+    assert 0 < node.get("splitPercentage", 50) < 100
+    return _mosaic_leaves(node["first"]) + _mosaic_leaves(node["second"])
+
+
+def _layout_paths(layout: dict[str, Any]) -> list[str]:
+    """Every message path or topic the layout's panels name."""
+    paths: list[str] = []
+    for panel_id, config in layout["configById"].items():
+        kind = panel_id.split("!", 1)[0]
+        if kind == "3D":
+            paths += list(config["topics"])
+        elif kind in ("Plot", "StateTransitions"):
+            for path in config["paths"]:
+                assert path["timestampMethod"] in ("receiveTime", "headerStamp")
+                paths.append(path["value"])
+        elif kind == "RawMessages":
+            paths.append(config["topicPath"])
+        elif kind == "RosOut":
+            paths.append(config["topicToRender"])
+    return paths
+
+
+class TestLayout:
+    def test_the_layout_has_foxglove_s_shape(self) -> None:
+        """docs/foxglove-layout.json is a Foxglove layout: configById, a mosaic naming exactly its panels, the
+        panels a user asked for (3D, battery plot, task and mission state, log)."""
+        layout = json.loads(LAYOUT.read_text())
+        assert set(layout) == {"configById", "globalVariables", "userNodes", "playbackConfig", "layout"}
+        leaves = _mosaic_leaves(layout["layout"])
+        assert sorted(leaves) == sorted(layout["configById"])
+        assert {panel.split("!", 1)[0] for panel in leaves} == PANEL_TYPES
+        assert layout["configById"]["3D!arcus-map"]["followTf"] == "map"
+        assert layout["configById"]["RosOut!arcus-log"]["topicToRender"] == "/log/daemon"
+
+    def test_every_topic_the_layout_names_is_in_a_fresh_recording(self, recording: Recording) -> None:
+        """Each path's topic is a channel of the short mission's file, and its first field is in that channel's
+        messages: the layout fits a recording whatever its run id."""
+        channels = recording.channels()
+        first: dict[str, dict[str, Any]] = {}
+        for message in recording.messages:
+            first.setdefault(recording.file_topics[message.topic], json.loads(message.data))
+        for path in _layout_paths(json.loads(LAYOUT.read_text())):
+            match = re.fullmatch(r"(/[a-z_/]+)(?:\.([a-z_]+).*)?", path)
+            assert match, path
+            topic, field = match.groups()
+            assert topic in channels, path
+            if field is not None:
+                assert field in first[topic], path

@@ -95,3 +95,60 @@ class TestTaps:
             (2, "executor", "tactic_enacted graph=g2 outcome=done"),
             (1, "arcus", "tick"),
         ]
+
+
+class TestRelay:
+    def test_a_relayed_process_logs_every_level_as_json(self, capsys: pytest.CaptureFixture[str]) -> None:
+        """configure_logging(relay=True), as the robot process started by a run: debug and up, JSON, on stderr."""
+        configure_logging(relay=True)
+        bind_log_context(run="r1", robot="bot")
+        structlog.get_logger(component="robot_sim").debug("stepped", tick=3)
+        (line,) = [json.loads(text) for text in capsys.readouterr().err.splitlines()]
+        assert (line["event"], line["level"], line["component"], line["run"]) == ("stepped", "debug", "robot_sim", "r1")
+
+    def test_a_child_s_events_reach_files_and_taps(self, tmp_path: Path) -> None:
+        """relay_logs hands each JSON event of a child's stderr to the file and the taps, traceback included;
+        every line, the child's own output too, goes to its raw log."""
+        import asyncio
+
+        configure_logging(quiet=True)
+        bind_log_context(run="r1", robot="bot")
+        child = tmp_path / "child.py"
+        child.write_text(
+            "import structlog\n"
+            "from runtime.logs import bind_log_context, configure_logging\n"
+            "configure_logging(relay=True)\n"
+            "bind_log_context(run='r1', robot='bot')\n"
+            "print('pybullet build time: today', flush=True, file=__import__('sys').stderr)\n"
+            "log = structlog.get_logger(component='robot_sim')\n"
+            "log.info('robot_ready')\n"
+            "try:\n"
+            "    raise ValueError('boom')\n"
+            "except ValueError:\n"
+            "    log.exception('effect_failed', effect='reset')\n"
+        )
+        seen: list[LogEvent] = []
+
+        async def main() -> None:
+            import sys
+
+            process = await asyncio.create_subprocess_exec(
+                sys.executable, str(child), stderr=asyncio.subprocess.PIPE, cwd=Path(__file__).parents[3]
+            )
+            assert process.stderr is not None
+            with (tmp_path / "child.raw").open("wb") as raw:
+                await logs.relay_logs(process.stderr, raw, component="child")
+            await process.wait()
+
+        with log_to_file(tmp_path / "run.log") as path, tap_logs(seen.append):
+            asyncio.run(main())
+        assert [(e.level, e.name, e.text.split("\n")[0]) for e in seen] == [
+            (2, "robot_sim", "robot_ready"),
+            (4, "robot_sim", "effect_failed effect=reset"),
+        ]
+        assert "ValueError: boom" in seen[1].text
+        assert [line["event"] for line in _lines(path)] == ["robot_ready", "effect_failed"]
+        assert _lines(path)[1]["exception"][0]["exc_type"] == "ValueError"  # type: ignore[index]
+        raw = (tmp_path / "child.raw").read_text()
+        assert "pybullet build time" in raw
+        assert "robot_ready" in raw
