@@ -34,6 +34,7 @@ from runtime.errors import BusError
 from runtime.harness.levels import learned_front, truth_of
 from runtime.logs import configure_logging
 from runtime.messages import EffectReply, Keys, PlaceObstacle, SetBattery, decode
+from runtime.progress import stage, track
 from runtime.settings import ArcusSettings
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
@@ -81,7 +82,7 @@ def _mission(rng: random.Random, model: int) -> MissionSpec:
 def part1(missions: int, out: Path) -> None:
     rng = random.Random(5)
     reaction, planning, perturbations, outcomes = [], [], 0, defaultdict(int)
-    for k in range(missions):
+    for k in track(range(missions), "adaptation: level-c missions"):
         spec = _mission(rng, model=rng.randrange(100))
         truth = truth_of(spec)
         front = learned_front(truth, spec.discharge_budget, seed=k)
@@ -170,7 +171,8 @@ def part2(rate: int, seconds: float, out: Path) -> None:
             flood = await _flood(endpoint, run, rate, seconds)
             return await mission, flood
 
-        summary, (sent, answered, causes, unanswered) = asyncio.run(both())
+        with stage(f"adaptation: flooding a running mission, {rate}/s for {seconds:g} s"):
+            summary, (sent, answered, causes, unanswered) = asyncio.run(both())
         daemon_alive = daemon.poll() is None and robot.poll() is None
     finally:
         for process in (robot, daemon):

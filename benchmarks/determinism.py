@@ -29,6 +29,7 @@ from runtime.domain import cp1
 from runtime.domain.spec import parse_spec
 from runtime.harness.levels import level_inputs, truth_of
 from runtime.logs import configure_logging
+from runtime.progress import progress
 from runtime.settings import ArcusSettings
 
 SPECS = Path(__file__).parent / "specs"
@@ -60,37 +61,35 @@ def determinism(names: list[str], repeats: int) -> None:
     if names:
         paths = [p for p in paths if p.stem in names]
     rows = []
-    with tempfile.TemporaryDirectory() as out:
-        for path in paths:
+    pairs = [(path, level) for path in paths for level in ("b", "c", "d")]
+    with tempfile.TemporaryDirectory() as out, progress("determinism: (spec, level) pairs", total=len(pairs)) as shown:
+        for path, level in pairs:
             raw = json.loads(path.read_text())
-            for level in ("b", "c", "d"):
-                runs = [
-                    run_spec(raw, level, out, f"det-{path.stem}-{level}-{k}", ArcusSettings()) for k in range(repeats)
-                ]
-                streams = [decisions(messages_of(read_recording(r.recording))) for r in runs]
-                first = "-"
-                identical = True
-                for other in streams[1:]:
-                    _, difference = diff(streams[0], other)
-                    if difference is not None:
-                        identical = False
-                        first = f"{difference.key} at {difference.sim_time:.1f} s ({difference.fields[0]['field']})"
-                        break
-                reached = sum(1 for t in runs[0].tasks if t["reached_at"] is not None)
-                applied = sum(1 for p in runs[0].perturbations if p["ok"])
-                rows.append(
-                    (
-                        path.stem,
-                        level,
-                        runs[0].outcome,
-                        f"{reached}/{len(runs[0].tasks)}",
-                        applied,
-                        len(streams[0]),
-                        identical,
-                        first,
-                    )
+            runs = [run_spec(raw, level, out, f"det-{path.stem}-{level}-{k}", ArcusSettings()) for k in range(repeats)]
+            streams = [decisions(messages_of(read_recording(r.recording))) for r in runs]
+            first = "-"
+            identical = True
+            for other in streams[1:]:
+                _, difference = diff(streams[0], other)
+                if difference is not None:
+                    identical = False
+                    first = f"{difference.key} at {difference.sim_time:.1f} s ({difference.fields[0]['field']})"
+                    break
+            reached = sum(1 for t in runs[0].tasks if t["reached_at"] is not None)
+            applied = sum(1 for p in runs[0].perturbations if p["ok"])
+            rows.append(
+                (
+                    path.stem,
+                    level,
+                    runs[0].outcome,
+                    f"{reached}/{len(runs[0].tasks)}",
+                    applied,
+                    len(streams[0]),
+                    identical,
+                    first,
                 )
-                print(f"  {path.stem} {level}: {'identical' if identical else 'DIFFERENT ' + first}", flush=True)
+            )
+            shown.advance(note=f"{path.stem} {level}: {'identical' if identical else 'DIFFERENT ' + first}")
     print()
     print("| spec | level | outcome | tasks | perturbations | decisions | repeats identical | first difference |")
     print("|---|---|---|---:|---:|---:|---|---|")
@@ -104,15 +103,16 @@ def determinism(names: list[str], repeats: int) -> None:
 def speed(repeats: int) -> None:
     spec, env = cp1.default_spec(), cp1.default_map()
     ratios: dict[str, list[float]] = {"lockstep": [], "free": []}
-    with tempfile.TemporaryDirectory() as out:
-        for k in range(repeats):
-            for mode in ("lockstep", "free"):
-                base = ArcusSettings()
-                settings = base.model_copy(update={"timing": base.timing.model_copy(update={"mode": mode})})
-                summary = asyncio.run(
-                    run_mission(spec, env, truth_of(spec), settings, run_id=f"speed-{mode}-{k}", out_dir=out)
-                )
-                ratios[mode].append(summary.ratio)
+    runs = [(k, mode) for k in range(repeats) for mode in ("lockstep", "free")]
+    with tempfile.TemporaryDirectory() as out, progress("determinism: speed runs", total=len(runs)) as shown:
+        for k, mode in runs:
+            base = ArcusSettings()
+            settings = base.model_copy(update={"timing": base.timing.model_copy(update={"mode": mode})})
+            summary = asyncio.run(
+                run_mission(spec, env, truth_of(spec), settings, run_id=f"speed-{mode}-{k}", out_dir=out)
+            )
+            ratios[mode].append(summary.ratio)
+            shown.advance(note=f"{mode} {summary.ratio:.0f}x")
     tick = ArcusSettings().timing.tick_s
     print(f"\n| timing | runs | sim/wall median | min | max |  (default mission, 350 sim s; lockstep tick {tick} s)")
     print("|---|---:|---:|---:|---:|")

@@ -28,6 +28,7 @@ from runtime.learning.oracle import ModelOracle
 from runtime.learning.pareto import pareto_front
 from runtime.learning.runner import learn
 from runtime.learning.space import space_values
+from runtime.progress import progress
 
 OUT = Path(__file__).resolve().parent / "out"
 REFERENCE = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "cp1"
@@ -186,9 +187,10 @@ def main() -> None:
     budgets = tuple(int(b) for b in args.budgets.split(",")) if args.budgets else BUDGETS
     labels = tuple(args.learners.split(",")) if args.learners else tuple(label for label, _, _ in RUNS)
     rows: list[dict[str, object]] = []
-    with ProcessPoolExecutor(args.jobs) as pool:
-        for part in pool.map(_one_model, [(m, budgets, labels) for m in models]):
+    with ProcessPoolExecutor(args.jobs) as pool, progress("learning: models", total=len(models)) as shown:
+        for number, part in zip(models, pool.map(_one_model, [(m, budgets, labels) for m in models]), strict=True):
             rows.extend(part)
+            shown.advance(note=f"model {number}")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     with (out / "learning.csv").open("w", newline="") as f:

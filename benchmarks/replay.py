@@ -22,6 +22,7 @@ from recordings.mcap_recorder import read_recording
 from recordings.regress import regress
 from runtime.domain import cp1
 from runtime.logs import configure_logging
+from runtime.progress import stage, track
 from runtime.settings import ArcusSettings
 
 SPEC = Path(__file__).parent / "specs" / "robo8_mixed.json"
@@ -37,10 +38,11 @@ def main() -> None:
         if args.recording:
             path = Path(args.recording)
         else:
-            summary = run_spec(json.loads(SPEC.read_text()), "c", out, "replay-bench", ArcusSettings())
+            with stage("replay: recording a level c mission"):
+                summary = run_spec(json.loads(SPEC.read_text()), "c", out, "replay-bench", ArcusSettings())
             path = Path(summary.recording)
         rows = []
-        for _ in range(args.repeats):
+        for _ in track(range(args.repeats), "replay: regressing the recording"):
             started = time.perf_counter()
             recording = read_recording(path)
             settings = ArcusSettings.model_validate_json(recording.metadata["arcus"]["settings"])

@@ -16,6 +16,7 @@ from runtime.app import run_mission
 from runtime.domain import cp1
 from runtime.harness.levels import truth_of
 from runtime.logs import configure_logging
+from runtime.progress import track
 from runtime.settings import ArcusSettings
 
 
@@ -27,7 +28,7 @@ def main() -> None:
     spec, env = cp1.default_spec(), cp1.default_map()
     rows = []
     with tempfile.TemporaryDirectory() as out:
-        for k in range(args.repeats):
+        for k in track(range(args.repeats), "sim speed: default missions"):
             summary = asyncio.run(
                 run_mission(spec, env, truth_of(spec), ArcusSettings(), run_id=f"speed{k}", out_dir=out)
             )

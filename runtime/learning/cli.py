@@ -151,7 +151,9 @@ def _learn(args: argparse.Namespace) -> int:
     from runtime.learning.predictor import write_bundle
     from runtime.learning.runner import learn
     from runtime.learning.space import space_values
+    from runtime.progress import stage
 
+    shown = not getattr(args, "quiet", 0)  # -q: no progress lines either
     learner_name = args.learner or default_learner(table=bool(args.data))
     meta: dict[str, object] = {"learner": learner_name, "budget": args.budget, "seed": args.seed}
     if args.data:
@@ -168,7 +170,8 @@ def _learn(args: argparse.Namespace) -> int:
         speed = _speed_ref(speed_ref)
         oracle = ModelOracle(power, speed, args.budget, args.noise, args.seed)
         meta["truth"] = {"power_model": args.power_model, "speed_model": speed_ref}
-    result = learn(oracle, learner_name, args.sampler, args.seed)
+    with stage(f"arcus learn: measuring {oracle.remaining} configurations, fitting {learner_name}", enabled=shown):
+        result = learn(oracle, learner_name, args.sampler, args.seed)
     meta.update({"sampler": result.sampler, "noise": args.noise, "queries": oracle.used})
     text: list[str] = []
     from runtime.learning.predictor import predictor_to_json
@@ -185,7 +188,8 @@ def _learn(args: argparse.Namespace) -> int:
         model = result.models["perf"]
         if rest.size:
             truth = oracle.table.values[np.searchsorted(oracle.table.configs, rest)]
-            pred = model.predict(rest)
+            with stage(f"arcus learn: predicting the {rest.size} unmeasured rows", enabled=shown):
+                pred = model.predict(rest)
             report["accuracy"] = {"rows": int(rest.size), "mre": mre(truth, pred), "spearman": spearman(truth, pred)}
             text.append(
                 f"accuracy on the {rest.size} unmeasured rows: MRE {mre(truth, pred):.2f} %, "
@@ -193,20 +197,25 @@ def _learn(args: argparse.Namespace) -> int:
             )
     else:
         parts = []
-        for name, truth_model in (("power", power), ("speed", speed)):
-            if len(power.options) <= 20:
-                t, p = space_values(truth_model), space_values(result.models[name])
-                acc = Accuracy(spearman(t, p), mape(t, p))
-            else:
-                from runtime.learning.metrics import evaluation_configs
+        with stage("arcus learn: judging the models over every configuration, the learned front", enabled=shown):
+            for name, truth_model in (("power", power), ("speed", speed)):
+                if len(power.options) <= 20:
+                    t, p = space_values(truth_model), space_values(result.models[name])
+                    acc = Accuracy(spearman(t, p), mape(t, p))
+                else:
+                    from runtime.learning.metrics import evaluation_configs
 
-                acc = Accuracy.of(truth_model, result.models[name], evaluation_configs(len(power.options), args.seed))
-            parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
-            report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
-        front = pareto_front(result.models["power"], result.models["speed"])
-        quality = front_quality(power, speed, front)
-        parts.append(f"front recall {quality.recall:.2f} ({quality.learned_size} learned, {quality.true_size} true)")
-        report["front"] = {"recall": quality.recall, "learned": quality.learned_size, "true": quality.true_size}
+                    acc = Accuracy.of(
+                        truth_model, result.models[name], evaluation_configs(len(power.options), args.seed)
+                    )
+                parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
+                report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
+            front = pareto_front(result.models["power"], result.models["speed"])
+            quality = front_quality(power, speed, front)
+            parts.append(
+                f"front recall {quality.recall:.2f} ({quality.learned_size} learned, {quality.true_size} true)"
+            )
+            report["front"] = {"recall": quality.recall, "learned": quality.learned_size, "true": quality.true_size}
         text.append("accuracy: " + "; ".join(parts))
     if args.output:
         write_bundle(args.output, result.models, meta)
