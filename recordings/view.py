@@ -11,6 +11,9 @@ land in the recording beside the samples they come from, on the ``view`` layer o
   message per ``period_s`` of sim time while the robot moves, and the last one when the recording ends. Each
   message holds the whole path, so a viewer that seeks shows the track up to that moment.
 
+A bus that already carries a robot's ``view/*`` samples (``arcus replay`` of a recording that holds them) stops the
+deriving for that robot: a live view of a replay shows the recorded transforms and track, not a second copy.
+
 Pure: values in (samples), values out (samples).
 """
 
@@ -30,6 +33,7 @@ __all__ = ["SOURCE", "ViewDeriver", "log_sample", "sim_time_ns"]
 SOURCE = "recorder"
 
 _POSE_SUFFIX = "/sim/pose"
+_VIEW_SUFFIXES = ("/view/tf", "/view/track")
 
 
 @dataclass
@@ -44,11 +48,19 @@ class ViewDeriver:
     _track: dict[str, list[PoseValue]] = field(default_factory=dict)
     _head: dict[str, tuple[float, PoseValue]] = field(default_factory=dict)
     _sent: dict[str, tuple[float, PoseValue]] = field(default_factory=dict)
+    _carried: set[str] = field(default_factory=set)
     _seq: int = 0
 
     def derive(self, sample: Sample) -> list[Sample]:
-        """Return the samples to record after ``sample`` (none unless it is a pose)."""
+        """Return the samples to record after ``sample`` (none unless it is a pose of a robot whose view the bus
+        does not carry already)."""
+        if sample.key.endswith(_VIEW_SUFFIXES):
+            self._carried.add(sample.key.rsplit("/", 2)[0])
+            self._head = {b: h for b, h in self._head.items() if b not in self._carried}  # nothing left to finish
+            return []
         if not sample.key.endswith(_POSE_SUFFIX) or sample.schema != Pose.SCHEMA:
+            return []
+        if sample.key[: -len(_POSE_SUFFIX)] in self._carried:
             return []
         try:
             pose = decode(Pose, sample.payload, sample.key)

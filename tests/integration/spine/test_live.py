@@ -83,7 +83,7 @@ def test_live_view_delivers_poses(tmp_path: Path) -> None:
             assert summary.outcome == "at-goal"
 
     channel, log_ns, pose = asyncio.run(main())
-    assert channel["topic"] == "arcus/live/bot/sim/pose"
+    assert channel["topic"] == "/sim/pose"  # the recording's topic: the run id is in its metadata
     assert channel["schemaName"] == "foxglove.PoseInFrame"
     assert channel["schemaEncoding"] == "jsonschema"
     assert json.loads(channel["schema"])["title"] == "foxglove.PoseInFrame"

@@ -51,6 +51,8 @@ class TestReplay:
         assert sent == len(plan)
         assert sorted(got) == sorted(key for _, key, _ in plan)
         assert all(key.startswith("arcus/short-replay/bot/") for key in got)
+        relative = {keys.relative(key) for key in got}
+        assert {"view/tf", "view/track", "log/daemon", "sim/scene"} <= relative  # what viewers draw, replayed too
 
     def test_filters_select_topics_and_times(self, short_mission: RunSummary) -> None:
         """--topics, --start and --until select what is replayed, in sim-time order."""

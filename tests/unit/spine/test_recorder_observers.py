@@ -55,6 +55,17 @@ class TestObservers:
 
 
 class TestDerivation:
+    def test_a_bus_that_carries_the_view_stops_the_deriving(self) -> None:
+        """Once view/* samples come from the bus (a replay of a recording), poses derive no second copy of them."""
+        from recordings.view import ViewDeriver
+
+        view = ViewDeriver()
+        assert [s.key for s in view.derive(_pose(0.5))] == ["arcus/r/bot/view/tf", "arcus/r/bot/view/track"]
+        replayed = Sample("arcus/r/bot/view/tf", b'{"sim_time": 1.0}', "foxglove.FrameTransform", 0)
+        assert view.derive(replayed) == []
+        assert view.derive(_pose(7.0)) == []  # 6.5 s on: a transform and a track would be due
+        assert view.finish(0) == []
+
     def test_a_malformed_pose_is_recorded_and_derives_nothing(self, tmp_path: Path) -> None:
         """A pose payload that does not validate is written as it came, with no transform after it."""
         with McapRecorder(tmp_path / "r.mcap", metadata={}) as recorder:
