@@ -31,6 +31,7 @@ from runtime.learning.metrics import mre
 from runtime.learning.oracle import PerfTable, load_table
 from runtime.learning.sampling import sample
 from runtime.learning.threads import single_threaded
+from runtime.progress import track
 
 OUT = Path(__file__).resolve().parent / "out"
 PERF = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "perf_datasets"
@@ -114,7 +115,9 @@ def main() -> None:
         for i, (n, _, _) in enumerate(published[s])
     ]
     with ProcessPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(_cell, cells))
+        rows = list(
+            track(pool.map(_cell, cells), "learning on real systems: (learner, system, size) cells", len(cells))
+        )
     for row in rows:
         ref = {n: (m, e) for n, m, e in published[str(row["system"])]}[int(str(row["size"]))]
         row["deepperf_mre"], row["deepperf_ci95"] = ref

@@ -250,11 +250,11 @@ def _relay_line(line: str, component: str) -> None:
 async def relay_logs(stream: asyncio.StreamReader, raw: BinaryIO | None = None, *, component: str) -> None:
     """Read a child process's stderr to its end: each line to ``raw`` as it came (the child's own output, such as
     PyBullet's banner), and each JSON log event to this process's sinks (terminal, files, taps), its ``component``
-    defaulting to ``component``. A line too long to read is kept in ``raw`` and skipped."""
+    defaulting to ``component``. A line longer than the stream's limit (64 KiB by default) is dropped."""
     while True:
         try:
             data = await stream.readline()
-        except ValueError:  # longer than the stream's limit: the rest of it arrives as the next lines
+        except ValueError:  # longer than the stream's limit: asyncio has dropped it
             continue
         if not data:
             return

@@ -108,7 +108,10 @@ def progress(
             task._line(f"{task._done}/{total} done in {task._elapsed()}")
         return
     with _rich_display(out, counted=total is not None) as display:
-        yield _RichTask(display, display.add_task(description, total=total, note=""))
+        task_id = display.add_task(description, total=total, note="")
+        yield _RichTask(display, task_id)
+        if total is None:  # a stage that ended: its spinner becomes a tick
+            display.update(task_id, total=1, completed=1)
 
 
 @contextlib.contextmanager
@@ -156,7 +159,7 @@ def _rich_display(stream: TextIO, *, counted: bool) -> Iterator[Any]:
         TimeRemainingColumn,
     )
 
-    columns: list[Any] = [SpinnerColumn(), TextColumn("{task.description}")]
+    columns: list[Any] = [SpinnerColumn(finished_text="[green]✓"), TextColumn("{task.description}")]
     if counted:
         columns += [BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
     else:

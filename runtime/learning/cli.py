@@ -197,7 +197,7 @@ def _learn(args: argparse.Namespace) -> int:
             )
     else:
         parts = []
-        with stage("arcus learn: judging the models over every configuration, the learned front", enabled=shown):
+        with stage("arcus learn: judging the models and their front", enabled=shown):
             for name, truth_model in (("power", power), ("speed", speed)):
                 if len(power.options) <= 20:
                     t, p = space_values(truth_model), space_values(result.models[name])
