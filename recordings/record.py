@@ -1,7 +1,8 @@
 """The recorder component: every sample under the run's keys into an McapRecorder, until cancelled.
 
-While it records, the process's log lines also go to ``<recording>.log`` (JSON lines, every level) and onto the
-recording's ``log/daemon`` channel (``foxglove.Log``), each bound to the run id and robot.
+While it records, the process's log lines (and those it relays from the robot process, ``runtime.logs.relay_logs``)
+also go to ``<recording>.log`` (JSON lines, every level) and onto the recording's ``log/daemon`` channel
+(``foxglove.Log``, topic ``/log/daemon``), each bound to the run id and robot.
 """
 
 from __future__ import annotations

@@ -96,6 +96,9 @@ class TestTopics:
             "/view/tf": 1,
             "/view/track": 1,
         }
+        from recordings.info import describe
+
+        assert set(describe(recording)["channels"]) == set(recording.channels())  # arcus info shows file topics
 
     def test_files_that_name_topics_by_key_read_the_same(self, tmp_path: Path) -> None:
         """A recording made before topics dropped the prefix (topic = key) reads back with the same keys."""
