@@ -107,7 +107,13 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def write_report(rows: Sequence[ResultRow], results_dir: Path, out: Path) -> Path:
-    """Render the page for ``rows`` and write it to ``out`` (its folder created if missing)."""
+    """Render the page for ``rows`` and write it to ``out`` (its folder created if missing).
+
+    Raises:
+        InputError: when ``out`` is a directory.
+    """
+    if out.is_dir():
+        raise InputError(str(out), "", "is a directory; give the page's file name (-o DIR/report.html)")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(render_report(rows, results_dir, out.parent), encoding="utf-8")
     return out

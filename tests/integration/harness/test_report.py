@@ -189,6 +189,11 @@ class TestBadInput:
         assert main(["harness", "report", str(tmp_path / "nope")]) == 2
         assert "no such results directory" in capsys.readouterr().err
 
+    def test_a_directory_as_the_page(self, campaign: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        """``-o`` naming a directory is refused before anything is drawn."""
+        assert main(["harness", "report", str(campaign), "-o", str(tmp_path)]) == 2
+        assert "is a directory" in capsys.readouterr().err
+
     def test_a_damaged_row(self, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         """A line that is not a row (not the last one, which a kill may have torn) names the file and line."""
         (tmp_path / "results.jsonl").write_text('{"test": 1}\n{"test": 2}\n', encoding="utf-8")
