@@ -105,7 +105,7 @@ class Pair:
     spec_bytes: bytes
 
 
-def test_id(path: Path) -> tuple[str, str]:
+def split_spec_name(path: Path) -> tuple[str, str]:
     """Split a spec file's stem into the test id and its level (``""`` when it names none).
 
     The level is a suffix in the generator's names (``B100_..._T2_c``) and a prefix in RoboTest's own
@@ -137,7 +137,7 @@ def discover(specs: Path) -> list[Test]:
         raise InputError(str(specs), "", "no spec files (*.json) in it")
     grouped: dict[str, dict[str, Path]] = {}
     for path in files:
-        tid, level = test_id(path)
+        tid, level = split_spec_name(path)
         grouped.setdefault(tid, {})[level] = path
     return [Test(tid, grouped[tid]) for tid in sorted(grouped)]
 

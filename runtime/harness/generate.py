@@ -63,9 +63,7 @@ def power_classes() -> dict[str, tuple[int, ...]]:
     """RoboTest's classes of CP1's power models (``runtime/data/cp1/power_model_difficulty.json``), by class name."""
     from runtime.domain import cp1
 
-    path = cp1.data_dir() / "power_model_difficulty.json"
-    data = json.loads(path.read_text(encoding="utf-8"))
-    return {name.capitalize(): tuple(int(i) for i in data[name]) for name in ("easy", "medium", "hard")}
+    return {name.capitalize(): tuple(ids) for name, ids in cp1.power_model_difficulty().items()}
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from runtime.errors import InputError
 
@@ -110,4 +110,10 @@ def _parse(path: Path, lines: Iterable[str]) -> Iterator[ResultRow]:
         except (ValueError, TypeError) as exc:
             if n == len(lines):  # the write a kill interrupted: that pair runs again
                 return
-            raise InputError(str(path), f"line {n}", f"not a result row: {exc}") from None
+            raise InputError(str(path), f"line {n}", f"not a result row: {_one_line(exc)}") from None
+
+
+def _one_line(exc: Exception) -> str:
+    if isinstance(exc, ValidationError):
+        return "; ".join(f"{'.'.join(map(str, e['loc'])) or 'row'}: {e['msg']}" for e in exc.errors()[:3])
+    return " ".join(str(exc).split())
