@@ -60,8 +60,9 @@ def bind(host: str, port: int) -> socket.socket:
     Raises:
         InputError: the address cannot be bound (taken, not local, not an address).
     """
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET  # "::1", or an IPv4 address or name
     try:
-        sock = socket.create_server((host, port), reuse_port=False)
+        sock = socket.create_server((host.strip("[]"), port), family=family)
     except OSError as exc:
         raise InputError("arguments", "--port", f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
     sock.setblocking(False)
@@ -109,7 +110,8 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
         config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off")
         server = uvicorn.Server(config)
         server_task = asyncio.create_task(server.serve(sockets=[sock]))
-        print(f"arcus serve-cp1: test adapter on http://{address[0]}:{address[1]}, harness {th.base_url}", flush=True)
+        host = f"[{address[0]}]" if ":" in address[0] else address[0]
+        print(f"arcus serve-cp1: test adapter on http://{host}:{address[1]}, harness {th.base_url}", flush=True)
         try:
             reply = await th.ready(options.ready_timeout_s)
             source = f"{th.base_url}/ready"

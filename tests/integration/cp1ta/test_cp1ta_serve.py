@@ -43,8 +43,9 @@ def _near(task: dict[str, Any], name: str) -> bool:
 
 class TestLevelC:
     def test_an_obstacle_and_a_battery_drop_through_the_api(self, scripted_harness: Start, serve_cp1: Serve) -> None:
-        """Level c, l1 -> l2 -> l4: an obstacle on l3-l4 after l2 (re-routed around it), the battery dropped, a
-        charge a little above the charge clamped; every task reported and finished, the run recorded, regressed."""
+        """Level c, l1 -> l2 -> l4: an obstacle on l3-l4 after l2 (re-routed around it; one on waypoint l3 refused),
+        the battery dropped, a charge a little above the charge clamped; every task reported and finished, the run
+        recorded and regressed."""
         targets = ["l2", "l4"]
         harness = scripted_harness({"level": "c", "start-loc": "l1", "target-locs": targets, "discharge-budget": 50})
         late: list[httpx.Response] = []
@@ -75,6 +76,9 @@ class TestLevelC:
         obstacle = placed.json()
         assert isinstance(obstacle["sim-time"], int)
         assert obstacle["sim-time"] >= at_l2["sim-time"]
+        on_waypoint = api.post("/perturb/place-obstacle", json={"x": l3.x, "y": l3.y})
+        assert on_waypoint.status_code == 400
+        assert on_waypoint.json()["cause"] == "bad-coordiantes", on_waypoint.text
         unknown = api.post("/perturb/remove-obstacle", json={"obstacleid": "obstacle-99"})
         assert unknown.status_code == 400
         assert unknown.json()["cause"] == "bad-obstacleid"
@@ -110,12 +114,12 @@ class TestLevelC:
         recording = read_recording(_recording(adapter))
         applied = [m for k, m in messages_of(recording) if k == "perturb/applied"]
         assert all(isinstance(p, Perturbed) for p in applied)
-        assert [p.label for p in applied] == ["ta-place-obstacle", "ta-battery", "ta-battery"]
-        assert [p.ok for p in applied] == [True, True, True]
+        assert [p.label for p in applied] == ["ta-place-obstacle", "ta-place-obstacle", "ta-battery", "ta-battery"]
+        assert [p.ok for p in applied] == [True, False, True, True]  # the robot refused the one on l3
         assert math.floor(applied[0].sim_time) == obstacle["sim-time"]
-        assert applied[2].charge_mwh == 20000.25
-        assert applied[1].charge_mwh is not None
-        assert applied[1].charge_mwh <= seen["battery"] + 1
+        assert applied[3].charge_mwh == 20000.25
+        assert applied[2].charge_mwh is not None
+        assert applied[2].charge_mwh <= seen["battery"] + 1
         report = regress(recording, ENV, ArcusSettings.model_validate_json(recording.metadata["arcus"]["settings"]))
         assert report.difference is None, report.difference
 
