@@ -119,6 +119,26 @@ class TestBattery:
         assert c.outcome == "at-goal", c.reason
 
 
+class _SimTimeReached:
+    """A recorder observer: sets ``event`` once a recorded message is at ``sim_time`` or later."""
+
+    def __init__(self, sim_time: float, loop: asyncio.AbstractEventLoop) -> None:
+        self.event = asyncio.Event()
+        self._at_ns = int(sim_time * 1e9)
+        self._loop = loop
+
+    def open(self) -> None:
+        """Nothing to open."""
+
+    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
+        """Set the event at the first message at or past the time."""
+        if log_ns >= self._at_ns and not self.event.is_set():
+            self._loop.call_soon_threadsafe(self.event.set)
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
 class TestHealth:
     def test_killing_the_robot_ends_the_mission_other_outcome(self, tmp_path: Path) -> None:
         """The robot process killed mid-mission: its token goes, the daemon ends the mission other-outcome."""
@@ -128,10 +148,14 @@ class TestHealth:
         )
 
         async def scenario() -> RunSummary:
+            driving = _SimTimeReached(10.0, asyncio.get_running_loop())  # mid-mission in sim time, not wall time
             run = asyncio.create_task(
-                run_mission(spec, cp1.default_map(), truth_of(spec), settings, run_id="killed", out_dir=tmp_path)
-            )
-            await asyncio.sleep(4.0)
+                run_mission(
+                    spec, cp1.default_map(), truth_of(spec), settings, run_id="killed", out_dir=tmp_path,
+                    observers=[driving],
+                )
+            )  # fmt: skip
+            await asyncio.wait_for(driving.event.wait(), 120)
             (pid,) = _children_running("robot_sim")  # ours alone: never pkill -f, which matches others' processes
             os.kill(pid, signal.SIGKILL)
             return await run
@@ -140,7 +164,7 @@ class TestHealth:
         summary = asyncio.run(scenario())
         assert summary.outcome == "other-outcome"
         assert "robot process went away" in summary.reason
-        assert time.monotonic() - started < 30
+        assert time.monotonic() - started < 120  # a bound on hanging, not a measure of speed
         assert read_recording(summary.recording).complete
 
 

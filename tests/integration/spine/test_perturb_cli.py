@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from recordings.mcap_recorder import read_recording
-from runtime.zenoh_bus import free_endpoint
+from runtime.messages import Clock, Keys, decode
+from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 pytestmark = pytest.mark.integration
 
@@ -29,6 +30,21 @@ def _perturb(endpoint: str, *args: str) -> tuple[int, dict[str, object]]:
     return result.returncode, json.loads(result.stdout) if result.stdout.strip() else {"stderr": result.stderr}
 
 
+def _wait_for_sim_time(endpoint: str, sim_time: float, timeout_s: float = 120.0) -> None:
+    """Block until the robot's clock on the bus reaches ``sim_time`` (a sim-time condition, not a wall-clock sleep)."""
+
+    async def wait() -> None:
+        async with (
+            ZenohBus(Keys("pert", "bot"), ZenohSettings(connect=[endpoint])) as bus,
+            bus.subscribe(bus.keys.key("sim", "clock")) as inbox,
+        ):
+            async for sample in inbox:
+                if decode(Clock, sample.payload, sample.key).sim_time >= sim_time:
+                    return
+
+    asyncio.run(asyncio.wait_for(wait(), timeout_s))
+
+
 def test_perturbations_reach_a_running_mission(tmp_path: Path) -> None:
     """Mid-mission: a battery drop is applied, one above the charge refused (exit 2), and an obstacle placed
     on the path stops the robot, which (with no adaptation yet) ends the mission other-outcome. The recording holds
@@ -38,7 +54,9 @@ def test_perturbations_reach_a_running_mission(tmp_path: Path) -> None:
         [*ARCUS, "daemon", "--run", "pert", "--listen", endpoint], stdout=subprocess.PIPE, text=True
     )
     robot = subprocess.Popen(
-        [*ARCUS, "sim", "--run", "pert", "--connect", endpoint, "--rtf", "10"], stderr=subprocess.DEVNULL
+        # At twice real time the ~66 sim s mission leaves ~20 wall s for the three perturbations after the wait.
+        [*ARCUS, "sim", "--run", "pert", "--connect", endpoint, "--rtf", "2"],
+        stderr=subprocess.DEVNULL,
     )
     spec = tmp_path / "spec.json"
     spec.write_text(json.dumps({"start-loc": "l1", "target-locs": ["l4"]}))
@@ -51,7 +69,7 @@ def test_perturbations_reach_a_running_mission(tmp_path: Path) -> None:
     try:
         assert daemon.stdout is not None
         assert "arcus daemon" in daemon.stdout.readline()
-        time.sleep(2.5)  # about 25 sim s: past l2, on the way to l3
+        _wait_for_sim_time(endpoint, 25.0)  # past l2, on the way to l3
         code, out = _perturb(endpoint, "battery", "--ratio", "0.5")
         assert code == 0, out
         assert out["reply"]["ok"] is True  # type: ignore[index]
