@@ -568,13 +568,13 @@ def kills(count: int, seed: int) -> bool:
         )
         deadline = time.monotonic() + 120
         robot = None
-        robot_log = folder / f"{run_id}.robot.log"
-        while time.monotonic() < deadline and run.poll() is None:  # the robot up and serving: the mission starts
+        run_log = folder / f"{run_id}.log"  # the run's own log lines, one flushed line each
+        while time.monotonic() < deadline and run.poll() is None:  # kill during the mission, not its start-up
             robot = next((pid for pid, argv in _children(run.pid) if "robot_sim" in argv), None)
-            if robot is not None and robot_log.exists() and b"robot_ready" in robot_log.read_bytes():
+            if robot is not None and run_log.exists() and b"mission_started" in run_log.read_bytes():
                 break
             time.sleep(0.1)
-        moment = rng.uniform(1.0, 8.0)
+        moment = rng.uniform(0.5, 10.0)
         time.sleep(moment)
         if robot is not None:
             with contextlib.suppress(ProcessLookupError):

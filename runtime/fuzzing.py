@@ -56,7 +56,7 @@ __all__ = ["INBOUND", "Inbound", "draw", "payloads"]
 
 _BAD_NUMBERS: list[Any] = [math.nan, math.inf, -math.inf, 1e300, -1e300, -1.0, 0.0, 2**63, -(2**63), 10**30, 1e-320]
 _BAD_TIMES: list[Any] = [1e300, math.inf, math.nan, -1.0, -1e300, 1e9 + 1, 3601.0, 2**63]
-_GRAPH = "{\n  V0 := new Vertex (MoveAbs(-1.0, 11.0, 0.5, 0.0)) ;\n  V0 -> V0 ;\n  V0 -> ;\n}"
+_GRAPH = "P(V(1, do MoveAbsH(-28.00, 11.08, 0.50, 0.0000) then 2),\nV(2, do SetConfig(5) then 3)::\nV(3, end)::\nnil)"
 _BAD_GRAPHS = ["NOT A GRAPH", "", "{", _GRAPH[: len(_GRAPH) // 2], _GRAPH.replace("MoveAbs", "Teleport"), "x" * 5000]
 _JSON = st.recursive(
     st.one_of(st.none(), st.booleans(), st.sampled_from(_BAD_NUMBERS), st.integers(), st.text(max_size=12)),
