@@ -261,11 +261,16 @@ def fuzz(n: int, seed: int) -> bool:
 
         async def send() -> None:
             keys, lone_keys = Keys("fuzz"), Keys("fuzz-robot")
+            await _until_sim_time(ZenohSettings(connect=[endpoint]), keys, 5.0)  # the mission under way
             async with (
                 ZenohBus(keys, ZenohSettings(connect=[endpoint])) as bus,
-                ZenohBus(lone_keys, ZenohSettings(connect=[spare])) as robot_bus,
+                ZenohBus(lone_keys, ZenohSettings(connect=[spare])) as robot_bus,  # the lone robot listens by now
+                robot_bus.watch_alive(lone_keys.alive("robot_sim")) as lone_alive,
             ):
-                await _until_sim_time(ZenohSettings(connect=[endpoint]), keys, 5.0)
+                async with asyncio.timeout(60):
+                    async for change in lone_alive:
+                        if change.alive:
+                            break
                 for inbound in telemetry:
                     key = keys.key(*inbound.key.split("/"))
                     for k, payload in enumerate(drawn[inbound.key]):
