@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 from runtime.errors import InputError
 
 __all__ = [
+    "MAX_SIM_TIME_S",
     "SCHEMA_VERSION",
     "Battery",
     "BatteryReport",
@@ -80,6 +81,9 @@ __all__ = [
 #: recorded effect exchanges and loop inputs (what ``arcus regress`` and ``arcus rerun`` need). See
 #: docs/time-and-determinism.md for what a recording of another version can do.
 SCHEMA_VERSION = 2
+#: The latest sim time a message may be about (about 31 years): beyond it no sim time is a log time (the recorder's
+#: bound), and 1e300 overflowed what derived timestamps from it (found by benchmarks/robustness.py --full).
+MAX_SIM_TIME_S = 1e9
 
 
 class Message(BaseModel):
@@ -91,7 +95,9 @@ class Message(BaseModel):
     SCHEMA: ClassVar[str] = "arcus.Message"
 
     schema_version: int = SCHEMA_VERSION
-    sim_time: float = Field(ge=0.0, allow_inf_nan=False, description="simulated seconds the message is about")
+    sim_time: float = Field(
+        ge=0.0, le=MAX_SIM_TIME_S, allow_inf_nan=False, description="simulated seconds the message is about"
+    )
     seq: int = Field(default=0, ge=0, description="per-publisher sequence number, set when published")
     source: str = Field(default="", description="the component that published it")
 

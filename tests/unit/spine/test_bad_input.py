@@ -155,3 +155,12 @@ class TestFiniteEverywhere:
         payload = "{" + fields + f', "x": {number}' + "}"
         with pytest.raises(InputError, match=f"x: {number} is not a finite number"):
             decode(IgEvent, payload.encode(), "arcus/r/bot/sim/ig")
+
+    def test_a_sim_time_beyond_a_billion_seconds_is_refused(self) -> None:
+        """A finite but absurd sim time (1e300) is refused at the edge: timestamps derived from it overflowed the
+        recorder's view of the robot's track (one forged pose ended the recording)."""
+        from runtime.messages import MAX_SIM_TIME_S
+
+        with pytest.raises(InputError, match="sim_time"):
+            decode(Clock, b'{"sim_time": 1e300, "running": true}', "arcus/r/bot/sim/clock")
+        assert decode(Clock, f'{{"sim_time": {MAX_SIM_TIME_S}, "running": true}}'.encode()).sim_time == MAX_SIM_TIME_S
