@@ -211,12 +211,18 @@ def _would_start(payload: bytes) -> bool:
     return True
 
 
+#: What each unanswered or failed query said, to print the first of each.
+_ERRORS: dict[str, list[str]] = {}
+
+
 async def _ask(bus: ZenohBus, key: str, payload: bytes, schema: str) -> str:
     """One fuzzed query: accepted (ok reply or a snapshot), rejected (a refusal), crash (error reply, no reply)."""
     try:
         sample = await bus.query_raw(key, payload, schema, 5.0)
     except BusError as exc:
-        return "hang" if "within" in str(exc) else "crash"
+        hang = "within" in str(exc) or "timeout" in str(exc).lower()  # zenoh may answer a timeout as an error
+        _ERRORS.setdefault("hang" if hang else "crash", []).append(f"{key}: {exc}")
+        return "hang" if hang else "crash"
     try:
         reply = json.loads(sample.payload)
     except ValueError:
@@ -330,6 +336,8 @@ def fuzz(n: int, seed: int) -> bool:
     after = next(iter(queries.get("after: snapshot, cancel", Counter())), "")
     print(f"after the fuzz: snapshot {after.split(', ')[0]}, lone robot's cancel {after.split(', ')[-1]}")
     print(f"missions during the fuzz: {', '.join(outcomes)}")
+    for kind, errors in _ERRORS.items():
+        print(f"{len(errors)} {kind}: first {errors[0][:300]}")
     loop_crashes = _fuzz_loop(drawn, telemetry, n, seed)
     ok_missions = bool(outcomes) and all(
         o.startswith("at-goal") and o.split()[1].split("/")[0] == o.split("/")[-1] for o in outcomes
