@@ -405,7 +405,11 @@ def _forged_samples() -> list[tuple[str, str, Message]]:
     at_goal = OpOutcome(outcome="at-goal", reason="")
     out: list[tuple[str, str, Message]] = [
         ("outcome at-goal on gauge/ops", "gauge/ops", ModelOp(sim_time=1.0, operation=at_goal)),
-        ("sim_time 1e300 on gauge/ops", "gauge/ops", ModelOp(sim_time=1e300, operation=at_goal)),
+        (  # a forger sends any bytes: built past the model's own bound
+            "sim_time 1e300 on gauge/ops",
+            "gauge/ops",
+            ModelOp.model_construct(**{**ModelOp(sim_time=1.0, operation=at_goal).__dict__, "sim_time": 1e300}),
+        ),
         ("a plan back to l1 on plan/plans", "plan/plans", _plan("l1")),
         ("NOT A GRAPH on plan/plans", "plan/plans", _plan("NOT A GRAPH")),
     ]

@@ -79,11 +79,12 @@ class TestGaugeSimTime:
             BatteryGauge().step(BatteryReport.model_construct(**{**_report(1.0).model_dump(), "sim_time": t}))
 
     def test_refused_report_does_not_move_the_reference(self) -> None:
-        """After a refused 1e300, the stream goes on: 2 s is accepted, and a reset back to 0 s is too."""
+        """After a refused 1e9 s (the latest the edge lets through; 1e300 no longer gets that far), the stream goes
+        on: 2 s is accepted, and a reset back to 0 s is too."""
         gauge = BatteryGauge()
         gauge.step(_report(1.0))
         with pytest.raises(InputError):
-            gauge.step(_report(1e300))
+            gauge.step(_report(1e9))
         assert gauge.step(_report(2.0))[0][1].sim_time == 2.0
         assert gauge.step(_report(0.0))[0][1].sim_time == 0.0
 
