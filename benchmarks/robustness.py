@@ -211,12 +211,18 @@ def _would_start(payload: bytes) -> bool:
     return True
 
 
+#: What each unanswered or failed query said, to print the first of each.
+_ERRORS: dict[str, list[str]] = {}
+
+
 async def _ask(bus: ZenohBus, key: str, payload: bytes, schema: str) -> str:
     """One fuzzed query: accepted (ok reply or a snapshot), rejected (a refusal), crash (error reply, no reply)."""
     try:
         sample = await bus.query_raw(key, payload, schema, 5.0)
     except BusError as exc:
-        return "hang" if "within" in str(exc) else "crash"
+        hang = "within" in str(exc) or "timeout" in str(exc).lower()  # zenoh may answer a timeout as an error
+        _ERRORS.setdefault("hang" if hang else "crash", []).append(f"{key}: {exc}")
+        return "hang" if hang else "crash"
     try:
         reply = json.loads(sample.payload)
     except ValueError:
@@ -261,11 +267,16 @@ def fuzz(n: int, seed: int) -> bool:
 
         async def send() -> None:
             keys, lone_keys = Keys("fuzz"), Keys("fuzz-robot")
+            await _until_sim_time(ZenohSettings(connect=[endpoint]), keys, 5.0)  # the mission under way
             async with (
                 ZenohBus(keys, ZenohSettings(connect=[endpoint])) as bus,
-                ZenohBus(lone_keys, ZenohSettings(connect=[spare])) as robot_bus,
+                ZenohBus(lone_keys, ZenohSettings(connect=[spare])) as robot_bus,  # the lone robot listens by now
+                robot_bus.watch_alive(lone_keys.alive("robot_sim")) as lone_alive,
             ):
-                await _until_sim_time(ZenohSettings(connect=[endpoint]), keys, 5.0)
+                async with asyncio.timeout(60):
+                    async for change in lone_alive:
+                        if change.alive:
+                            break
                 for inbound in telemetry:
                     key = keys.key(*inbound.key.split("/"))
                     for k, payload in enumerate(drawn[inbound.key]):
@@ -325,6 +336,8 @@ def fuzz(n: int, seed: int) -> bool:
     after = next(iter(queries.get("after: snapshot, cancel", Counter())), "")
     print(f"after the fuzz: snapshot {after.split(', ')[0]}, lone robot's cancel {after.split(', ')[-1]}")
     print(f"missions during the fuzz: {', '.join(outcomes)}")
+    for kind, errors in _ERRORS.items():
+        print(f"{len(errors)} {kind}: first {errors[0][:300]}")
     loop_crashes = _fuzz_loop(drawn, telemetry, n, seed)
     ok_missions = bool(outcomes) and all(
         o.startswith("at-goal") and o.split()[1].split("/")[0] == o.split("/")[-1] for o in outcomes
@@ -392,7 +405,11 @@ def _forged_samples() -> list[tuple[str, str, Message]]:
     at_goal = OpOutcome(outcome="at-goal", reason="")
     out: list[tuple[str, str, Message]] = [
         ("outcome at-goal on gauge/ops", "gauge/ops", ModelOp(sim_time=1.0, operation=at_goal)),
-        ("sim_time 1e300 on gauge/ops", "gauge/ops", ModelOp(sim_time=1e300, operation=at_goal)),
+        (  # a forger sends any bytes: built past the model's own bound
+            "sim_time 1e300 on gauge/ops",
+            "gauge/ops",
+            ModelOp.model_construct(**{**ModelOp(sim_time=1.0, operation=at_goal).__dict__, "sim_time": 1e300}),
+        ),
         ("a plan back to l1 on plan/plans", "plan/plans", _plan("l1")),
         ("NOT A GRAPH on plan/plans", "plan/plans", _plan("NOT A GRAPH")),
     ]
@@ -568,13 +585,13 @@ def kills(count: int, seed: int) -> bool:
         )
         deadline = time.monotonic() + 120
         robot = None
-        robot_log = folder / f"{run_id}.robot.log"
-        while time.monotonic() < deadline and run.poll() is None:  # the robot up and serving: the mission starts
+        run_log = folder / f"{run_id}.log"  # the run's own log lines, one flushed line each
+        while time.monotonic() < deadline and run.poll() is None:  # kill during the mission, not its start-up
             robot = next((pid for pid, argv in _children(run.pid) if "robot_sim" in argv), None)
-            if robot is not None and robot_log.exists() and b"robot_ready" in robot_log.read_bytes():
+            if robot is not None and run_log.exists() and b"mission_started" in run_log.read_bytes():
                 break
             time.sleep(0.1)
-        moment = rng.uniform(1.0, 8.0)
+        moment = rng.uniform(0.5, 10.0)
         time.sleep(moment)
         if robot is not None:
             with contextlib.suppress(ProcessLookupError):
