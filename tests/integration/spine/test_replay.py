@@ -12,6 +12,7 @@ from recordings.mcap_recorder import read_recording
 from recordings.replay import ReplayOptions, plan_replay, replay
 from runtime.app import RunSummary
 from runtime.messages import Keys
+from runtime.settings import ArcusSettings
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 pytestmark = pytest.mark.integration
@@ -65,7 +66,8 @@ class TestReplay:
         assert min(times) >= 2.0
         assert max(times) <= 5.0
         assert times == sorted(times)
-        assert len(plan) == pytest.approx(31, abs=2)  # 10 Hz for 3 s
+        hz = ArcusSettings().sim.pose_hz
+        assert len(plan) == pytest.approx(3 * hz + 1, abs=2)  # 3 s of poses at the robot's rate
 
     async def test_rate_scales_recorded_timing(self, short_mission: RunSummary) -> None:
         """At rate 20, 2 sim seconds of poses take about 0.1 wall seconds."""
