@@ -198,14 +198,19 @@ def _keys(args: argparse.Namespace, settings: Any, *, required: bool) -> Any:
 
 
 def _main_task(coro: Any) -> Any:
-    """Run ``coro`` as the main task; SIGTERM cancels it like SIGINT does, so cleanup runs."""
+    """Run ``coro`` as the main task; SIGTERM and SIGINT cancel it, so cleanup runs.
+
+    Both are handled here rather than left to Python's SIGINT handling: a process started in the background by a
+    non-interactive shell inherits SIGINT ignored, and ``kill -INT`` must still stop a run cleanly.
+    """
 
     async def wrapper() -> Any:
         task = asyncio.current_task()
         assert task is not None
         loop = asyncio.get_running_loop()
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(signal.SIGTERM, task.cancel)
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            with contextlib.suppress(NotImplementedError, RuntimeError):
+                loop.add_signal_handler(signum, task.cancel)
         return await coro
 
     try:

@@ -45,8 +45,8 @@ class TestSignals:
         """SIGTERM or SIGINT mid-mission: exit 130, the robot process stopped, and a complete, indexed file."""
         process, path = _start(tmp_path)
         process.send_signal(signum)
-        _, stderr = process.communicate(timeout=30)
-        assert process.returncode == 130
+        stdout, stderr = process.communicate(timeout=30)
+        assert process.returncode == 130, (stdout, stderr[-3000:])
         assert "interrupted" in stderr
         recording = read_recording(path)
         assert recording.complete
