@@ -10,7 +10,7 @@ robot charges; an obstacle never while the robot is within 1 m of a waypoint, on
 unreachable; a battery drop only above RoboTest's floor of 3255 mWh. A due perturbation held back waits for the
 next moment that allows it. As in RoboTest one obstacle stands at a time (placing the next removes the last) and an
 obstacle is removed once its leg's target is reached. Each one applied, refused, or skipped (its leg ended first,
-the mission ended, no spot, below the floor) is published on ``perturb/applied`` with why, so the recording holds it.
+the mission ended, below the floor) is published on ``perturb/applied`` with why, so the recording holds it.
 
 It reads the daemon's messages in the order the daemon published them (one subscription). In lockstep it is the
 robot's gate: on each ``lockstep/consumed`` marker it has seen every change before it and applied what they call
