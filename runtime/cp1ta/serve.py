@@ -30,6 +30,7 @@ __all__ = ["ServeOptions", "ServeResult", "bind", "serve_cp1", "spec_of"]
 log = structlog.get_logger(component="cp1ta")
 
 _SERVER_STOP_S = 5.0
+_INTERRUPTED = ErrorParams(error="other-error", message="arcus serve-cp1 was stopped (SIGTERM or SIGINT)")
 
 
 @dataclass(frozen=True)
@@ -158,6 +159,10 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
             if not delivered:
                 return ServeResult(1, f"{line}\narcus: the harness did not take /done", summary.recording)
             return ServeResult(0, line, summary.recording)
+        except asyncio.CancelledError:  # SIGTERM or SIGINT (any recording is closed by now): tell the harness
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(th.error(_INTERRUPTED), _SERVER_STOP_S)
+            raise
         finally:
             server.should_exit = True
             with contextlib.suppress(TimeoutError, asyncio.CancelledError):

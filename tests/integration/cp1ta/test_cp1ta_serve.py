@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import re
+import signal
 import socket
 import time
 from collections.abc import Callable
@@ -145,6 +146,26 @@ class TestLevelA:
         keys = {k for k, _ in messages_of(read_recording(_recording(adapter)))}
         assert "mission/done" in keys
         assert "perturb/applied" not in keys
+
+
+class TestInterrupted:
+    def test_sigterm_tells_the_harness(self, scripted_harness: Start, serve_cp1: Serve) -> None:
+        """SIGTERM mid-mission: /error other-error reaches the harness, the recording is closed, exit 130."""
+        harness = scripted_harness({"level": "a", "start-loc": "l1", "target-locs": ["l2", "l4"]})
+        adapter = serve_cp1(harness.url, "--rtf", "1")
+        harness.wait_for(_status("live"), "live")
+        assert api_ok(adapter.client.post("/start"))
+        assert adapter.client.get("/observe").status_code == 200
+        adapter.process.send_signal(signal.SIGTERM)
+        assert adapter.wait() == 130, adapter.output()
+        error = harness.wait_for(lambda r: r["path"] == "/error", "/error")
+        assert error["error"] == "other-error"
+        assert "stopped" in error["message"]
+        assert not [r for r in harness.received if r["path"] == "/done"]
+        recordings = list((adapter.log.parent / "runs").glob("*.mcap"))
+        assert len(recordings) == 1
+        keys = {k for k, _ in messages_of(read_recording(recordings[0]))}
+        assert {"loop/inputs", "probe/location"} <= keys, sorted(keys)
 
 
 def api_ok(response: httpx.Response) -> bool:
