@@ -1,8 +1,8 @@
 """The harness's part of lockstep, with perturbations that come from outside the spec: REST requests, or a recording.
 
-Like :class:`runtime.harness.driver.PerturbationDriver`, a gate follows the daemon's messages (one subscription), keeps
-a replica of the model, and on each ``lockstep/consumed`` marker, once the replica holds the version the marker names,
-applies what is due and only then publishes ``lockstep/release``. So a perturbation lands at the very tick (and
+Like :class:`runtime.harness.driver.PerturbationDriver`, a gate is a :class:`~runtime.harness.follower.RunFollower`:
+on each ``lockstep/consumed`` marker, once its replica holds the version the marker names, it applies what is due and
+only then publishes ``lockstep/release``. So a perturbation lands at the very tick (and
 round) at which it was applied, whatever the wall clock did; each one is published on ``perturb/applied`` and the
 release that follows it names that tick and round, which is what ``arcus rerun`` re-applies it at.
 
@@ -24,12 +24,11 @@ from typing import Literal, Protocol
 import structlog
 
 from runtime.errors import BusError, InputError
+from runtime.harness.follower import COMPONENT, RunFollower
 from runtime.messages import (
     EffectReply,
     Message,
     ModelChange,
-    OpInstruction,
-    OpSetCharge,
     Perturbed,
     PlaceObstacle,
     PlanMessage,
@@ -40,10 +39,7 @@ from runtime.messages import (
     decode,
 )
 from runtime.model.knowledge import Knowledge
-from runtime.model.replica import Replica
 from runtime.ports import Bus
-from runtime.ratelimit import RejectionLog
-from runtime.receive import sample_source
 
 __all__ = [
     "COMPONENT",
@@ -57,7 +53,6 @@ __all__ = [
     "recorded_requests",
 ]
 
-COMPONENT = "harness"
 Endpoint = Literal["place-obstacle", "remove-obstacle", "battery"]
 #: The ``label`` of a REST perturbation on ``perturb/applied``, by endpoint (a spec's are RoboTest's op_*, bp_*).
 LABELS: dict[Endpoint, str] = {
@@ -83,32 +78,13 @@ class Request:
     charge_mwh: float = 0.0
 
 
-class LockstepGate:
+class LockstepGate(RunFollower):
     """Follows the model and releases each lockstep marker once :meth:`at_marker` has applied what is due."""
 
     def __init__(self, bus: Bus, lockstep: bool) -> None:
         if not lockstep:
             raise InputError("timing", "mode", "a gate releases lockstep markers: the run must be in lockstep")
-        self._bus = bus
-        self.replica = Replica()
-        self._marker: Tick | None = None
-        self._charge_at = 0.0  # op sim time of the change that last set the model's charge
-        self.applied: list[Perturbed] = []
-        self.release_sent = asyncio.Event()
-
-    # --- hooks ---------------------------------------------------------------------------------------------------
-
-    async def at_marker(self, marker: Tick, model: Knowledge) -> None:
-        """Apply what is due at this marker (``model`` is at the version it names)."""
-
-    async def on_change(self, model: Knowledge, change: ModelChange) -> None:
-        """One model change (``model`` after it)."""
-
-    async def on_problem(self, model: Knowledge, problem: Problem) -> None:
-        """A problem the analyzers raised."""
-
-    async def on_plan(self, model: Knowledge, plan: PlanMessage) -> None:
-        """A plan the planner made."""
+        super().__init__(bus)
 
     # --- what subclasses share -----------------------------------------------------------------------------------
 
@@ -119,7 +95,7 @@ class LockstepGate:
             return math.inf  # nothing known yet: nothing to clamp to
         if robot.charging:
             return robot.charge_mwh  # it only rose since
-        drawn = robot.power_w * max(0.0, sim_time - self._charge_at) * _MWH_PER_WATT_SECOND
+        drawn = robot.power_w * max(0.0, sim_time - self.charge_at) * _MWH_PER_WATT_SECOND
         return max(0.0, robot.charge_mwh - drawn)
 
     async def apply(self, marker: Tick, model: Knowledge, request: Request) -> Perturbed:
@@ -155,60 +131,8 @@ class LockstepGate:
             obstacle_id=reply.obstacle_id if place else request.obstacle_id,
         )
         log.info("perturbed", label=record.label, ok=record.ok, cause=record.cause, sim_time=marker.sim_time)
-        self.applied.append(record)
-        await self._bus.publish(keys.key("perturb", "applied"), record, COMPONENT)
+        await self.record(record)
         return record
-
-    async def _on_message(self, key: str, message: Message) -> None:
-        if isinstance(message, ModelChange):
-            model = self.replica.apply(message)
-            if isinstance(message.operation, OpSetCharge | OpInstruction):
-                self._charge_at = message.op_sim_time
-            await self.on_change(model, message)
-        elif isinstance(message, Problem):
-            await self.on_problem(self.replica.model, message)
-        elif isinstance(message, PlanMessage):
-            await self.on_plan(self.replica.model, message)
-        elif isinstance(message, Tick) and key == "lockstep/consumed":
-            self._marker = message
-        marker = self._marker
-        # Zenoh keeps one key's order, not across keys: a marker may come before the last changes of its tick.
-        if marker is not None and self.replica.model.version >= marker.version:
-            self._marker = None
-            await self.at_marker(marker, self.replica.model)
-            release = Tick(sim_time=marker.sim_time, tick=marker.tick, round=marker.round)
-            await self._bus.publish(self._bus.keys.key("lockstep", "release"), release, COMPONENT)
-            self.release_sent.set()
-
-    async def run(self, ready: asyncio.Event | None = None) -> None:
-        """Follow the run until cancelled."""
-        keys = self._bus.keys
-        rejections = RejectionLog(log, "message_rejected")
-        try:
-            async with self._bus.subscribe(*(keys.key(*k.split("/")) for k in _CONSUMES)) as inbox:
-                if ready is not None:
-                    ready.set()
-                async for sample in inbox:
-                    key = keys.relative(sample.key)
-                    cls = _CONSUMES.get(key)
-                    if cls is None:
-                        continue
-                    try:
-                        message = decode(cls, sample.payload, sample.key)
-                    except InputError as exc:
-                        rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
-                        continue
-                    await self._on_message(key, message)
-        finally:
-            rejections.flush()
-
-
-_CONSUMES: dict[str, type[Message]] = {
-    "model/changes": ModelChange,
-    "analysis/problems": Problem,
-    "plan/plans": PlanMessage,
-    "lockstep/consumed": Tick,
-}
 
 
 class MissionOver(Exception):

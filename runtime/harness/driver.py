@@ -20,7 +20,6 @@ In free timing a perturbation lands wherever the robot is when the request reach
 
 from __future__ import annotations
 
-import asyncio
 import itertools
 import math
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ import structlog
 from runtime.domain.envmap import EnvMap
 from runtime.domain.spec import MissionSpec
 from runtime.errors import BusError, InputError
+from runtime.harness.follower import COMPONENT, RunFollower
 from runtime.harness.perturbations import (
     BATTERY_FLOOR_MWH,
     MIN_PATH_LEFT_M,
@@ -42,7 +42,6 @@ from runtime.harness.perturbations import (
 )
 from runtime.messages import (
     EffectReply,
-    Message,
     ModelChange,
     Perturbed,
     PlaceObstacle,
@@ -54,14 +53,10 @@ from runtime.messages import (
     decode,
 )
 from runtime.model.knowledge import Knowledge
-from runtime.model.replica import Replica
 from runtime.ports import Bus
-from runtime.ratelimit import RejectionLog
-from runtime.receive import sample_source
 
 __all__ = ["COMPONENT", "Perturbation", "PerturbationDriver", "schedule_of"]
 
-COMPONENT = "harness"
 #: RoboTest's perturbation types: an obstacle (op) or a battery drop (bp) of a severity.
 _LABELS = tuple(f"{kind}_{severity}" for kind in ("op", "bp") for severity in ("easy", "medium", "hard"))
 _SHIFTS = (0.0, 0.05, -0.05, 0.1, -0.1, 0.15, -0.15, 0.2, -0.2)  # ratios tried around the asked one when refused
@@ -112,13 +107,12 @@ def schedule_of(spec: MissionSpec, source: str = "spec") -> list[Perturbation]:
     return sorted(out, key=lambda p: p.leg)  # stable: each leg keeps its listed order
 
 
-class PerturbationDriver:
+class PerturbationDriver(RunFollower):
     """Follows the model and applies the schedule; ``applied`` lists what it did."""
 
     def __init__(self, bus: Bus, env: EnvMap, schedule: list[Perturbation], *, lockstep: bool = False) -> None:
-        self._bus = bus
+        super().__init__(bus)
         self._lockstep = lockstep
-        self._marker: Tick | None = None  # a consumed marker whose changes have not all arrived yet
         self._env = env
         self._pending = list(schedule)
         self._leg = -1
@@ -129,36 +123,25 @@ class PerturbationDriver:
         self._problem_for = ""
         self._obstacle = ""  # the obstacle standing now: RoboTest keeps one at a time
         self._obstacle_leg = -1
-        self._replica = Replica()
-        self.applied: list[Perturbed] = []
-        self.release_sent = asyncio.Event()  # set at each lockstep release
 
-    async def _on_message(self, key: str, message: Message) -> None:
-        """Free timing: decide on every change. Lockstep: decide once per marker, on the model it names.
+    async def on_change(self, model: Knowledge, change: ModelChange) -> None:
+        """Free timing: decide on every change (lockstep decides once per marker, on the model it names)."""
+        if not self._lockstep:
+            await self._consider(model, adapting=self._problem_for == model.mission.graph_id)
 
-        Zenoh keeps the order of one key's samples, not across keys: a marker may arrive before the last changes
-        of its tick, so it waits until the replica has the version it names (the next tick's changes cannot come
-        before the release).
-        """
-        if isinstance(message, ModelChange):
-            model = self._replica.apply(message)
-            if not self._lockstep:
-                await self._consider(model, adapting=self._problem_for == model.mission.graph_id)
-        elif isinstance(message, Problem):
-            self._problem_for = message.graph_id or "<first>"
-        elif isinstance(message, PlanMessage):
-            if message.for_graph == self._problem_for:  # answered, whether or not it replaced the running plan
-                self._problem_for = ""
-        elif isinstance(message, Tick) and key == "lockstep/consumed":
-            self._marker = message
-        marker = self._marker
-        if marker is not None and self._replica.model.version >= marker.version:
-            self._marker = None
-            if self._lockstep:
-                await self._consider(self._replica.model, adapting=marker.adapting)
-            release = Tick(sim_time=marker.sim_time, tick=marker.tick, round=marker.round)
-            await self._bus.publish(self._bus.keys.key("lockstep", "release"), release, COMPONENT)
-            self.release_sent.set()
+    async def on_problem(self, model: Knowledge, problem: Problem) -> None:
+        """The running plan is being adapted until a plan answers this problem."""
+        self._problem_for = problem.graph_id or "<first>"
+
+    async def on_plan(self, model: Knowledge, plan: PlanMessage) -> None:
+        """A plan answering the problem ends the adaptation, whether or not it replaced the running plan."""
+        if plan.for_graph == self._problem_for:
+            self._problem_for = ""
+
+    async def at_marker(self, marker: Tick, model: Knowledge) -> None:
+        """Lockstep: decide on the model the marker names."""
+        if self._lockstep:
+            await self._consider(model, adapting=marker.adapting)
 
     async def _consider(self, model: Knowledge, *, adapting: bool) -> None:
         """Apply the next perturbation of the leg if it is due on ``model`` and RoboTest's rules allow it now."""
@@ -195,9 +178,9 @@ class PerturbationDriver:
         self._fired_in_leg += 1
         if perturbation.kind == "battery" and model.robot.charge_mwh <= BATTERY_FLOOR_MWH:
             why = f"the charge {model.robot.charge_mwh:.0f} mWh is at or below RoboTest's floor {BATTERY_FLOOR_MWH:.0f}"
-            await self._record(self._skipped(model, perturbation, why))
+            await self.record(self._skipped(model, perturbation, why))
             return
-        await self._record(await self._apply(model, perturbation, legs))
+        await self.record(await self._apply(model, perturbation, legs))
 
     def _placeable(self, model: Knowledge, legs: list[tuple[Point, Point, tuple[str, str]]]) -> list[Point]:
         """The remaining route up to its first edge whose loss would leave a remaining target unreachable: RoboTest
@@ -243,15 +226,11 @@ class PerturbationDriver:
     async def _skip_all(self, model: Knowledge, why: Any, before: int | None = None) -> None:
         for p in [p for p in self._pending if before is None or p.leg < before]:
             self._pending.remove(p)
-            await self._record(self._skipped(model, p, why(p)))
+            await self.record(self._skipped(model, p, why(p)))
 
     def _skipped(self, model: Knowledge, p: Perturbation, why: str) -> Perturbed:
         log.info("perturbation_skipped", label=p.label, leg=p.leg, why=why)
         return Perturbed(**self._base(model, p), ok=False, cause="skipped", message=why)
-
-    async def _record(self, record: Perturbed) -> None:
-        self.applied.append(record)
-        await self._bus.publish(self._bus.keys.key("perturb", "applied"), record, COMPONENT)
 
     @staticmethod
     def _base(model: Knowledge, p: Perturbation) -> dict[str, Any]:
@@ -307,33 +286,3 @@ class PerturbationDriver:
         except (InputError, BusError) as exc:
             log.warning("perturbation_failed", label=p.label, error=str(exc))
             return Perturbed(**base, ok=False, cause="not-applied", message=str(exc))
-
-    async def run(self, ready: asyncio.Event | None = None) -> None:
-        """Drive until cancelled."""
-        keys = self._bus.keys
-        rejections = RejectionLog(log, "message_rejected")
-        try:
-            async with self._bus.subscribe(*(keys.key(*k.split("/")) for k in _CONSUMES)) as inbox:
-                if ready is not None:
-                    ready.set()
-                async for sample in inbox:
-                    key = keys.relative(sample.key)
-                    cls = _CONSUMES.get(key)
-                    if cls is None:
-                        continue
-                    try:
-                        message = decode(cls, sample.payload, sample.key)
-                    except InputError as exc:
-                        rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
-                        continue
-                    await self._on_message(key, message)
-        finally:
-            rejections.flush()
-
-
-_CONSUMES: dict[str, type[Message]] = {
-    "model/changes": ModelChange,
-    "analysis/problems": Problem,
-    "plan/plans": PlanMessage,
-    "lockstep/consumed": Tick,
-}

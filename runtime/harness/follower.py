@@ -1,0 +1,122 @@
+"""What every harness of a run shares: follow the daemon's model over one subscription, and hold lockstep markers.
+
+A harness (the spec's :class:`~runtime.harness.driver.PerturbationDriver`, ``serve-cp1``'s gates) keeps a replica of
+the model from ``model/changes``, hears the analyzers' problems and the planner's plans, and, in lockstep, takes each
+``lockstep/consumed`` marker: once the replica holds the version the marker names, it applies what is due
+(:meth:`RunFollower.at_marker`) and only then publishes ``lockstep/release``. So a perturbation lands at the very tick
+(and round) at which it was applied, whatever the wall clock did. Zenoh keeps the order of one key's samples, not
+across keys: a marker may arrive before the last changes of its tick, so it waits for them (the next tick's changes
+cannot come before the release).
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import structlog
+
+from runtime.errors import InputError
+from runtime.messages import (
+    Message,
+    ModelChange,
+    OpInstruction,
+    OpSetCharge,
+    Perturbed,
+    PlanMessage,
+    Problem,
+    Tick,
+    decode,
+)
+from runtime.model.knowledge import Knowledge
+from runtime.model.replica import Replica
+from runtime.ports import Bus
+from runtime.ratelimit import RejectionLog
+from runtime.receive import sample_source
+
+__all__ = ["COMPONENT", "RunFollower"]
+
+log = structlog.get_logger(component="harness")
+
+COMPONENT = "harness"
+
+_CONSUMES: dict[str, type[Message]] = {
+    "model/changes": ModelChange,
+    "analysis/problems": Problem,
+    "plan/plans": PlanMessage,
+    "lockstep/consumed": Tick,
+}
+
+
+class RunFollower:
+    """Follows a run's model; subclasses act in the hooks. ``applied``: what was published on ``perturb/applied``."""
+
+    def __init__(self, bus: Bus) -> None:
+        self._bus = bus
+        self.replica = Replica()
+        self._marker: Tick | None = None  # a consumed marker whose changes have not all arrived yet
+        self.charge_at = 0.0  # op sim time of the change that last set the model's charge
+        self.applied: list[Perturbed] = []
+        self.release_sent = asyncio.Event()  # set at each lockstep release
+
+    # --- hooks ---------------------------------------------------------------------------------------------------
+
+    async def at_marker(self, marker: Tick, model: Knowledge) -> None:
+        """Apply what is due at this marker (``model`` is at the version it names)."""
+
+    async def on_change(self, model: Knowledge, change: ModelChange) -> None:
+        """One model change (``model`` after it)."""
+
+    async def on_problem(self, model: Knowledge, problem: Problem) -> None:
+        """A problem the analyzers raised."""
+
+    async def on_plan(self, model: Knowledge, plan: PlanMessage) -> None:
+        """A plan the planner made."""
+
+    # --- what subclasses share -----------------------------------------------------------------------------------
+
+    async def record(self, record: Perturbed) -> None:
+        """Publish what was done (or skipped) on ``perturb/applied``, and keep it in ``applied``."""
+        self.applied.append(record)
+        await self._bus.publish(self._bus.keys.key("perturb", "applied"), record, COMPONENT)
+
+    async def run(self, ready: asyncio.Event | None = None) -> None:
+        """Follow the run until cancelled (``ready`` is set once subscribed)."""
+        keys = self._bus.keys
+        rejections = RejectionLog(log, "message_rejected")
+        try:
+            async with self._bus.subscribe(*(keys.key(*k.split("/")) for k in _CONSUMES)) as inbox:
+                if ready is not None:
+                    ready.set()
+                async for sample in inbox:
+                    key = keys.relative(sample.key)
+                    cls = _CONSUMES.get(key)
+                    if cls is None:
+                        continue
+                    try:
+                        message = decode(cls, sample.payload, sample.key)
+                    except InputError as exc:
+                        rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+                        continue
+                    await self._on_message(key, message)
+        finally:
+            rejections.flush()
+
+    async def _on_message(self, key: str, message: Message) -> None:
+        if isinstance(message, ModelChange):
+            model = self.replica.apply(message)
+            if isinstance(message.operation, OpSetCharge | OpInstruction):
+                self.charge_at = message.op_sim_time
+            await self.on_change(model, message)
+        elif isinstance(message, Problem):
+            await self.on_problem(self.replica.model, message)
+        elif isinstance(message, PlanMessage):
+            await self.on_plan(self.replica.model, message)
+        elif isinstance(message, Tick) and key == "lockstep/consumed":
+            self._marker = message
+        marker = self._marker
+        if marker is not None and self.replica.model.version >= marker.version:
+            self._marker = None
+            await self.at_marker(marker, self.replica.model)
+            release = Tick(sim_time=marker.sim_time, tick=marker.tick, round=marker.round)
+            await self._bus.publish(self._bus.keys.key("lockstep", "release"), release, COMPONENT)
+            self.release_sent.set()
