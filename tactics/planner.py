@@ -213,13 +213,11 @@ class Replanner:
         attempts = [blocked] + ([blocked[-1:]] if len(blocked) > 1 else [])
         for believed in attempts:
             try:
-                planning = build_problem(
-                    self._env, configs, start, targets, charge, heading=heading, config=config,
-                    reconfs=self._s.reconfigurations, blocked=believed, operations=self._ops, power=self._power,
-                )  # fmt: skip
+                planning, plan = self._solve(
+                    configs, start, targets, charge, heading=heading, config=config, blocked=believed
+                )
             except InputError as exc:
                 return exc.message
-            plan = plan_native(planning, max_expansions=self._s.max_expansions, fallback=plan_reactive)
             if plan.status == "ok":
                 return [(planning, plan)]
             if charge < self._power.floor and start not in self._env.stations:
@@ -249,26 +247,44 @@ class Replanner:
         best_time = math.inf
         for station in self._env.stations:
             try:
-                leg = build_problem(
-                    self._env, configs, start, [station], charge, heading=heading, config=config,
-                    reconfs=self._s.reconfigurations, blocked=blocked, operations=self._ops, power=empty,
-                )  # fmt: skip
+                leg, first = self._solve(
+                    configs, start, (station,), charge, heading=heading, config=config, blocked=blocked, power=empty
+                )
             except InputError:
                 continue
-            first = plan_native(leg, max_expansions=self._s.max_expansions, fallback=plan_reactive)
             if first.status != "ok" or not first.steps or first.time_s >= best_time:
                 continue
             last = first.steps[-1]
             used = sum(1 for step in first.steps if step.kind == "reconfigure")
             try:
-                rest = build_problem(
-                    self._env, configs, station, targets, last.charge_after, heading=last.heading_after,
-                    config=last.config, reconfs=max(self._s.reconfigurations - used, 0), blocked=blocked,
-                    operations=self._ops, power=self._power,
+                rest, second = self._solve(
+                    configs, station, targets, last.charge_after, heading=last.heading_after, config=last.config,
+                    blocked=blocked, reconfs=max(self._s.reconfigurations - used, 0),
                 )  # fmt: skip
             except InputError:
                 continue
-            second = plan_native(rest, max_expansions=self._s.max_expansions, fallback=plan_reactive)
             if second.status == "ok" and first.time_s + second.time_s < best_time:
                 best, best_time = [(leg, first), (rest, second)], first.time_s + second.time_s
         return best
+
+    def _solve(
+        self,
+        configs: tuple[FrontConfig, ...],
+        start: str,
+        targets: tuple[str, ...],
+        charge: float,
+        *,
+        heading: float,
+        config: int,
+        blocked: tuple[tuple[str, str], ...],
+        reconfs: int | None = None,
+        power: PowerView | None = None,
+    ) -> tuple[PlanningProblem, Plan]:
+        """Build the problem (the planner's own reconfiguration budget and power view unless given) and plan it
+        natively, the reactive plan as the fallback. Raises InputError when there is no such problem."""
+        planning = build_problem(
+            self._env, configs, start, targets, charge, heading=heading, config=config,
+            reconfs=self._s.reconfigurations if reconfs is None else reconfs, blocked=blocked,
+            operations=self._ops, power=self._power if power is None else power,
+        )  # fmt: skip
+        return planning, plan_native(planning, max_expansions=self._s.max_expansions, fallback=plan_reactive)
