@@ -21,7 +21,7 @@ import time
 from collections.abc import Iterable, Iterator, Sized
 from typing import Any, Protocol, TextIO, TypeVar
 
-__all__ = ["Task", "progress", "stage", "track"]
+__all__ = ["Task", "is_terminal", "progress", "stage", "track"]
 
 T = TypeVar("T")
 
@@ -93,7 +93,7 @@ def progress(
     if not enabled:
         yield _Silent()
         return
-    if not _is_terminal(out):
+    if not is_terminal(out):
         task = _PlainTask(out, description, total)
         if total is None:
             task._line("started")
@@ -138,7 +138,8 @@ def track(
             task.advance()
 
 
-def _is_terminal(stream: TextIO) -> bool:
+def is_terminal(stream: TextIO) -> bool:
+    """Whether ``stream`` is a terminal (rich is drawn on it); False for a closed stream or one without isatty."""
     try:
         return stream.isatty()
     except (AttributeError, ValueError):  # no isatty, or a closed stream

@@ -38,6 +38,7 @@ from runtime.harness.results import (
     append_row,
     read_rows,
 )
+from runtime.progress import is_terminal
 
 __all__ = ["BatteryMeter", "Pair", "discover", "plan_campaign", "register", "run_campaign", "run_pair"]
 
@@ -502,7 +503,11 @@ def _slots(client: Any) -> int:
 
 
 class CampaignProgress:
-    """Shows a campaign as it runs: a live line on a terminal (rich), one plain line per finished pair otherwise."""
+    """Shows a campaign as it runs: a live line on a terminal (rich), one plain line per finished pair otherwise.
+
+    Not :func:`runtime.progress.progress`: the total is known only once the campaign has read its specs, and off a
+    terminal every finished pair gets its line (with the running and failed counts), not one per tenth.
+    """
 
     def __init__(self, stream: Any = None) -> None:
         self._stream = stream if stream is not None else sys.stderr
@@ -510,7 +515,7 @@ class CampaignProgress:
         self._live: Any = None
         self._task: Any = None
         self._announced = False
-        if self._stream.isatty():
+        if is_terminal(self._stream):
             from rich.console import Console
             from rich.progress import (
                 BarColumn,
