@@ -21,8 +21,9 @@ check: install
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
+# One worker per core (at most 4), whole files to a worker so module fixtures (a campaign, a recording) run once.
 test: check
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n auto --maxprocesses 4 --dist loadfile
 
 # Re-record tests/golden/*.mcap after an intended change of behaviour (README: "Golden recordings").
 golden: install
