@@ -7,8 +7,11 @@ Every call must come from the one thread that created the world (PyBullet's clie
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
-from collections.abc import Sequence
+import os
+import sys
+from collections.abc import Iterator, Sequence
 
 import pybullet
 import pybullet_data
@@ -27,6 +30,29 @@ _FLOOR_MARGIN_M = 20.0
 _WALL_THICKNESS_M = 0.1
 _LIDAR_HEIGHT_M = 0.4
 _LIDAR_OFFSET_M = 0.6  # the Husky is 0.99 m long: rays start beyond its nose
+
+
+@contextlib.contextmanager
+def _c_stdout_silenced() -> Iterator[None]:
+    """Send C's stdout to /dev/null inside the block.
+
+    PyBullet's URDF importer prints one ``b3Warning`` per Husky link without inertial data (it then uses mass 1
+    and unit inertia, as the URDF intends), through C's stdout and without newlines. Left alone, those warnings run
+    into the JSON lines of the robot's log. Only the importer writes while the block runs.
+    """
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    libc.fflush(None)
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 class PyBulletWorld:
@@ -51,7 +77,8 @@ class PyBulletWorld:
         if walls:
             for wall in env.walls:
                 self._add_wall(wall.x1, wall.y1, wall.x2, wall.y2)
-        self._robot = pybullet.loadURDF("husky/husky.urdf", [0, 0, 0.15], **self._c)
+        with _c_stdout_silenced():
+            self._robot = pybullet.loadURDF("husky/husky.urdf", [0, 0, 0.15], **self._c)
         self._wheels = self._find_wheels()
 
     def _add_floor(self, env: EnvMap) -> None:

@@ -224,6 +224,16 @@ class TestRunLog:
         assert all(line["run"] == "short" and line["robot"] == "bot" for line in lines)
         assert {line["component"] for line in lines if line["event"] == "robot_ready"} == {"robot_sim"}
 
+    def test_the_robot_log_is_json_lines_after_pybullet_s_banner(self, short_mission: RunSummary) -> None:
+        """<run>.robot.log: PyBullet's one banner line, then the robot's events, one JSON object a line (PyBullet's
+        URDF warnings, printed without newlines, used to run into them)."""
+        path = short_mission.recording.removesuffix(".mcap") + ".robot.log"
+        with open(path, encoding="utf-8") as stream:
+            lines = stream.read().splitlines()
+        banner = [line for line in lines if line.startswith("pybullet build time")]
+        events = [json.loads(line) for line in lines if line not in banner]
+        assert "robot_ready" in {event["event"] for event in events}
+
 
 def decode_log(payload: dict[str, Any]) -> dict[str, Any]:
     """A foxglove.Log payload, checked against Arcus's LogRecord."""
