@@ -36,6 +36,7 @@ import numpy.typing as npt
 
 from runtime.learning.features import bits, config_ids, pairwise_terms, to_polynomial
 from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, NetworkModel, SumModel
+from runtime.learning.threads import single_threaded
 
 __all__ = ["FAMILIES", "fit_ensemble", "score_families"]
 
@@ -209,13 +210,24 @@ def _relative_error(y: npt.NDArray[np.float64], p: npt.NDArray[np.float64]) -> f
     return float(np.mean(np.abs(p[nz] - y[nz]) / np.abs(y[nz])))
 
 
+def _load_native_libraries() -> None:
+    """Load the BLAS and OpenMP libraries the families use (scipy and scikit-learn bring their own), so that
+    :func:`single_threaded` limits them: a thread-pool limit reaches only the libraries loaded when it is set."""
+    import scipy.optimize  # noqa: F401
+    import sklearn.ensemble
+    import sklearn.gaussian_process
+    import sklearn.neural_network  # noqa: F401
+
+
 def score_families(
     configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], n_options: int, seed: int
 ) -> tuple[bool, dict[str, float]]:
     """Return whether the log scale is used, and each family's cross-validated mean relative error."""
     y = np.asarray(y, dtype=np.float64)
     log = bool(np.all(y > 0.0))
-    return log, _scores(bits(configs, n_options), y, log, seed)
+    _load_native_libraries()
+    with single_threaded():
+        return log, _scores(bits(configs, n_options), y, log, seed)
 
 
 def _scores(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], log: bool, seed: int) -> dict[str, float]:
@@ -302,8 +314,14 @@ def fit_ensemble(
 
     Fewer than 6 samples are too few to cross-validate the families: the polynomial family alone is fitted.
     """
-    y = np.asarray(y, dtype=np.float64)
-    configs = np.asarray(configs, dtype=np.int64)
+    _load_native_libraries()
+    with single_threaded():  # BLAS threads on matrices this small: 5-12 times the CPU (GP, networks), no faster
+        return _fit_ensemble(np.asarray(configs, dtype=np.int64), np.asarray(y, dtype=np.float64), options, seed)
+
+
+def _fit_ensemble(
+    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int
+) -> Model:
     log = bool(np.all(y > 0.0))
     x = bits(configs, len(options))
     z = np.log(y) if log else y

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from runtime.domain.power import PolynomialModel, Term
-from runtime.learning.ensemble import FAMILIES, _Gp, _to_model, fit_ensemble, score_families
+from runtime.learning import ensemble
+from runtime.learning.ensemble import FAMILIES, _Gp, _to_model, fit_ensemble
 from runtime.learning.features import bits, config_ids
 from runtime.learning.learners import default_learner, learner
 from runtime.learning.metrics import mre
@@ -40,16 +42,29 @@ def test_default_by_what_is_learned() -> None:
     assert learner("ensemble").sampler == "uniform"
 
 
-def test_multiplicative_truth_learned_on_the_log_scale() -> None:
+def _scores_seen(monkeypatch: pytest.MonkeyPatch) -> list[dict[str, float]]:
+    """The cross-validation scores each fit_ensemble computes, kept (so a test need not score the families again)."""
+    seen: list[dict[str, float]] = []
+    real = ensemble._scores
+
+    def keep(*args: Any) -> dict[str, float]:
+        seen.append(real(*args))
+        return seen[-1]
+
+    monkeypatch.setattr(ensemble, "_scores", keep)
+    return seen
+
+
+def test_multiplicative_truth_learned_on_the_log_scale(monkeypatch: pytest.MonkeyPatch) -> None:
     """Performance that multiplies across options is fitted on the log scale and predicted to well under 1 %."""
     configs = _sample(40, 1)
     y = np.exp(LOG_TRUTH.predict(configs))
+    seen = _scores_seen(monkeypatch)
     model = fit_ensemble(configs, y, OPTIONS, seed=2)
     assert isinstance(model, ExpModel)
     rest = np.setdiff1d(ALL, configs)
     assert mre(np.exp(LOG_TRUTH.predict(rest)), model.predict(rest)) < 1.0
-    log, scores = score_families(configs, y, len(OPTIONS), 2)
-    assert log
+    (scores,) = seen
     assert min(scores, key=lambda k: scores[k]) == "polynomial"
 
 
@@ -61,14 +76,15 @@ def test_same_seed_same_model() -> None:
     assert json.dumps(first.to_json()) == json.dumps(fit_ensemble(configs, y, OPTIONS, seed=5).to_json())
 
 
-def test_blends_the_best_by_cross_validation() -> None:
+def test_blends_the_best_by_cross_validation(monkeypatch: pytest.MonkeyPatch) -> None:
     """Noisy data no family fits exactly: the best seven, weighted by the inverse square of CV error, best first."""
     configs = _sample(48, 6)
     y = np.exp(LOG_TRUTH.predict(configs)) * (1 + 0.05 * np.random.default_rng(7).standard_normal(48))
+    seen = _scores_seen(monkeypatch)
     model = fit_ensemble(configs, y, OPTIONS, seed=8)
     assert isinstance(model, ExpModel)
     assert isinstance(model.inner, SumModel)
-    _, scores = score_families(configs, y, len(OPTIONS), 8)
+    (scores,) = seen
     best = sorted(scores, key=lambda k: scores[k])[:7]
     assert len(model.inner.parts) == 7 < len(scores) == len(FAMILIES)
     expected = np.asarray([1 / scores[k] ** 2 for k in best])
