@@ -86,6 +86,8 @@ TELEMETRY: dict[str, type[Message]] = {
 #: How far ahead of the loop's time one robot message may be (a mission's default timeout, ``mission.timeout_s``):
 #: beyond it the message is refused, so one clock at 1e300 cannot end every later mission at once (issue 14).
 TELEMETRY_AHEAD_S = 3600.0
+#: Where mission starts are asked for (a queryable of the daemon), relative to the robot's keys.
+START_KEY = "mission/start"
 _OPS = ("gauge/ops", "analysis/ops", "tactic/ops")
 log = structlog.get_logger(component=DAEMON)
 
@@ -130,6 +132,7 @@ class Loop:
         self._problem_for = ""  # the plan the last problem was about, until a plan answers it
         self._driving = False  # a graph runs on the robot, so sim time passes
         self.rejections = RejectionLog(log, "telemetry_rejected")  # robot messages too far ahead in sim time
+        self.refused_starts = RejectionLog(log, "mission_refused")  # mission/start requests refused, per source
 
     @property
     def components(self) -> list[str]:
@@ -175,12 +178,19 @@ class Loop:
             yield self._publish("lockstep/consumed", marker, DAEMON)
 
     def start(self, request: MissionStart) -> Flow[EffectReply]:
-        """A mission start (``mission/start``); returns the reply to its query."""
+        """A mission start (``mission/start``); returns the reply to its query.
+
+        A refused start (its spec does not parse or fit the map, a target cannot be reached, ...) is logged through
+        :attr:`refused_starts`: per source, the first few in full, then counts (``runtime/ratelimit.py``).
+        """
         record = LoopInput(sim_time=self.sim_time, kind="mission-start", after=self.consumed, start=request)
         yield self._publish("loop/inputs", record, DAEMON)
         queue: deque[tuple[str, Message]] = deque()
         reply: EffectReply = yield from self._drive(self.executor.start(request), queue)
         yield from self._run(queue)
+        if not reply.ok:
+            why = f"{reply.cause}: {reply.message}"
+            self.refused_starts.rejected(START_KEY, request.source, why, now=self.sim_time)
         return reply
 
     def robot_lost(self) -> Flow[None]:
@@ -333,8 +343,8 @@ async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asynci
     async def start_handler(sample: Sample) -> Message:
         try:
             request = decode(MissionStart, sample.payload, sample.key)
-        except InputError as exc:
-            log.warning("mission_refused", key=sample.key, error=str(exc))
+        except InputError as exc:  # one line per source for the first few, then counts: never one per request
+            loop.refused_starts.rejected(START_KEY, sample_source(sample.payload), str(exc), now=loop.sim_time)
             return EffectReply(sim_time=loop.sim_time, ok=False, cause="bad-spec", message=str(exc))
         done: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         await inputs.put(("start", request, done))
@@ -358,7 +368,7 @@ async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asynci
             await stack.enter_async_context(bus.alive(name))
         telemetry = await stack.enter_async_context(bus.subscribe(keys.key("sim", "*")))
         robot = await stack.enter_async_context(bus.watch_alive(keys.alive(ROBOT)))
-        await stack.enter_async_context(bus.serve(keys.key("mission", "start"), start_handler))
+        await stack.enter_async_context(bus.serve(keys.key(*START_KEY.split("/")), start_handler))
         await stack.enter_async_context(bus.serve(keys.key("model", "snapshot"), snapshot_handler))
         group = await stack.enter_async_context(asyncio.TaskGroup())
         tasks = [group.create_task(forward(telemetry)), group.create_task(watch(robot))]
@@ -370,6 +380,7 @@ async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asynci
         finally:
             rejections.flush()
             loop.rejections.flush()
+            loop.refused_starts.flush()
             for runner in loop.stages:
                 runner.rejections.flush()
             for task in tasks:
