@@ -96,8 +96,7 @@ class MissionExecutor:
         try:
             spec = parse_spec(request.spec, "mission/start")
             spec.check_against(self._env, "mission/start")
-        except InputError as exc:
-            log.warning("mission_refused", error=str(exc))
+        except InputError as exc:  # logged by the loop, rate-limited (Loop.refused_starts)
             return EffectReply(sim_time=self._now(), ok=False, cause="bad-spec", message=str(exc))
         if spec.level in ADAPTIVE_LEVELS and not request.front:
             return EffectReply(sim_time=0.0, ok=False, cause="bad-spec", message=f"level {spec.level} needs a front")
