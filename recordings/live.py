@@ -13,12 +13,13 @@ import importlib.util
 from collections import deque
 from typing import Any
 
-from recordings.mcap_recorder import topic_of
+from recordings.mcap_recorder import derive_safely, log, topic_of
 from recordings.schemas import channel_schema
 from recordings.view import ViewDeriver, log_sample, sim_time_ns
 from runtime.errors import InputError, RecordingError
 from runtime.logs import LogEvent, tap_logs
 from runtime.ports import Bus, Sample
+from runtime.ratelimit import RejectionLog
 
 __all__ = ["DEFAULT_PORT", "FoxgloveLiveView", "feed_live"]
 
@@ -109,6 +110,7 @@ async def feed_live(bus: Bus, live: FoxgloveLiveView, ready: asyncio.Event | Non
     on ``live`` until cancelled: what a recording of the run would hold, for a process that records nothing
     (``arcus daemon --live``). Opens and closes ``live``."""
     view = ViewDeriver()
+    view_failures = RejectionLog(log, "view_failed")
     logs: deque[LogEvent] = deque()
     log_topic = bus.keys.key("log", "daemon")
     prefix = f"{bus.keys.root}/{bus.keys.robot}/"  # topics as a recording names them (``topic_of``)
@@ -132,13 +134,16 @@ async def feed_live(bus: Bus, live: FoxgloveLiveView, ready: asyncio.Event | Non
         async with bus.subscribe(bus.keys.all()) as inbox:
             if ready is not None:
                 ready.set()
-            async for sample in inbox:
-                while logs:
-                    event = logs.popleft()
-                    line = log_sample(
-                        log_topic, event.level, event.text, event.name, sim_time=last_ns / 1e9, seq=count, wall_ns=0
-                    )
-                    send(line)
-                send(sample)
-                for derived in view.derive(sample):
-                    send(derived)
+            try:
+                async for sample in inbox:
+                    while logs:
+                        event = logs.popleft()
+                        line = log_sample(
+                            log_topic, event.level, event.text, event.name, sim_time=last_ns / 1e9, seq=count, wall_ns=0
+                        )
+                        send(line)
+                    send(sample)
+                    for derived in derive_safely(view, sample, view_failures):
+                        send(derived)
+            finally:
+                view_failures.flush()

@@ -9,6 +9,10 @@ the live view (``recordings.live``), the terminal's status line (``recordings.st
 flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at
 most about a second of the run) is readable.
 
+Nothing derived may cost the recording: a sample the view's code raises on is still recorded, its derived output
+dropped and logged (``view_failed``, with key and source; rate-limited, ``runtime/ratelimit.py``), and the next
+samples derive as before (:func:`derive_safely`, which the live view uses too).
+
 Topics leave out the run's prefix: the key ``arcus/<run>/<robot>/sim/pose`` is the topic ``/sim/pose`` (the run id and
 robot are in the metadata), so one Foxglove layout (``docs/foxglove-layout.json``) fits every recording. Keys of
 another robot keep their full name. Reading a file gives each message its key back (:func:`key_of`), so what reads a
@@ -41,6 +45,8 @@ from recordings.schemas import channel_schema
 from recordings.view import ViewDeriver, log_sample, sim_time_ns
 from runtime.errors import RecordingError
 from runtime.ports import Sample
+from runtime.ratelimit import RejectionLog
+from runtime.receive import sample_source
 
 __all__ = [
     "Attachment",
@@ -48,6 +54,7 @@ __all__ = [
     "RecordObserver",
     "RecordedMessage",
     "Recording",
+    "derive_safely",
     "key_of",
     "read_recording",
     "run_prefix",
@@ -55,6 +62,28 @@ __all__ = [
 ]
 
 _FLUSH_EVERY_S = 1.0
+log = structlog.get_logger(component="recorder")
+
+
+def derive_safely(view: ViewDeriver, sample: Sample, failures: RejectionLog) -> list[Sample]:
+    """Return what ``view`` derives from ``sample``; if its code raises, log that (key, source, error; through
+    ``failures``, rate-limited) and return nothing: one sample's failure, never the recording's."""
+    try:
+        return view.derive(sample)
+    except Exception as exc:  # the view is for viewers: whatever breaks in it, the samples are still recorded
+        failures.rejected(sample.key, sample_source(sample.payload), f"{type(exc).__name__}: {exc}")
+        return []
+
+
+def finish_safely(view: ViewDeriver, wall_ns: int, failures: RejectionLog) -> list[Sample]:
+    """Return ``view``'s last tracks; if its code raises, log that and return nothing (the file is still finished)."""
+    try:
+        return view.finish(wall_ns)
+    except Exception as exc:  # as in derive_safely
+        failures.rejected("view/track", "recorder", f"{type(exc).__name__}: {exc}")
+        return []
+
+
 _MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -98,7 +127,16 @@ class RecordObserver(Protocol):
 
 
 class McapRecorder:
-    """Writes samples to an MCAP file. ``with McapRecorder(path, ...) as rec: rec.write(sample)``."""
+    """Writes samples to an MCAP file. ``with McapRecorder(path, ...) as rec: rec.write(sample)``.
+
+    Args:
+        path: the file to write.
+        metadata: the ``arcus`` metadata record (run id, robot, ...).
+        attachments: files to attach.
+        chunk_size: bytes per chunk before compression.
+        views: derive the viewers' transform and track (``True``: a new :class:`ViewDeriver`; or the one to use).
+        observers: what sees every message written, as written.
+    """
 
     def __init__(
         self,
@@ -107,7 +145,7 @@ class McapRecorder:
         metadata: dict[str, str],
         attachments: Sequence[Attachment] = (),
         chunk_size: int = 256 * 1024,
-        views: bool = True,
+        views: bool | ViewDeriver = True,
         observers: Sequence[RecordObserver] = (),
     ) -> None:
         self.path = Path(path)
@@ -122,7 +160,8 @@ class McapRecorder:
         self._last_log_ns = 0
         self._last_flush = 0.0
         self._closed = False
-        self._view = ViewDeriver() if views else None
+        self._view = views if isinstance(views, ViewDeriver) else ViewDeriver() if views else None
+        self._view_failures = RejectionLog(log, "view_failed")
         self._observers = tuple(observers)
         self._logs: deque[tuple[str, int, str, str]] = deque()
         self.count = 0
@@ -189,7 +228,7 @@ class McapRecorder:
         self._write_logs(sample.wall_ns)
         self._write(sample)
         if self._view is not None:
-            for derived in self._view.derive(sample):
+            for derived in derive_safely(self._view, sample, self._view_failures):
                 self._write(derived)
 
     def _write_logs(self, wall_ns: int) -> None:
@@ -229,9 +268,7 @@ class McapRecorder:
     def _observer_failed(self, observer: RecordObserver, exc: Exception) -> None:
         """Drop an observer that raised, and say so once on the terminal and in the log."""
         self._observers = tuple(o for o in self._observers if o is not observer)
-        structlog.get_logger(component="recorder").warning(
-            "observer_failed", observer=type(observer).__name__, error=f"{type(exc).__name__}: {exc}"
-        )
+        log.warning("observer_failed", observer=type(observer).__name__, error=f"{type(exc).__name__}: {exc}")
 
     def flush(self) -> None:
         """Finish the chunk in progress and write it out."""
@@ -247,8 +284,9 @@ class McapRecorder:
         if self._writer is not None:
             now = time.time_ns()
             self._write_logs(now)
-            for derived in self._view.finish(now) if self._view is not None else ():
+            for derived in finish_safely(self._view, now, self._view_failures) if self._view is not None else ():
                 self._write(derived)
+            self._view_failures.flush()
             self._writer.finish()
         if self._file is not None:
             self._file.close()

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from recordings.mcap_recorder import McapRecorder, read_recording
+from recordings.view import ViewDeriver
 from runtime.messages import Pose
 from runtime.ports import Sample
 
@@ -115,3 +116,38 @@ class TestTopics:
         recording = read_recording(tmp_path / "old.mcap")
         assert recording.topics() == {KEY: 1}
         assert recording.channels() == {KEY: 1}
+
+
+class _BreakingView(ViewDeriver):
+    """A view whose code raises on the 3rd pose: what a bad message that trips the derived view looks like."""
+
+    def __init__(self) -> None:
+        super().__init__(tf_period_s=0.0)
+        self.poses = 0
+
+    def derive(self, sample: Sample) -> list[Sample]:
+        self.poses += sample.key == KEY
+        if self.poses == 3:
+            raise ZeroDivisionError("float division by zero")
+        return super().derive(sample)
+
+
+class TestAViewThatFails:
+    def test_the_recording_goes_on_without_that_derived_output(self, tmp_path: Path) -> None:
+        """The view raises on the 3rd of 6 poses: all 6 poses are recorded, transforms for the other 5, the file
+        finished; one warning names the key, the source and the error."""
+        from structlog.testing import capture_logs
+
+        with capture_logs() as lines, McapRecorder(tmp_path / "r.mcap", metadata={}, views=_BreakingView()) as r:
+            for t in range(6):
+                r.write(_pose(float(t)))
+        recording = read_recording(tmp_path / "r.mcap")
+        assert recording.complete
+        topics = recording.topics()
+        assert topics[KEY] == 6
+        assert topics["arcus/r/bot/view/tf"] == 5
+        assert topics["arcus/r/bot/view/track"] >= 2  # the first, and the last at the end: the view went on
+        failed = [line for line in lines if line["event"] == "view_failed"]
+        assert [(f["key"], f["source"], f["error"]) for f in failed] == [
+            (KEY, "robot", "ZeroDivisionError: float division by zero")
+        ]
