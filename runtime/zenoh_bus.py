@@ -228,6 +228,10 @@ class ZenohBus:
         settings = self._settings
         config = zenoh.Config()
         config.insert_json5("scouting/multicast/enabled", "false")
+        # No shared-memory transport: our messages are small JSON over loopback TCP, and the wheel's default (on, a
+        # 16 MiB pool made lazily for any message over 3 KiB, mapped by every peer that receives from it) added about
+        # 18 MB to each long-lived process on its second mission (the soak's memory step, docs/security.md).
+        config.insert_json5("transport/shared_memory/enabled", "false")
         config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
         with tempfile.TemporaryDirectory(prefix="arcus-") as private:  # mode 0700: the hub's dictionary
             if settings.credentials is None:
