@@ -120,6 +120,13 @@ def _rss_mb(pid: int) -> float:
     return 0.0
 
 
+def _rss_parts(pid: int) -> str:
+    """A process's resident memory by kind (anonymous, file-backed, shared memory), MB (Linux /proc)."""
+    fields = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines() if ":" in line)
+    kinds = (("RssAnon", "anon"), ("RssFile", "file"), ("RssShmem", "shmem"))
+    return ", ".join(f"{label} {int(fields.get(key, '0 kB').split()[0]) / 1024:.1f}" for key, label in kinds)
+
+
 def _processes_naming(word: str) -> list[int]:
     """Pids of live processes whose command line holds ``word`` (to check that none is left; never to kill)."""
     found = []
@@ -149,6 +156,17 @@ def _children(pid: int) -> list[tuple[int, str]]:
         except (OSError, ValueError, IndexError):
             continue
     return out
+
+
+async def _attached_mission(run_id: str, network: ZenohSettings, out_dir: Path) -> tuple[RunSummary, str]:
+    """Run CP1's sample mission as the harness of the daemon ``network`` reaches; return its summary and
+    ``"<outcome> <reached>/<tasks>"``."""
+    spec = cp1.default_spec()
+    summary = await run_mission(
+        spec, cp1.default_map(), truth_of(spec), ArcusSettings(), run_id=run_id, out_dir=out_dir, attach=network
+    )
+    reached = sum(1 for t in summary.tasks if t["reached_at"] is not None)
+    return summary, f"{summary.outcome} {reached}/{len(summary.tasks)}"
 
 
 async def _until_sim_time(network: ZenohSettings, keys: Keys, sim_time: float, timeout: float = 120) -> float:
@@ -249,21 +267,9 @@ def fuzz(n: int, seed: int) -> bool:
     try:
 
         async def missions(stop: asyncio.Event) -> None:
-            spec = cp1.default_spec()
-            i = 0
             while not stop.is_set() or not outcomes:
-                i += 1
-                summary = await run_mission(
-                    spec,
-                    cp1.default_map(),
-                    truth_of(spec),
-                    ArcusSettings(),
-                    run_id="fuzz",
-                    out_dir=folder / f"mission-{i}",
-                    attach=ZenohSettings(connect=[endpoint]),
-                )
-                reached = sum(1 for t in summary.tasks if t["reached_at"] is not None)
-                outcomes.append(f"{summary.outcome} {reached}/{len(summary.tasks)}")
+                network = ZenohSettings(connect=[endpoint])
+                outcomes.append((await _attached_mission("fuzz", network, folder / f"mission-{len(outcomes)}"))[1])
 
         async def send() -> None:
             keys, lone_keys = Keys("fuzz"), Keys("fuzz-robot")
@@ -446,7 +452,6 @@ async def _mission(
     harness: ZenohSettings, forgers: list[tuple[str, ZenohSettings]], folder: Path, answered: dict[tuple[str, str], str]
 ) -> RunSummary:
     """Run CP1's sample mission as the harness while the forgers forge."""
-    spec = cp1.default_spec()
     stop = asyncio.Event()
     async with contextlib.AsyncExitStack() as stack:
         tasks = []
@@ -454,9 +459,7 @@ async def _mission(
             bus = await stack.enter_async_context(ZenohBus(Keys(RUN), network))
             tasks.append(asyncio.create_task(_forge(bus, who, answered, stop)))
         try:
-            return await run_mission(
-                spec, cp1.default_map(), truth_of(spec), ArcusSettings(), run_id=RUN, out_dir=folder, attach=harness
-            )
+            return (await _attached_mission(RUN, harness, folder))[0]
         finally:
             stop.set()
             for failed in await asyncio.gather(*tasks, return_exceptions=True):
@@ -471,20 +474,11 @@ def forgery(open_run: bool) -> bool:
     keys = Keys(RUN)
     credentials_file = folder / "run.credentials"
     secure = [] if open_run else ["--credentials", str(credentials_file)]
-    daemon = subprocess.Popen(
-        [*ARCUS, "daemon", "--run", RUN, "--listen", endpoint, *secure],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    robot: subprocess.Popen[bytes] | None = None
+    daemon = _daemon(RUN, endpoint, folder / "daemon.log", None if open_run else credentials_file)
+    robot: subprocess.Popen[str] | None = None
     answered: dict[tuple[str, str], str] = {}
     try:
-        assert daemon.stdout is not None
-        print(daemon.stdout.readline().strip())
-        robot = subprocess.Popen(
-            [*ARCUS, "sim", "--run", RUN, "--connect", endpoint, *secure], stderr=subprocess.DEVNULL
-        )
+        robot = _robot(RUN, folder / "robot.log", "--connect", endpoint, *secure)
         forgers: list[tuple[str, ZenohSettings]] = [("outsider", ZenohSettings(connect=[endpoint]))]
         harness = ZenohSettings(connect=[endpoint])
         if not open_run:
@@ -493,14 +487,7 @@ def forgery(open_run: bool) -> bool:
             forgers.append(("perturber", member_settings(credentials, "perturber", [endpoint])))
         summary = asyncio.run(_mission(harness, forgers, folder, answered))
     finally:
-        for process in (robot, daemon):
-            if process is not None:
-                process.terminate()
-        for process in (robot, daemon):
-            if process is not None:
-                process.wait(15)
-        if daemon.stdout is not None:
-            daemon.stdout.close()
+        _stop(robot, daemon)
     recorded = read_recording(summary.recording).messages
     forged_in_recording: Callable[[str, str], int] = lambda key, who: sum(  # noqa: E731 - one short counter
         1
@@ -667,44 +654,37 @@ def soak(missions: int) -> bool:
     endpoint = free_endpoint()
     daemon = _daemon("soak", endpoint, folder / "daemon.log")
     robot = _robot("soak", folder / "robot.log", "--connect", endpoint)
-    spec = cp1.default_spec()
+    targets = len(cp1.default_spec().targets)
     outcomes: Counter[str] = Counter()
     rss: list[float] = []
+    parts: list[str] = []
     started = time.monotonic()
     try:
         for i in range(missions):
-            summary = asyncio.run(
-                run_mission(
-                    spec,
-                    cp1.default_map(),
-                    truth_of(spec),
-                    ArcusSettings(),
-                    run_id="soak",
-                    out_dir=folder / f"mission-{i}",
-                    attach=ZenohSettings(connect=[endpoint]),
-                )
-            )
-            reached = sum(1 for t in summary.tasks if t["reached_at"] is not None)
-            outcomes[f"{summary.outcome} {reached}/{len(summary.tasks)}"] += 1
+            network = ZenohSettings(connect=[endpoint])
+            summary, outcome = asyncio.run(_attached_mission("soak", network, folder / f"mission-{i}"))
+            outcomes[outcome] += 1
             rss.append(_rss_mb(daemon.pid))
+            parts.append(_rss_parts(daemon.pid))
             with contextlib.suppress(OSError):
                 for old in (folder / f"mission-{i}").iterdir():  # keep the disk small: only the count matters
                     old.unlink()
             if i <= 1 or (i + 1) % 10 == 0 or i == missions - 1:
                 print(
-                    f"  mission {i + 1:>3}: {summary.outcome}, daemon RSS {rss[-1]:.1f} MB, robot "
+                    f"  mission {i + 1:>3}: {summary.outcome}, daemon RSS {rss[-1]:.1f} MB ({parts[-1]}), robot "
                     f"{_rss_mb(robot.pid):.1f} MB, {time.monotonic() - started:.0f} s so far"
                 )
     finally:
         _stop(robot, daemon)
     growth = (rss[-1] - rss[0]) / rss[0] if rss and rss[0] else 0.0
-    all_at_goal = outcomes.get(f"at-goal {len(spec.targets)}/{len(spec.targets)}", 0) == missions
+    all_at_goal = outcomes.get(f"at-goal {targets}/{targets}", 0) == missions
     print(
         f"outcomes {dict(outcomes)}; daemon RSS after the first {rss[0]:.1f} MB, at the end {rss[-1]:.1f} MB "
         f"({growth:+.1%}); {time.monotonic() - started:.0f} s"
     )
-    if len(rss) > 2:  # the second mission still warms up (docs/security.md): how flat it is from there
+    if len(rss) > 2:
         print(f"daemon RSS after the second {rss[1]:.1f} MB, at the end {(rss[-1] - rss[1]) / rss[1]:+.1%} from there")
+        print(f"daemon RSS per mission, MB: {' '.join(f'{r:.1f}' for r in rss)}")
     return all_at_goal and abs(growth) <= 0.10
 
 
