@@ -14,8 +14,9 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -62,13 +63,28 @@ def _daemon_and_robot(
             daemon.stdout.close()
 
 
-def _attach(run: str, endpoint: str, out: Path, flags: list[str]) -> subprocess.Popen[str]:
-    return subprocess.Popen(
+def _attach_and_kill_daemon(
+    run: str, endpoint: str, out: Path, flags: list[str], *, daemon: subprocess.Popen[str], before: Callable[[], None]
+) -> dict[str, Any]:
+    """`arcus run --attach` onto the daemon; once ``before`` returns (it waits for a moment of the mission, and may
+    act), SIGKILL the daemon (by pid); return the run's summary, once it exits 0 within :data:`_ENDS_WITHIN_S`."""
+    mission = subprocess.Popen(
         [*ARCUS, "run", "--attach", run, "--connect", endpoint, "--out", str(out), "--json", *flags],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+    try:
+        before()
+        os.kill(daemon.pid, signal.SIGKILL)
+        stdout, stderr = mission.communicate(timeout=_ENDS_WITHIN_S)
+    finally:
+        if mission.poll() is None:
+            mission.kill()
+            mission.wait()
+    assert mission.returncode == 0, stderr
+    summary: dict[str, Any] = json.loads(stdout)
+    return summary
 
 
 async def _until_sim_time(network: ZenohSettings, keys: Keys, sim_time: float, timeout: float = 60) -> None:
@@ -87,17 +103,14 @@ def test_an_attached_run_ends_when_its_daemon_is_killed(tmp_path: Path) -> None:
     endpoint = free_endpoint()
     keys = Keys("lost")
     with _daemon_and_robot("lost", endpoint, None) as (daemon, flags):
-        mission = _attach("lost", endpoint, tmp_path, flags)
-        try:
-            asyncio.run(_until_sim_time(ZenohSettings(connect=[endpoint]), keys, 15.0))
-            os.kill(daemon.pid, signal.SIGKILL)
-            stdout, stderr = mission.communicate(timeout=_ENDS_WITHIN_S)
-        finally:
-            if mission.poll() is None:
-                mission.kill()
-                mission.wait()
-    assert mission.returncode == 0, stderr
-    summary = json.loads(stdout)
+        summary = _attach_and_kill_daemon(
+            "lost",
+            endpoint,
+            tmp_path,
+            flags,
+            daemon=daemon,
+            before=lambda: asyncio.run(_until_sim_time(ZenohSettings(connect=[endpoint]), keys, 15.0)),
+        )
     assert summary["outcome"] == "other-outcome"
     assert "daemon went away" in summary["reason"]
     assert summary["tasks"][0] == {"target": "l2", "reached_at": pytest.approx(12.7, abs=1.0)}
@@ -118,8 +131,8 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
     keys = Keys("told")
     credentials = tmp_path / "told.credentials"
     with _daemon_and_robot("told", endpoint, credentials) as (daemon, flags):
-        mission = _attach("told", endpoint, tmp_path, flags)
-        try:
+
+        def perturb_then_wait() -> None:
             watcher = member_settings(RunCredentials.read(credentials), "perturber", [endpoint])
             asyncio.run(_until_sim_time(watcher, keys, 15.0))
             perturb = subprocess.run(
@@ -131,14 +144,8 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
             )
             assert perturb.returncode == 0, perturb.stderr
             asyncio.run(_until_sim_time(watcher, keys, 25.0))  # the report left the robot well before
-            os.kill(daemon.pid, signal.SIGKILL)
-            stdout, stderr = mission.communicate(timeout=_ENDS_WITHIN_S)
-        finally:
-            if mission.poll() is None:
-                mission.kill()
-                mission.wait()
-    assert mission.returncode == 0, stderr
-    summary = json.loads(stdout)
+
+        summary = _attach_and_kill_daemon("told", endpoint, tmp_path, flags, daemon=daemon, before=perturb_then_wait)
     assert summary["outcome"] == "other-outcome"
     (perturbation,) = summary["perturbations"]
     assert perturbation["requester"] == "perturber"
