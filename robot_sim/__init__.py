@@ -1,5 +1,16 @@
 """The robot process: PyBullet world, instruction-graph engine, battery."""
 
+from runtime.messages import (
+    Cancel,
+    Message,
+    PlaceObstacle,
+    RemoveObstacle,
+    Reset,
+    RunGraph,
+    SetBattery,
+    SetConfig,
+)
+
 #: The robot process's component name: its liveliness token is ``alive/robot_sim``.
 COMPONENT = "robot_sim"
 
@@ -10,3 +21,14 @@ DAEMON = "daemon"
 #: The source of the robot's perturbation reports (``perturb/report``): numbered apart from its telemetry, whose one
 #: count across ``sim/*`` the daemon orders by.
 REPORTER = "robot_sim.perturb"
+
+#: (layer, name, request type) of every queryable the robot serves (``robot_sim.process``; the fuzzer covers each).
+QUERYABLES: tuple[tuple[str, str, type[Message]], ...] = (
+    ("effect", "reset", Reset),
+    ("effect", "run_graph", RunGraph),
+    ("effect", "set_config", SetConfig),
+    ("effect", "cancel", Cancel),
+    ("perturb", "place_obstacle", PlaceObstacle),
+    ("perturb", "remove_obstacle", RemoveObstacle),
+    ("perturb", "set_battery", SetBattery),
+)

@@ -30,7 +30,7 @@ from typing import Any
 
 import structlog
 
-from robot_sim import COMPONENT, DAEMON, REPORTER
+from robot_sim import COMPONENT, DAEMON, QUERYABLES, REPORTER
 from robot_sim.engine import Output, SimEngine
 from robot_sim.pybullet_world import PyBulletWorld
 from robot_sim.settings import SimSettings
@@ -44,10 +44,7 @@ from runtime.messages import (
     PerturbReport,
     PlaceObstacle,
     RemoveObstacle,
-    Reset,
-    RunGraph,
     SetBattery,
-    SetConfig,
     Tick,
     decode,
 )
@@ -65,16 +62,6 @@ _IDLE_WAIT_S = 0.05
 
 log = structlog.get_logger(component=COMPONENT)
 
-#: (layer, name, request type) of every queryable the robot serves.
-_QUERYABLES: tuple[tuple[str, str, type[Message]], ...] = (
-    ("effect", "reset", Reset),
-    ("effect", "run_graph", RunGraph),
-    ("effect", "set_config", SetConfig),
-    ("effect", "cancel", Cancel),
-    ("perturb", "place_obstacle", PlaceObstacle),
-    ("perturb", "remove_obstacle", RemoveObstacle),
-    ("perturb", "set_battery", SetBattery),
-)
 
 _Command = tuple[str, Message, "concurrent.futures.Future[EffectReply] | None"]
 _RELEASE = "release"
@@ -294,7 +281,7 @@ async def serve_robot(
 
     try:
         async with contextlib.AsyncExitStack() as stack:
-            for layer, name, cls in _QUERYABLES:
+            for layer, name, cls in QUERYABLES:
                 key = keys.key(layer, name)
                 if layer == "perturb":
                     handler = perturbation(name, cls)
