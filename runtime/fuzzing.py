@@ -27,8 +27,10 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
+from robot_sim import QUERYABLES
 from runtime.domain import cp1
 from runtime.domain.options import DEFAULT_CONFIG
+from runtime.loop import TELEMETRY
 from runtime.messages import (
     Battery,
     Cancel,
@@ -90,19 +92,13 @@ def _seeds() -> list[Inbound]:
         config=DEFAULT_CONFIG,
         power_model={"options": ["kinect"], "intercept": 5.0, "terms": [{"options": ["kinect"], "coef": 1.5}]},
     )
-    telemetry: list[tuple[str, Message]] = [
-        ("sim/clock", Clock(sim_time=12.0, running=True)),
-        ("sim/pose", Pose.at(12.0, wp.x, wp.y, 0.3, 0.4)),
-        (
-            "sim/battery",
+    telemetry_seeds: dict[type[Message], Message] = {
+        seed.__class__: seed
+        for seed in (
+            Clock(sim_time=12.0, running=True),
+            Pose.at(12.0, wp.x, wp.y, 0.3, 0.4),
             Battery(sim_time=12.0, charge_mwh=30000.0, capacity_mwh=32560.0, charging=False, power_w=5.0, config=3),
-        ),
-        (
-            "sim/ig",
             IgEvent(sim_time=12.0, graph_id="g1", index=1, status="succeeded", x=wp.x, y=wp.y, charge_mwh=30000.0),
-        ),
-        (
-            "sim/scan",
             Scan(
                 sim_time=12.0,
                 timestamp=Time.of(12.0),
@@ -112,20 +108,29 @@ def _seeds() -> list[Inbound]:
                 ranges=[4.0, 2.5, 8.0],
                 intensities=[0.0, 1.0, 0.0],
             ),
-        ),
-        ("sim/scene", scene_of(env, 12.0, [("obstacle-1", wp.x + 2.0, wp.y, 1.8)])),
-        ("sim/tick", Tick(sim_time=12.0, tick=120, round=0)),
-    ]
+            scene_of(env, 12.0, [("obstacle-1", wp.x + 2.0, wp.y, 1.8)]),
+            Tick(sim_time=12.0, tick=120, round=0),
+        )
+    }
+    robot_seeds: dict[type[Message], Message] = {
+        seed.__class__: seed
+        for seed in (
+            reset,
+            RunGraph(sim_time=0.0, graph_id="g9", graph=_GRAPH),
+            SetConfig(sim_time=0.0, config=5),
+            Cancel(sim_time=0.0),
+            PlaceObstacle(sim_time=0.0, x=wp.x + 3.0, y=wp.y),
+            RemoveObstacle(sim_time=0.0, obstacle_id="obstacle-1"),
+            SetBattery(sim_time=0.0, charge_mwh=20000.0),
+        )
+    }
+    # The keys come from the tables the daemon and the robot serve from, so a new one cannot go unfuzzed: a type
+    # without a seed here is a KeyError at import.
+    telemetry = [(key, telemetry_seeds[cls]) for key, cls in TELEMETRY.items()]
     queries: list[tuple[str, Message, Literal["daemon", "robot"]]] = [
         ("mission/start", MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json()), "daemon"),
         ("model/snapshot", SnapshotRequest(sim_time=0.0), "daemon"),
-        ("effect/reset", reset, "robot"),
-        ("effect/run_graph", RunGraph(sim_time=0.0, graph_id="g9", graph=_GRAPH), "robot"),
-        ("effect/set_config", SetConfig(sim_time=0.0, config=5), "robot"),
-        ("effect/cancel", Cancel(sim_time=0.0), "robot"),
-        ("perturb/place_obstacle", PlaceObstacle(sim_time=0.0, x=wp.x + 3.0, y=wp.y), "robot"),
-        ("perturb/remove_obstacle", RemoveObstacle(sim_time=0.0, obstacle_id="obstacle-1"), "robot"),
-        ("perturb/set_battery", SetBattery(sim_time=0.0, charge_mwh=20000.0), "robot"),
+        *((f"{layer}/{name}", robot_seeds[cls], "robot") for layer, name, cls in QUERYABLES),
     ]
     return [Inbound(k, "telemetry", type(m), m, "daemon") for k, m in telemetry] + [
         Inbound(k, "query", type(m), m, taker) for k, m, taker in queries
