@@ -16,7 +16,8 @@ __all__ = ["PeriodicReporter"]
 
 
 class PeriodicReporter:
-    """Decides when a periodic report is due: at the first message, then every ``period`` sim seconds."""
+    """Decides when a periodic report is due: at the first message, then every ``period`` sim seconds, and at once
+    when sim time goes back before the last report (a reset restarts it at 0: the next mission on a daemon)."""
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s
@@ -24,7 +25,8 @@ class PeriodicReporter:
 
     def due(self, sim_time: float) -> bool:
         """Return whether a report is due at ``sim_time`` (and, if so, schedule the next)."""
-        if sim_time + 1e-9 < self._next:
+        restarted = sim_time + 1e-9 < self._next - self.period_s
+        if sim_time + 1e-9 < self._next and not restarted:
             return False
         self._next = sim_time + self.period_s
         return True

@@ -28,6 +28,19 @@ class TestProbes:
         times = [out.sim_time for i in range(25) for _, out in probe.step(_battery(i / 10))]
         assert times == [0.0, 1.0, 2.0]
 
+    def test_the_period_starts_again_when_sim_time_goes_back(self) -> None:
+        """The next mission on a daemon (a reset: sim time back to 0 after 350 s): the battery and location probes
+        report at t = 0, 1, 2 s again, not only once sim time passes 350 s (they were silent the whole mission)."""
+        env = cp1.default_map()
+        battery, location = BatteryProbe(), LocationProbe(env)
+        for i in range(3501):
+            battery.step(_battery(i / 10))
+            location.step(Pose.at(i / 10, 0.0, 0.0, 0.0, 0.0))
+        again = [out.sim_time for i in range(25) for _, out in battery.step(_battery(i / 10))]
+        assert again == [0.0, 1.0, 2.0]
+        moved = [out.sim_time for i in range(25) for _, out in location.step(Pose.at(i / 10, 1.0, 0.0, 0.0, 0.0))]
+        assert moved == [0.0, 1.0, 2.0]
+
     def test_battery_probe_reports_charging_at_once(self) -> None:
         """Charging starting between periods is reported at once, as an event."""
         probe = BatteryProbe()
