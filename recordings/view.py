@@ -76,7 +76,7 @@ class ViewDeriver:
                 sim_time=pose.sim_time,
                 seq=self._next(),
                 source=SOURCE,
-                timestamp=pose.timestamp,
+                timestamp=Time.of(pose.sim_time),  # the checked sim time, not the timestamp the pose claims
                 translation=Vector3(x=placed.position.x, y=placed.position.y, z=0.0),
                 rotation=placed.orientation,
             )

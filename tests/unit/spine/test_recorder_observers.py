@@ -151,3 +151,18 @@ class TestAViewThatFails:
         assert [(f["key"], f["source"], f["error"]) for f in failed] == [
             (KEY, "robot", "ZeroDivisionError: float division by zero")
         ]
+
+
+class TestDerivedTime:
+    def test_a_transform_is_stamped_with_the_poses_sim_time_not_its_claimed_timestamp(self) -> None:
+        """A pose whose timestamp claims 10^30 s (an int, so it passes the finite-number check) at sim time 2.5 s: its
+        transform says 2.5 s, what a viewer can show."""
+        import json
+
+        from runtime.messages import Time
+
+        doc = json.loads(_pose(2.5).payload)
+        doc["timestamp"] = {"sec": 10**30, "nsec": 0}
+        bad = Sample(KEY, json.dumps(doc).encode(), Pose.SCHEMA, 0)
+        (tf, _track) = ViewDeriver().derive(bad)
+        assert json.loads(tf.payload)["timestamp"] == Time.of(2.5).model_dump()
