@@ -194,4 +194,7 @@ def apply(model: Knowledge, operation: Operation, sim_time: float) -> Knowledge:
         case OpOutcome():
             if not mission.outcome:
                 mission = replace(mission, outcome=operation.outcome, reason=operation.reason, ended_at=sim_time)
-    return Knowledge(model.version + 1, max(model.sim_time, sim_time), robot, mission, last)
+    # A mission starts the model's time again (the robot was reset to 0 for it): else the last mission's end, or a
+    # timeout, would stay the model's time and end every later mission on the daemon at once.
+    now = sim_time if isinstance(operation, OpMission) else max(model.sim_time, sim_time)
+    return Knowledge(model.version + 1, now, robot, mission, last)

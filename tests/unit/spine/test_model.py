@@ -48,6 +48,19 @@ class TestApply:
         assert (model.mission.outcome, model.mission.ended_at) == ("at-goal", 9.0)
 
 
+class TestTheNextMission:
+    def test_a_mission_after_one_that_timed_out_is_not_timed_out_at_once(self) -> None:
+        """A daemon's mission timed out at 1,000 sim s (the model's time 1,000.5); the robot is reset (sim time back
+        to 0) and the next mission starts at 0: the model's time is 0 again, and its tracker does not end it at once
+        "after 1000 sim s" (before: the model's time stayed at the old maximum, so every later mission ended so)."""
+        old = apply(_mission(["l2"]), OpOutcome(outcome="other-outcome", reason="mission timeout"), 1000.5)
+        steps = [PlanStep(kind="move", to="l2", config=0)]
+        model = apply(old, OpMission(start="l1", targets=["l2"], graph_id="g2", steps=steps), 0.0)
+        assert model.sim_time == 0.0
+        tracker = MissionTracker(cp1.default_map(), task_radius_m=2.0, timeout_s=1000.0)
+        assert tracker.on_change(model, _ig("started", 0.0, 0.0, graph="g2")) == []
+
+
 class TestTracker:
     def setup_method(self) -> None:
         self.env = cp1.default_map()
