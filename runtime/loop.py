@@ -185,10 +185,15 @@ class Loop:
         """
         record = LoopInput(sim_time=self.sim_time, kind="mission-start", after=self.consumed, start=request)
         yield self._publish("loop/inputs", record, DAEMON)
+        # A mission starts on a robot just reset (its clock back to 0): the loop's time goes back with it, or the
+        # last mission's end would stamp this one's operations (never forward: a start claims no time of its own).
+        before = self.sim_time
+        self.sim_time = self.executor.clock = min(self.sim_time, request.sim_time)
         queue: deque[tuple[str, Message]] = deque()
         reply: EffectReply = yield from self._drive(self.executor.start(request), queue)
         yield from self._run(queue)
-        if not reply.ok:
+        if not reply.ok:  # the mission under way, if any, goes on at its time
+            self.sim_time = self.executor.clock = max(self.sim_time, before)
             why = f"{reply.cause}: {reply.message}"
             self.refused_starts.rejected(START_KEY, request.source, why, now=self.sim_time)
         return reply

@@ -99,3 +99,28 @@ class TestLoop:
         assert len(inputs) == 1
         assert inputs[0].after == 0  # type: ignore[attr-defined]
         assert "tactic/effects" in [k for k, _ in out]  # the first graph was sent, and the exchange recorded
+
+    def test_the_next_mission_is_not_timed_out_by_the_last_ones_time(self) -> None:
+        """Mission 1 runs past its 100 sim s timeout (ended at 150 s); the robot is reset and mission 2 starts at 0:
+        its first reports (1 s) leave it under way, and the model's time is the new mission's (before: the loop and
+        the model kept 150 s, and every later mission on the daemon ended at once, "mission timeout")."""
+        settings = ArcusSettings()
+        settings = settings.model_copy(update={"mission": settings.mission.model_copy(update={"timeout_s": 100.0})})
+        loop = build_loop(cp1.default_map(), settings)
+        start = MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())
+
+        def battery(t: float, seq: int) -> Battery:
+            return Battery(
+                sim_time=t, charge_mwh=30000, capacity_mwh=32560, charging=False, power_w=5.0, config=0, seq=seq
+            )
+
+        self._published(loop.start(start), loop)
+        for seq, t in enumerate((50.0, 100.0, 150.0), start=1):  # the gauges take 60 s steps at most
+            self._published(loop.feed("sim/battery", battery(t, seq)), loop)
+        assert loop.model.mission.outcome == "other-outcome"
+        assert "timeout" in loop.model.mission.reason
+        self._published(loop.start(start), loop)
+        self._published(loop.feed("sim/battery", battery(1.0, 1)), loop)
+        assert loop.model.mission.number == 2
+        assert loop.model.mission.outcome == ""
+        assert loop.model.sim_time == 1.0
