@@ -140,8 +140,12 @@ def tap_logs(callback: Callable[[LogEvent], None]) -> Iterator[None]:
 
 
 def _ensure_configured() -> None:
-    """A file or a tap needs this module's chain: configure it (terminal: warnings) if nothing has yet."""
-    if not structlog.is_configured():
+    """A file or a tap needs this module's chain: configure it (terminal: warnings) unless it is in place.
+
+    Not ``structlog.is_configured()``: anything that configured structlog otherwise (``structlog.testing.capture_logs``
+    restores the default chain and leaves structlog "configured") would leave files and taps without events.
+    """
+    if _fan_out not in structlog.get_config()["processors"]:
         configure_logging(quiet=True)
 
 

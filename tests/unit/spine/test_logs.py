@@ -43,6 +43,17 @@ class TestLogFile:
         assert exc["exc_value"] == "boom"
         assert exc["frames"][-1]["name"] == "test_a_raised_error_carries_its_traceback"
 
+    def test_a_file_gets_events_after_something_else_configured_structlog(self, tmp_path: Path) -> None:
+        """structlog.testing.capture_logs leaves structlog "configured" with its default chain: a log file opened
+        afterwards still gets every event (it used to get none, so a run's log lost the daemon's events)."""
+        from structlog.testing import capture_logs
+
+        with capture_logs():
+            structlog.get_logger(component="test").info("captured")
+        with log_to_file(tmp_path / "run.log") as path:
+            structlog.get_logger(component="test").debug("after")
+        assert [line["event"] for line in _lines(path)] == ["after"]
+
     def test_every_level_and_the_bound_context(self, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         """The file gets debug and info too, each with run and robot bound; the quiet terminal only the warning."""
         configure_logging(quiet=True)
