@@ -8,6 +8,7 @@ front's cheapest and fastest ends, and seconds to learn both models. Prints the 
 ``benchmarks/out/learning.csv`` (one row per model), ``learning_summary.csv`` and ``learning.png``.
 
     .venv/bin/python benchmarks/learning.py [--models 0,17,99] [--budgets 50,100] [--jobs 2]
+    .venv/bin/python benchmarks/learning.py --cli 100 [--models 0,17,57,99]   # arcus learn's end-to-end seconds
 """
 
 from __future__ import annotations
@@ -37,12 +38,12 @@ BUDGETS = (10, 25, 50, 100)
 #: flat stepwise, the earlier default (sparse), the default (shrunk) on the pairwise design and on the designed
 #: sample, and CART.
 RUNS = (
-    ("stepwise (paper)", "stepwise", "uniform"),
+    ("stepwise (paper)", "stepwise", "random"),
     ("stepwise-flat", "stepwise-flat", "uniform"),
     ("sparse", "sparse", "pairwise"),
     ("shrunk (default)", "shrunk", "pairwise"),
     ("shrunk+designed", "shrunk", "designed"),
-    ("cart", "cart", "uniform"),
+    ("cart", "cart", "random"),
 )
 CLASSES = ("easy", "medium", "hard")
 
@@ -171,6 +172,49 @@ def plot(summary: list[dict[str, object]], path: Path) -> None:
     plt.close(fig)
 
 
+def cli_seconds(models: list[int], budget: int) -> None:
+    """Time ``arcus learn --power-model N --budget B`` end to end, process start included, one model at a time.
+
+    ``ARCUS`` names another ``arcus`` executable to time (another checkout's, for a before/after). Prints each
+    model's wall seconds and CPU seconds (user + system of the process), then the mean and maximum.
+    """
+    import os
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+
+    arcus = Path(os.environ.get("ARCUS", Path(sys.executable).with_name("arcus")))
+    walls, cpus = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for number in models:
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            started = time.perf_counter()
+            subprocess.run(
+                [
+                    str(arcus),
+                    "learn",
+                    "--power-model",
+                    str(number),
+                    "--budget",
+                    str(budget),
+                    "-q",
+                    "-o",
+                    f"{tmp}/learned.json",
+                ],
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
+            walls.append(time.perf_counter() - started)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+            print(f"arcus learn --power-model {number} --budget {budget}: {walls[-1]:.2f} s wall, {cpus[-1]:.2f} s CPU")
+    print(
+        f"arcus learn at budget {budget}, {len(models)} models: wall mean {np.mean(walls):.2f} s, "
+        f"max {max(walls):.2f} s; CPU mean {np.mean(cpus):.2f} s, max {max(cpus):.2f} s"
+    )
+
+
 def main() -> None:
     """Run the benchmark and write its outputs."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -179,7 +223,16 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=OUT, help="output directory (default benchmarks/out)")
     parser.add_argument("--learners", help="comma-separated labels of RUNS (default all), e.g. 'sparse (default)'")
+    parser.add_argument(
+        "--cli",
+        type=int,
+        metavar="BUDGET",
+        help="instead: time `arcus learn --budget BUDGET` end to end on each model (default models 0,17,57,99)",
+    )
     args = parser.parse_args()
+    if args.cli:
+        cli_seconds([int(m) for m in (args.models or "0,17,57,99").split(",")], args.cli)
+        return
     if not REFERENCE.is_dir():
         raise SystemExit(f"needs the CP1 reference data at {REFERENCE}")
     difficulty = _difficulty()

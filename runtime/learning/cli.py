@@ -39,7 +39,7 @@ def register(sub: Any) -> None:
         "--learner",
         help="shrunk, sparse, ensemble, lasso, stepwise, stepwise-flat or cart (default: shrunk, ensemble for --data)",
     )
-    learn.add_argument("--sampler", help="uniform, pairwise or designed (default: the learner's own)")
+    learn.add_argument("--sampler", help="uniform, random, pairwise or designed (default: the learner's own)")
     learn.add_argument("--noise", type=float, default=0.0, help="relative measurement noise sigma (default 0)")
     learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
     learn.add_argument("--json", action="store_true", help="print the result as one JSON object")
@@ -198,10 +198,24 @@ def _learn(args: argparse.Namespace) -> int:
     else:
         parts = []
         with stage("arcus learn: judging the models and their front", enabled=shown):
-            for name, truth_model in (("power", power), ("speed", speed)):
-                if len(power.options) <= 20:
-                    t, p = space_values(truth_model), space_values(result.models[name])
-                    acc = Accuracy(spearman(t, p), mape(t, p))
+            whole = len(power.options) <= 20
+            truths = {"power": power, "speed": speed}
+            if whole:
+                # Every model's value on the whole space once, for the accuracy and both fronts; the four
+                # rankings (sorts of 2^20 values, which release the GIL) two at a time on two cores.
+                from concurrent.futures import ThreadPoolExecutor
+
+                with ThreadPoolExecutor(2) as pool:
+                    truth_values = dict(zip(truths, pool.map(space_values, truths.values()), strict=True))
+                    learned_values = dict(
+                        zip(truths, pool.map(space_values, [result.models[n] for n in truths]), strict=True)
+                    )
+                    rhos = dict(
+                        zip(truths, pool.map(spearman, truth_values.values(), learned_values.values()), strict=True)
+                    )
+            for name, truth_model in truths.items():
+                if whole:
+                    acc = Accuracy(rhos[name], mape(truth_values[name], learned_values[name]))
                 else:
                     from runtime.learning.metrics import evaluation_configs
 
@@ -210,8 +224,17 @@ def _learn(args: argparse.Namespace) -> int:
                     )
                 parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
                 report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
-            front = pareto_front(result.models["power"], result.models["speed"])
-            quality = front_quality(power, speed, front)
+            if whole:
+                front = pareto_front(
+                    result.models["power"],
+                    result.models["speed"],
+                    values=(learned_values["power"], learned_values["speed"]),
+                )
+                true_front = pareto_front(power, speed, values=(truth_values["power"], truth_values["speed"]))
+                quality = front_quality(power, speed, front, true_front)
+            else:
+                front = pareto_front(result.models["power"], result.models["speed"])
+                quality = front_quality(power, speed, front)
             parts.append(
                 f"front recall {quality.recall:.2f} ({quality.learned_size} learned, {quality.true_size} true)"
             )

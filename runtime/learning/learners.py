@@ -11,9 +11,10 @@
   fewer samples than candidates; speeds (options that slow the robot) are not, and then the lasso wins. The
   choice is the data's, per target.
 - ``lasso``: the signed relaxed lasso alone.
-- ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``uniform``: a pair
-  enters only once both its options have. ``stepwise-flat`` lets every pair compete from the first step.
-- ``cart``: scikit-learn's ``DecisionTreeRegressor`` with its defaults (the paper's baseline), sampler ``uniform``.
+- ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``random`` (the
+  paper's: uniformly at random, the extremes not forced in): a pair enters only once both its options have.
+  ``stepwise-flat`` lets every pair compete from the first step (sampler ``uniform``, as before).
+- ``cart``: scikit-learn's ``DecisionTreeRegressor`` with its defaults (the paper's baseline), sampler ``random``.
 - ``ensemble`` (the default for measured tables): a cross-validated blend of polynomial, boosted-tree, forest and
   Gaussian-process families (:mod:`runtime.learning.ensemble`), sampler ``uniform``.
 
@@ -67,6 +68,8 @@ REWEIGHT_ROUNDS = 4
 FRONT_SHARE = 0.1
 #: A basis-pursuit fit with this many fewer terms than samples is kept without cross-validation.
 SPARE_EQUATIONS = 3
+#: The signed fit of the default learner when no non-negative model fits: ``pursuit`` (linear programs) or ``lasso``.
+SIGNED_FIT = "pursuit"
 #: The lasso replaces the pursuit only when its cross-validated error is below this share of the pursuit's.
 PURSUIT_MARGIN = 0.5
 
@@ -141,6 +144,61 @@ def _reweighted_l1(
         weights = 1.0 / (coef + eps)
         weights[:mains] = 0.0
     return best if best is not None else _nnls(x, y, seed)
+
+
+def _min_l1_signed(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], weights: npt.NDArray[np.float64]
+) -> tuple[float, npt.NDArray[np.float64]] | None:
+    """The coefficients of least weighted absolute sum that fit every sample exactly (a linear program).
+
+    Each coefficient is split into its positive and negative parts; None when no model fits the samples exactly.
+    """
+    from scipy.optimize import linprog
+
+    n, p = x.shape
+    scale = max(float(np.abs(y).max(initial=0.0)), 1e-300)
+    result = linprog(
+        np.concatenate([weights, weights, [0.0]]),
+        A_eq=np.column_stack([x, -x, np.ones(n)]),
+        b_eq=y / scale,
+        bounds=[(0.0, None)] * (2 * p) + [(None, None)],
+        method="highs",
+    )
+    if result.status != 0:
+        return None
+    solution = np.asarray(result.x, dtype=np.float64) * scale
+    return float(solution[-1]), solution[:p] - solution[p : 2 * p]
+
+
+def _signed_pursuit(
+    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int, rounds: int = REWEIGHT_ROUNDS
+) -> tuple[float, npt.NDArray[np.float64]]:
+    """Signed basis pursuit over every term, reweighted by ``1 / (|coef| + eps)`` (Candes, Wakin and Boyd 2008).
+
+    The signed counterpart of :func:`_reweighted_l1` for models with options that lower the target (speeds): it
+    fits every sample exactly with the fewest-looking terms, main effects penalised like pairs (a speed model has
+    a few influential options). Falls back to the minimum-norm least-squares fit when no model fits exactly.
+    """
+    del seed
+    weights = np.ones(x.shape[1])
+    best: tuple[float, npt.NDArray[np.float64]] | None = None
+    eps = 0.0
+    for round_ in range(rounds):
+        fitted = _min_l1_signed(x, y, weights)
+        if fitted is None:
+            break
+        best = fitted
+        magnitude = np.abs(fitted[1])
+        top = float(magnitude.max(initial=0.0))
+        if top <= 0.0:
+            break
+        eps = 0.1 * top if round_ == 0 else 0.5 * eps
+        weights = 1.0 / (magnitude + eps)
+    if best is not None:
+        return best
+    design = np.column_stack([np.ones(len(y)), x])
+    solution = np.linalg.lstsq(design, y, rcond=None)[0]
+    return float(solution[0]), np.asarray(solution[1:], dtype=np.float64)
 
 
 def _relaxed_lasso_cv(
@@ -231,15 +289,36 @@ def _sparse_cv(
         solution = np.linalg.lstsq(design, y, rcond=None)[0]
         return float(solution[0]), np.asarray(solution[1:], dtype=np.float64), np.inf, False
     exact = EXACT_CV * float(np.var(y))
-    nn = _cv_error(_nnls, x, y, seed)
-    if nn <= exact:
-        # NNLS predicting held-out samples to rounding error cannot be beaten; skip the rest.
-        intercept, coef = _nnls(x, y, seed)
-        return intercept, coef, nn, False
+    if lasso_if_nonneg:
+        nn = _cv_error(_nnls, x, y, seed)
+        if nn <= exact:
+            # NNLS predicting held-out samples to rounding error cannot be beaten; skip the rest.
+            intercept, coef = _nnls(x, y, seed)
+            return intercept, coef, nn, False
+    else:
+        # NNLS's folds (the costliest part at 100 samples) only where a comparison needs them: whether NNLS
+        # interpolates decides the path, and an exact pursuit fit is kept before any fold.
+        nn = np.nan
     intercept, coef = _nnls(x, y, seed)
     interpolates = float(np.mean((x @ coef + intercept - y) ** 2)) <= exact
     if interpolates and not lasso_if_nonneg:
         lasso_cv, lasso_intercept, lasso_coef = np.inf, 0.0, np.zeros(x.shape[1])
+    elif not interpolates and SIGNED_FIT == "pursuit" and not lasso_if_nonneg:
+        # No non-negative model fits (a speed): the signed pursuit, scored like the non-negative one, and kept
+        # without cross-validation when it is sparse evidence (see _overdetermined).
+        signed_intercept, signed_coef = _signed_pursuit(x, y, seed)
+        fits_all = float(np.mean((x @ signed_coef + signed_intercept - y) ** 2)) <= exact
+        if (
+            fits_all
+            and len(y) >= mains + 1 + SPARE_EQUATIONS
+            and _overdetermined(x, signed_intercept, signed_coef, len(y))
+        ):
+            return signed_intercept, signed_coef, 0.0, True
+        signed_cv = _cv_error(partial(_signed_pursuit, rounds=2), x, y, seed)
+        nn = _cv_error(_nnls, x, y, seed)
+        if nn <= signed_cv:
+            return intercept, coef, nn, False
+        return signed_intercept, signed_coef, signed_cv, True
     else:
         lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
     if not np.any(lasso_coef):
@@ -251,13 +330,22 @@ def _sparse_cv(
         # better. Cross-validation undersells the pursuit near the recovery threshold (each fold fits 4/5 of the
         # samples, too few to recover what all of them recover), hence the margin.
         pursuit = partial(_reweighted_l1, mains=mains)
+        full: tuple[float, npt.NDArray[np.float64]] | None = None
+        if not lasso_if_nonneg and len(y) >= mains + 1 + SPARE_EQUATIONS:
+            # The caller keeps a pursuit fit that is sparse evidence outright: try that before any fold.
+            full = pursuit(x, y, seed)
+            if _overdetermined(x, full[0], full[1], len(y)):
+                return full[0], full[1], 0.0, True
         # Two rounds per fold (of four on all samples) rank the pursuit against the lasso well enough.
         pursuit_cv = _cv_error(partial(pursuit, rounds=2), x, y, seed)
         if lasso_cv >= PURSUIT_MARGIN * pursuit_cv:
-            intercept, coef = pursuit(x, y, seed)
+            intercept, coef = full if full is not None else pursuit(x, y, seed)
             return intercept, coef, pursuit_cv, True
-    elif nn <= lasso_cv:
-        return intercept, coef, nn, False
+    else:
+        if np.isnan(nn):
+            nn = _cv_error(_nnls, x, y, seed)
+        if nn <= lasso_cv:
+            return intercept, coef, nn, False
     return lasso_intercept, lasso_coef, lasso_cv, False
 
 
@@ -302,15 +390,15 @@ def fit_shrunk_or_sparse(
         if not np.allclose(x @ coef + intercept, y, rtol=1e-6, atol=1e-9):
             intercept, coef = shrunk_coefficients(x, y, mains, nonneg=False)
         return to_polynomial(options, candidates, intercept, coef)
-    scored: list[tuple[float, int]] = [
-        (_cv_error(shrunk_pos, x, y, seed), 0),
-        (_cv_error(shrunk_signed, x, y, seed), 1),
-    ]
     sparse_intercept, sparse_coef, sparse_cv, pursuit = _sparse_cv(x, y, mains, seed, lasso_if_nonneg=False)
     # The pursuit leaves main effects unpenalised, so it can recover a model only from more samples than mains.
     identifiable = pursuit and len(y) >= mains + 1 + SPARE_EQUATIONS
     if identifiable and _overdetermined(x, sparse_intercept, sparse_coef, len(y)):
         return to_polynomial(options, candidates, sparse_intercept, sparse_coef)
+    scored: list[tuple[float, int]] = [
+        (_cv_error(shrunk_pos, x, y, seed), 0),
+        (_cv_error(shrunk_signed, x, y, seed), 1),
+    ]
     # Past that, cross-validation undersells the pursuit near its recovery threshold (see fit_sparse): the shrunk
     # fit must then cross-validate under PURSUIT_MARGIN of its error, as the lasso must.
     scored.append((PURSUIT_MARGIN * sparse_cv if identifiable else sparse_cv, 2))
@@ -409,7 +497,7 @@ LEARNERS: dict[str, Learner] = {
     ),
     "lasso": Learner("lasso", fit_lasso, "pairwise", "lasso (CV alpha) refitted by least squares"),
     "stepwise": Learner(
-        "stepwise", _fit_stepwise, "uniform", "the paper's stepwise: F-tests at 0.05, a pair only after its options"
+        "stepwise", _fit_stepwise, "random", "the paper's stepwise: F-tests at 0.05, a pair only after its options"
     ),
     "stepwise-flat": Learner(
         "stepwise-flat",
@@ -417,7 +505,7 @@ LEARNERS: dict[str, Learner] = {
         "uniform",
         "stepwise with every pair a candidate from the first step (Arcus's earlier baseline)",
     ),
-    "cart": Learner("cart", fit_cart, "uniform", "DecisionTreeRegressor with defaults"),
+    "cart": Learner("cart", fit_cart, "random", "DecisionTreeRegressor with defaults"),
     "ensemble": Learner(
         "ensemble",
         _fit_ensemble,

@@ -118,7 +118,13 @@ def enumeration(n_options: int, used: tuple[int, ...] = ()) -> tuple[npt.NDArray
     return ids, tuple(i for i in range(n_options) if i not in set(used))
 
 
-def pareto_front(power: Predictor, speed: Predictor, objectives: str = "energy-time") -> Front:
+def pareto_front(
+    power: Predictor,
+    speed: Predictor,
+    objectives: str = "energy-time",
+    *,
+    values: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None = None,
+) -> Front:
     """Return the exact front of the two models over every configuration.
 
     Args:
@@ -126,6 +132,8 @@ def pareto_front(power: Predictor, speed: Predictor, objectives: str = "energy-t
         speed: predicts metres per second.
         objectives: ``energy-time`` (minimise P/v and 1/v, the planner's) or ``power-speed`` (minimise P,
             maximise v).
+        values: both models' :func:`~runtime.learning.space.space_values`, when the caller has them already
+            (spaces of up to 2^24 configurations), so they are not computed twice.
 
     Raises:
         InputError: when the models disagree on the options, or ``objectives`` is unknown.
@@ -137,6 +145,8 @@ def pareto_front(power: Predictor, speed: Predictor, objectives: str = "energy-t
     ids, off = enumeration(len(options), used)
     if off:
         p, v = power.predict(ids), speed.predict(ids)
+    elif values is not None:
+        p, v = values
     else:
         p, v = space_values(power), space_values(speed)
     moving = v > 0

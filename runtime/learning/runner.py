@@ -14,10 +14,17 @@ from runtime.learning.predictor import Predictor
 from runtime.learning.sampling import sample
 from runtime.learning.threads import single_threaded
 
-__all__ = ["FRONT_MIN_BUDGET", "LearnResult", "learn"]
+__all__ = ["FRONT_MIN_BUDGET", "LearnResult", "front_schedule", "learn"]
 
 #: Budgets from this size up keep a share of the queries for the learned front (learners with ``front_share``).
-FRONT_MIN_BUDGET = 20
+FRONT_MIN_BUDGET = 8
+#: Below :data:`ONE_ROUND_FROM`, the share of the budget spent on the learned front, in rounds of :data:`FRONT_ROUND`.
+SMALL_FRONT_SHARE = 0.3
+#: Front configurations measured per round below :data:`ONE_ROUND_FROM`.
+FRONT_ROUND = 2
+#: Budgets from this size up spend the learner's own ``front_share`` in one round (one refit: ``arcus learn``'s
+#: second at budget 100).
+ONE_ROUND_FROM = 100
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,7 +47,7 @@ def learn(
     Args:
         oracle: the hidden truth behind a budget.
         learner_name: a name from :data:`~runtime.learning.learners.LEARNERS`.
-        sampler: ``uniform`` or ``pairwise``; None for the learner's own.
+        sampler: ``uniform``, ``random``, ``pairwise`` or ``designed``; None for the learner's own.
         seed: seeds the sample and the learner; the same seed gives the same models.
 
     Raises:
@@ -53,9 +60,9 @@ def learn(
         configs = sample(sampler, len(options), oracle.remaining, seed, oracle.table.configs)
     else:
         options = oracle.options
-        reserve = round(recipe.front_share * oracle.remaining) if oracle.remaining >= FRONT_MIN_BUDGET else 0
+        reserve, per_round = front_schedule(oracle.remaining, recipe.front_share)
         if reserve:
-            return _learn_front_first(oracle, recipe, sampler, seed, reserve)
+            return _learn_front_first(oracle, recipe, sampler, seed, reserve=reserve, per_round=per_round)
         configs = sample(sampler, oracle.n_options, oracle.remaining, seed)
     measured = oracle.measure(configs)
     with single_threaded():
@@ -63,38 +70,64 @@ def learn(
     return LearnResult(recipe.name, sampler, seed, configs, measured, models)
 
 
-def _learn_front_first(oracle: ModelOracle, recipe: Learner, sampler: str, seed: int, reserve: int) -> LearnResult:
-    """Measure all but ``reserve`` by the design, fit, then measure the learned front's configurations and refit.
+def front_schedule(budget: int, share: float) -> tuple[int, int]:
+    """How many of ``budget`` queries go to the learned front, and how many of those per round.
 
-    The front configurations not yet measured, spread evenly along the front (lowest energy per metre first), take
-    up to ``reserve`` queries; what is left goes on with the design. A model that already predicts the new
-    measurements to rounding error is kept as it is.
+    A learner without a front ``share`` keeps none. Below :data:`FRONT_MIN_BUDGET`, none either: the design alone.
+    Up to :data:`ONE_ROUND_FROM`, :data:`SMALL_FRONT_SHARE` of the budget in rounds of :data:`FRONT_ROUND` (each
+    round refits and measures the new front's unmeasured configurations); from there on, ``share`` in one round.
+    """
+    if share <= 0.0 or budget < FRONT_MIN_BUDGET:
+        return 0, 0
+    if budget < ONE_ROUND_FROM:
+        reserve = max(1, round(SMALL_FRONT_SHARE * budget))
+        return reserve, min(FRONT_ROUND, reserve)
+    reserve = max(1, round(share * budget))
+    return reserve, reserve
+
+
+def _spread(front: npt.NDArray[np.int64], taken: set[int], k: int) -> npt.NDArray[np.int64]:
+    """Up to ``k`` front configurations not yet measured, evenly spread along the front (cheapest end first)."""
+    fresh = np.asarray([c for c in front.tolist() if c not in taken], dtype=np.int64)
+    if fresh.size > k:
+        fresh = fresh[np.unique(np.linspace(0, fresh.size - 1, k).round().astype(np.int64))]
+    return fresh
+
+
+def _learn_front_first(
+    oracle: ModelOracle, recipe: Learner, sampler: str, seed: int, *, reserve: int, per_round: int
+) -> LearnResult:
+    """Measure all but ``reserve`` by the design, then in rounds: fit, measure the learned front, refit.
+
+    Each round measures up to ``per_round`` front configurations not yet measured, spread evenly along the front
+    (lowest energy per metre first), and refits every model that does not already predict them to rounding
+    error. Once the learned front holds no unmeasured configuration, what is left goes on with the design.
     """
     budget = oracle.remaining
-    design = sample(sampler, oracle.n_options, budget, seed)
+    design = sample(sampler, oracle.n_options, min(budget + reserve, 2**oracle.n_options), seed)
     first = design[: budget - reserve]
     measured = oracle.measure(first)
+    configs = first
+    taken = set(first.tolist())
+    tail = [int(c) for c in design[budget - reserve :].tolist()]
     with single_threaded():
         models = {target: recipe.fit(first, y, oracle.options, seed) for target, y in measured.items()}
-        front = pareto_front(models["power"], models["speed"]).configs
-    taken = set(first.tolist())
-    fresh = np.asarray([c for c in front.tolist() if c not in taken], dtype=np.int64)
-    if fresh.size > reserve:
-        fresh = fresh[np.unique(np.linspace(0, fresh.size - 1, reserve).round().astype(np.int64))]
-    taken.update(fresh.tolist())
-    rest = np.asarray([c for c in design[budget - reserve :].tolist() if c not in taken], dtype=np.int64)
-    more = np.concatenate([fresh, rest[: reserve - fresh.size]])
-    if more.size < reserve:
-        # The design's tail was on the front: fill the budget with the design continued past it.
-        longer = sample(sampler, oracle.n_options, min(budget + reserve, 2**oracle.n_options), seed)
-        extra = [c for c in longer.tolist() if c not in taken]
-        more = np.concatenate([more, np.asarray(extra[: reserve - more.size], dtype=np.int64)])
-    new = oracle.measure(more)
-    configs = np.concatenate([first, more])
-    with single_threaded():
-        for target, y in new.items():
-            measured[target] = np.concatenate([measured[target], y])
-            scale = max(float(np.abs(measured[target]).max(initial=0.0)), 1.0)
-            if not np.allclose(models[target].predict(more), y, rtol=0.0, atol=1e-9 * scale):
-                models[target] = recipe.fit(configs, measured[target], oracle.options, seed)
+        left = reserve
+        while left > 0:
+            front = pareto_front(models["power"], models["speed"]).configs
+            more = _spread(front, taken, min(per_round, left))
+            if more.size == 0:
+                # The learned front is all measured: the rest of the budget goes on with the design.
+                more = np.asarray([c for c in tail if c not in taken][:left], dtype=np.int64)
+            if more.size == 0:
+                break
+            taken.update(more.tolist())
+            left -= int(more.size)
+            new = oracle.measure(more)
+            configs = np.concatenate([configs, more])
+            for target, y in new.items():
+                measured[target] = np.concatenate([measured[target], y])
+                scale = max(float(np.abs(measured[target]).max(initial=0.0)), 1.0)
+                if not np.allclose(models[target].predict(more), y, rtol=0.0, atol=1e-9 * scale):
+                    models[target] = recipe.fit(configs, measured[target], oracle.options, seed)
     return LearnResult(recipe.name, sampler, seed, configs, measured, models)

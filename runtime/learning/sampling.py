@@ -1,7 +1,8 @@
 """Which configurations to measure within a budget: uniform random, or a design that covers options and pairs.
 
-Every sampler returns distinct configuration ids and, for a budget of at least 2, starts with the all-off and
-all-on configurations (a budget of 2 is exactly those two). ``uniform`` fills the rest uniformly at random;
+Every sampler returns distinct configuration ids and, but for ``random``, for a budget of at least 2, starts with
+the all-off and all-on configurations (a budget of 2 is exactly those two). ``random`` draws every configuration
+uniformly at random (the paper's sample); ``uniform`` fills the rest uniformly at random;
 ``pairwise`` fills it greedily so that every option, and every pair of options, sees each of its value
 combinations (00, 01, 10, 11) as evenly as possible — a covering array that keeps balancing once it covers.
 ``designed`` measures, after the extremes, each option alone (Siegmund et al.'s option-wise sampling: with the
@@ -24,6 +25,7 @@ __all__ = [
     "Sampler",
     "designed_sample",
     "pairwise_sample",
+    "random_sample",
     "sample",
     "structured_configs",
     "uniform_sample",
@@ -79,6 +81,18 @@ def uniform_sample(
     first = _extremes(population, n_options)[:budget]
     rest = _draw_distinct(population, n_options, budget - len(first), set(first), rng)
     return np.concatenate([np.asarray(first, dtype=np.int64), rest])
+
+
+def random_sample(
+    population: npt.NDArray[np.int64] | None, n_options: int, budget: int, rng: np.random.Generator
+) -> npt.NDArray[np.int64]:
+    """Distinct configurations drawn uniformly at random, the extremes not forced in: the paper's sample.
+
+    The paper's stepwise baseline sampled at random. Forcing in all-on (every one of the 190 pairs on, a point of
+    high leverage) costs that stepwise about 0.02 of median Spearman on CP1's hard models at 100 samples
+    (``docs/learning.md``).
+    """
+    return _draw_distinct(population, n_options, budget, set(), rng)
 
 
 def pairwise_sample(
@@ -150,7 +164,12 @@ def designed_sample(
     return pairwise_sample(None, n_options, budget, rng, first=structured_configs(n_options))
 
 
-SAMPLERS: dict[str, Sampler] = {"uniform": uniform_sample, "pairwise": pairwise_sample, "designed": designed_sample}
+SAMPLERS: dict[str, Sampler] = {
+    "uniform": uniform_sample,
+    "random": random_sample,
+    "pairwise": pairwise_sample,
+    "designed": designed_sample,
+}
 
 
 def sample(
@@ -163,7 +182,7 @@ def sample(
     """Return ``budget`` distinct configuration ids chosen by sampler ``name``, deterministic for ``seed``.
 
     Args:
-        name: ``uniform``, ``pairwise`` or ``designed``.
+        name: ``uniform``, ``random``, ``pairwise`` or ``designed``.
         n_options: the number of options.
         budget: how many configurations to choose.
         seed: seeds the choice.

@@ -148,6 +148,7 @@ def stepwise_select(
     max_steps: int | None = None,
     *,
     parents: tuple[tuple[int, ...], ...] | None = None,
+    keep_parents: bool = False,
 ) -> StepwiseResult:
     """Run stepwise selection over the columns of ``x_all`` (an intercept is always in the model).
 
@@ -159,7 +160,9 @@ def stepwise_select(
         max_steps: a bound on changes (default: ten per candidate); a model seen before also ends the search.
         parents: for each candidate, the candidates that must be in the model before it may enter (the paper's
             hierarchy: a pair's two options); None lets every candidate enter at any time. A term may leave
-            whatever stays in the model (exit is by p-value alone, as the recipe states).
+            whatever stays in the model (exit is by p-value alone, as the recipe states) unless ``keep_parents``.
+        keep_parents: with ``parents``, a term stays while a term it is a parent of is in the model (the hierarchy
+            kept on exit too, as hierarchical stepwise tools such as MATLAB's ``stepwiselm`` do).
 
     Raises:
         InputError: when the thresholds are outside (0, 1) or ``p_remove < p_enter``.
@@ -191,6 +194,10 @@ def stepwise_select(
             break
         fit = fits(selected)
         pvalues = np.nan_to_num(np.asarray(fit.pvalues[1:], dtype=np.float64), nan=1.0)
+        if keep_parents and parents is not None:
+            # A term that is an option of a pair in the model stays while the pair does.
+            held = {parent for k in selected for parent in parents[k]}
+            pvalues = np.where([k in held for k in selected], -1.0, pvalues)
         worst = int(np.argmax(pvalues))
         if pvalues[worst] <= p_remove:
             break

@@ -21,7 +21,7 @@ def test_default_is_shrunk() -> None:
     assert DEFAULT_LEARNER == "shrunk"
     assert learner("shrunk").sampler == "pairwise"
     assert learner("sparse").sampler == "pairwise"
-    assert learner("stepwise").sampler == "uniform"
+    assert learner("stepwise").sampler == "random"
     assert set(LEARNERS) >= {"shrunk", "sparse", "stepwise", "stepwise-flat", "cart", "lasso"}
 
 
@@ -110,11 +110,25 @@ def test_front_first_spends_the_budget_on_distinct_configs() -> None:
     assert front & set(result.configs[90:].tolist())
 
 
+@pytest.mark.parametrize("budget", [10, 25])
+def test_front_rounds_spend_the_budget_on_distinct_configs(budget: int) -> None:
+    """At small budgets the front share is spent in rounds: still exactly the budget, no configuration twice."""
+    from runtime.learning.runner import front_schedule
+
+    reserve, per_round = front_schedule(budget, learner(DEFAULT_LEARNER).front_share)
+    assert 0 < per_round < reserve < budget
+    oracle = ModelOracle(power_model(41), shipped_speed_model(41), budget, seed=41)
+    result = learn(oracle, DEFAULT_LEARNER, seed=41)
+    assert oracle.remaining == 0
+    assert len(set(result.configs.tolist())) == result.configs.size == budget
+    assert np.array_equal(result.configs[: budget - reserve], sample("pairwise", 20, budget - reserve, seed=41))
+
+
 def test_stepwise_is_not_front_first() -> None:
     """Stepwise measures exactly its own sampler's design: only the default keeps budget for the front."""
     oracle = ModelOracle(power_model(3), shipped_speed_model(3), 60, seed=3)
     result = learn(oracle, "stepwise", seed=3)
-    assert np.array_equal(result.configs, sample("uniform", 20, 60, seed=3))
+    assert np.array_equal(result.configs, sample("random", 20, 60, seed=3))
 
 
 def test_ten_samples_still_rank_configurations() -> None:

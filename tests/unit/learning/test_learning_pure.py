@@ -15,3 +15,18 @@ def test_no_zenoh_pybullet_mcap() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_default_learner_needs_neither_scikit_learn_nor_statsmodels() -> None:
+    """Learning a CP1 power and speed model with the default learner loads neither library (each costs a
+    large share of ``arcus learn``'s second at import)."""
+    code = (
+        "import sys\n"
+        "from runtime.domain.cp1 import power_model\n"
+        "from runtime.learning import DEFAULT_LEARNER, ModelOracle, learn\n"
+        "from runtime.learning.generate import shipped_speed_model\n"
+        "learn(ModelOracle(power_model(5), shipped_speed_model(5), 40, seed=5), DEFAULT_LEARNER, seed=5)\n"
+        "print(','.join(m for m in ('sklearn', 'statsmodels') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

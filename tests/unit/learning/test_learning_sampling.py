@@ -11,12 +11,19 @@ from runtime.learning.sampling import sample
 
 
 @pytest.mark.parametrize("name", ["uniform", "pairwise", "designed"])
-class TestEverySampler:
-    """What both samplers promise."""
+def test_budget_two_is_the_extremes(name: str) -> None:
+    """A budget of 2 is the all-off and the all-on configuration (every sampler but the paper's ``random``)."""
+    assert sample(name, 20, 2, seed=5).tolist() == [0, 2**20 - 1]
 
-    def test_budget_two_is_the_extremes(self, name: str) -> None:
-        """A budget of 2 is the all-off and the all-on configuration."""
-        assert sample(name, 20, 2, seed=5).tolist() == [0, 2**20 - 1]
+
+def test_random_does_not_force_the_extremes() -> None:
+    """The paper's sample is uniform at random: across seeds, all-on is almost never among 10 configurations."""
+    assert sum(2**20 - 1 in sample("random", 20, 10, seed).tolist() for seed in range(50)) == 0
+
+
+@pytest.mark.parametrize("name", ["uniform", "random", "pairwise", "designed"])
+class TestEverySampler:
+    """What every sampler promises."""
 
     def test_distinct_and_sized(self, name: str) -> None:
         """The sample has exactly budget distinct ids inside the space."""

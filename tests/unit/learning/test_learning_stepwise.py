@@ -164,3 +164,14 @@ class TestHierarchy:
         learned = fit_stepwise(configs, y, OPTIONS)
         pairs = {t.indices for t in learned.terms if len(t.indices) == 2}
         assert pairs <= {(1, 4), (2, 3)}
+
+    def test_keep_parents_holds_the_options_of_a_pair(self) -> None:
+        """With ``keep_parents``, a and b stay while a * b is in, though their own p-values exceed 0.05."""
+        from runtime.learning.features import pairwise_terms
+        from runtime.learning.stepwise import term_parents
+
+        candidates = pairwise_terms(4)
+        x, y = _interaction_case()
+        result = stepwise_select(x, y, parents=term_parents(candidates), keep_parents=True)
+        assert not [s for s in result.steps if s.action == "remove"]
+        assert sorted(candidates.terms[k] for k in result.selected) == [(0,), (0, 1), (1,), (2,)]
