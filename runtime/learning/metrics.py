@@ -48,12 +48,21 @@ def evaluation_configs(n_options: int, seed: int = 0) -> npt.NDArray[np.int64]:
 def ranks(values: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Average ranks (ties share the mean of their positions, from 1), as ``scipy.stats.rankdata`` gives.
 
-    One sort by ``np.unique``; this module does not import scipy.stats, which takes longer to import than the
-    2^20-configuration ranking takes to run.
+    One sort, then each value's tie group found by binary search among the distinct sorted values (about twice
+    as fast as ``np.unique``'s inverse on 2^20 values); this module does not import scipy.stats, which takes
+    longer to import than the 2^20-configuration ranking takes to run.
     """
-    _, inverse, counts = np.unique(np.asarray(values, dtype=np.float64), return_inverse=True, return_counts=True)
-    ends = np.cumsum(counts).astype(np.float64)
-    return np.asarray((ends - (counts - 1) / 2.0)[inverse.reshape(-1)], dtype=np.float64)
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    if x.size == 0:
+        return np.zeros(0, dtype=np.float64)
+    ordered = np.sort(x)
+    first = np.empty(x.size, dtype=np.bool_)
+    first[0] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    ends = np.append(starts[1:], x.size)
+    average = (starts + ends + 1) / 2.0
+    return np.asarray(average[np.searchsorted(ordered[starts], x)], dtype=np.float64)
 
 
 def _pearson(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> float:
