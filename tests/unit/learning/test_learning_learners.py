@@ -170,6 +170,30 @@ class TestShrunkOrSparse:
         assert mape(space_values(truth), space_values(model)) < 1e-6
 
 
+class TestSignedPursuit:
+    """Where no non-negative model fits (a speed), the default's sparse candidate is the signed basis pursuit."""
+
+    def test_signed_sparse_truth_from_25_samples(self) -> None:
+        """Two options that speed up, one that slows down and a pair: back exactly from 25 pairwise samples."""
+        truth = PolynomialModel(
+            CP1_OPTIONS, 0.5, (Term((1,), 0.3), Term((4,), 0.2), Term((5,), -0.15), Term((2, 7), 0.1))
+        )
+        configs = sample("pairwise", 20, 25, seed=8)
+        model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 8)
+        assert isinstance(model, PolynomialModel)
+        assert {t.indices: round(t.coef, 9) for t in model.terms} == {(1,): 0.3, (4,): 0.2, (5,): -0.15, (2, 7): 0.1}
+
+    def test_fits_every_sample_when_underdetermined(self) -> None:
+        """On fewer samples than terms the pursuit's model reproduces every measurement."""
+        from runtime.learning.learners import _signed_pursuit
+
+        rng = np.random.default_rng(3)
+        x = rng.integers(0, 2, size=(12, 30)).astype(np.float64)
+        y = rng.normal(size=12)
+        intercept, coef = _signed_pursuit(x, y, 0)
+        assert np.allclose(x @ coef + intercept, y, atol=1e-8)
+
+
 def test_folds_are_scikit_learns() -> None:
     """The folds the learners cross-validate on are scikit-learn's shuffled KFold folds for the same seed."""
     from sklearn.model_selection import KFold
