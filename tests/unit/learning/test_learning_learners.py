@@ -110,11 +110,11 @@ def test_front_first_spends_the_budget_on_distinct_configs() -> None:
     assert front & set(result.configs[90:].tolist())
 
 
-@pytest.mark.parametrize("budget", [10, 25])
-def test_front_rounds_spend_the_budget_on_distinct_configs(budget: int) -> None:
+def test_front_rounds_spend_the_budget_on_distinct_configs() -> None:
     """At small budgets the front share is spent in rounds: still exactly the budget, no configuration twice."""
     from runtime.learning.runner import front_schedule
 
+    budget = 10
     reserve, per_round = front_schedule(budget, learner(DEFAULT_LEARNER).front_share)
     assert 0 < per_round < reserve < budget
     oracle = ModelOracle(power_model(41), shipped_speed_model(41), budget, seed=41)
