@@ -110,6 +110,24 @@ def test_front_first_spends_the_budget_on_distinct_configs() -> None:
     assert front & set(result.configs[90:].tolist())
 
 
+@pytest.mark.parametrize(
+    ("budget", "share", "expected"),
+    [
+        (5, 0.1, (0, 0)),
+        (10, 0.1, (3, 2)),
+        (50, 0.1, (15, 2)),
+        (100, 0.1, (10, 10)),
+        (250, 0.1, (25, 25)),
+        (50, 0.0, (0, 0)),
+    ],
+)
+def test_front_schedule(budget: int, share: float, expected: tuple[int, int]) -> None:
+    """None below 8 or without a share; 30 % in rounds of 2 below 100; the learner's share in one round from 100."""
+    from runtime.learning.runner import front_schedule
+
+    assert front_schedule(budget, share) == expected
+
+
 def test_front_rounds_spend_the_budget_on_distinct_configs() -> None:
     """At small budgets the front share is spent in rounds: still exactly the budget, no configuration twice."""
     from runtime.learning.runner import front_schedule
