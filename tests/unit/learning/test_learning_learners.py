@@ -21,7 +21,7 @@ def test_default_is_shrunk() -> None:
     assert DEFAULT_LEARNER == "shrunk"
     assert learner("shrunk").sampler == "pairwise"
     assert learner("sparse").sampler == "pairwise"
-    assert learner("stepwise").sampler == "uniform"
+    assert learner("stepwise").sampler == "random"
     assert set(LEARNERS) >= {"shrunk", "sparse", "stepwise", "stepwise-flat", "cart", "lasso"}
 
 
@@ -110,11 +110,43 @@ def test_front_first_spends_the_budget_on_distinct_configs() -> None:
     assert front & set(result.configs[90:].tolist())
 
 
+@pytest.mark.parametrize(
+    ("budget", "share", "expected"),
+    [
+        (5, 0.1, (0, 0)),
+        (10, 0.1, (3, 2)),
+        (50, 0.1, (15, 2)),
+        (100, 0.1, (10, 10)),
+        (250, 0.1, (25, 25)),
+        (50, 0.0, (0, 0)),
+    ],
+)
+def test_front_schedule(budget: int, share: float, expected: tuple[int, int]) -> None:
+    """None below 8 or without a share; 30 % in rounds of 2 below 100; the learner's share in one round from 100."""
+    from runtime.learning.runner import front_schedule
+
+    assert front_schedule(budget, share) == expected
+
+
+def test_front_rounds_spend_the_budget_on_distinct_configs() -> None:
+    """At small budgets the front share is spent in rounds: still exactly the budget, no configuration twice."""
+    from runtime.learning.runner import front_schedule
+
+    budget = 10
+    reserve, per_round = front_schedule(budget, learner(DEFAULT_LEARNER).front_share)
+    assert 0 < per_round < reserve < budget
+    oracle = ModelOracle(power_model(41), shipped_speed_model(41), budget, seed=41)
+    result = learn(oracle, DEFAULT_LEARNER, seed=41)
+    assert oracle.remaining == 0
+    assert len(set(result.configs.tolist())) == result.configs.size == budget
+    assert np.array_equal(result.configs[: budget - reserve], sample("pairwise", 20, budget - reserve, seed=41))
+
+
 def test_stepwise_is_not_front_first() -> None:
     """Stepwise measures exactly its own sampler's design: only the default keeps budget for the front."""
     oracle = ModelOracle(power_model(3), shipped_speed_model(3), 60, seed=3)
     result = learn(oracle, "stepwise", seed=3)
-    assert np.array_equal(result.configs, sample("uniform", 20, 60, seed=3))
+    assert np.array_equal(result.configs, sample("random", 20, 60, seed=3))
 
 
 def test_ten_samples_still_rank_configurations() -> None:
@@ -154,6 +186,30 @@ class TestShrunkOrSparse:
         configs = sample("pairwise", 20, 60, seed=3)
         model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 3)
         assert mape(space_values(truth), space_values(model)) < 1e-6
+
+
+class TestSignedPursuit:
+    """Where no non-negative model fits (a speed), the default's sparse candidate is the signed basis pursuit."""
+
+    def test_signed_sparse_truth_from_25_samples(self) -> None:
+        """Two options that speed up, one that slows down and a pair: back exactly from 25 pairwise samples."""
+        truth = PolynomialModel(
+            CP1_OPTIONS, 0.5, (Term((1,), 0.3), Term((4,), 0.2), Term((5,), -0.15), Term((2, 7), 0.1))
+        )
+        configs = sample("pairwise", 20, 25, seed=8)
+        model = learner("shrunk").fit(configs, truth.predict(configs), CP1_OPTIONS, 8)
+        assert isinstance(model, PolynomialModel)
+        assert {t.indices: round(t.coef, 9) for t in model.terms} == {(1,): 0.3, (4,): 0.2, (5,): -0.15, (2, 7): 0.1}
+
+    def test_fits_every_sample_when_underdetermined(self) -> None:
+        """On fewer samples than terms the pursuit's model reproduces every measurement."""
+        from runtime.learning.learners import _signed_pursuit
+
+        rng = np.random.default_rng(3)
+        x = rng.integers(0, 2, size=(12, 30)).astype(np.float64)
+        y = rng.normal(size=12)
+        intercept, coef = _signed_pursuit(x, y, 0)
+        assert np.allclose(x @ coef + intercept, y, atol=1e-8)
 
 
 def test_folds_are_scikit_learns() -> None:
