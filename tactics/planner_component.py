@@ -11,7 +11,7 @@ from __future__ import annotations
 import itertools
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, MutableSet
 
 import structlog
 
@@ -26,7 +26,34 @@ __all__ = ["COMPONENT", "PlannerComponent", "decide"]
 
 COMPONENT = "planner"
 _HISTORY = 2000  # model versions kept, to plan on the one a problem was seen at
+_ANSWERED = 256  # replaced plans remembered, so late problems about them are merged (a daemon runs many missions)
 log = structlog.get_logger(component=COMPONENT)
+
+
+class RecentIds(MutableSet[str]):
+    """A set that keeps only the ``limit`` ids added last (the oldest forgotten first)."""
+
+    def __init__(self, limit: int) -> None:
+        self._limit = limit
+        self._ids: dict[str, None] = {}  # insertion-ordered
+
+    def __contains__(self, item: object) -> bool:
+        return item in self._ids
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._ids)
+
+    def __len__(self) -> int:
+        return len(self._ids)
+
+    def add(self, value: str) -> None:
+        self._ids.pop(value, None)
+        self._ids[value] = None
+        while len(self._ids) > self._limit:
+            del self._ids[next(iter(self._ids))]
+
+    def discard(self, value: str) -> None:
+        self._ids.pop(value, None)
 
 
 class PlannerComponent:
@@ -38,7 +65,7 @@ class PlannerComponent:
         self._replanner = replanner
         self._model = Knowledge()
         self._history: deque[Knowledge] = deque(maxlen=_HISTORY)
-        self._answered: set[str] = set()
+        self._answered = RecentIds(_ANSWERED)
         self._ids = itertools.count(1)
 
     def track(self, model: Knowledge) -> None:
@@ -80,7 +107,7 @@ class PlannerComponent:
 
 
 def decide(
-    replanner: Replanner, model: Knowledge, problem: Problem, answered: set[str], *, next_id: Callable[[], str]
+    replanner: Replanner, model: Knowledge, problem: Problem, answered: MutableSet[str], *, next_id: Callable[[], str]
 ) -> PlanMessage | None:
     """The planner's decision for one problem, on the model at the problem's version (pure: replay calls it too).
 
