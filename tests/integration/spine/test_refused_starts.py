@@ -8,10 +8,27 @@ import json
 from structlog.testing import capture_logs
 
 from runtime.domain import cp1
+from runtime.errors import BusError
 from runtime.loop import run_loop
 from runtime.messages import Keys, MissionStart
 from runtime.settings import ArcusSettings
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+
+
+async def _until_answered(client: ZenohBus, key: str) -> None:
+    """Wait until the client's session knows the daemon's queryable (a query before that gets no answer at once).
+
+    The probe is a start the loop refuses (its spec names no waypoint), sent from its own source so that it is not
+    one of the starts the test counts.
+    """
+    probe = MissionStart(sim_time=0.0, source="probe", spec={"start-loc": "nowhere", "target-locs": ["l2"]})
+    for _ in range(100):
+        try:
+            await client.query_raw(key, probe.to_bytes(), MissionStart.SCHEMA, 1.0)
+            return
+        except BusError:
+            await asyncio.sleep(0.05)  # discovery between two sessions: not a sim-time condition
+    raise AssertionError(f"no answer on {key}")
 
 
 class TestRefusedStarts:
@@ -31,10 +48,11 @@ class TestRefusedStarts:
                 ready = asyncio.Event()
                 loop = asyncio.create_task(run_loop(daemon_bus, cp1.default_map(), ArcusSettings(), ready))
                 await ready.wait()
+                await _until_answered(client, start_key)
                 causes = []
                 for _ in range(100):
                     for payload in (b"not json at all", bad_spec.to_bytes()):
-                        reply = await client.query_raw(start_key, payload, MissionStart.SCHEMA, 10.0)
+                        reply = await client.query_raw(start_key, payload, MissionStart.SCHEMA, 30.0)
                         answer = json.loads(reply.payload)
                         assert answer["ok"] is False
                         causes.append(answer["cause"])
@@ -42,7 +60,8 @@ class TestRefusedStarts:
                 await asyncio.gather(loop, return_exceptions=True)
         assert causes == ["bad-spec"] * 200
         full = [line for line in lines if line["event"] == "mission_refused"]
-        counts = [line for line in lines if line["event"] == "missions_refused"]
+        counts = [line for line in lines if line["event"] == "missions_refused" and line["source"] != "probe"]
+        full = [line for line in full if line["source"] != "probe"]
         assert sorted(line["source"] for line in full) == [""] * 5 + ["tester"] * 5
         assert all(line["key"] == "mission/start" and line["error"] for line in full)
         assert "nowhere" in next(line["error"] for line in full if line["source"] == "tester")
