@@ -127,23 +127,42 @@ def _reweighted_l1(
     ones are pushed to zero, which recovers sparser models than plain NNLS from the same samples. Falls back to
     NNLS when no non-negative model fits the samples exactly.
     """
+    best = _reweighted(_min_l1, x, y, free=mains, rounds=rounds, signed=False)
+    return best if best is not None else _nnls(x, y, seed)
+
+
+def _reweighted(
+    solve: Callable[
+        [npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]],
+        tuple[float, npt.NDArray[np.float64]] | None,
+    ],
+    x: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    *,
+    free: int,
+    rounds: int,
+    signed: bool,
+) -> tuple[float, npt.NDArray[np.float64]] | None:
+    """The reweighting both pursuits share: ``solve`` with weights ``1 / (magnitude + eps)``, the first ``free``
+    terms unpenalised, ``eps`` a tenth of the largest penalised magnitude, then halved each round; the last exact
+    fit, or None when the first has none. ``signed``: magnitudes are absolute values."""
     weights = np.ones(x.shape[1])
-    weights[:mains] = 0.0
+    weights[:free] = 0.0
     best: tuple[float, npt.NDArray[np.float64]] | None = None
     eps = 0.0
     for round_ in range(rounds):
-        fitted = _min_l1(x, y, weights)
+        fitted = solve(x, y, weights)
         if fitted is None:
             break
         best = fitted
-        coef = fitted[1]
-        pair_max = float(coef[mains:].max(initial=0.0))
-        if pair_max <= 0.0:
+        magnitude = np.abs(fitted[1]) if signed else fitted[1]
+        top = float(magnitude[free:].max(initial=0.0))
+        if top <= 0.0:
             break
-        eps = 0.1 * pair_max if round_ == 0 else 0.5 * eps
-        weights = 1.0 / (coef + eps)
-        weights[:mains] = 0.0
-    return best if best is not None else _nnls(x, y, seed)
+        eps = 0.1 * top if round_ == 0 else 0.5 * eps
+        weights = 1.0 / (magnitude + eps)
+        weights[:free] = 0.0
+    return best
 
 
 def _min_l1_signed(
@@ -180,20 +199,7 @@ def _signed_pursuit(
     a few influential options). Falls back to the minimum-norm least-squares fit when no model fits exactly.
     """
     del seed
-    weights = np.ones(x.shape[1])
-    best: tuple[float, npt.NDArray[np.float64]] | None = None
-    eps = 0.0
-    for round_ in range(rounds):
-        fitted = _min_l1_signed(x, y, weights)
-        if fitted is None:
-            break
-        best = fitted
-        magnitude = np.abs(fitted[1])
-        top = float(magnitude.max(initial=0.0))
-        if top <= 0.0:
-            break
-        eps = 0.1 * top if round_ == 0 else 0.5 * eps
-        weights = 1.0 / (magnitude + eps)
+    best = _reweighted(_min_l1_signed, x, y, free=0, rounds=rounds, signed=True)
     if best is not None:
         return best
     design = np.column_stack([np.ones(len(y)), x])
