@@ -13,7 +13,7 @@ import importlib
 import os
 import sys
 from collections.abc import Callable, Sequence
-from importlib import metadata
+from typing import Any
 
 from runtime.errors import ArcusError, InputError
 
@@ -48,6 +48,18 @@ COMMAND_MODULES = (
     "runtime.planning.cli",
 )
 
+#: The module that adds each subcommand: ``arcus COMMAND`` imports and registers only that one (``arcus learn``
+#: does not pay for the harness's result models), ``arcus`` alone, ``--help`` or an unknown command all of them.
+#: ``tests/unit/spine/test_cli.py`` checks this against what the modules register.
+COMMANDS = {
+    **dict.fromkeys(("run", "daemon", "sim", "info", "regress", "rerun", "replay"), "runtime.commands"),
+    "serve-cp1": "runtime.cp1ta.cli",
+    "perturb": "runtime.harness.cli",
+    "harness": "runtime.harness.commands",
+    **dict.fromkeys(("learn", "pareto", "predict", "models"), "runtime.learning.cli"),
+    "plan": "runtime.planning.cli",
+}
+
 Handler = Callable[[argparse.Namespace], int]
 
 
@@ -58,10 +70,23 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _version() -> str:
+    from importlib import metadata
+
     try:
         return metadata.version("arcus")
     except metadata.PackageNotFoundError:  # running from a source tree that was never installed
         return "unknown"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: looks the version up only when asked (``importlib.metadata`` takes 60 ms to import)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        print(f"arcus {_version()}")
+        parser.exit()
 
 
 def _verbosity_args(parser: argparse.ArgumentParser, default: object) -> None:
@@ -76,20 +101,27 @@ def _verbosity_args(parser: argparse.ArgumentParser, default: object) -> None:
     group.add_argument("-q", "--quiet", action="count", default=default, help="show fewer: errors only")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Return the parser with every registered subcommand."""
+def _command_module(argv: Sequence[str]) -> str | None:
+    """The module owning the command ``argv`` names (its first word that is not a flag), or None."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return COMMANDS.get(word) if word is not None else None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """Return the parser with every registered subcommand, or only the one ``argv`` names (see :data:`COMMANDS`)."""
     parser = _Parser(
         prog="arcus",
         description="Arcus self-adaptation runtime",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"arcus {_version()}", help="print the version")
+    parser.add_argument("--version", action=_VersionAction, help="print the version")
     _verbosity_args(parser, 0)
     sub = parser.add_subparsers(
         dest="command", metavar="COMMAND", parser_class=_Parser, title="commands", help="one of:"
     )
-    for name in COMMAND_MODULES:
+    only = _command_module(argv) if argv is not None else None
+    for name in (only,) if only else COMMAND_MODULES:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
@@ -113,7 +145,9 @@ def _subparser(parser: argparse.ArgumentParser, command: str | None) -> argparse
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``arcus`` command and return its exit code."""
-    parser = build_parser()
+    if argv is None:
+        argv = sys.argv[1:]
+    parser = build_parser(argv)
     args, extra = parser.parse_known_args(argv)
     if args.command is None:
         if extra:
@@ -122,7 +156,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     if extra:  # argparse blames the top-level parser; the user needs the subcommand's usage
         _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
-    from runtime.logs import set_verbosity
+    from runtime.verbosity import set_verbosity
 
     set_verbosity(args.verbose - args.quiet)
     handler: Handler = args.handler

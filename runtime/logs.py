@@ -30,6 +30,8 @@ from typing import Any, BinaryIO, TextIO
 
 import structlog
 
+from runtime.verbosity import set_verbosity, verbosity
+
 __all__ = [
     "FOXGLOVE_LEVELS",
     "LogEvent",
@@ -62,7 +64,6 @@ class LogEvent:
 class _Sinks:
     terminal_level: int = logging.INFO
     terminal_json: bool = True
-    verbosity: int = 0
     files: list[TextIO] = field(default_factory=list)
     taps: list[Callable[[LogEvent], None]] = field(default_factory=list)
     context: dict[str, str] = field(default_factory=dict)
@@ -75,18 +76,13 @@ class _Sinks:
 _sinks = _Sinks()
 
 
-def set_verbosity(verbosity: int) -> None:
-    """Move the terminal's level from each command's default: +1 per ``-v`` (info, then debug), -1 per ``-q``."""
-    _sinks.verbosity = verbosity
-
-
 def configure_logging(*, quiet: bool = False, relay: bool = False) -> None:
     """Configure structlog for this process; the terminal shows info (``quiet``: warnings), moved by the verbosity.
 
     ``relay``: for a process whose parent reads its stderr (:func:`relay_logs`): every event, all levels, as JSON.
     """
     base = logging.WARNING if quiet else logging.INFO
-    _sinks.terminal_level = min(max(base - 10 * _sinks.verbosity, logging.DEBUG), logging.CRITICAL)
+    _sinks.terminal_level = min(max(base - 10 * verbosity(), logging.DEBUG), logging.CRITICAL)
     _sinks.terminal_json = not sys.stderr.isatty()
     if relay:
         _sinks.terminal_level, _sinks.terminal_json = logging.DEBUG, True

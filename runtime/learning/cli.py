@@ -139,7 +139,20 @@ def _describe(name: str, model: Predictor) -> list[str]:
     return [f"{name}: {type(model).__name__}"]
 
 
+def _judged_truth(power: PolynomialModel, speed: PolynomialModel) -> tuple[dict[str, Any], dict[str, Any], Any]:
+    """The truth's values on every configuration, their ranks and its front, by target."""
+    from runtime.learning.metrics import RankedTruth
+    from runtime.learning.pareto import pareto_front
+    from runtime.learning.space import space_values
+
+    values = {"power": space_values(power), "speed": space_values(speed)}
+    ranked = {name: RankedTruth(v) for name, v in values.items()}
+    return values, ranked, pareto_front(power, speed, values=(values["power"], values["speed"]))
+
+
 def _learn(args: argparse.Namespace) -> int:
+    from concurrent.futures import ThreadPoolExecutor
+
     import numpy as np
 
     from runtime.domain.cp1 import power_model
@@ -170,6 +183,13 @@ def _learn(args: argparse.Namespace) -> int:
         speed = _speed_ref(speed_ref)
         oracle = ModelOracle(power, speed, args.budget, args.noise, args.seed)
         meta["truth"] = {"power_model": args.power_model, "speed_model": speed_ref}
+    truth_job = None
+    if not isinstance(oracle, TableOracle) and len(power.options) <= 20:
+        # The truth's side of the accuracy report (its values over the whole space, their ranks, its front) does
+        # not depend on what is learned: a second thread computes it while the first learns. Its sorts and
+        # array passes release the GIL, the learner's linear programs hold it.
+        pool = ThreadPoolExecutor(2)
+        truth_job = pool.submit(_judged_truth, power, speed)
     with stage(f"arcus learn: measuring {oracle.remaining} configurations, fitting {learner_name}", enabled=shown):
         result = learn(oracle, learner_name, args.sampler, args.seed)
     meta.update({"sampler": result.sampler, "noise": args.noise, "queries": oracle.used})
@@ -198,23 +218,16 @@ def _learn(args: argparse.Namespace) -> int:
     else:
         parts = []
         with stage("arcus learn: judging the models and their front", enabled=shown):
-            whole = len(power.options) <= 20
             truths = {"power": power, "speed": speed}
-            if whole:
-                # Every model's value on the whole space once, for the accuracy and both fronts; the four
-                # rankings (sorts of 2^20 values, which release the GIL) two at a time on two cores.
-                from concurrent.futures import ThreadPoolExecutor
-
-                with ThreadPoolExecutor(2) as pool:
-                    truth_values = dict(zip(truths, pool.map(space_values, truths.values()), strict=True))
-                    learned_values = dict(
-                        zip(truths, pool.map(space_values, [result.models[n] for n in truths]), strict=True)
-                    )
-                    rhos = dict(
-                        zip(truths, pool.map(spearman, truth_values.values(), learned_values.values()), strict=True)
-                    )
+            if truth_job is not None:
+                # Each learned model's value on the whole space once, for the accuracy and the front; the two
+                # rankings (sorts of 2^20 values, which release the GIL) side by side.
+                truth_values, ranked, true_front = truth_job.result()
+                learned_values = {n: space_values(result.models[n]) for n in truths}
+                rhos = dict(zip(truths, pool.map(lambda n: ranked[n].spearman(learned_values[n]), truths), strict=True))
+                pool.shutdown()
             for name, truth_model in truths.items():
-                if whole:
+                if truth_job is not None:
                     acc = Accuracy(rhos[name], mape(truth_values[name], learned_values[name]))
                 else:
                     from runtime.learning.metrics import evaluation_configs
@@ -224,13 +237,12 @@ def _learn(args: argparse.Namespace) -> int:
                     )
                 parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
                 report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
-            if whole:
+            if truth_job is not None:
                 front = pareto_front(
                     result.models["power"],
                     result.models["speed"],
                     values=(learned_values["power"], learned_values["speed"]),
                 )
-                true_front = pareto_front(power, speed, values=(truth_values["power"], truth_values["speed"]))
                 quality = front_quality(power, speed, front, true_front)
             else:
                 front = pareto_front(result.models["power"], result.models["speed"])

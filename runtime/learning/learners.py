@@ -96,25 +96,26 @@ def _nnls(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int) -> 
     return y_mean - float(x_mean @ coef), coef
 
 
-def _min_l1(
-    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], weights: npt.NDArray[np.float64]
-) -> tuple[float, npt.NDArray[np.float64]] | None:
-    """The non-negative coefficients of least weighted sum that fit every sample exactly (a linear program)."""
-    from scipy.optimize import linprog
+#: ``weights -> (intercept, coefficients)`` of the exact fit of least weighted size, or None when none fits.
+Program = Callable[[npt.NDArray[np.float64]], tuple[float, npt.NDArray[np.float64]] | None]
 
-    n, p = x.shape
+
+def _min_l1(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> Program:
+    """The non-negative coefficients of least weighted sum that fit every sample exactly (a linear program)."""
+    from runtime.learning.lp import EqualityProgram
+
+    n = x.shape[0]
     scale = max(float(np.abs(y).max(initial=0.0)), 1e-300)
-    result = linprog(
-        np.concatenate([weights, [0.0]]),
-        A_eq=np.column_stack([x, np.ones(n)]),
-        b_eq=y / scale,
-        bounds=[(0.0, None)] * p + [(None, None)],
-        method="highs",
-    )
-    if result.status != 0:
-        return None
-    solution = np.asarray(result.x, dtype=np.float64) * scale
-    return float(solution[-1]), solution[:-1]
+    program = EqualityProgram(np.column_stack([x, np.ones(n)]), y / scale)
+
+    def solve(weights: npt.NDArray[np.float64]) -> tuple[float, npt.NDArray[np.float64]] | None:
+        solution = program.solve(np.concatenate([weights, [0.0]]))
+        if solution is None:
+            return None
+        solution = solution * scale
+        return float(solution[-1]), solution[:-1]
+
+    return solve
 
 
 def _reweighted_l1(
@@ -132,10 +133,7 @@ def _reweighted_l1(
 
 
 def _reweighted(
-    solve: Callable[
-        [npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]],
-        tuple[float, npt.NDArray[np.float64]] | None,
-    ],
+    program: Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], Program],
     x: npt.NDArray[np.float64],
     y: npt.NDArray[np.float64],
     *,
@@ -143,15 +141,16 @@ def _reweighted(
     rounds: int,
     signed: bool,
 ) -> tuple[float, npt.NDArray[np.float64]] | None:
-    """The reweighting both pursuits share: ``solve`` with weights ``1 / (magnitude + eps)``, the first ``free``
-    terms unpenalised, ``eps`` a tenth of the largest penalised magnitude, then halved each round; the last exact
-    fit, or None when the first has none. ``signed``: magnitudes are absolute values."""
+    """The reweighting both pursuits share: ``program(x, y)`` solved with weights ``1 / (magnitude + eps)``, the
+    first ``free`` terms unpenalised, ``eps`` a tenth of the largest penalised magnitude, then halved each round;
+    the last exact fit, or None when the first has none. ``signed``: magnitudes are absolute values."""
+    solve = program(x, y)
     weights = np.ones(x.shape[1])
     weights[:free] = 0.0
     best: tuple[float, npt.NDArray[np.float64]] | None = None
     eps = 0.0
     for round_ in range(rounds):
-        fitted = solve(x, y, weights)
+        fitted = solve(weights)
         if fitted is None:
             break
         best = fitted
@@ -165,28 +164,25 @@ def _reweighted(
     return best
 
 
-def _min_l1_signed(
-    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], weights: npt.NDArray[np.float64]
-) -> tuple[float, npt.NDArray[np.float64]] | None:
+def _min_l1_signed(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> Program:
     """The coefficients of least weighted absolute sum that fit every sample exactly (a linear program).
 
-    Each coefficient is split into its positive and negative parts; None when no model fits the samples exactly.
+    Each coefficient is split into its positive and negative parts.
     """
-    from scipy.optimize import linprog
+    from runtime.learning.lp import EqualityProgram
 
     n, p = x.shape
     scale = max(float(np.abs(y).max(initial=0.0)), 1e-300)
-    result = linprog(
-        np.concatenate([weights, weights, [0.0]]),
-        A_eq=np.column_stack([x, -x, np.ones(n)]),
-        b_eq=y / scale,
-        bounds=[(0.0, None)] * (2 * p) + [(None, None)],
-        method="highs",
-    )
-    if result.status != 0:
-        return None
-    solution = np.asarray(result.x, dtype=np.float64) * scale
-    return float(solution[-1]), solution[:p] - solution[p : 2 * p]
+    program = EqualityProgram(np.column_stack([x, -x, np.ones(n)]), y / scale)
+
+    def solve(weights: npt.NDArray[np.float64]) -> tuple[float, npt.NDArray[np.float64]] | None:
+        solution = program.solve(np.concatenate([weights, weights, [0.0]]))
+        if solution is None:
+            return None
+        solution = solution * scale
+        return float(solution[-1]), solution[:p] - solution[p : 2 * p]
+
+    return solve
 
 
 def _signed_pursuit(
@@ -295,25 +291,31 @@ def _sparse_cv(
         solution = np.linalg.lstsq(design, y, rcond=None)[0]
         return float(solution[0]), np.asarray(solution[1:], dtype=np.float64), np.inf, False
     exact = EXACT_CV * float(np.var(y))
+    full: tuple[float, npt.NDArray[np.float64]] | None = None
     if lasso_if_nonneg:
         nn = _cv_error(_nnls, x, y, seed)
         if nn <= exact:
             # NNLS predicting held-out samples to rounding error cannot be beaten; skip the rest.
             intercept, coef = _nnls(x, y, seed)
             return intercept, coef, nn, False
+        intercept, coef = _nnls(x, y, seed)
+        interpolates = _mse(x, intercept, coef, y) <= exact
     else:
-        # NNLS's folds (the costliest part at 100 samples) only where a comparison needs them: whether NNLS
-        # interpolates decides the path, and an exact pursuit fit is kept before any fold.
+        # Whether some non-negative model fits every sample is whether the pursuit's first program is feasible:
+        # NNLS (the costliest fit at 100 samples) and its folds only where a comparison needs them, and an exact
+        # pursuit fit is kept before any fold.
         nn = np.nan
-    intercept, coef = _nnls(x, y, seed)
-    interpolates = float(np.mean((x @ coef + intercept - y) ** 2)) <= exact
+        full = _reweighted(_min_l1, x, y, free=mains, rounds=REWEIGHT_ROUNDS, signed=False)
+        interpolates = full is not None and _mse(x, *full, y) <= exact
+        if not interpolates:
+            full = None
     if interpolates and not lasso_if_nonneg:
         lasso_cv, lasso_intercept, lasso_coef = np.inf, 0.0, np.zeros(x.shape[1])
     elif not interpolates and SIGNED_FIT == "pursuit" and not lasso_if_nonneg:
         # No non-negative model fits (a speed): the signed pursuit, scored like the non-negative one, and kept
         # without cross-validation when it is sparse evidence (see _overdetermined).
         signed_intercept, signed_coef = _signed_pursuit(x, y, seed)
-        fits_all = float(np.mean((x @ signed_coef + signed_intercept - y) ** 2)) <= exact
+        fits_all = _mse(x, signed_intercept, signed_coef, y) <= exact
         if (
             fits_all
             and len(y) >= mains + 1 + SPARE_EQUATIONS
@@ -323,9 +325,12 @@ def _sparse_cv(
         signed_cv = _cv_error(partial(_signed_pursuit, rounds=2), x, y, seed)
         nn = _cv_error(_nnls, x, y, seed)
         if nn <= signed_cv:
+            intercept, coef = _nnls(x, y, seed)
             return intercept, coef, nn, False
         return signed_intercept, signed_coef, signed_cv, True
     else:
+        if not lasso_if_nonneg:
+            intercept, coef = _nnls(x, y, seed)
         lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
     if not np.any(lasso_coef):
         # A lasso that keeps no term predicts the mean: it says nothing about any option, so it never wins (with
@@ -336,12 +341,9 @@ def _sparse_cv(
         # better. Cross-validation undersells the pursuit near the recovery threshold (each fold fits 4/5 of the
         # samples, too few to recover what all of them recover), hence the margin.
         pursuit = partial(_reweighted_l1, mains=mains)
-        full: tuple[float, npt.NDArray[np.float64]] | None = None
-        if not lasso_if_nonneg and len(y) >= mains + 1 + SPARE_EQUATIONS:
-            # The caller keeps a pursuit fit that is sparse evidence outright: try that before any fold.
-            full = pursuit(x, y, seed)
-            if _overdetermined(x, full[0], full[1], len(y)):
-                return full[0], full[1], 0.0, True
+        if full is not None and len(y) >= mains + 1 + SPARE_EQUATIONS and _overdetermined(x, full[0], full[1], len(y)):
+            # The caller keeps a pursuit fit that is sparse evidence outright: kept before any fold.
+            return full[0], full[1], 0.0, True
         # Two rounds per fold (of four on all samples) rank the pursuit against the lasso well enough.
         pursuit_cv = _cv_error(partial(pursuit, rounds=2), x, y, seed)
         if lasso_cv >= PURSUIT_MARGIN * pursuit_cv:
@@ -353,6 +355,12 @@ def _sparse_cv(
         if nn <= lasso_cv:
             return intercept, coef, nn, False
     return lasso_intercept, lasso_coef, lasso_cv, False
+
+
+def _mse(
+    x: npt.NDArray[np.float64], intercept: float, coef: npt.NDArray[np.float64], y: npt.NDArray[np.float64]
+) -> float:
+    return float(np.mean((x @ coef + intercept - y) ** 2))
 
 
 def fit_sparse(

@@ -65,6 +65,42 @@ def ranks(values: npt.ArrayLike) -> npt.NDArray[np.float64]:
     return np.asarray(average[np.searchsorted(ordered[starts], x)], dtype=np.float64)
 
 
+#: Decimals kept before ranking (see the module's docstring).
+DECIMALS = 9
+
+
+def _rounded_ranks(values: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """:func:`ranks` of ``np.round(values, DECIMALS)``, by one integer sort where the values allow.
+
+    The rounded values are the integers ``rint(values * 10**DECIMALS)`` (what ``np.round`` computes before it
+    divides), so each is packed above its index in one int64 and one sort orders the values and carries their
+    positions: no binary search of 2^20 scattered values (:func:`ranks`' costliest step, 0.4 s where every value
+    differs, as a learned model's predictions do), about 0.1 s in all. :func:`ranks` stays the fallback for values
+    too large to pack.
+    """
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    n = x.size
+    index_bits = max(1, (n - 1).bit_length())
+    with np.errstate(over="ignore", invalid="ignore"):
+        scaled = np.rint(x * 10.0**DECIMALS)
+    if n == 0 or not np.isfinite(scaled).all():
+        return ranks(np.round(x, DECIMALS))
+    low = float(scaled.min())
+    if float(scaled.max()) - low >= 2.0 ** (62 - index_bits):
+        return ranks(np.round(x, DECIMALS))
+    keys = ((scaled - low).astype(np.int64) << index_bits) | np.arange(n, dtype=np.int64)
+    keys.sort()
+    grouped = keys >> index_bits
+    first = np.empty(n, dtype=np.bool_)
+    first[0] = True
+    np.not_equal(grouped[1:], grouped[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    average = starts + (np.diff(np.append(starts, n)) + 1) / 2.0
+    out = np.empty(n, dtype=np.float64)
+    out[keys & ((1 << index_bits) - 1)] = average[np.cumsum(first) - 1]
+    return out
+
+
 def _pearson(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> float:
     a = a - a.mean()
     b = b - b.mean()
@@ -73,26 +109,26 @@ def _pearson(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> float:
 
 def spearman(truth: npt.ArrayLike, pred: npt.ArrayLike) -> float:
     """Spearman's rank correlation, 1.0 when both are constant and equal, 0.0 when only one is constant."""
-    t = np.round(np.asarray(truth, dtype=np.float64), 9)
-    p = np.round(np.asarray(pred, dtype=np.float64), 9)
+    t = np.round(np.asarray(truth, dtype=np.float64), DECIMALS)
+    p = np.round(np.asarray(pred, dtype=np.float64), DECIMALS)
     if np.ptp(t) == 0 or np.ptp(p) == 0:
         return 1.0 if np.array_equal(t, p) else 0.0
-    return _pearson(ranks(t), ranks(p))
+    return _pearson(_rounded_ranks(np.asarray(truth)), _rounded_ranks(np.asarray(pred)))
 
 
 class RankedTruth:
     """A truth's ranks, computed once, for the Spearman correlation of many predictions with it."""
 
     def __init__(self, truth: npt.ArrayLike) -> None:
-        self.values = np.round(np.asarray(truth, dtype=np.float64), 9)
-        self._ranks = ranks(self.values)
+        self.values = np.round(np.asarray(truth, dtype=np.float64), DECIMALS)
+        self._ranks = _rounded_ranks(np.asarray(truth, dtype=np.float64))
 
     def spearman(self, pred: npt.ArrayLike) -> float:
         """Equal to :func:`spearman` of the truth and ``pred``."""
-        p = np.round(np.asarray(pred, dtype=np.float64), 9)
+        p = np.round(np.asarray(pred, dtype=np.float64), DECIMALS)
         if np.ptp(self.values) == 0 or np.ptp(p) == 0:
             return 1.0 if np.array_equal(self.values, p) else 0.0
-        return _pearson(self._ranks, ranks(p))
+        return _pearson(self._ranks, _rounded_ranks(np.asarray(pred, dtype=np.float64)))
 
 
 def mape(truth: npt.ArrayLike, pred: npt.ArrayLike) -> float:

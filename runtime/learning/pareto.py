@@ -62,12 +62,31 @@ def nondominated(a: npt.ArrayLike, b: npt.ArrayLike) -> npt.NDArray[np.bool_]:
 PREFILTER_FROM = 65536
 
 
-def _dominated_by_subset(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
-    """Mask of points some point of a strided subset's front beats strictly on ``a`` and at least ties on ``b``.
+#: Points of the thinning subset spread over the whole set (a multiplicative hash of their index), and taken at
+#: each objective's low end.
+SPREAD_POINTS = 8192
+END_POINTS = 1024
 
-    Such points are dominated, so dropping them first leaves the front unchanged and the exact sort small.
+
+def _dominated_by_subset(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    """Mask of points some point of a subset's front beats strictly on ``a`` and at least ties on ``b``.
+
+    Such points are dominated, so dropping them first leaves the front unchanged and the exact sort small. The
+    subset is :data:`SPREAD_POINTS` indices spread by a multiplicative hash (a plain stride over configuration ids
+    would hold the low options always off, and its front then thins half the space at best) and the
+    :data:`END_POINTS` lowest on each objective; on CP1's models at most a few hundred of 2^20 points are left.
     """
-    sub = np.arange(0, a.size, max(1, a.size // 4096))
+    n = a.size
+    ends = min(n, END_POINTS)
+    sub = np.unique(
+        np.concatenate(
+            [
+                (np.arange(min(n, SPREAD_POINTS), dtype=np.int64) * 2654435761) % n,
+                np.argpartition(a, ends - 1)[:ends],
+                np.argpartition(b, ends - 1)[:ends],
+            ]
+        )
+    )
     keep = nondominated(a[sub], b[sub])
     fa, fb = a[sub][keep], b[sub][keep]
     order = np.argsort(fb, kind="stable")

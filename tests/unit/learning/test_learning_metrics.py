@@ -68,3 +68,19 @@ class TestRanks:
         b = a + rng.normal(size=500)
         assert ranks(a) == pytest.approx(rankdata(a))
         assert spearman(a, b) == pytest.approx(float(spearmanr(a, b).statistic), abs=1e-12)
+
+    @pytest.mark.parametrize(
+        "values",
+        [
+            np.round(np.random.default_rng(5).normal(size=3000), 2) * 37.0,  # many ties
+            np.random.default_rng(6).random(4097) * 1e3,  # all distinct, a size past a power of two
+            np.array([2.5e-10, -2.5e-10, 1e-10, 7.0]),  # rounding to 9 decimals makes the first three tie at 0
+            np.array([1e12, -1e12, 3.0]),  # too far apart to pack: the float path
+            np.array([5.0]),
+        ],
+    )
+    def test_packed_ranks_are_the_rounded_ranks(self, values: np.ndarray) -> None:
+        """Spearman's packed integer sort ranks exactly as ranking the values rounded to 9 decimals does."""
+        from runtime.learning.metrics import _rounded_ranks, ranks
+
+        assert _rounded_ranks(values).tolist() == ranks(np.round(values, 9)).tolist()

@@ -132,7 +132,7 @@ class TestEnumeration:
 
 
 def test_subset_prefilter_keeps_the_exact_front(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Thinning 2^17 configurations by a strided subset's front leaves the same front, ties included."""
+    """Thinning 2^17 configurations by a subset's front leaves the same front, ties included."""
     from runtime.learning import pareto
 
     options = tuple(f"o{i}" for i in range(17))

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from runtime.cli import build_parser, main
+from runtime.cli import COMMAND_MODULES, COMMANDS, build_parser, main
 
 
 def _arguments(parser: argparse.ArgumentParser, name: str) -> Iterator[tuple[str, argparse.Action]]:
@@ -63,6 +64,28 @@ class TestTopLevel:
         for name, action in _arguments(build_parser(), "arcus"):
             if "--config" in action.option_strings:
                 assert "toml" in (action.help or ""), name
+
+
+class TestOneCommandRegistered:
+    def test_the_table_names_each_commands_module(self) -> None:
+        """COMMANDS maps every command to the module that registers it, and no command to any other."""
+        registered = {}
+        for name in COMMAND_MODULES:
+            sub = argparse.ArgumentParser().add_subparsers()
+            importlib.import_module(name).register(sub)
+            registered.update(dict.fromkeys(sub.choices, name))
+        assert registered == COMMANDS
+
+    def test_a_named_command_gets_only_its_own_module(self) -> None:
+        """``arcus learn ...`` registers the learning commands alone; a bare ``arcus`` or a typo gets all."""
+        sub_choices = {
+            tuple(argv): set(
+                next(a for a in build_parser(argv)._actions if isinstance(a, argparse._SubParsersAction)).choices
+            )
+            for argv in (["-v", "learn", "--budget", "5"], [], ["lern"])
+        }
+        assert sub_choices[("-v", "learn", "--budget", "5")] == {"learn", "pareto", "predict", "models"}
+        assert sub_choices[()] == set(COMMANDS) == sub_choices[("lern",)]
 
 
 class TestJson:
