@@ -204,9 +204,9 @@ def front_quality(
     lv = true_speed.predict(learned.configs)
     ok = lv > 0
     le, lt = lp[ok] / lv[ok], 1.0 / lv[ok]
-    true_points = np.unique(np.round(np.column_stack([te, tt]), 9), axis=0)
+    true_points = {tuple(row) for row in np.round(np.column_stack([te, tt]), 9).tolist()}
     got = {tuple(row) for row in np.round(np.column_stack([le, lt]), 9).tolist()}
-    hits = sum(1 for row in true_points.tolist() if tuple(row) in got)
+    hits = len(true_points & got)
     ref = (_beyond(te), _beyond(tt))
     hv_true = hypervolume(te, tt, ref)
     hv_learned = hypervolume(le, lt, ref)

@@ -78,14 +78,14 @@ def _dominated_by_subset(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64])
     """
     n = a.size
     ends = min(n, END_POINTS)
-    sub = np.unique(
-        np.concatenate(
-            [
-                (np.arange(min(n, SPREAD_POINTS), dtype=np.int64) * 2654435761) % n,
-                np.argpartition(a, ends - 1)[:ends],
-                np.argpartition(b, ends - 1)[:ends],
-            ]
-        )
+    # An index taken twice is the same point twice: harmless to the subset's front, so no np.unique (which
+    # imports numpy.ma, 60 ms).
+    sub = np.concatenate(
+        [
+            (np.arange(min(n, SPREAD_POINTS), dtype=np.int64) * 2654435761) % n,
+            np.argpartition(a, ends - 1)[:ends],
+            np.argpartition(b, ends - 1)[:ends],
+        ]
     )
     keep = nondominated(a[sub], b[sub])
     fa, fb = a[sub][keep], b[sub][keep]

@@ -90,7 +90,7 @@ def _spread(front: npt.NDArray[np.int64], taken: set[int], k: int) -> npt.NDArra
     """Up to ``k`` front configurations not yet measured, evenly spread along the front (cheapest end first)."""
     fresh = np.asarray([c for c in front.tolist() if c not in taken], dtype=np.int64)
     if fresh.size > k:
-        fresh = fresh[np.unique(np.linspace(0, fresh.size - 1, k).round().astype(np.int64))]
+        fresh = fresh[sorted(set(np.linspace(0, fresh.size - 1, k).round().astype(np.int64).tolist()))]
     return fresh
 
 
