@@ -176,7 +176,8 @@ def cli_seconds(models: list[int], budget: int) -> None:
     """Time ``arcus learn --power-model N --budget B`` end to end, process start included, one model at a time.
 
     ``ARCUS`` names another ``arcus`` executable to time (another checkout's, for a before/after). Prints each
-    model's wall seconds and CPU seconds (user + system of the process), then the mean and maximum.
+    model's wall seconds and CPU seconds (user + system of the process), then by difficulty class the median, the
+    maximum and how many took under a second of wall time.
     """
     import os
     import resource
@@ -213,6 +214,19 @@ def cli_seconds(models: list[int], budget: int) -> None:
         f"arcus learn at budget {budget}, {len(models)} models: wall mean {np.mean(walls):.2f} s, "
         f"max {max(walls):.2f} s; CPU mean {np.mean(cpus):.2f} s, max {max(cpus):.2f} s"
     )
+    difficulty = _difficulty() if REFERENCE.is_dir() else {}
+    print("| class | models | wall median s | wall max s | CPU median s | under 1 s wall |")
+    print("|---|---|---|---|---|---|")
+    for label in (*CLASSES, "all"):
+        picked = [k for k, m in enumerate(models) if label == "all" or difficulty.get(m) == label]
+        if not picked:
+            continue
+        w, c = [walls[k] for k in picked], [cpus[k] for k in picked]
+        under = sum(1 for x in w if x < 1.0)
+        print(
+            f"| {label} | {len(picked)} | {np.median(w):.2f} | {max(w):.2f} | {np.median(c):.2f} | "
+            f"{under} of {len(picked)} |"
+        )
 
 
 def main() -> None:

@@ -37,17 +37,28 @@ def space_values(model: Predictor) -> npt.NDArray[np.float64]:
         return _tree_values(model, n)
     if not isinstance(model, PolynomialModel):
         return model.predict(np.arange(2**n, dtype=np.int64))
-    coef = np.zeros(2**n, dtype=np.float64)
+    used = sorted({i for term in model.terms for i in term.indices})
+    position = {option: k for k, option in enumerate(used)}
+    m = len(used)
+    coef = np.zeros(2**m, dtype=np.float64)
     coef[0] = model.intercept
     for term in model.terms:
         mask = 0
         for i in term.indices:
-            mask |= 1 << i
+            mask |= 1 << position[i]
         coef[mask] += term.coef
-    for i in range(n):
-        view = coef.reshape(-1, 2, 2**i)
+    for k in range(m):
+        view = coef.reshape(-1, 2, 2**k)
         view[:, 1, :] += view[:, 0, :]
-    return coef
+    if m == n:
+        return coef
+    # An option no term uses leaves every value as it is: the transform runs over the used options alone (a speed
+    # model uses a handful of CP1's 20) and is spread over the others. Axis ``n - 1 - i`` of the 2 x ... x 2 view
+    # of the space is option i's bit, and the used options keep their order.
+    shape = tuple(2 if n - 1 - axis in position else 1 for axis in range(n))
+    out = np.empty(2**n, dtype=np.float64)
+    out.reshape((2,) * n)[...] = coef.reshape(shape)
+    return out
 
 
 def _tree_values(tree: CartModel, n: int) -> npt.NDArray[np.float64]:
