@@ -238,10 +238,16 @@ def _learn(args: argparse.Namespace) -> int:
                 parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
                 report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
             if truth_job is not None:
-                front = pareto_front(
-                    result.models["power"],
-                    result.models["speed"],
-                    values=(learned_values["power"], learned_values["speed"]),
+                exact = all(np.array_equal(learned_values[n], truth_values[n]) for n in truths)
+                # Models equal to their truths on every configuration (most at budget 100) have its front.
+                front = (
+                    true_front
+                    if exact
+                    else pareto_front(
+                        result.models["power"],
+                        result.models["speed"],
+                        values=(learned_values["power"], learned_values["speed"]),
+                    )
                 )
                 quality = front_quality(power, speed, front, true_front)
             else:

@@ -111,8 +111,10 @@ def spearman(truth: npt.ArrayLike, pred: npt.ArrayLike) -> float:
     """Spearman's rank correlation, 1.0 when both are constant and equal, 0.0 when only one is constant."""
     t = np.round(np.asarray(truth, dtype=np.float64), DECIMALS)
     p = np.round(np.asarray(pred, dtype=np.float64), DECIMALS)
+    if np.array_equal(t, p):
+        return 1.0
     if np.ptp(t) == 0 or np.ptp(p) == 0:
-        return 1.0 if np.array_equal(t, p) else 0.0
+        return 0.0
     return _pearson(_rounded_ranks(np.asarray(truth)), _rounded_ranks(np.asarray(pred)))
 
 
@@ -126,8 +128,10 @@ class RankedTruth:
     def spearman(self, pred: npt.ArrayLike) -> float:
         """Equal to :func:`spearman` of the truth and ``pred``."""
         p = np.round(np.asarray(pred, dtype=np.float64), DECIMALS)
+        if np.array_equal(self.values, p):
+            return 1.0  # the same rounded values rank the same (a model learned exactly): no sort
         if np.ptp(self.values) == 0 or np.ptp(p) == 0:
-            return 1.0 if np.array_equal(self.values, p) else 0.0
+            return 0.0
         return _pearson(self._ranks, _rounded_ranks(np.asarray(pred, dtype=np.float64)))
 
 
