@@ -169,7 +169,8 @@ def pareto_front(
     else:
         p, v = space_values(power), space_values(speed)
     moving = v > 0
-    ids, p, v = ids[moving], p[moving], v[moving]
+    if not moving.all():
+        ids, p, v = ids[moving], p[moving], v[moving]
     if objectives == "energy-time":
         a, b = p / v, 1.0 / v
     elif objectives == "power-speed":
@@ -177,7 +178,7 @@ def pareto_front(
     else:
         raise InputError("pareto", "objectives", f"expected energy-time or power-speed, got {objectives!r}")
     if a.size >= PREFILTER_FROM:
-        rest = ~_dominated_by_subset(a, b)
+        rest = np.flatnonzero(~_dominated_by_subset(a, b))
         ids, p, v, a, b = ids[rest], p[rest], v[rest], a[rest], b[rest]
     keep = nondominated(a, b)
     ids, p, v = ids[keep], p[keep], v[keep]
