@@ -8,7 +8,7 @@ front's cheapest and fastest ends, and seconds to learn both models. Prints the 
 ``benchmarks/out/learning.csv`` (one row per model), ``learning_summary.csv`` and ``learning.png``.
 
     .venv/bin/python benchmarks/learning.py [--models 0,17,99] [--budgets 50,100] [--jobs 2]
-    .venv/bin/python benchmarks/learning.py --cli 100 [--models 0,17,57,99]   # arcus learn's end-to-end seconds
+    .venv/bin/python benchmarks/learning.py --cli 100 [--models 0,17,57,99 | all]   # arcus learn's end-to-end seconds
 """
 
 from __future__ import annotations
@@ -245,7 +245,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.cli:
-        cli_seconds([int(m) for m in (args.models or "0,17,57,99").split(",")], args.cli)
+        chosen = args.models or "0,17,57,99"
+        cli_seconds(list(range(100)) if chosen == "all" else [int(m) for m in chosen.split(",")], args.cli)
         return
     if not REFERENCE.is_dir():
         raise SystemExit(f"needs the CP1 reference data at {REFERENCE}")
