@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 
 def test_no_zenoh_pybullet_mcap() -> None:
@@ -30,3 +31,23 @@ def test_default_learner_needs_neither_scikit_learn_nor_statsmodels() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def _loaded_after(code: str, watched: tuple[str, ...]) -> list[str]:
+    """Run ``code`` in a fresh interpreter and return which of ``watched`` it left in ``sys.modules``."""
+    probe = f"{code}\nimport sys\nprint(','.join(m for m in {watched!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return [m for m in out.stdout.strip().split(",") if m]
+
+
+def test_arcus_learn_of_a_recovered_model_imports_only_what_it_needs(tmp_path: Path) -> None:
+    """``arcus learn`` at budget 100 on a model the pursuit recovers (CP1 model 0) never imports scipy.optimize
+    (0.6 s), numpy.ma, pydantic, structlog or the other commands' modules: what keeps it near a second."""
+    code = (
+        "import contextlib, io\n"
+        "from runtime.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    assert main(['learn', '--power-model', '0', '--budget', '100', '-o', '{tmp_path}/m.json']) == 0\n"
+    )
+    watched = ("scipy.optimize", "numpy.ma", "pydantic", "structlog", "rich", "asyncio", "runtime.harness.results")
+    assert _loaded_after(code, watched) == []
