@@ -8,6 +8,9 @@ combinations (00, 01, 10, 11) as evenly as possible — a covering array that ke
 ``designed`` measures, after the extremes, each option alone (Siegmund et al.'s option-wise sampling: with the
 all-off configuration these pin every main effect, since a pair needs two options on), then each option alone off
 (all-on against all-but-one measures the sum of the option's interactions), then goes on as ``pairwise``.
+``ioptimal`` starts with the extremes and then greedily adds the candidate that most lowers the average prediction
+variance over the space of a pairwise model under a Gaussian prior on its coefficients (an I-optimal sequential
+design; :func:`ioptimal_sample`).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ __all__ = [
     "SAMPLERS",
     "Sampler",
     "designed_sample",
+    "ioptimal_sample",
     "pairwise_sample",
     "random_sample",
     "sample",
@@ -164,11 +168,106 @@ def designed_sample(
     return pairwise_sample(None, n_options, budget, rng, first=structured_configs(n_options))
 
 
+#: Candidates scored per step by :func:`ioptimal_sample`.
+IOPTIMAL_CANDIDATES = 64
+#: The prior's variance along the intercept, the options' common mean and the pairs' common mean, relative to one
+#: coefficient's deviation (the shrunk fit estimates those three directions from the data: nearly unknown a priori).
+COMMON_VARIANCE = 100.0
+#: The share of the average prediction variance :func:`ioptimal_sample` takes over configurations with few
+#: options on (each on with probability :data:`SPARSE_ON`), where energy/time fronts lie: a power draw only adds,
+#: so a front configuration has only options that change the speed on.
+SPARSE_WEIGHT = 0.5
+SPARSE_ON = 0.25
+
+
+def _pair_features(b: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Rows ``[1, x_1..x_n, x_i * x_j for i < j]`` of 0/1 option rows ``b``."""
+    iu, ju = np.triu_indices(b.shape[1], k=1)
+    return np.column_stack([np.ones(len(b)), b, b[:, iu] * b[:, ju]])
+
+
+def _moments(n_options: int, on: float = 0.5) -> npt.NDArray[np.float64]:
+    """``E[f(x) f(x)^T]`` of the pairwise features over random configurations with each option on w.p. ``on``.
+
+    A product of features is the product of the distinct options in their union, so each entry is
+    ``on ** |union|`` (``2 ** -|union|`` for uniform configurations).
+    """
+    iu, ju = np.triu_indices(n_options, k=1)
+    members = np.zeros((1 + n_options + len(iu), n_options))
+    members[1 + np.arange(n_options), np.arange(n_options)] = 1.0
+    rows = 1 + n_options + np.arange(len(iu))
+    members[rows, iu] = 1.0
+    members[rows, ju] = 1.0
+    sizes = members.sum(axis=1)
+    return np.asarray(on ** (sizes[:, None] + sizes[None, :] - members @ members.T), dtype=np.float64)
+
+
+def ioptimal_sample(
+    population: npt.NDArray[np.int64] | None,
+    n_options: int,
+    budget: int,
+    rng: np.random.Generator,
+    candidates: int = IOPTIMAL_CANDIDATES,
+) -> npt.NDArray[np.int64]:
+    """All-off, all-on, then greedily the candidate that most lowers the average prediction variance.
+
+    The model is the pairwise polynomial (intercept, options, pairs) under the prior the shrunk fit assumes: each
+    option's and each pair's coefficient deviates from a common mean independently with the same variance, and the
+    two means and the intercept are nearly unknown (:data:`COMMON_VARIANCE`). Measurements are exact, so measuring
+    ``x`` removes the prior's variance along ``Sigma x``; the candidate kept is the one whose removal lowers the
+    prediction variance averaged over the space the most, ``(x' Sigma M Sigma x) / (x' Sigma x)`` with ``M`` the
+    features' second moments over uniform configurations (over the population for a table). Each step scores
+    ``candidates`` random unmeasured configurations; ties go to the first drawn.
+    """
+    chosen = _extremes(population, n_options)[:budget]
+    taken = set(chosen)
+    pairs = n_options * (n_options - 1) // 2
+    size = 1 + n_options + pairs
+    if population is None:
+        moments = (1.0 - SPARSE_WEIGHT) * _moments(n_options) + SPARSE_WEIGHT * _moments(n_options, SPARSE_ON)
+    else:
+        rows = population if len(population) <= 4096 else rng.choice(population, 4096, replace=False)
+        feats = _pair_features(bits(rows, n_options).astype(np.float64))
+        moments = feats.T @ feats / len(feats)
+    sigma = np.eye(size)
+    sigma[0, 0] = 0.0
+    common = np.zeros((3, size))
+    common[0, 0] = 1.0
+    common[1, 1 : 1 + n_options] = 1.0 / np.sqrt(n_options)
+    if pairs:
+        common[2, 1 + n_options :] = 1.0 / np.sqrt(pairs)
+    sigma += COMMON_VARIANCE * common.T @ common
+
+    def measure(config: int) -> None:
+        nonlocal sigma
+        x = _pair_features(bits([config], n_options).astype(np.float64))[0]
+        sx = sigma @ x
+        variance = float(x @ sx)
+        if variance > 1e-12:
+            sigma = sigma - np.outer(sx, sx) / variance
+
+    for c in chosen:
+        measure(c)
+    while len(chosen) < budget:
+        cand = _draw_distinct(population, n_options, candidates, taken, rng)
+        if cand.size == 0:
+            break
+        feats = _pair_features(bits(cand, n_options).astype(np.float64))
+        spread = feats @ sigma
+        gain = np.sum((spread @ moments) * spread, axis=1) / np.maximum(np.sum(spread * feats, axis=1), 1e-12)
+        best = int(cand[int(np.argmax(gain))])
+        chosen.append(best)
+        taken.add(best)
+        measure(best)
+    return np.asarray(chosen, dtype=np.int64)
+
+
 SAMPLERS: dict[str, Sampler] = {
     "uniform": uniform_sample,
     "random": random_sample,
     "pairwise": pairwise_sample,
     "designed": designed_sample,
+    "ioptimal": ioptimal_sample,
 }
 
 
@@ -182,7 +281,7 @@ def sample(
     """Return ``budget`` distinct configuration ids chosen by sampler ``name``, deterministic for ``seed``.
 
     Args:
-        name: ``uniform``, ``random``, ``pairwise`` or ``designed``.
+        name: ``uniform``, ``random``, ``pairwise``, ``designed`` or ``ioptimal``.
         n_options: the number of options.
         budget: how many configurations to choose.
         seed: seeds the choice.

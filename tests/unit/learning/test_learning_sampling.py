@@ -10,7 +10,7 @@ from runtime.learning.features import bits
 from runtime.learning.sampling import sample
 
 
-@pytest.mark.parametrize("name", ["uniform", "pairwise", "designed"])
+@pytest.mark.parametrize("name", ["uniform", "pairwise", "designed", "ioptimal"])
 def test_budget_two_is_the_extremes(name: str) -> None:
     """A budget of 2 is the all-off and the all-on configuration (every sampler but the paper's ``random``)."""
     assert sample(name, 20, 2, seed=5).tolist() == [0, 2**20 - 1]
@@ -21,7 +21,7 @@ def test_random_does_not_force_the_extremes() -> None:
     assert sum(2**20 - 1 in sample("random", 20, 10, seed).tolist() for seed in range(50)) == 0
 
 
-@pytest.mark.parametrize("name", ["uniform", "random", "pairwise", "designed"])
+@pytest.mark.parametrize("name", ["uniform", "random", "pairwise", "designed", "ioptimal"])
 class TestEverySampler:
     """What every sampler promises."""
 
@@ -88,6 +88,52 @@ class TestDesigned:
         """A measured table may lack the one-option configurations: there the designed sample is pairwise."""
         population = np.arange(3, 200, 7, dtype=np.int64)
         assert np.array_equal(sample("designed", 8, 10, 4, population), sample("pairwise", 8, 10, 4, population))
+
+
+class TestIoptimal:
+    """The I-optimal design: each step keeps the candidate that most lowers the prior's average prediction variance."""
+
+    @staticmethod
+    def average_variance(ids: np.ndarray, on: float) -> float:
+        """The prior's prediction variance after measuring ``ids`` exactly, averaged over random configurations.
+
+        Computed from scratch (posterior covariance by one solve, the average by sampling configurations with each
+        option on with probability ``on``), not by the sampler's rank-one updates.
+        """
+        from runtime.learning.sampling import COMMON_VARIANCE, _pair_features
+
+        n = 20
+        pairs = n * (n - 1) // 2
+        size = 1 + n + pairs
+        prior = np.eye(size)
+        prior[0, 0] = 0.0
+        common = np.zeros((3, size))
+        common[0, 0] = 1.0
+        common[1, 1 : 1 + n] = 1.0 / np.sqrt(n)
+        common[2, 1 + n :] = 1.0 / np.sqrt(pairs)
+        prior += COMMON_VARIANCE * common.T @ common
+        x = _pair_features(bits(ids, n))
+        gain = prior @ x.T
+        posterior = prior - gain @ np.linalg.pinv(x @ gain) @ gain.T
+        rng = np.random.default_rng(0)
+        z = _pair_features((rng.random((4000, n)) < on).astype(np.float64))
+        return float(np.mean(np.sum((z @ posterior) * z, axis=1)))
+
+    @pytest.mark.parametrize("on", [0.5, 0.25])
+    def test_less_variance_than_pairwise(self, on: float) -> None:
+        """At 40 measurements the design leaves less prediction variance than the pairwise one, over uniform
+        configurations and over configurations with few options on (where fronts lie), seeds 0-2."""
+        for seed in range(3):
+            ioptimal = self.average_variance(sample("ioptimal", 20, 40, seed), on)
+            pairwise = self.average_variance(sample("pairwise", 20, 40, seed), on)
+            assert ioptimal < pairwise
+
+    def test_a_table_is_sampled_from_its_rows(self) -> None:
+        """On a measured table the moments are the population's: still distinct rows of it, the extremes first."""
+        population = np.arange(0, 2**10, 3, dtype=np.int64)
+        ids = sample("ioptimal", 10, 30, 4, population).tolist()
+        assert len(ids) == 30 == len(set(ids))
+        assert set(ids) <= set(population.tolist())
 
 
 def test_unknown_sampler() -> None:
