@@ -217,8 +217,22 @@ def ioptimal_sample(
     ``x`` removes the prior's variance along ``Sigma x``; the candidate kept is the one whose removal lowers the
     prediction variance averaged over the space the most, ``(x' Sigma M Sigma x) / (x' Sigma x)`` with ``M`` the
     features' second moments over uniform configurations (over the population for a table). Each step scores
-    ``candidates`` random unmeasured configurations; ties go to the first drawn.
+    ``candidates`` random unmeasured configurations; ties go to the first drawn. Runs on one BLAS thread: the
+    matrices are small, and on a busy machine threads made it 15 times slower (the same sample either way).
     """
+    from runtime.learning.threads import single_threaded
+
+    with single_threaded():
+        return _ioptimal(population, n_options, budget, rng, candidates)
+
+
+def _ioptimal(
+    population: npt.NDArray[np.int64] | None,
+    n_options: int,
+    budget: int,
+    rng: np.random.Generator,
+    candidates: int,
+) -> npt.NDArray[np.int64]:
     chosen = _extremes(population, n_options)[:budget]
     taken = set(chosen)
     pairs = n_options * (n_options - 1) // 2
