@@ -14,7 +14,7 @@ from runtime.learning.predictor import Predictor
 from runtime.learning.sampling import sample
 from runtime.learning.threads import single_threaded
 
-__all__ = ["FRONT_MIN_BUDGET", "LearnResult", "front_schedule", "learn"]
+__all__ = ["FRONT_MIN_BUDGET", "IOPTIMAL_FROM", "LearnResult", "design_sampler", "front_schedule", "learn"]
 
 #: Budgets from this size up keep a share of the queries for the learned front (learners with ``front_share``).
 FRONT_MIN_BUDGET = 8
@@ -25,6 +25,10 @@ FRONT_ROUND = 2
 #: Budgets from this size up spend the learner's own ``front_share`` in one round (one refit: ``arcus learn``'s
 #: second at budget 100).
 ONE_ROUND_FROM = 100
+#: From this budget up to :data:`ONE_ROUND_FROM`, a front-first learner whose own sampler is ``pairwise`` measures
+#: its design by ``ioptimal`` (the third pass on issue 16: better power ranks at 50; below, the pairwise rows
+#: recover sparse speed models from fewer samples).
+IOPTIMAL_FROM = 50
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,14 +51,15 @@ def learn(
     Args:
         oracle: the hidden truth behind a budget.
         learner_name: a name from :data:`~runtime.learning.learners.LEARNERS`.
-        sampler: ``uniform``, ``random``, ``pairwise`` or ``designed``; None for the learner's own.
+        sampler: ``uniform``, ``random``, ``pairwise``, ``designed`` or ``ioptimal``; None for the default
+            (:func:`design_sampler`).
         seed: seeds the sample and the learner; the same seed gives the same models.
 
     Raises:
         InputError: on an unknown learner or sampler.
     """
     recipe = learner(learner_name)
-    sampler = sampler or recipe.sampler
+    sampler = sampler or design_sampler(recipe, oracle)
     if isinstance(oracle, TableOracle):
         options = oracle.table.options
         configs = sample(sampler, len(options), oracle.remaining, seed, oracle.table.configs)
@@ -68,6 +73,20 @@ def learn(
     with single_threaded():
         models = {target: recipe.fit(configs, y, options, seed) for target, y in measured.items()}
     return LearnResult(recipe.name, sampler, seed, configs, measured, models)
+
+
+def design_sampler(recipe: Learner, oracle: ModelOracle | TableOracle) -> str:
+    """The sampler a learner's design uses on ``oracle`` when none is asked for: its own, but ``ioptimal`` for a
+    front-first ``pairwise`` learner on a model oracle with a budget from :data:`IOPTIMAL_FROM` to below
+    :data:`ONE_ROUND_FROM`."""
+    if (
+        isinstance(oracle, ModelOracle)
+        and recipe.front_share > 0.0
+        and recipe.sampler == "pairwise"
+        and IOPTIMAL_FROM <= oracle.remaining < ONE_ROUND_FROM
+    ):
+        return "ioptimal"
+    return recipe.sampler
 
 
 def front_schedule(budget: int, share: float) -> tuple[int, int]:
