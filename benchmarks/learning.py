@@ -35,13 +35,13 @@ OUT = Path(__file__).resolve().parent / "out"
 REFERENCE = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "cp1"
 BUDGETS = (10, 25, 50, 100)
 #: (label, learner, sampler): the paper's stepwise (pairs after their options) on its random sample, the earlier
-#: flat stepwise, the earlier default (sparse), the default (shrunk) on the pairwise design and on the designed
-#: sample, and CART.
-RUNS = (
+#: flat stepwise, the earlier default (sparse), the default (shrunk) on its own design (None: the runner's
+#: ``design_sampler``, pairwise or, from budget 50 to 99, ioptimal) and on the designed sample, and CART.
+RUNS: tuple[tuple[str, str, str | None], ...] = (
     ("stepwise (paper)", "stepwise", "random"),
     ("stepwise-flat", "stepwise-flat", "uniform"),
     ("sparse", "sparse", "pairwise"),
-    ("shrunk (default)", "shrunk", "pairwise"),
+    ("shrunk (default)", "shrunk", None),
     ("shrunk+designed", "shrunk", "designed"),
     ("cart", "cart", "random"),
 )
