@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from runtime.learning.learners import Learner, learner
+from runtime.learning.learners import DEFAULT_LEARNER, Learner, learner
 from runtime.learning.oracle import ModelOracle, TableOracle
 from runtime.learning.pareto import pareto_front
 from runtime.learning.predictor import Predictor
@@ -25,8 +25,8 @@ FRONT_ROUND = 2
 #: Budgets from this size up spend the learner's own ``front_share`` in one round (one refit: ``arcus learn``'s
 #: second at budget 100).
 ONE_ROUND_FROM = 100
-#: From this budget up to :data:`ONE_ROUND_FROM`, a front-first learner whose own sampler is ``pairwise`` measures
-#: its design by ``ioptimal`` (the third pass on issue 16: better power ranks at 50; below, the pairwise rows
+#: From this budget up to :data:`ONE_ROUND_FROM`, the default learner (``shrunk``) measures its design by
+#: ``ioptimal`` (the third pass on issue 16: better power ranks at 50; below, the pairwise rows
 #: recover sparse speed models from fewer samples).
 IOPTIMAL_FROM = 50
 
@@ -76,13 +76,12 @@ def learn(
 
 
 def design_sampler(recipe: Learner, oracle: ModelOracle | TableOracle) -> str:
-    """The sampler a learner's design uses on ``oracle`` when none is asked for: its own, but ``ioptimal`` for a
-    front-first ``pairwise`` learner on a model oracle with a budget from :data:`IOPTIMAL_FROM` to below
-    :data:`ONE_ROUND_FROM`."""
+    """The sampler a learner's design uses on ``oracle`` when none is asked for: its own, but ``ioptimal`` for the
+    default learner (``shrunk``, the one it was measured with) on a model oracle with a budget from
+    :data:`IOPTIMAL_FROM` to below :data:`ONE_ROUND_FROM`."""
     if (
         isinstance(oracle, ModelOracle)
-        and recipe.front_share > 0.0
-        and recipe.sampler == "pairwise"
+        and recipe.name == DEFAULT_LEARNER
         and IOPTIMAL_FROM <= oracle.remaining < ONE_ROUND_FROM
     ):
         return "ioptimal"

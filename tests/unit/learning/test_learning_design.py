@@ -37,8 +37,9 @@ class TestDesignSampler:
         assert design_sampler(learner(DEFAULT_LEARNER), _oracle(budget)) == expected
 
     def test_other_learners_keep_their_own(self) -> None:
-        """Stepwise samples at random and CART too, whatever the budget."""
+        """Stepwise samples at random and CART too, whatever the budget; sparse keeps the pairwise design."""
         assert design_sampler(learner("stepwise"), _oracle(60)) == "random"
+        assert design_sampler(learner("sparse"), _oracle(60)) == "pairwise"
         assert design_sampler(learner("cart"), _oracle(60)) == "random"
 
     def test_a_table_keeps_the_learners_own(self, tmp_path: object) -> None:
