@@ -39,7 +39,11 @@ def register(sub: Any) -> None:
         "--learner",
         help="shrunk, sparse, ensemble, lasso, stepwise, stepwise-flat or cart (default: shrunk, ensemble for --data)",
     )
-    learn.add_argument("--sampler", help="uniform, random, pairwise or designed (default: the learner's own)")
+    learn.add_argument(
+        "--sampler",
+        help="uniform, random, pairwise, designed or ioptimal (default: the learner's own; the default learner's "
+        "is ioptimal from budget 50 to 99)",
+    )
     learn.add_argument("--noise", type=float, default=0.0, help="relative measurement noise sigma (default 0)")
     learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
     learn.add_argument("--json", action="store_true", help="print the result as one JSON object")
