@@ -193,9 +193,17 @@ class TestStatedDecisionTime:
 class TestMoreDamage:
     def test_a_corrupt_chunk_is_read_up_to_and_said(self, tmp_path: Path) -> None:
         """Bytes altered inside a compressed chunk: info and regress use what is before it and exit 4, no traceback."""
-        data = bytearray((GOLDEN / "c_obstacle_reroute.mcap").read_bytes())
-        middle = len(data) // 2
-        data[middle : middle + 4000] = bytes(b ^ 0x5A for b in data[middle : middle + 4000])
+        from mcap.reader import make_reader
+
+        golden = GOLDEN / "c_obstacle_reroute.mcap"
+        with golden.open("rb") as f:
+            summary = make_reader(f).get_summary()
+        assert summary is not None
+        # The middle chunk's own bytes (the file's middle may fall between chunks, in the message indexes).
+        chunk = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
+        middle, span = chunk.chunk_start_offset + chunk.chunk_length // 2, min(4000, chunk.chunk_length // 4)
+        data = bytearray(golden.read_bytes())
+        data[middle : middle + span] = bytes(b ^ 0x5A for b in data[middle : middle + span])
         corrupt = tmp_path / "corrupt.mcap"
         corrupt.write_bytes(bytes(data))
         for command in ("info", "regress"):
