@@ -115,7 +115,6 @@ def pairwise_sample(
     ``c`` times as ``1 / (1 + c)``; single options are scored the same way. Ties go to the first candidate drawn.
     """
     chosen = (first if first is not None else _extremes(population, n_options))[:budget]
-    taken = set(chosen)
     iu, ju = np.triu_indices(n_options, k=1)
     pair_counts = np.zeros((len(iu), 4), dtype=np.float64)
     main_counts = np.zeros((n_options, 2), dtype=np.float64)
@@ -127,17 +126,36 @@ def pairwise_sample(
         pair_counts[cols_p, 2 * b[iu] + b[ju]] += 1
         main_counts[cols_m, b] += 1
 
+    def score(cand: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+        b = bits(cand, n_options).astype(np.int64)
+        combo = 2 * b[:, iu] + b[:, ju]
+        out = (1.0 / (1.0 + pair_counts[cols_p[None, :], combo])).sum(axis=1)
+        return np.asarray(out + (1.0 / (1.0 + main_counts[cols_m[None, :], b])).sum(axis=1), dtype=np.float64)
+
+    return _greedy(population, n_options, budget, rng, candidates, chosen=chosen, score=score, add=add)
+
+
+def _greedy(
+    population: npt.NDArray[np.int64] | None,
+    n_options: int,
+    budget: int,
+    rng: np.random.Generator,
+    candidates: int,
+    *,
+    chosen: list[int],
+    score: Callable[[npt.NDArray[np.int64]], npt.NDArray[np.float64]],
+    add: Callable[[int], None],
+) -> npt.NDArray[np.int64]:
+    """The greedy designs' loop: ``add`` each of ``chosen``, then until the budget is spent draw ``candidates``
+    unmeasured configurations, keep the best by ``score`` (ties to the first drawn) and ``add`` it."""
+    taken = set(chosen)
     for c in chosen:
         add(c)
     while len(chosen) < budget:
         cand = _draw_distinct(population, n_options, candidates, taken, rng)
         if cand.size == 0:
             break
-        b = bits(cand, n_options).astype(np.int64)
-        combo = 2 * b[:, iu] + b[:, ju]
-        score = (1.0 / (1.0 + pair_counts[cols_p[None, :], combo])).sum(axis=1)
-        score += (1.0 / (1.0 + main_counts[cols_m[None, :], b])).sum(axis=1)
-        best = int(cand[int(np.argmax(score))])
+        best = int(cand[int(np.argmax(score(cand)))])
         chosen.append(best)
         taken.add(best)
         add(best)
@@ -234,7 +252,6 @@ def _ioptimal(
     candidates: int,
 ) -> npt.NDArray[np.int64]:
     chosen = _extremes(population, n_options)[:budget]
-    taken = set(chosen)
     pairs = n_options * (n_options - 1) // 2
     size = 1 + n_options + pairs
     if population is None:
@@ -260,20 +277,13 @@ def _ioptimal(
         if variance > 1e-12:
             sigma = sigma - np.outer(sx, sx) / variance
 
-    for c in chosen:
-        measure(c)
-    while len(chosen) < budget:
-        cand = _draw_distinct(population, n_options, candidates, taken, rng)
-        if cand.size == 0:
-            break
+    def gain(cand: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
         feats = _pair_features(bits(cand, n_options).astype(np.float64))
         spread = feats @ sigma
-        gain = np.sum((spread @ moments) * spread, axis=1) / np.maximum(np.sum(spread * feats, axis=1), 1e-12)
-        best = int(cand[int(np.argmax(gain))])
-        chosen.append(best)
-        taken.add(best)
-        measure(best)
-    return np.asarray(chosen, dtype=np.int64)
+        out = np.sum((spread @ moments) * spread, axis=1) / np.maximum(np.sum(spread * feats, axis=1), 1e-12)
+        return np.asarray(out, dtype=np.float64)
+
+    return _greedy(population, n_options, budget, rng, candidates, chosen=chosen, score=gain, add=measure)
 
 
 SAMPLERS: dict[str, Sampler] = {
