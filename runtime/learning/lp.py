@@ -2,11 +2,13 @@
 
 ``scipy.optimize.linprog(method="highs")`` solves them with the same solver, but importing ``scipy.optimize`` takes
 about 0.6 s (it loads scipy.linalg, scipy.fft and scipy.special on the way), more than the programs of ``arcus
-learn`` take to solve at budget 100; ``highspy`` imports in about 0.05 s. A pursuit solves one program several
-times with new costs (its reweighting rounds), so :class:`EqualityProgram` keeps the HiGHS instance and each solve
-starts from the last optimal basis; presolve is off, which keeps that basis and is itself three times faster on
-these small dense programs (10 ms against 32 ms for a first solve at 100 samples). ``highspy`` is pinned to one
-minor version so that the same samples give the same models on every install (docs/learning.md).
+learn`` take to solve at budget 100; ``highspy`` imports in about 0.05 s. The first solve of a program is set up
+as ``linprog`` sets it up (presolve on, the dual simplex), so it gives ``linprog``'s answer. A pursuit then solves
+the same program again with new costs (its reweighting rounds), so :class:`EqualityProgram` keeps the HiGHS
+instance and each later solve starts from the last optimal basis with presolve off (presolve would throw the basis
+away); a re-solve takes a few milliseconds where a first solve at 100 samples takes 15-30. ``highspy`` is pinned to
+one minor version, HiGHS 1.12 (scipy 1.17's), so that the same samples give the same models on every install
+(``docs/learning-speed.md``).
 """
 
 from __future__ import annotations
