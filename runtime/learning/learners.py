@@ -100,20 +100,23 @@ def _nnls(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int) -> 
 Program = Callable[[npt.NDArray[np.float64]], tuple[float, npt.NDArray[np.float64]] | None]
 
 
-def _min_l1(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> Program:
-    """The non-negative coefficients of least weighted sum that fit every sample exactly (a linear program)."""
+def _min_l1(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], *, signed: bool) -> Program:
+    """The coefficients of least weighted sum that fit every sample exactly (a linear program), non-negative or
+    ``signed`` (each coefficient split into its positive and negative parts, the weighted sum of magnitudes)."""
     from runtime.learning.lp import EqualityProgram
 
-    n = x.shape[0]
+    n, p = x.shape
     scale = max(float(np.abs(y).max(initial=0.0)), 1e-300)
-    program = EqualityProgram(np.column_stack([x, np.ones(n)]), y / scale)
+    parts = [x, -x] if signed else [x]
+    program = EqualityProgram(np.column_stack([*parts, np.ones(n)]), y / scale)
 
     def solve(weights: npt.NDArray[np.float64]) -> tuple[float, npt.NDArray[np.float64]] | None:
-        solution = program.solve(np.concatenate([weights, [0.0]]))
+        solution = program.solve(np.concatenate([*([weights] * len(parts)), [0.0]]))
         if solution is None:
             return None
         solution = solution * scale
-        return float(solution[-1]), solution[:-1]
+        coef = solution[:p] - solution[p : 2 * p] if signed else solution[:p]
+        return float(solution[-1]), coef
 
     return solve
 
@@ -128,12 +131,11 @@ def _reweighted_l1(
     ones are pushed to zero, which recovers sparser models than plain NNLS from the same samples. Falls back to
     NNLS when no non-negative model fits the samples exactly.
     """
-    best = _reweighted(_min_l1, x, y, free=mains, rounds=rounds, signed=False)
+    best = _reweighted(x, y, free=mains, rounds=rounds, signed=False)
     return best if best is not None else _nnls(x, y, seed)
 
 
 def _reweighted(
-    program: Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], Program],
     x: npt.NDArray[np.float64],
     y: npt.NDArray[np.float64],
     *,
@@ -141,10 +143,11 @@ def _reweighted(
     rounds: int,
     signed: bool,
 ) -> tuple[float, npt.NDArray[np.float64]] | None:
-    """The reweighting both pursuits share: ``program(x, y)`` solved with weights ``1 / (magnitude + eps)``, the
-    first ``free`` terms unpenalised, ``eps`` a tenth of the largest penalised magnitude, then halved each round;
-    the last exact fit, or None when the first has none. ``signed``: magnitudes are absolute values."""
-    solve = program(x, y)
+    """The reweighting both pursuits share: :func:`_min_l1` (``signed`` or not) solved with weights
+    ``1 / (magnitude + eps)``, the first ``free`` terms unpenalised, ``eps`` a tenth of the largest penalised
+    magnitude, then halved each round; the last exact fit, or None when the first has none. ``signed``: magnitudes
+    are absolute values."""
+    solve = _min_l1(x, y, signed=signed)
     weights = np.ones(x.shape[1])
     weights[:free] = 0.0
     best: tuple[float, npt.NDArray[np.float64]] | None = None
@@ -164,27 +167,6 @@ def _reweighted(
     return best
 
 
-def _min_l1_signed(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64]) -> Program:
-    """The coefficients of least weighted absolute sum that fit every sample exactly (a linear program).
-
-    Each coefficient is split into its positive and negative parts.
-    """
-    from runtime.learning.lp import EqualityProgram
-
-    n, p = x.shape
-    scale = max(float(np.abs(y).max(initial=0.0)), 1e-300)
-    program = EqualityProgram(np.column_stack([x, -x, np.ones(n)]), y / scale)
-
-    def solve(weights: npt.NDArray[np.float64]) -> tuple[float, npt.NDArray[np.float64]] | None:
-        solution = program.solve(np.concatenate([weights, weights, [0.0]]))
-        if solution is None:
-            return None
-        solution = solution * scale
-        return float(solution[-1]), solution[:p] - solution[p : 2 * p]
-
-    return solve
-
-
 def _signed_pursuit(
     x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int, rounds: int = REWEIGHT_ROUNDS
 ) -> tuple[float, npt.NDArray[np.float64]]:
@@ -195,7 +177,7 @@ def _signed_pursuit(
     a few influential options). Falls back to the minimum-norm least-squares fit when no model fits exactly.
     """
     del seed
-    best = _reweighted(_min_l1_signed, x, y, free=0, rounds=rounds, signed=True)
+    best = _reweighted(x, y, free=0, rounds=rounds, signed=True)
     if best is not None:
         return best
     design = np.column_stack([np.ones(len(y)), x])
@@ -305,7 +287,7 @@ def _sparse_cv(
         # NNLS (the costliest fit at 100 samples) and its folds only where a comparison needs them, and an exact
         # pursuit fit is kept before any fold.
         nn = np.nan
-        full = _reweighted(_min_l1, x, y, free=mains, rounds=REWEIGHT_ROUNDS, signed=False)
+        full = _reweighted(x, y, free=mains, rounds=REWEIGHT_ROUNDS, signed=False)
         interpolates = full is not None and _mse(x, *full, y) <= exact
         if not interpolates:
             full = None
