@@ -13,6 +13,7 @@ front's two ends.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,13 +57,17 @@ def ranks(values: npt.ArrayLike) -> npt.NDArray[np.float64]:
     if x.size == 0:
         return np.zeros(0, dtype=np.float64)
     ordered = np.sort(x)
-    first = np.empty(x.size, dtype=np.bool_)
+    first, average = _tie_groups(ordered)
+    return np.asarray(average[np.searchsorted(ordered[first], x)], dtype=np.float64)
+
+
+def _tie_groups(ordered: npt.NDArray[np.generic]) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float64]]:
+    """For sorted values (at least one): which begin a run of equal values, and each run's average rank from 1."""
+    first = np.empty(ordered.size, dtype=np.bool_)
     first[0] = True
     np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
     starts = np.flatnonzero(first)
-    ends = np.append(starts[1:], x.size)
-    average = (starts + ends + 1) / 2.0
-    return np.asarray(average[np.searchsorted(ordered[starts], x)], dtype=np.float64)
+    return first, starts + (np.diff(np.append(starts, ordered.size)) + 1) / 2.0
 
 
 #: Decimals kept before ranking (see the module's docstring).
@@ -90,12 +95,7 @@ def _rounded_ranks(values: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return ranks(np.round(x, DECIMALS))
     keys = ((scaled - low).astype(np.int64) << index_bits) | np.arange(n, dtype=np.int64)
     keys.sort()
-    grouped = keys >> index_bits
-    first = np.empty(n, dtype=np.bool_)
-    first[0] = True
-    np.not_equal(grouped[1:], grouped[:-1], out=first[1:])
-    starts = np.flatnonzero(first)
-    average = starts + (np.diff(np.append(starts, n)) + 1) / 2.0
+    first, average = _tie_groups(keys >> index_bits)
     out = np.empty(n, dtype=np.float64)
     out[keys & ((1 << index_bits) - 1)] = average[np.cumsum(first) - 1]
     return out
@@ -109,30 +109,33 @@ def _pearson(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> float:
 
 def spearman(truth: npt.ArrayLike, pred: npt.ArrayLike) -> float:
     """Spearman's rank correlation, 1.0 when both are constant and equal, 0.0 when only one is constant."""
-    t = np.round(np.asarray(truth, dtype=np.float64), DECIMALS)
-    p = np.round(np.asarray(pred, dtype=np.float64), DECIMALS)
-    if np.array_equal(t, p):
-        return 1.0
-    if np.ptp(t) == 0 or np.ptp(p) == 0:
+    t = np.asarray(truth, dtype=np.float64)
+    return _rank_correlation(np.asarray(np.round(t, DECIMALS), dtype=np.float64), lambda: _rounded_ranks(t), pred)
+
+
+def _rank_correlation(
+    rounded: npt.NDArray[np.float64], truth_ranks: Callable[[], npt.NDArray[np.float64]], pred: npt.ArrayLike
+) -> float:
+    """Spearman of a truth (its rounded values; its ranks, asked for only when needed) and ``pred``."""
+    raw = np.asarray(pred, dtype=np.float64)
+    p = np.round(raw, DECIMALS)
+    if np.array_equal(rounded, p):
+        return 1.0  # the same rounded values rank the same (a model learned exactly): no sort
+    if np.ptp(rounded) == 0 or np.ptp(p) == 0:
         return 0.0
-    return _pearson(_rounded_ranks(np.asarray(truth)), _rounded_ranks(np.asarray(pred)))
+    return _pearson(truth_ranks(), _rounded_ranks(raw))
 
 
 class RankedTruth:
     """A truth's ranks, computed once, for the Spearman correlation of many predictions with it."""
 
     def __init__(self, truth: npt.ArrayLike) -> None:
-        self.values = np.round(np.asarray(truth, dtype=np.float64), DECIMALS)
+        self.values = np.asarray(np.round(np.asarray(truth, dtype=np.float64), DECIMALS), dtype=np.float64)
         self._ranks = _rounded_ranks(np.asarray(truth, dtype=np.float64))
 
     def spearman(self, pred: npt.ArrayLike) -> float:
         """Equal to :func:`spearman` of the truth and ``pred``."""
-        p = np.round(np.asarray(pred, dtype=np.float64), DECIMALS)
-        if np.array_equal(self.values, p):
-            return 1.0  # the same rounded values rank the same (a model learned exactly): no sort
-        if np.ptp(self.values) == 0 or np.ptp(p) == 0:
-            return 0.0
-        return _pearson(self._ranks, _rounded_ranks(np.asarray(pred, dtype=np.float64)))
+        return _rank_correlation(self.values, lambda: self._ranks, pred)
 
 
 def mape(truth: npt.ArrayLike, pred: npt.ArrayLike) -> float:
