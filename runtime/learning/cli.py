@@ -214,11 +214,9 @@ def _learn(args: argparse.Namespace) -> int:
             truth = oracle.table.values[np.searchsorted(oracle.table.configs, rest)]
             with stage(f"arcus learn: predicting the {rest.size} unmeasured rows", enabled=shown):
                 pred = model.predict(rest)
-            report["accuracy"] = {"rows": int(rest.size), "mre": mre(truth, pred), "spearman": spearman(truth, pred)}
-            text.append(
-                f"accuracy on the {rest.size} unmeasured rows: MRE {mre(truth, pred):.2f} %, "
-                f"spearman {spearman(truth, pred):.4f}"
-            )
+            error, rho = mre(truth, pred), spearman(truth, pred)
+            report["accuracy"] = {"rows": int(rest.size), "mre": error, "spearman": rho}
+            text.append(f"accuracy on the {rest.size} unmeasured rows: MRE {error:.2f} %, spearman {rho:.4f}")
     else:
         parts = []
         with stage("arcus learn: judging the models and their front", enabled=shown):
