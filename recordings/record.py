@@ -37,6 +37,9 @@ async def record_run(bus: Bus, recorder: McapRecorder, ready: asyncio.Event | No
             try:
                 async for sample in inbox:
                     recorder.write(sample)
+                    # One sample at a time, then the loop's other tasks: a tick's samples arrive together, and writing
+                    # them all before the daemon and the harness had their turn put the recording on lockstep's path.
+                    await asyncio.sleep(0)
             finally:
                 for sample in inbox.drain():
                     recorder.write(sample)

@@ -88,6 +88,8 @@ class SimEngine:
         self._dt = world.time_step_s
         self._steps = 0
         self._model: PolynomialModel | None = None
+        self._power: dict[int, float] = {}  # the true model's value per configuration, for self._model
+        self._speeds: dict[int, float] = {}  # the same of the top speed, for self._speed_model
         self._speed_model: PolynomialModel | None = None
         self._config = DEFAULT_CONFIG
         self._battery = BatteryState(settings.capacity_mwh, settings.capacity_mwh)
@@ -116,13 +118,21 @@ class SimEngine:
         """The true power of the active configuration (0 while charging or before a model is set)."""
         if self._battery.charging or self._model is None:
             return 0.0
-        return max(0.0, self._model.value(self._config))
+        power = self._power.get(self._config)
+        if power is None:  # the polynomial once per configuration, not twice a physics step
+            power = self._power[self._config] = max(0.0, self._model.value(self._config))
+        return power
 
     def top_speed(self) -> float:
         """The fastest the active configuration can drive: its true speed, never above the robot's top speed."""
         if self._speed_model is None:
             return self._s.max_speed_mps
-        return max(0.05, min(self._s.max_speed_mps, self._speed_model.value(self._config)))
+        speed = self._speeds.get(self._config)
+        if speed is None:
+            speed = self._speeds[self._config] = max(
+                0.05, min(self._s.max_speed_mps, self._speed_model.value(self._config))
+            )
+        return speed
 
     # --- effects -------------------------------------------------------------------------------------
 
@@ -137,6 +147,7 @@ class SimEngine:
         if charge > self._s.capacity_mwh:
             return self._reply(False, "bad-charge", f"{charge} mWh is above the capacity"), []
         self._model = model
+        self._power, self._speeds = {}, {}
         self._speed_model = speed
         self._config = request.config
         self._battery = BatteryState(charge, self._s.capacity_mwh)

@@ -10,6 +10,10 @@ its telemetry and steps no further until the marker comes back released (``locks
 the order they come, so where a decision or a perturbation lands in sim time depends on the messages only. In free
 timing it steps as fast as it can (or at ``real_time_factor``), as a robot would.
 
+The physics thread publishes its telemetry itself (``Bus.publish_now``), and lockstep's release reaches it straight
+from the bus's receiving thread (``Bus.listen``): a tick costs no hop through the event loop, whose thread serves the
+effect and perturbation queryables and the liveliness tokens.
+
 The robot watches the daemon's liveliness token (``alive/daemon``): once seen, if it goes (the daemon stopped,
 crashed or was killed), the robot cancels its graph and stops (reason ``daemon-lost``) rather than drive on
 unsupervised; it stays up and obeys the next daemon. Every perturbation request it answers is reported on
@@ -36,7 +40,6 @@ from robot_sim.pybullet_world import PyBulletWorld
 from robot_sim.settings import SimSettings
 from runtime.domain.envmap import EnvMap
 from runtime.errors import InputError
-from runtime.inbox import Inbox
 from runtime.messages import (
     Cancel,
     EffectReply,
@@ -57,7 +60,6 @@ from runtime.settings import TimingSettings
 __all__ = ["COMPONENT", "serve_robot"]
 
 _STEPS_PER_BATCH = 20
-_MAX_PENDING_BATCHES = 8  # the physics thread waits when this many batches are not yet published
 _IDLE_WAIT_S = 0.05
 
 log = structlog.get_logger(component=COMPONENT)
@@ -91,20 +93,25 @@ class _Pace:
 
 
 class _PhysicsThread(threading.Thread):
-    """Owns the world and the engine; takes commands from a queue, puts output batches in an inbox."""
+    """Owns the world and the engine; takes commands from a queue and publishes what they and the steps output."""
 
     def __init__(
-        self, env: EnvMap, settings: SimSettings, outbox: Inbox[list[Output]], timing: TimingSettings | None
+        self,
+        env: EnvMap,
+        settings: SimSettings,
+        publish: Callable[[list[Output]], None],
+        timing: TimingSettings | None,
     ) -> None:
         super().__init__(name="physics", daemon=True)
         self._env = env
         self._settings = settings
-        self._outbox = outbox
+        self._publish = publish
         self._lockstep = timing is not None and timing.mode == "lockstep"
         self._tick_steps = max(1, round((timing.tick_s if timing else 0.1) / settings.time_step_s))
         self.commands: queue.Queue[_Command] = queue.Queue()
         self.stopping = threading.Event()
         self.started_ok = concurrent.futures.Future[None]()
+        self.finished = concurrent.futures.Future[None]()  # its exception is the thread's fault (a publish failed)
 
     def run(self) -> None:
         try:
@@ -112,6 +119,21 @@ class _PhysicsThread(threading.Thread):
         except Exception as exc:
             self.started_ok.set_exception(exc)
             return
+        try:
+            self._serve(world)
+        except Exception as exc:
+            outcome: BaseException | None = exc
+        else:
+            outcome = None
+        finally:
+            world.close()
+        if self.finished.set_running_or_notify_cancel():  # False: serve_robot was cancelled and stopped waiting
+            if outcome is None:
+                self.finished.set_result(None)
+            else:
+                self.finished.set_exception(outcome)
+
+    def _serve(self, world: PyBulletWorld) -> None:
         engine = SimEngine(world, self._env, self._settings)
         handlers: dict[str, Callable[[Any], tuple[EffectReply, list[Output]]]] = {
             "reset": engine.reset,
@@ -129,69 +151,70 @@ class _PhysicsThread(threading.Thread):
         rounds = 0  # markers sent at this tick
         waiting: tuple[int, int] | None = None  # the marker not yet released
         dirty = False  # published something since the last marker
-        try:
-            while not self.stopping.is_set():
-                can_step = engine.running and waiting is None
+        while not self.stopping.is_set():
+            can_step = engine.running and waiting is None
+            try:
+                command = self.commands.get(timeout=0 if can_step else _IDLE_WAIT_S)
+            except queue.Empty:
+                command = None
+            while command is not None:
+                name, request, future = command
+                if name == _RELEASE:
+                    assert isinstance(request, Tick)
+                    if waiting == (request.tick, request.round):
+                        waiting = None
+                else:
+                    assert future is not None
+                    try:
+                        reply, outputs = handlers[name](request)
+                    except Exception as exc:  # a fault in one command is that command's error, not the robot's
+                        log.exception("effect_failed", effect=name)
+                        future.set_exception(exc)
+                    else:
+                        if name == "reset":
+                            tick, rounds, waiting = 0, 0, None
+                        if outputs:
+                            try:
+                                self._publish(outputs)
+                            except Exception as exc:  # the bus is gone: the robot cannot go on (serve_robot raises)
+                                future.set_exception(exc)
+                                raise
+                            dirty = True
+                        future.set_result(reply)
                 try:
-                    command = self.commands.get(timeout=0 if can_step else _IDLE_WAIT_S)
+                    command = self.commands.get_nowait()
                 except queue.Empty:
                     command = None
-                while command is not None:
-                    name, request, future = command
-                    if name == _RELEASE:
-                        assert isinstance(request, Tick)
-                        if waiting == (request.tick, request.round):
-                            waiting = None
-                    else:
-                        assert future is not None
-                        try:
-                            reply, outputs = handlers[name](request)
-                        except Exception as exc:  # a fault in one command is that command's error, not the robot's
-                            log.exception("effect_failed", effect=name)
-                            future.set_exception(exc)
-                        else:
-                            if name == "reset":
-                                tick, rounds, waiting = 0, 0, None
-                            if outputs:
-                                self._outbox.put(outputs)
-                                dirty = True
-                            future.set_result(reply)
-                    try:
-                        command = self.commands.get_nowait()
-                    except queue.Empty:
-                        command = None
-                if self._lockstep:
-                    if waiting is not None:
-                        continue
-                    if dirty:  # effects published something: the loop sees it before the robot steps on
-                        waiting, rounds, dirty = (tick, rounds), rounds + 1, False
-                        self._outbox.put([("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=waiting[1]))])
-                        continue
-                    if not engine.running:
-                        continue
-                    batch: list[Output] = []
-                    for _ in range(self._tick_steps):
-                        if not engine.running:
-                            break
-                        batch += engine.step()
-                    tick, rounds = tick + 1, 1
-                    waiting = (tick, 0)
-                    batch.append(("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=0)))
-                    self._outbox.put(batch)
-                    pace.hold(engine.sim_time, engine.running)
+            if self._lockstep:
+                if waiting is not None:
                     continue
-                batch = []
-                for _ in range(_STEPS_PER_BATCH):
+                if dirty:  # effects published something: the loop sees it before the robot steps on
+                    waiting, rounds, dirty = (tick, rounds), rounds + 1, False
+                    self._publish([("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=waiting[1]))])
+                    continue
+                if not engine.running:
+                    continue
+                batch: list[Output] = []
+                for _ in range(self._tick_steps):
                     if not engine.running:
                         break
                     batch += engine.step()
-                if batch:
-                    self._outbox.put(batch)
+                tick, rounds = tick + 1, 1
+                waiting = (tick, 0)
+                batch.append(("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=0)))
+                self._publish(batch)
                 pace.hold(engine.sim_time, engine.running)
-                while len(self._outbox) > _MAX_PENDING_BATCHES and not self.stopping.is_set():
-                    time.sleep(0.0005)  # the loop is behind on publishing: let it catch up (and answer queries)
-        finally:
-            world.close()
+                continue
+            batch = []
+            for _ in range(_STEPS_PER_BATCH):
+                if not engine.running:
+                    break
+                batch += engine.step()
+            if batch:
+                self._publish(batch)
+            pace.hold(engine.sim_time, engine.running)
+            if batch:
+                time.sleep(0)  # free timing: let the queryables' thread take effects in between batches
 
 
 async def serve_robot(
@@ -206,11 +229,20 @@ async def serve_robot(
     ``timing`` None (or mode free) steps freely; in lockstep the robot waits at each tick for ``timing.release_on``.
     A bus that says it is ``secured`` (a member of a run's hub) has had each perturbation's requester checked.
     """
-    outbox = Inbox[list[Output]](asyncio.get_running_loop())
-    physics = _PhysicsThread(env, settings, outbox, timing)
+    keys = bus.keys
+    full_keys: dict[str, str] = {}
+
+    def publish(batch: list[Output]) -> None:
+        """On the physics thread: each output under the run's keys, in order (one seq count for the robot)."""
+        for relative, message in batch:
+            key = full_keys.get(relative)
+            if key is None:
+                key = full_keys[relative] = keys.key(*relative.split("/", 1))
+            bus.publish_now(key, message, COMPONENT)
+
+    physics = _PhysicsThread(env, settings, publish, timing)
     physics.start()
     await asyncio.wrap_future(physics.started_ok)
-    keys = bus.keys
     checked = bool(getattr(bus, "secured", False))
     rejections = RejectionLog(log, "effect_rejected")
 
@@ -255,14 +287,14 @@ async def serve_robot(
 
         return handle
 
-    async def releases(inbox: Any) -> None:
-        async for sample in inbox:
-            try:
-                marker = decode(Tick, sample.payload, sample.key)
-            except InputError as exc:
-                rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
-                continue
-            physics.commands.put((_RELEASE, marker, None))
+    def release(sample: Sample) -> None:
+        """On the bus's receiving thread: a release goes straight to the physics thread (no hop to the loop)."""
+        try:
+            marker = decode(Tick, sample.payload, sample.key)
+        except InputError as exc:
+            rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+            return
+        physics.commands.put((_RELEASE, marker, None))
 
     async def supervised(daemon: Any) -> None:
         """Cancel the graph whenever the daemon's token goes (it is back when it comes again)."""
@@ -272,12 +304,6 @@ async def serve_robot(
             log.warning("daemon_lost", token=change.key)
             with contextlib.suppress(Exception):
                 await execute(_DAEMON_LOST, Cancel(sim_time=0.0))
-
-    async def publish() -> None:
-        async for batch in outbox:
-            for relative, message in batch:
-                await bus.publish(keys.key(*relative.split("/", 1)), message, COMPONENT)
-            await asyncio.sleep(0)  # publishing never starves the queryables (effects, perturbations)
 
     try:
         async with contextlib.AsyncExitStack() as stack:
@@ -289,32 +315,23 @@ async def serve_robot(
                     await stack.enter_async_context(bus.serve(f"{key}/*", handler))  # perturb/<name>/<identity>
                 else:
                     await stack.enter_async_context(bus.serve(key, effect(name, cls)))
-            tasks = []
             if timing is not None and timing.mode == "lockstep":
-                inbox = await stack.enter_async_context(bus.subscribe(keys.key("lockstep", timing.release_on)))
-                tasks.append(asyncio.create_task(releases(inbox)))
+                await stack.enter_async_context(bus.listen(keys.key("lockstep", timing.release_on), release))
             daemon = await stack.enter_async_context(bus.watch_alive(keys.alive(DAEMON)))
-            tasks.append(asyncio.create_task(supervised(daemon)))
+            watcher = asyncio.create_task(supervised(daemon))
             await stack.enter_async_context(bus.alive(COMPONENT))
-            publisher = asyncio.create_task(publish())
-            tasks.append(publisher)
             try:
                 log.info("robot_ready", run=keys.run_id)
                 if ready is not None:
                     ready.set()
-                await publisher
+                await asyncio.wrap_future(physics.finished)  # until cancelled, or the physics thread fails
             finally:
-                for task in tasks:
-                    task.cancel()
-                await asyncio.gather(*tasks, return_exceptions=True)
+                watcher.cancel()
+                await asyncio.gather(watcher, return_exceptions=True)
                 rejections.flush()
     finally:
         physics.stopping.set()
         await asyncio.to_thread(physics.join, 5.0)
-        for batch in outbox.drain():
-            for relative, message in batch:
-                with contextlib.suppress(Exception):
-                    await bus.publish(keys.key(*relative.split("/", 1)), message, COMPONENT)
 
 
 def _report(name: str, request: Message, reply: EffectReply, requester: str, checked: bool) -> PerturbReport:

@@ -80,6 +80,7 @@ class PyBulletWorld:
         with _c_stdout_silenced():
             self._robot = pybullet.loadURDF("husky/husky.urdf", [0, 0, 0.15], **self._c)
         self._wheels = self._find_wheels()
+        self._command: tuple[float, float] | None = None  # the last drive(): motors keep it until told otherwise
 
     def _add_floor(self, env: EnvMap) -> None:
         """A flat static floor under the whole map, with a margin (PyBullet's plane.urdf ends at 100 m)."""
@@ -141,7 +142,14 @@ class PyBulletWorld:
             pybullet.stepSimulation(**self._c)
 
     def drive(self, v: float, omega: float) -> None:
-        """Command a forward speed (m/s) and a turn rate (rad/s)."""
+        """Command a forward speed (m/s) and a turn rate (rad/s).
+
+        The same command twice in a row sets nothing: PyBullet's motors keep their targets, so the physics is the
+        same to the bit (checked on 3,000 steps of turns and straights), and turning in place repeats its command.
+        """
+        if (v, omega) == self._command:
+            return
+        self._command = (v, omega)
         left = (v - omega * _EFFECTIVE_TRACK_M / 2) / _WHEEL_RADIUS_M
         right = (v + omega * _EFFECTIVE_TRACK_M / 2) / _WHEEL_RADIUS_M
         wheels_left, wheels_right = self._wheels

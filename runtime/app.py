@@ -112,6 +112,9 @@ class RunSummary:
     level: str = "a"
     adaptations: list[dict[str, Any]] = field(default_factory=list)
     perturbations: list[dict[str, Any]] = field(default_factory=list)
+    #: Wall seconds of the run's phases (a metric, never an input): ``startup`` (sessions, the robot process, the
+    #: reset) up to the mission's start, ``mission`` (= ``wall_seconds``), ``finish`` (stopping, the recording closed).
+    phases_wall_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def ratio(self) -> float:
@@ -135,6 +138,7 @@ class RunSummary:
             "level": self.level,
             "adaptations": self.adaptations,
             "perturbations": self.perturbations,
+            "phases_wall_s": {k: round(v, 3) for k, v in self.phases_wall_s.items()},
         }
 
     def render(self) -> str:
@@ -238,10 +242,12 @@ def _recorder(
     settings: ArcusSettings,
     seed: int,
     observers: Sequence[RecordObserver] = (),
+    metadata: dict[str, str] | None = None,
 ) -> McapRecorder:
     return McapRecorder(
         path,
         metadata={
+            **(metadata or {}),
             "run_id": run_id,
             "robot": settings.robot,
             "seed": str(seed),
@@ -376,6 +382,7 @@ async def run_mission(
     observers: Sequence[RecordObserver] = (),
     harness_factory: HarnessFactory | None = None,
     before_start: Callable[[], Awaitable[None]] | None = None,
+    metadata: dict[str, str] | None = None,
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
@@ -384,15 +391,25 @@ async def run_mission(
     recorder and the harness, joining a daemon and a robot already running under ``run_id``.
 
     ``harness_factory`` replaces the spec's perturbation schedule (:class:`PerturbationDriver`) with another source of
-    perturbations; ``before_start`` is awaited once the robot is placed, before the mission starts.
+    perturbations; ``before_start`` is awaited once the robot is placed, before the mission starts. ``metadata`` is
+    added to the recording's (a campaign's learning key, say).
     """
+    entered = time.monotonic()
     run_id = run_id or new_run_id()
     if attach is not None:  # the daemon and robot were started by hand: they step freely
         settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "free"})})
     keys = Keys(run_id, settings.robot)
     path = Path(out_dir or settings.recorder.directory) / f"{run_id}.mcap"
     recorder = _recorder(
-        path, run_id=run_id, spec=spec, env=env, truth=truth, settings=settings, seed=seed, observers=observers
+        path,
+        run_id=run_id,
+        spec=spec,
+        env=env,
+        truth=truth,
+        settings=settings,
+        seed=seed,
+        observers=observers,
+        metadata=metadata or {},
     )
     schedule = schedule_of(spec) if spec.level != "a" else []
     endpoint = free_endpoint()
@@ -450,6 +467,7 @@ async def run_mission(
                     before_start=before_start,
                 )
             finally:
+                finishing = time.monotonic()
                 if process is not None:
                     await _stop_process(process)
                 if relay_task is not None:  # the robot's last lines, up to the end of its stderr
@@ -467,8 +485,10 @@ async def run_mission(
                 record_task.cancel()
                 with contextlib.suppress(asyncio.CancelledError):
                     await record_task
+    finish_wall = time.monotonic() - finishing
     if done is None:
         raise SimulatorError(missing or "the mission ended without an outcome")
+    total = time.monotonic() - entered
     return RunSummary(
         run_id=run_id,
         outcome=done.outcome,
@@ -482,6 +502,7 @@ async def run_mission(
         level=spec.level,
         adaptations=[a.model_dump(exclude=_WIRE_FIELDS) for a in done.adaptations],
         perturbations=_perturbations(driver.applied, reports),
+        phases_wall_s={"startup": total - wall - finish_wall, "mission": wall, "finish": finish_wall},
     )
 
 

@@ -6,7 +6,7 @@ import asyncio
 import contextlib
 import fnmatch
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from typing import Any
 
 from runtime.errors import BusError
@@ -51,6 +51,7 @@ class MemoryBus:
     def __init__(self, keys: Keys) -> None:
         self.keys = keys
         self._subs: list[tuple[str, _Sub]] = []
+        self._listeners: list[tuple[str, Callable[[Sample], None]]] = []
         self._servers: dict[str, QueryHandler] = {}
         self._tokens: set[str] = set()
         self._watchers: list[tuple[str, _Sub]] = []
@@ -65,6 +66,10 @@ class MemoryBus:
 
     async def publish(self, key: str, message: Message, source: str) -> Message:
         """Deliver ``message`` to every matching subscriber (``seq`` as ``ZenohBus`` sets it)."""
+        return self.publish_now(key, message, source)
+
+    def publish_now(self, key: str, message: Message, source: str) -> Message:
+        """:meth:`publish` from any thread."""
         seq = message.seq or self._seq.get(source, 0) + 1
         self._seq[source] = max(seq, self._seq.get(source, 0))
         sent = message.model_copy(update={"seq": seq, "source": source})
@@ -73,7 +78,20 @@ class MemoryBus:
         for expr, sub in self._subs:
             if key_matches(expr, key):
                 sub.inbox.put(sample)
+        for expr, callback in list(self._listeners):
+            if key_matches(expr, key):
+                callback(sample)
         return sent
+
+    @contextlib.asynccontextmanager
+    async def listen(self, key_expr: str, callback: Callable[[Sample], None]) -> AsyncIterator[None]:
+        """Call ``callback`` with every published sample matching ``key_expr`` (in the publisher's thread)."""
+        entry = (key_expr, callback)
+        self._listeners.append(entry)
+        try:
+            yield
+        finally:
+            self._listeners.remove(entry)
 
     @contextlib.asynccontextmanager
     async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
@@ -940,6 +941,12 @@ def _first_not_finite(value: Any, path: tuple[str, ...] = ()) -> tuple[tuple[str
     return None
 
 
+#: What a JSON text must hold for one of its numbers not to be finite: a NaN or Infinity literal, an exponent of three
+#: digits or more, or a run of 300 digits (a literal beyond the float range). A payload without any of these cannot
+#: carry a number that is not finite, so it skips the parse-and-walk below (most of decode's cost: a scan's ranges).
+_MAYBE_NOT_FINITE = re.compile(rb"NaN|Infinity|[eE][-+]?[0-9]{3}|[0-9]{300}")
+
+
 def decode(cls: type[M], payload: bytes, key: str = "") -> M:
     """Parse a payload as ``cls``. Every number in it must be finite (no message of ours carries NaN or Infinity:
     they serialise as null), wherever it is: a pose at x NaN would reach every component.
@@ -947,10 +954,22 @@ def decode(cls: type[M], payload: bytes, key: str = "") -> M:
     Raises:
         InputError: naming the key and the first field that is wrong.
     """
+    if _MAYBE_NOT_FINITE.search(payload) is not None:
+        _refuse_not_finite(cls, payload, key)
+    try:
+        return cls.model_validate_json(payload)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        field = ".".join(str(p) for p in first["loc"]) or "payload"
+        raise InputError(key or cls.SCHEMA, field, first["msg"]) from None
+
+
+def _refuse_not_finite(cls: type[Message], payload: bytes, key: str) -> None:
+    """Raise InputError naming the first number of ``payload`` that is not finite, if there is one."""
     try:
         parsed = json.loads(payload, parse_float=_finite, parse_constant=_NotFinite)
     except (ValueError, RecursionError):
-        pass  # not JSON at all: pydantic names what is wrong, below
+        pass  # not JSON at all: decode's validation names what is wrong
     else:
         try:
             found = _first_not_finite(parsed)
@@ -958,12 +977,6 @@ def decode(cls: type[M], payload: bytes, key: str = "") -> M:
             found = ((), "a payload nested this deep")
         if found is not None:
             raise InputError(key or cls.SCHEMA, ".".join(found[0]) or "payload", f"{found[1]} is not a finite number")
-    try:
-        return cls.model_validate_json(payload)
-    except ValidationError as exc:
-        first = exc.errors()[0]
-        field = ".".join(str(p) for p in first["loc"]) or "payload"
-        raise InputError(key or cls.SCHEMA, field, first["msg"]) from None
 
 
 class Keys:

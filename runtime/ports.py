@@ -71,11 +71,22 @@ class Bus(Protocol):
         """
         ...
 
+    def publish_now(self, key: str, message: Message, source: str) -> Message:
+        """:meth:`publish`, from any thread and without the event loop (the robot's physics thread publishes its
+        telemetry this way, so a lockstep tick costs no hop to the loop's thread)."""
+        ...
+
     def subscribe(self, key_expr: str, *more: str) -> AbstractAsyncContextManager[Subscription[Sample]]:
         """Receive every sample matching ``key_expr`` (or any of ``more``) until the context exits.
 
         Samples of all the expressions come through one stream, in the order they arrived.
         """
+        ...
+
+    def listen(self, key_expr: str, callback: Callable[[Sample], None]) -> AbstractAsyncContextManager[None]:
+        """Call ``callback`` with every sample matching ``key_expr`` until the context exits, on the bus's own thread
+        (not the event loop's): it must not block and must be safe from any thread (lockstep's release goes straight
+        to the robot's physics thread this way)."""
         ...
 
     async def query(self, key: str, message: Message, timeout: float = 5.0) -> Sample:

@@ -19,7 +19,7 @@ import os
 import socket
 import tempfile
 import time
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -297,6 +297,11 @@ class ZenohBus:
         A message that already carries a ``seq`` keeps it: the loop numbers its own outputs, so a replay numbers
         them the same way.
         """
+        return self.publish_now(key, message, source)
+
+    def publish_now(self, key: str, message: Message, source: str) -> Message:
+        """:meth:`publish` from any thread (Zenoh's ``put`` is thread-safe). One source publishes from one thread, so
+        its ``seq`` stays one count in publishing order."""
         seq = message.seq if message.seq else self._next_seq(source)
         sent = message.model_copy(update={"seq": seq, "source": source})
         pub = self._publishers.get(key)
@@ -346,6 +351,24 @@ class ZenohBus:
             for handle in handles[1:]:
                 with contextlib.suppress(zenoh.ZError):
                     handle.undeclare()
+
+    @contextlib.asynccontextmanager
+    async def listen(self, key_expr: str, callback: Callable[[Sample], None]) -> AsyncIterator[None]:
+        """Call ``callback`` with every sample matching ``key_expr`` on Zenoh's receiving thread until the context
+        exits (it must not block); an exception it raises is its own, never the session's."""
+
+        def on_sample(sample: Any) -> None:
+            with contextlib.suppress(Exception):
+                callback(
+                    Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
+                )
+
+        handle = self._live().declare_subscriber(key_expr, on_sample)
+        try:
+            yield
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                handle.undeclare()
 
     async def query(self, key: str, message: Message, timeout: float = 5.0) -> Sample:
         """Send ``message`` to the queryable on ``key``; return the first reply.

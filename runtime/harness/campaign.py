@@ -275,9 +275,66 @@ def _power_class(model: int | str) -> str:
     return ""
 
 
-def run_pair(pair: Pair, seed: int, settings_json: str) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Learned:
+    """What a level learns, computed once per campaign for every pair of the same :func:`learning_key`."""
+
+    key: str
+    front: list[Any]  # FrontEntry
+    learning: Any  # LearningState (the measurements level d re-learns from), None for the true front
+    wall_seconds: float
+
+
+def _pair_spec(pair: Pair) -> Any:
+    """The pair's spec at the level it runs (o runs as c). Raises InputError as the run would."""
+    from runtime.domain.spec import parse_spec
+
+    try:
+        data = json.loads(pair.spec_bytes)
+    except ValueError as exc:
+        raise InputError(pair.spec_name, "", f"not JSON: {exc}") from None
+    spec = parse_spec(data, pair.spec_name)
+    return dataclasses.replace(spec, level="c" if pair.level == "o" else pair.level)
+
+
+def learning_key_of(pair: Pair, seed: int) -> str:
+    """The content key of what ``pair`` learns (``runtime.harness.levels.learning_key``), ``""`` when it learns
+    nothing or its spec is bad (the run itself then says why, as an error row)."""
+    from runtime.harness.levels import learning_key
+
+    try:
+        return learning_key(_pair_spec(pair), seed, pair.spec_name, oracle=pair.level == "o")
+    except InputError:
+        return ""
+
+
+def learn_for(pair: Pair, seed: int, key: str) -> Learned | None:
+    """Learn what ``pair`` (and every pair of the same ``key``) is given: a Dask task of its own, run once per key.
+
+    None when it cannot (a bad budget, say): each run then learns itself, and its row says why, as without sharing.
+    """
+    from runtime.harness.levels import learn_offline, true_front, truth_of
+
+    began = time.monotonic()
+    try:
+        spec = _pair_spec(pair)
+        spec.check_budget(pair.spec_name)
+        truth = truth_of(spec, pair.spec_name)
+        if pair.level == "o":
+            front, learning = true_front(truth), None
+        else:  # what level_inputs learns for c and for d alike; c is given the front, d the measurements too
+            front, learning = learn_offline(truth, spec.discharge_budget, seed)
+    except Exception:  # the pair's own run meets the same fault and reports it as its row
+        return None
+    return Learned(key, front, learning, time.monotonic() - began)
+
+
+def run_pair(pair: Pair, seed: int, settings_json: str, learned: Learned | None = None) -> dict[str, Any]:
     """Run one pair to its end; return ``{"row": ..., "recording": bytes | None}``. Never raises for a bad spec
-    or a broken run: those are error rows (the campaign goes on)."""
+    or a broken run: those are error rows (the campaign goes on).
+
+    ``learned`` is the campaign's shared learning for this pair's :func:`learning_key_of` (None: learn here).
+    """
     from runtime.cli import _version
 
     base: dict[str, Any] = {
@@ -289,7 +346,7 @@ def run_pair(pair: Pair, seed: int, settings_json: str) -> dict[str, Any]:
     }
     wall_start = time.monotonic()
     try:
-        return _run_pair(pair, seed, settings_json, base, wall_start)
+        return _run_pair(pair, seed, settings_json, base, wall_start, learned=learned)
     except InputError as exc:
         row = ResultRow(**base, status="error", error=str(exc), wall_seconds=time.monotonic() - wall_start)
     except Exception as exc:  # the run itself broke: reported apart, never a verdict
@@ -302,21 +359,17 @@ def run_pair(pair: Pair, seed: int, settings_json: str) -> dict[str, Any]:
     return {"row": row.model_dump(), "recording": None}
 
 
-def _run_pair(pair: Pair, seed: int, settings_json: str, base: dict[str, Any], wall_start: float) -> dict[str, Any]:
+def _run_pair(
+    pair: Pair, seed: int, settings_json: str, base: dict[str, Any], wall_start: float, *, learned: Learned | None
+) -> dict[str, Any]:
     from runtime.domain import cp1
-    from runtime.domain.spec import parse_spec
     from runtime.harness.driver import schedule_of
-    from runtime.harness.levels import level_inputs
+    from runtime.harness.levels import LevelInputs, level_inputs, truth_of
     from runtime.settings import ArcusSettings
 
     source = pair.spec_name
-    try:
-        data = json.loads(pair.spec_bytes)
-    except ValueError as exc:
-        raise InputError(source, "", f"not JSON: {exc}") from None
-    spec = parse_spec(data, source)
     oracle = pair.level == "o"
-    spec = dataclasses.replace(spec, level="c" if oracle else pair.level)
+    spec = _pair_spec(pair)
     spec.check_budget(source)
     env = cp1.default_map()
     spec.check_against(env, source)
@@ -330,7 +383,13 @@ def _run_pair(pair: Pair, seed: int, settings_json: str, base: dict[str, Any], w
         "severity": severity,
         "tasks_total": len(spec.targets),
     }
-    given = level_inputs(spec, seed, source, oracle=oracle)
+    learning_began = time.monotonic()
+    key = learning_key_of(pair, seed)
+    if learned is not None and learned.key == key:  # the campaign's one learning of this key
+        given = LevelInputs(truth_of(spec, source), learned.front, learned.learning if spec.level == "d" else None)
+    else:
+        given = level_inputs(spec, seed, source, oracle=oracle)
+    learning_wall = time.monotonic() - learning_began
     settings = ArcusSettings.model_validate_json(settings_json)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
 
@@ -353,6 +412,7 @@ def _run_pair(pair: Pair, seed: int, settings_json: str, base: dict[str, Any], w
                     out_dir=tmp,
                     seed=seed,
                     observers=[meter],
+                    metadata={"learning_key": key, "learning": _learning_note(key, learned)} if key else None,
                 ),
                 RUN_TIMEOUT_S,
             )
@@ -376,8 +436,17 @@ def _run_pair(pair: Pair, seed: int, settings_json: str, base: dict[str, Any], w
         perturbations=[p for p in perturbations if p.get("cause") != "skipped"],
         skipped=[p for p in perturbations if p.get("cause") == "skipped"],
         recording=f"recordings/{pair.test}_{pair.level}.mcap",
+        learning_key=key,
+        phases_wall_s={"learning": learning_wall, **summary.phases_wall_s},
     )
     return {"row": row.model_dump(), "recording": recording}
+
+
+def _learning_note(key: str, learned: Learned | None) -> str:
+    """What the recording says of where its front came from."""
+    if learned is not None and learned.key == key:
+        return f"the campaign's shared learning {key[:12]} (learned once for every run of that key)"
+    return f"learned by this run ({key[:12]})"
 
 
 # --- the client: schedule, collect, show progress ----------------------------------------------------------
@@ -477,9 +546,19 @@ def run_campaign(
     if not pairs:
         return counts
     with _client(jobs, scheduler) as client:
-        futures = [
-            client.submit(run_pair, p, seed, settings_json, key=f"{p.test}-{p.level}-{seed}", pure=False) for p in pairs
-        ]
+        # Learning once per content key (levels c, d and o of a test, and tests of the same model, budget and seed): a
+        # Dask task of its own, whose result every run of that key is handed, on whichever worker it runs.
+        learnings: dict[str, Any] = {}
+        futures = []
+        for p in pairs:
+            key = learning_key_of(p, seed)
+            if key and key not in learnings:
+                learnings[key] = client.submit(learn_for, p, seed, key, key=f"learn-{key}", pure=False)
+            futures.append(
+                client.submit(
+                    run_pair, p, seed, settings_json, learnings.get(key), key=f"{p.test}-{p.level}-{seed}", pure=False
+                )
+            )
         counts.running = min(len(futures), _slots(client))
         if progress is not None:
             progress.update(counts, None)

@@ -16,7 +16,16 @@ from runtime.errors import InputError
 from runtime.messages import FrontEntry, LearningState
 from tactics.planner import front_entries
 
-__all__ = ["LevelInputs", "Truth", "learn_offline", "learned_front", "level_inputs", "true_front", "truth_of"]
+__all__ = [
+    "LevelInputs",
+    "Truth",
+    "learn_offline",
+    "learned_front",
+    "learning_key",
+    "level_inputs",
+    "true_front",
+    "truth_of",
+]
 
 #: The fewest measurements a learner can work with (all-off and all-on).
 MIN_BUDGET = 2
@@ -67,6 +76,33 @@ def level_inputs(spec: MissionSpec, seed: int, source: str = "spec", *, oracle: 
         return LevelInputs(truth, [], None)
     front, learning = learn_offline(truth, spec.discharge_budget, seed)
     return LevelInputs(truth, front, learning if spec.level == "d" else None)
+
+
+def learning_key(spec: MissionSpec, seed: int, source: str = "spec", *, oracle: bool = False) -> str:
+    """What :func:`level_inputs` learns for ``spec``, as a content key: runs with the same key are given the same front
+    (and level d the same measurements), so a campaign learns each key once. ``""`` when the level learns nothing.
+
+    The key is a sha256 over what the result is a function of: the true power and speed models (their JSON), the
+    budget, the seed and the learner, or for level o (``oracle``) the true models alone. Levels c and d of a test, and
+    tests that share a model, budget and seed, share one key.
+
+    Raises:
+        InputError: as :func:`truth_of` does.
+    """
+    import hashlib
+    import json
+
+    from runtime.learning import DEFAULT_LEARNER
+
+    if not oracle and spec.level not in ("c", "d"):
+        return ""
+    truth = truth_of(spec, source)
+    content: dict[str, object] = {"power": truth.power.to_json(), "speed": truth.speed.to_json()}
+    if oracle:
+        content["front"] = "true"
+    else:
+        content |= {"budget": spec.discharge_budget, "seed": seed, "learner": DEFAULT_LEARNER}
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
 
 
 def learned_front(truth: Truth, budget: int, seed: int) -> list[FrontEntry]:
