@@ -56,6 +56,11 @@ def test_every_pair_has_a_row_and_a_readable_recording(campaign: tuple[Path, Pat
         assert recording.complete
         assert recording.metadata["arcus"]["spec"]  # the recording says what it ran
         assert json.loads(recording.metadata["arcus"]["spec"])["test_configuration"]["level"] == level
+    assert good["a"].learning_key == good["b"].learning_key == ""  # the reactive levels learn nothing
+    assert len(good["c"].learning_key) == 64  # the campaign learned c's front once, under this content key
+    c_meta = read_recording(out / good["c"].recording).metadata["arcus"]
+    assert c_meta["learning_key"] == good["c"].learning_key
+    assert "shared learning" in c_meta["learning"]
     assert good["a"].perturbations == []
     assert good["b"].perturbations  # b and c were perturbed, by the same schedule
     assert good["c"].budget == 100
