@@ -194,15 +194,17 @@ class _PhysicsThread(threading.Thread):
                     continue
                 if not engine.running:
                     continue
-                batch: list[Output] = []
                 for _ in range(self._tick_steps):
                     if not engine.running:
                         break
-                    batch += engine.step()
+                    # Each step's telemetry leaves as it is made, not at the tick's end: the loop decodes (and the
+                    # recorder writes) it while the rest of the tick steps, on the other core. The loop still acts
+                    # only once the marker behind it arrives, so nothing it decides moves.
+                    if outputs := engine.step():
+                        self._publish(outputs)
                 tick, rounds = tick + 1, 1
                 waiting = (tick, 0)
-                batch.append(("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=0)))
-                self._publish(batch)
+                self._publish([("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=0))])
                 pace.hold(engine.sim_time, engine.running)
                 continue
             batch = []

@@ -38,6 +38,7 @@ from runtime.domain.envmap import EnvMap
 from runtime.domain.options import DEFAULT_CONFIG
 from runtime.domain.spec import MissionSpec
 from runtime.errors import BusError, InputError, SimulatorError
+from runtime.gil import prompt_threads
 from runtime.harness.driver import PerturbationDriver, schedule_of
 from runtime.harness.levels import Truth
 from runtime.logs import relay_logs
@@ -395,6 +396,44 @@ async def run_mission(
     added to the recording's (a campaign's learning key, say).
     """
     entered = time.monotonic()
+    with prompt_threads():
+        return await _run_mission(
+            spec,
+            env,
+            truth,
+            settings,
+            front=front,
+            learning=learning,
+            run_id=run_id,
+            out_dir=out_dir,
+            seed=seed,
+            attach=attach,
+            observers=observers,
+            harness_factory=harness_factory,
+            before_start=before_start,
+            metadata=metadata,
+            entered=entered,
+        )
+
+
+async def _run_mission(
+    spec: MissionSpec,
+    env: EnvMap,
+    truth: Truth,
+    settings: ArcusSettings,
+    *,
+    front: list[FrontEntry] | None,
+    learning: LearningState | None,
+    run_id: str | None,
+    out_dir: str | Path | None,
+    seed: int,
+    attach: ZenohSettings | None,
+    observers: Sequence[RecordObserver],
+    harness_factory: HarnessFactory | None,
+    before_start: Callable[[], Awaitable[None]] | None,
+    metadata: dict[str, str] | None,
+    entered: float,
+) -> RunSummary:
     run_id = run_id or new_run_id()
     if attach is not None:  # the daemon and robot were started by hand: they step freely
         settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "free"})})
@@ -439,8 +478,11 @@ async def run_mission(
             await reports_ready.wait()
             try:
                 if attach is None:
-                    daemon_net = member_settings(credentials, "daemon", [endpoint])
-                    daemon = await stack.enter_async_context(ZenohBus(keys, daemon_net))
+                    if os.environ.get("XMERGE") == "1":
+                        daemon = harness
+                    else:
+                        daemon_net = member_settings(credentials, "daemon", [endpoint])
+                        daemon = await stack.enter_async_context(ZenohBus(keys, daemon_net))
                     private = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="arcus-")))  # 0700
                     robot_credentials = credentials.only("robot").write(private / "robot.credentials")
                     loop_ready = asyncio.Event()

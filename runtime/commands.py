@@ -384,7 +384,10 @@ def _sim(args: argparse.Namespace) -> int:
             with contextlib.suppress(asyncio.CancelledError):
                 await robot
 
-    _main_task(main())
+    from runtime.gil import prompt_threads
+
+    with prompt_threads():
+        _main_task(main())
     return 0
 
 
