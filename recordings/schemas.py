@@ -9,10 +9,14 @@ So, at this edge:
 
 - a ``foxglove.*`` schema name gets the official document for that name, as Foxglove publishes it (a copy in
   ``runtime/data/foxglove/``, with its provenance beside it);
-- every Arcus message gets its pydantic JSON Schema flattened: references inlined, ``X | None`` written as ``X``
-  with ``"nullable": true`` (OpenAPI's keyword; ``null`` means absent), a discriminated union of objects written as
-  one object holding every variant's properties (the discriminator an enum of the variants' names), and a free-form
-  ``dict`` as an object with no declared properties.
+- every Arcus message gets its pydantic JSON Schema flattened: references inlined, a discriminated union of objects
+  written as one object holding every variant's properties (the discriminator an enum of the variants' names), and a
+  free-form ``dict`` as an object with no declared properties;
+- a field that may be null (``X | None``) is typed as JSON Schema types it, ``"type": ["number", "null"]``, and
+  declared under ``patternProperties`` (``"^reached_at$"``) rather than ``properties``: a standard validator
+  (Draft 2020-12) applies both alike, while the viewers' reader, which reads ``properties`` only and takes a single
+  ``type`` string there (it refuses the whole channel on ``["number", "null"]``), passes it by. The viewers still
+  show the field in every message (JSON is decoded whole); they only do not list it among the channel's typed fields.
 
 Pure: json and importlib.resources only, so the recorder and a live view share it.
 """
@@ -20,6 +24,7 @@ Pure: json and importlib.resources only, so the recorder and a live view share i
 from __future__ import annotations
 
 import json
+import re
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -41,6 +46,9 @@ FOXGLOVE_SCHEMAS = (
 
 #: Keys of a pydantic node that say nothing a viewer or a validator needs once the node is inlined.
 _DROP = frozenset({"$defs", "discriminator"})
+
+#: Marks, while flattening, a node that may also be null; :func:`_admit_nulls` rewrites what it marks.
+_NULL = "x-arcus-null"
 
 
 def foxglove_schema(name: str) -> dict[str, Any]:
@@ -87,7 +95,39 @@ def flatten(schema: dict[str, Any]) -> dict[str, Any]:
             union of different types, a recursive model).
     """
     defs: dict[str, Any] = schema.get("$defs", {})
-    return _node(schema, defs, (), "$")
+    return _admit_nulls(_node(schema, defs, (), "$"), "$")
+
+
+def _admit_nulls(node: dict[str, Any], where: str) -> dict[str, Any]:
+    """Rewrite every node marked nullable in a flattened tree: ``null`` among its types (and its values, if it lists
+    them); an object's nullable properties move to ``patternProperties`` under their exact names."""
+    out = {k: v for k, v in node.items() if k != _NULL}
+    if "properties" in out:
+        properties = {k: _admit_nulls(v, f"{where}.{k}") for k, v in out["properties"].items()}
+        out["properties"] = {k: v for k, v in properties.items() if not out["properties"][k].get(_NULL)}
+        moved = {f"^{re.escape(k)}$": v for k, v in properties.items() if _marked(node, k)}
+        if moved:
+            out["patternProperties"] = moved
+    if isinstance(out.get("items"), dict):
+        out["items"] = _admit_nulls(out["items"], f"{where}[]")
+    if isinstance(out.get("additionalProperties"), dict):
+        out["additionalProperties"] = _admit_nulls(out["additionalProperties"], f"{where}.*")
+    if not node.get(_NULL):
+        return out
+    kind = out.get("type")
+    if not isinstance(kind, str):
+        raise RecordingError(f"{where}: a nullable property without one type")
+    out["type"] = [kind, "null"]
+    if "const" in out:
+        out["enum"] = [out.pop("const")]
+    if isinstance(out.get("enum"), list) and None not in out["enum"]:
+        out["enum"] = [*out["enum"], None]
+    return out
+
+
+def _marked(node: dict[str, Any], name: str) -> bool:
+    """Whether property ``name`` of ``node`` was marked nullable."""
+    return bool(node["properties"][name].get(_NULL))
 
 
 def _node(node: dict[str, Any], defs: dict[str, Any], seen: tuple[str, ...], where: str) -> dict[str, Any]:
@@ -141,7 +181,7 @@ def _union(
     else:
         raise RecordingError(f"{where}: a union of different types the viewers cannot read")
     if len(present) < len(alternatives):
-        merged = {**merged, "nullable": True}
+        merged = {**merged, _NULL: True}
     return merged
 
 

@@ -3,7 +3,7 @@
 It accepts what their ``parseJsonSchema`` accepts and nothing more: an object at the root; per property either a
 ``oneOf`` of numeric constants (an enum) or one ``type`` among boolean, string (no ``contentEncoding`` but base64),
 number, integer, object (with ``properties``, read recursively) and array (with a typed ``items``, not an array of
-arrays); no ``$ref`` is followed. It returns the datatypes it would build: type name -> [(field, type)].
+arrays); no ``$ref`` is followed; ``patternProperties`` are passed by. It returns the datatypes it would build: type name -> [(field, type)].
 """
 
 from __future__ import annotations
@@ -11,9 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import Any
 
-from jsonschema import Draft202012Validator, validators
-
-__all__ = ["NullableValidator", "ViewerError", "forbidden_keywords", "viewer_datatypes"]
+__all__ = ["ViewerError", "forbidden_keywords", "viewer_datatypes"]
 
 
 class ViewerError(Exception):
@@ -86,16 +84,3 @@ def forbidden_keywords(node: Any, where: str = "$") -> Iterator[str]:
     elif isinstance(node, list):
         for i, value in enumerate(node):
             yield from forbidden_keywords(value, f"{where}[{i}]")
-
-
-_base_type = Draft202012Validator.VALIDATORS["type"]
-
-
-def _type_or_absent(validator: Any, types: Any, instance: Any, schema: dict[str, Any]) -> Iterator[Any]:
-    if instance is None and schema.get("nullable") is True:
-        return
-    yield from _base_type(validator, types, instance, schema)
-
-
-#: JSON Schema 2020-12, where ``"nullable": true`` (OpenAPI's keyword, which Arcus's documents use) admits null.
-NullableValidator = validators.extend(Draft202012Validator, {"type": _type_or_absent})

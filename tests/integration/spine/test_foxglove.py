@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from foxglove_viewer import NullableValidator, ViewerError, forbidden_keywords, viewer_datatypes
+from foxglove_viewer import ViewerError, forbidden_keywords, viewer_datatypes
+from jsonschema import Draft202012Validator
 
 from recordings.mcap_recorder import Recording, read_recording
 from recordings.schemas import FOXGLOVE_SCHEMAS, channel_schema, flatten, foxglove_schema
@@ -65,6 +66,12 @@ def adaptive_recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
     return read_recording(summary.recording)
 
 
+def _an_outcome() -> dict[str, Any]:
+    from runtime.messages import TacticOutcome
+
+    return json.loads(TacticOutcome(sim_time=1.0, tactic="charge", graph_id="g1", outcome="done").model_dump_json())
+
+
 def _by_topic(recording: Recording) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for message in recording.messages:
@@ -87,13 +94,18 @@ class TestSchemaDocuments:
         with pytest.raises(ViewerError, match="Unsupported type None for array item tasks"):
             viewer_datatypes(MissionStatus.model_json_schema(), "arcus.MissionStatus")
 
-    def test_optional_fields_stay_typed_and_nullable(self) -> None:
-        """``float | None`` becomes a number that may be null; a discriminated union one object with an enum tag."""
+    def test_optional_fields_are_json_schema_nulls_the_viewers_pass_by(self) -> None:
+        """``float | None`` becomes ``["number", "null"]`` under its exact name in ``patternProperties`` (standard
+        validators apply it, the viewers' reader skips it); a discriminated union one object with an enum tag."""
         from runtime.messages import ModelChange, TacticOutcome
 
         outcome = flatten(TacticOutcome.model_json_schema(mode="serialization"))
-        assert outcome["properties"]["reaction_sim_s"]["type"] == "number"
-        assert outcome["properties"]["reaction_sim_s"]["nullable"] is True
+        assert "reaction_sim_s" not in outcome["properties"]
+        assert outcome["patternProperties"]["^reaction_sim_s$"]["type"] == ["number", "null"]
+        validator = Draft202012Validator(outcome)
+        assert not validator.is_valid({**_an_outcome(), "reaction_sim_s": "soon"})
+        assert validator.is_valid({**_an_outcome(), "reaction_sim_s": None})
+        assert "nullable" not in json.dumps(outcome)
         operation = flatten(ModelChange.model_json_schema(mode="serialization"))["properties"]["operation"]
         assert operation["type"] == "object"
         assert "set-charge" in operation["properties"]["op"]["enum"]
@@ -134,7 +146,7 @@ class TestRecordedChannels:
 
     def test_every_message_validates_against_its_channel_schema(self, recording: Recording) -> None:
         """Each recorded message is valid JSON Schema 2020-12 against the document of its channel."""
-        validators = {name: NullableValidator(json.loads(doc)) for name, doc in recording.schemas.items()}
+        validators = {name: Draft202012Validator(json.loads(doc)) for name, doc in recording.schemas.items()}
         checked: dict[str, int] = defaultdict(int)
         for message in recording.messages:
             errors = list(validators[message.schema].iter_errors(json.loads(message.data)))
@@ -146,7 +158,7 @@ class TestRecordedChannels:
 
     def test_an_adaptive_run_validates_too(self, adaptive_recording: Recording) -> None:
         """Problems, plans, perturbations (nullable fields) and tactic outcomes validate against their documents."""
-        validators = {name: NullableValidator(json.loads(doc)) for name, doc in adaptive_recording.schemas.items()}
+        validators = {name: Draft202012Validator(json.loads(doc)) for name, doc in adaptive_recording.schemas.items()}
         for name, document in adaptive_recording.schemas.items():
             viewer_datatypes(json.loads(document), name)
         per_topic: dict[str, int] = defaultdict(int)
