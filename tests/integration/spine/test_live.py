@@ -6,6 +6,9 @@ import asyncio
 import json
 import socket
 import struct
+import threading
+import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -125,3 +128,126 @@ def test_daemon_feed_serves_bus_samples_and_derived_channels() -> None:
     topics, pose_channel = asyncio.run(asyncio.wait_for(main(), 30))
     assert {"/sim/pose", "/view/tf", "/view/track"} <= topics  # as a recording names them
     assert pose_channel["schemaName"] == "foxglove.PoseInFrame"
+
+
+class _Viewer(threading.Thread):
+    """A Foxglove WebSocket client on its own thread, as a viewer in another process would be: it subscribes to every
+    channel as it is advertised and counts what arrives per topic, noting when each topic's first message came."""
+
+    def __init__(self, port: int, *, on_message: Any = None) -> None:
+        super().__init__(daemon=True)
+        self.port = port
+        self.on_message = on_message
+        self.advertised: dict[int, str] = {}
+        self.counts: Counter[str] = Counter()
+        self.first_at: dict[str, float] = {}
+        self.subscribed_at = 0.0
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        from websockets.sync.client import connect
+
+        try:
+            with connect(f"ws://127.0.0.1:{self.port}", subprotocols=_SUBPROTOCOLS, max_size=None) as ws:  # type: ignore[arg-type]
+                for frame in ws:
+                    if isinstance(frame, str):
+                        message = json.loads(frame)
+                        if message["op"] == "advertise":
+                            channels = message["channels"]
+                            self.advertised |= {c["id"]: c["topic"] for c in channels}
+                            subscriptions = [{"id": c["id"], "channelId": c["id"]} for c in channels]
+                            self.subscribed_at = self.subscribed_at or time.monotonic()
+                            ws.send(json.dumps({"op": "subscribe", "subscriptions": subscriptions}))
+                    elif frame[0] == 1:  # MessageData: opcode, subscription id (= channel id here), log time
+                        _, subscription, _ = struct.unpack_from("<BIQ", frame)
+                        topic = self.advertised[subscription]
+                        self.counts[topic] += 1
+                        self.first_at.setdefault(topic, time.monotonic())
+                        if self.on_message is not None:
+                            self.on_message(topic)
+        except BaseException as exc:  # the test reports it
+            self.error = exc
+
+
+def _level_c_run() -> tuple[Any, Any, Any, Any]:
+    """A level c mission with an obstacle and a battery drop, planned over a one-configuration front."""
+    from runtime.domain.options import DEFAULT_CONFIG
+    from runtime.domain.spec import parse_spec
+    from runtime.messages import FrontEntry
+
+    raw = {
+        "test_configuration": {"level": "c", "start-loc": "l1", "target-locs": ["l2", "l4"], "power-model": 0},
+        "perturbation": {
+            "perturbSeqs": {"Target2": [{"type": "op_easy", "ratio": 0.5}, {"type": "bp_easy", "ratio": 0.2}]}
+        },
+    }
+    spec = parse_spec(raw, "live-c")
+    truth = truth_of(spec)
+    front = [
+        FrontEntry(
+            config=DEFAULT_CONFIG, power_w=truth.power.value(DEFAULT_CONFIG), speed=truth.speed.value(DEFAULT_CONFIG)
+        )
+    ]
+    settings = ArcusSettings()
+    settings = settings.model_copy(update={"sim": settings.sim.model_copy(update={"real_time_factor": 8.0})})
+    return spec, truth, front, settings
+
+
+def test_live_view_is_complete_from_the_first_message(tmp_path: Path) -> None:
+    """A viewer connected before a level c run receives, per channel, as many messages as the recording holds
+    (lockstep's markers aside); one that connects halfway (a task reached, a plan out) receives the scene, the mission's status and
+    the current plan within a second of subscribing."""
+    from recordings.live import MARKER_SCHEMA, RUN_CHANNELS
+    from recordings.mcap_recorder import read_recording
+
+    port = _free_port()
+    subscribed: Counter[str] = Counter()
+    all_subscribed = threading.Event()
+    plan_out = threading.Event()
+    seen: set[str] = set()
+
+    def on_message(topic: str) -> None:
+        seen.add(topic)
+        if {"/plan/plans", "/mission/status"} <= seen:  # halfway: a task reached, a plan out
+            plan_out.set()
+
+    def on_subscribe(topic: str) -> None:
+        subscribed[topic] += 1
+        if len(subscribed) == len(RUN_CHANNELS):
+            all_subscribed.set()
+
+    live = FoxgloveLiveView(port, on_subscribe=on_subscribe)
+    live.open()
+    early = _Viewer(port, on_message=on_message)
+    early.start()
+    assert all_subscribed.wait(30), "the early viewer did not subscribe to every advertised channel"
+    late = _Viewer(port)
+    spec, truth, front, settings = _level_c_run()
+
+    async def main() -> Any:
+        run = asyncio.create_task(
+            run_mission(
+                spec, cp1.default_map(), truth, settings, front=front, run_id="livec", out_dir=tmp_path, observers=[live]
+            )
+        )
+        while not plan_out.is_set() and not run.done():
+            await asyncio.sleep(0.05)  # the condition is the plan's message; this only polls the thread's event
+        assert plan_out.is_set(), f"the run ended before a task was reached and a plan was out: {seen}"
+        late.start()
+        return await run
+
+    summary = asyncio.run(asyncio.wait_for(main(), 100))
+    early.join(10)
+    late.join(10)
+    assert early.error is None and late.error is None, (early.error, late.error)
+    recording = read_recording(summary.recording)
+    recorded: Counter[str] = Counter()
+    for message in recording.messages:
+        if message.schema != MARKER_SCHEMA:
+            recorded[recording.file_topics.get(message.topic, message.topic)] += 1
+    assert dict(early.counts) == dict(recorded)
+    assert set(recorded) <= set(RUN_CHANNELS)  # every channel was advertised before the run's data flowed
+    for topic in ("/sim/scene", "/mission/status", "/plan/plans"):
+        assert topic in late.first_at, topic
+        assert late.first_at[topic] - late.subscribed_at < 1.0, topic
+    assert "/lockstep/consumed" not in early.advertised.values()
