@@ -18,7 +18,21 @@ from runtime.errors import InputError
 __all__ = ["register"]
 
 
-_LIVE_HELP = "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live])"
+_LIVE_HELP = (
+    "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live]); "
+    "arcus run --live paces the sim at real time unless --rtf is given"
+)
+
+
+def _port(text: str) -> int:
+    """A TCP port for --live (argparse turns the error into a usage error, exit 2)."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (0 to 65535)") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (0 to 65535)")
+    return port
 
 
 def register(sub: Any) -> None:
@@ -31,7 +45,9 @@ def register(sub: Any) -> None:
     p.add_argument("--run-id", help="run id (default: time and a random suffix)")
     p.add_argument("--seed", type=int, default=0, help="seed recorded with the run")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can)")
+    p.add_argument(
+        "--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can; with --live, 1)"
+    )
     p.add_argument(
         "--level",
         choices=["a", "b", "c", "d"],
@@ -49,7 +65,7 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="with --attach: the secured daemon's credentials file (default $ARCUS_CREDENTIALS)",
     )
-    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=_port, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
@@ -60,7 +76,7 @@ def register(sub: Any) -> None:
         help="make the run's credentials, write them to FILE (mode 0600) and admit only sessions holding them",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
-    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=_port, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],
@@ -225,6 +241,8 @@ def _run(args: argparse.Namespace) -> int:
     from runtime.harness.driver import schedule_of
     from runtime.harness.levels import level_inputs
 
+    if args.live is not None and args.rtf is None:
+        args.rtf = 1.0  # a run watched live goes at the robot's own pace, not over before a viewer is open
     settings = _settings(args)
     env = _map(args.map)
     source = args.spec or "default spec"
@@ -282,9 +300,19 @@ def _observers(args: argparse.Namespace) -> list[Any]:
     observers: list[Any] = []
     if args.live is not None:
         from recordings.live import FoxgloveLiveView
+        from runtime.errors import RecordingError
 
-        observers.append(FoxgloveLiveView(args.live))
-        print(f"arcus: live view on ws://127.0.0.1:{args.live} (Foxglove: Open connection, WebSocket)", file=sys.stderr)
+        live = FoxgloveLiveView(args.live)
+        try:
+            live.open()  # now, so a port in use is refused before anything starts; the recorder finds it open
+        except RecordingError as exc:
+            raise InputError("--live", "", str(exc)) from None
+        observers.append(live)
+        print(
+            f"arcus: live view on ws://127.0.0.1:{live.port} (Foxglove: Open connection, Foxglove WebSocket; "
+            "layout: arcus layout -o arcus-layout.json, then Layouts, Import from file)",
+            file=sys.stderr,
+        )
     if sys.stderr.isatty():
         from recordings.status import RunStatusLine
 
@@ -343,7 +371,12 @@ async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
     await asyncio.wait({task, waiting}, return_when=asyncio.FIRST_COMPLETED)
     waiting.cancel()
     if task.done():
-        task.result()  # it failed before serving (the port is taken): raise that
+        from runtime.errors import RecordingError
+
+        try:
+            task.result()  # it failed before serving (the port is taken): raise that
+        except RecordingError as exc:
+            raise InputError("--live", "", str(exc)) from None
     print(f"arcus daemon: live view on ws://127.0.0.1:{port}", flush=True)
     return task
 
