@@ -41,6 +41,7 @@ Run `arcus COMMAND --help` for a command's arguments."""
 #: so ``arcus --help`` stays fast.
 COMMAND_MODULES = (
     "runtime.commands",
+    "recordings.cli",
     "runtime.cp1ta.cli",
     "runtime.harness.cli",
     "runtime.harness.commands",
@@ -52,7 +53,8 @@ COMMAND_MODULES = (
 #: does not pay for the harness's result models), ``arcus`` alone, ``--help`` or an unknown command all of them.
 #: ``tests/unit/spine/test_cli.py`` checks this against what the modules register.
 COMMANDS = {
-    **dict.fromkeys(("run", "daemon", "sim", "info", "regress", "rerun", "replay"), "runtime.commands"),
+    **dict.fromkeys(("run", "daemon", "sim", "regress", "rerun", "replay"), "runtime.commands"),
+    **dict.fromkeys(("info", "cat", "layout"), "recordings.cli"),
     "serve-cp1": "runtime.cp1ta.cli",
     "perturb": "runtime.harness.cli",
     "harness": "runtime.harness.commands",

@@ -1,4 +1,5 @@
-"""The spine's subcommands: ``run``, ``daemon``, ``sim``, ``info``, ``replay``."""
+"""The spine's subcommands: ``run``, ``daemon``, ``sim``, ``regress``, ``rerun``, ``replay`` (``info``, ``cat`` and
+``layout`` are in ``recordings.cli``)."""
 
 from __future__ import annotations
 
@@ -103,11 +104,6 @@ def register(sub: Any) -> None:
         "(arcus daemon --timing lockstep)",
     )
     p.set_defaults(handler=_sim)
-
-    p = sub.add_parser("info", help="channels, message counts, duration and metadata of a recording")
-    p.add_argument("recording", help="an MCAP file written by arcus run")
-    p.add_argument("--json", action="store_true", help="print the description as JSON")
-    p.set_defaults(handler=_info)
 
     p = sub.add_parser(
         "regress",
@@ -419,29 +415,6 @@ def _sim(args: argparse.Namespace) -> int:
 
     _main_task(main())
     return 0
-
-
-def _info(args: argparse.Namespace) -> int:
-    from recordings.info import describe
-
-    recording = _read_arcus(args.recording)
-    info = describe(recording)
-    status = 0 if recording.complete else EXIT_CUT_SHORT
-    if args.json:
-        print(json.dumps(info, indent=2))
-        return status
-    print(
-        f"file       {args.recording}" + ("" if recording.complete else f"  ({_cut_note(recording, args.recording)})")
-    )
-    print(f"messages   {info['messages']}   duration {info['duration_s']:.1f} sim s")
-    for name, values in info["metadata"].items():
-        for key, value in values.items():
-            print(f"meta       {name}.{key} = {value if len(value) < 100 else value[:97] + '...'}")
-    for name, size in info["attachments"].items():
-        print(f"attachment {name} ({size} bytes)")
-    for topic, count in info["channels"].items():
-        print(f"{count:>9}  {topic}")
-    return status
 
 
 #: Exit codes of regress and rerun: a decision differs; the recording was cut short (what it holds was compared).

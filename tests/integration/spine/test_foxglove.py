@@ -254,7 +254,7 @@ def decode_log(payload: dict[str, Any]) -> dict[str, Any]:
     return decode(LogRecord, json.dumps(payload).encode()).model_dump()
 
 
-LAYOUT = Path(__file__).parents[3] / "docs" / "foxglove-layout.json"
+LAYOUT = Path(__file__).parents[3] / "runtime" / "data" / "foxglove-layout.json"
 #: The panel types the layout uses, as Foxglove (and Lichtblick) register them.
 PANEL_TYPES = {"3D", "Plot", "StateTransitions", "RawMessages", "RosOut"}
 
@@ -289,7 +289,7 @@ def _layout_paths(layout: dict[str, Any]) -> list[str]:
 
 class TestLayout:
     def test_the_layout_has_foxglove_s_shape(self) -> None:
-        """docs/foxglove-layout.json is a Foxglove layout: configById, a mosaic naming exactly its panels, the
+        """The shipped layout (runtime/data/foxglove-layout.json) is a Foxglove layout: configById, a mosaic naming exactly its panels, the
         panels a user asked for (3D, battery plot, task and mission state, log)."""
         layout = json.loads(LAYOUT.read_text())
         assert set(layout) == {"configById", "globalVariables", "userNodes", "playbackConfig", "layout"}
