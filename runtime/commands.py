@@ -138,10 +138,18 @@ def register(sub: Any) -> None:
     p.add_argument("--start", type=float, default=0.0, help="sim second to start from")
     p.add_argument("--until", type=float, help="sim second to stop at")
     p.add_argument(
-        "--topics", default="*", help="glob over the topics to replay: keys ('*/sim/*') or the file's ('/sim/*')"
+        "--topics",
+        action="append",
+        metavar="GLOB",
+        help="glob over the topics to replay: keys ('*/sim/*') or the file's ('/sim/*'); repeat to add more "
+        "(default: every topic)",
     )
     p.add_argument("--loop", action="store_true", help="start again at the end")
-    p.add_argument("--paused", action="store_true", help="wait for Enter before starting")
+    p.add_argument(
+        "--paused",
+        action="store_true",
+        help="start paused: space or Enter on a terminal, or a resume on the bus (replay/control), starts it",
+    )
     p.add_argument("--same-run", action="store_true", help="publish under the recorded run id")
     p.set_defaults(handler=_replay)
 
@@ -514,7 +522,8 @@ def _rerun(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from recordings.replay import ReplayOptions, plan_replay, replay
+    from recordings.playback import CONTROL_KEY, KeyboardControls, PlaybackControl, control_handler
+    from recordings.replay import ReplayOptions, check_plan, plan_replay, replay
     from runtime.messages import Keys
     from runtime.zenoh_bus import ZenohBus
 
@@ -522,27 +531,56 @@ def _replay(args: argparse.Namespace) -> int:
         raise InputError("arguments", "--rate", "must be 0 (flat out) or more")
     settings = _settings(args)
     recording = _read_arcus(args.recording)
-    options = ReplayOptions(args.rate, args.start, args.until, args.topics, args.loop, args.same_run)
+    topics = tuple(args.topics or ("*",))
+    options = ReplayOptions(args.rate, args.start, args.until, topics, args.loop, args.same_run)
     old_run = recording.metadata.get("arcus", {}).get("run_id", "replay")
     keys = Keys(old_run if args.same_run else (args.run or f"{old_run}-replay"), args.robot or settings.robot)
     plan = plan_replay(recording, options, None if args.same_run else keys)
+    check_plan(recording, options, plan, args.recording)
     network = _zenoh(args, settings, client=True)
+    control = PlaybackControl(args.rate, paused=args.paused)
+    terminal = sys.stderr.isatty() and sys.stdin.isatty()
 
     async def main() -> int:
-        async with ZenohBus(keys, network) as bus:
-            resume = None
-            if args.paused:
-                resume = asyncio.Event()
-                print("paused: press Enter to start", flush=True)
-                asyncio.get_running_loop().add_reader(sys.stdin, resume.set)
+        async with (
+            ZenohBus(keys, network) as bus,
+            bus.serve(bus.keys.key(*CONTROL_KEY), control_handler(control)),  # type: ignore[arg-type]
+        ):
+            print(
+                f"replaying {len(plan)} messages under run {keys.run_id}; control: {bus.keys.key(*CONTROL_KEY)}"
+                + (" (paused)" if args.paused else ""),
+                file=sys.stderr,
+                flush=True,
+            )
             await asyncio.sleep(0.5)  # let subscribers on the network see this session
-            sent = await replay(plan, bus.publish_raw, options, resume=resume)
+            with contextlib.ExitStack() as stack:
+                progress = None
+                if terminal:
+                    stack.enter_context(KeyboardControls(control))
+                    progress = stack.enter_context(_progress_line(control))
+                elif args.paused and not sys.stdin.closed:
+                    loop = asyncio.get_running_loop()
+                    with contextlib.suppress(OSError, ValueError, NotImplementedError):
+                        loop.add_reader(sys.stdin, lambda: (loop.remove_reader(sys.stdin), control.resume()))
+                sent = await replay(plan, bus.publish_raw, options, control=control, on_progress=progress)
             await asyncio.sleep(0.2)
             return sent
 
     sent = _main_task(main())
-    print(f"replayed {sent or 0} messages under run {keys.run_id}")
+    print(f"replayed {sent or control.sent} messages under run {keys.run_id}")
     if not recording.complete:
         print(_cut_note(recording, args.recording), file=sys.stderr)
         return EXIT_CUT_SHORT
     return 0
+
+
+@contextlib.contextmanager
+def _progress_line(control: Any) -> Any:
+    """On a terminal: the replay's progress line (rich's live display), redrawn a few times a second."""
+    from rich.console import Console
+    from rich.live import Live
+    from rich.text import Text
+
+    with Live(Text(control.render()), console=Console(stderr=True), refresh_per_second=5, transient=False) as live:
+        yield lambda c: live.update(Text(c.render()))
+        live.update(Text(control.render()))

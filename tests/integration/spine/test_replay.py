@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -102,3 +103,100 @@ class TestReplay:
         assert result.returncode == 0, result.stderr
         count = len(read_recording(short_mission.recording).messages)
         assert f"replayed {count} messages under run short-replay" in result.stdout
+
+
+GOLDEN_B = Path(__file__).parents[2] / "golden" / "b_obstacle_fails.mcap"
+
+
+class TestPlaybackControls:
+    async def test_pause_step_and_resume_from_the_bus(self) -> None:
+        """arcus replay --paused publishes nothing until told; each step on replay/control publishes one message;
+        a resume plays the rest; the state says paused, the rate and how many of how many were sent."""
+        from recordings.playback import PlaybackCommand, PlaybackState
+        from runtime.messages import decode
+
+        endpoint = free_endpoint()
+        process = await asyncio.create_subprocess_exec(
+            *[sys.executable, "-m", "runtime.cli", "replay", str(GOLDEN_B), "--paused", "--rate", "0"],
+            *["--topics", "/sim/pose", "--topics", "/mission/*", "--run", "ctl", "--listen", endpoint],
+            stdin=asyncio.subprocess.PIPE,  # open and silent: off a terminal, only the bus resumes it
+            stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE,
+        )
+        keys = Keys("ctl")
+        control = keys.key("replay", "control")
+        try:
+            async with ZenohBus(keys, ZenohSettings(connect=[endpoint])) as bus, bus.subscribe(keys.all()) as inbox:
+
+                async def ask(command: str) -> PlaybackState:
+                    for _ in range(100):  # the replay's session may not be up yet
+                        try:
+                            reply = await bus.query(control, PlaybackCommand(command=command), timeout=2.0)
+                            return decode(PlaybackState, reply.payload)
+                        except Exception:
+                            await asyncio.sleep(0.1)
+                    raise AssertionError("no answer from replay/control")
+
+                state = await ask("status")
+                assert (state.paused, state.sent, state.rate) == (True, 0, 0.0)
+                total = state.total
+                assert total > 100
+                for _ in range(3):
+                    await ask("step")
+                got = [await asyncio.wait_for(inbox.__aiter__().__anext__(), 10) for _ in range(3)]
+                assert [s.key for s in got] == [keys.key("sim", "pose")] * 3
+                assert (await ask("status")).sent == 3
+                assert inbox.drain() == []  # paused: nothing more than the steps
+                resumed = await ask("resume")
+                assert not resumed.paused
+                rest = []
+                async with asyncio.timeout(30):
+                    while len(rest) < total - 3:
+                        rest.append(await inbox.__aiter__().__anext__())
+                assert {keys.relative(s.key) for s in rest} == {"sim/pose", "mission/done"}
+            out, err = await asyncio.wait_for(process.communicate(), 30)
+        finally:
+            if process.returncode is None:
+                process.kill()
+                await process.wait()
+        assert process.returncode == 0, err.decode()
+        assert f"replayed {total} messages under run ctl" in out.decode()
+
+    def test_a_replay_that_would_publish_nothing_is_refused(self) -> None:
+        """A --topics glob matching no channel, --start past the end, --until before --start: one line, exit 2."""
+        cases = {
+            ("--topics", "/sim/*", "--topics", "/nope/*"): "'/nope/*' matches no channel",
+            ("--start", "400"): "400.0 s is past the recording's end at 54.8 s",
+            ("--start", "10", "--until", "5"): "--until",
+        }
+        for extra, said in cases.items():
+            result = subprocess.run(
+                [sys.executable, "-m", "runtime.cli", "replay", str(GOLDEN_B), *extra],
+                capture_output=True,
+                text=True,
+                timeout=60,
+                check=False,
+            )
+            assert result.returncode == 2, (extra, result.stderr)
+            assert said in result.stderr, result.stderr
+            assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+    def test_keys_drive_the_same_controls(self) -> None:
+        """Space pauses and resumes, the right arrow steps while paused, the arrows change the rate by 10 %."""
+        from recordings.playback import KeyboardControls, PlaybackControl
+
+        async def main() -> None:
+            control = PlaybackControl(2.0)
+            keys = KeyboardControls(control, stream=None)
+            keys._pending = b" \x1b[C\x1b[A"
+            for key in keys._keys():
+                keys.press(key)
+            assert control.paused
+            assert await control.wait_turn() is True  # the step
+            assert control.rate == pytest.approx(2.2)
+            keys.press("down")
+            assert control.rate == pytest.approx(2.0)
+            keys.press("space")
+            assert not control.paused
+
+        asyncio.run(main())
