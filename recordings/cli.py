@@ -32,7 +32,9 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print the description as JSON")
     p.set_defaults(handler=_info)
 
-    p = sub.add_parser("cat", help="print a recording's messages as JSON lines, as they are read (like mcap cat --json)")
+    p = sub.add_parser(
+        "cat", help="print a recording's messages as JSON lines, as they are read (like mcap cat --json)"
+    )
     p.add_argument("recording", help="an MCAP file written by arcus run")
     p.add_argument(
         "--topics",

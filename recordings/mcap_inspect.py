@@ -206,7 +206,7 @@ def _decompress(kind: str, data: bytes, size: int) -> bytes:
         except zstandard.ZstdError as exc:
             raise Unreadable(f"a zstd chunk does not decompress: {exc}") from exc
     if kind == "lz4":
-        import lz4.frame  # type: ignore[import-not-found]
+        import lz4.frame  # type: ignore[import-untyped,unused-ignore]  # lz4 is optional and untyped
 
         return bytes(lz4.frame.decompress(data))
     raise Unreadable(f"unknown chunk compression {kind!r}")

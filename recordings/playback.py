@@ -16,7 +16,7 @@ import contextlib
 import os
 import sys
 from collections.abc import Iterator
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
@@ -187,7 +187,7 @@ class KeyboardControls:
     """On a terminal: keys drive ``control`` (space, right arrow, up and down arrows); the terminal is put in
     cbreak mode (keys arrive at once, unechoed) and restored on exit. Off a terminal, nothing."""
 
-    def __init__(self, control: PlaybackControl, stream: object = None) -> None:
+    def __init__(self, control: PlaybackControl, stream: Any = None) -> None:
         self._control = control
         self._stream = stream if stream is not None else sys.stdin
         self._saved: list[object] | None = None
@@ -217,7 +217,7 @@ class KeyboardControls:
 
     def _fd(self) -> int | None:
         try:
-            fd = self._stream.fileno()  # type: ignore[attr-defined]
+            fd = int(self._stream.fileno())
         except (AttributeError, OSError, ValueError):
             return None
         return fd if os.isatty(fd) else None

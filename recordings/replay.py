@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import fnmatch
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from recordings.mcap_recorder import RecordedMessage, Recording
@@ -57,7 +57,7 @@ def plan_replay(
     return out
 
 
-def check_plan(recording: Recording, options: ReplayOptions, plan: list[object], source: str) -> None:
+def check_plan(recording: Recording, options: ReplayOptions, plan: Sequence[object], source: str) -> None:
     """Refuse, naming what was wrong, a replay that would publish nothing, or a glob that matches no channel.
 
     Raises:

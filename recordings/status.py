@@ -3,6 +3,9 @@
 ``t 123.4 s  tasks 2/5  charge 28516 mWh (88%)  config 1047552  last tactic_enacted``, redrawn in place at most a few
 times a wall second (the wall clock paces the drawing only; what it shows is the recorded messages' content). A
 recorder observer (``McapRecorder(observers=...)``); ``arcus run`` adds one when stderr is a terminal.
+
+The line is rich's live display: while it is up, whatever is written to stderr (the log lines ``-v`` shows, the
+robot's relayed events) is printed above it, each on its own line, and the line is drawn again below.
 """
 
 from __future__ import annotations
@@ -11,6 +14,8 @@ import json
 import sys
 import time
 from typing import Any, TextIO
+
+from runtime.verbosity import console_kwargs
 
 __all__ = ["RunStatusLine"]
 
@@ -24,7 +29,8 @@ class RunStatusLine:
         self._stream = stream if stream is not None else sys.stderr
         self._redraw_s = redraw_s
         self._drawn_at: float | None = None
-        self._width = 0
+        self._live: Any = None
+        self.draws = 0
         self.sim_time = 0.0
         self.tasks: tuple[int, int] | None = None
         self.charge: tuple[float, float] | None = None
@@ -32,7 +38,18 @@ class RunStatusLine:
         self.last_event = ""
 
     def open(self) -> None:
-        """Nothing to start: the first message draws the line."""
+        """Start the live display (stderr written meanwhile goes above it)."""
+        if self._live is not None:
+            return
+        from rich.console import Console
+        from rich.live import Live
+        from rich.text import Text
+
+        console = Console(file=self._stream, **console_kwargs())
+        self._live = Live(
+            Text(self.render()), console=console, auto_refresh=False, redirect_stdout=False, redirect_stderr=True
+        )
+        self._live.start()
 
     def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
         """Fold one recorded message into the line; redraw it if the last drawing is old enough."""
@@ -71,13 +88,15 @@ class RunStatusLine:
         return "  ".join(parts)
 
     def _draw(self) -> None:
-        line = self.render()
-        self._stream.write("\r" + line.ljust(self._width))
-        self._stream.flush()
-        self._width = len(line)
+        if self._live is None:
+            self.open()
+        from rich.text import Text
+
+        self._live.update(Text(self.render()), refresh=True)
+        self.draws += 1
 
     def close(self) -> None:
-        """Draw the final state and end the line, so what follows starts on a fresh one."""
+        """Draw the final state and end the display, so what follows starts on a fresh line."""
         self._draw()
-        self._stream.write("\n")
-        self._stream.flush()
+        self._live.stop()
+        self._live = None

@@ -101,6 +101,12 @@ def _verbosity_args(parser: argparse.ArgumentParser, default: object) -> None:
         help="show more log events on stderr: -v info, -vv debug (log files always get every level)",
     )
     group.add_argument("-q", "--quiet", action="count", default=default, help="show fewer: errors only")
+    group.add_argument(
+        "--color",
+        action=argparse.BooleanOptionalAction,
+        default=None if default == 0 else argparse.SUPPRESS,
+        help="colour on the terminal (default: on a terminal, unless NO_COLOR is set)",
+    )
 
 
 def _command_module(argv: Sequence[str]) -> str | None:
@@ -132,9 +138,18 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
             continue
         module.register(sub)
     for command in sub.choices.values():
-        # The same flags after the subcommand (``arcus run -v``); SUPPRESS keeps the top-level count when absent.
-        _verbosity_args(command, argparse.SUPPRESS)
+        _every_command_takes_the_flags(command)
     return parser
+
+
+def _every_command_takes_the_flags(command: argparse.ArgumentParser) -> None:
+    """The same flags after the subcommand, at any depth (``arcus run -v``, ``arcus harness report -q``);
+    SUPPRESS keeps the top-level value when absent."""
+    _verbosity_args(command, argparse.SUPPRESS)
+    for action in command._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for nested in action.choices.values():
+                _every_command_takes_the_flags(nested)
 
 
 def _subparser(parser: argparse.ArgumentParser, command: str | None) -> argparse.ArgumentParser:
@@ -158,9 +173,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     if extra:  # argparse blames the top-level parser; the user needs the subcommand's usage
         _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
-    from runtime.verbosity import set_verbosity
+    from runtime.verbosity import set_color, set_verbosity
 
     set_verbosity(args.verbose - args.quiet)
+    set_color(args.color)
     handler: Handler = args.handler
     try:
         return handler(args)

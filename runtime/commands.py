@@ -560,8 +560,13 @@ def _replay(args: argparse.Namespace) -> int:
                     progress = stack.enter_context(_progress_line(control))
                 elif args.paused and not sys.stdin.closed:
                     loop = asyncio.get_running_loop()
+
+                    def resume_on_input() -> None:
+                        loop.remove_reader(sys.stdin)
+                        control.resume()
+
                     with contextlib.suppress(OSError, ValueError, NotImplementedError):
-                        loop.add_reader(sys.stdin, lambda: (loop.remove_reader(sys.stdin), control.resume()))
+                        loop.add_reader(sys.stdin, resume_on_input)
                 sent = await replay(plan, bus.publish_raw, options, control=control, on_progress=progress)
             await asyncio.sleep(0.2)
             return sent

@@ -30,7 +30,7 @@ from typing import Any, BinaryIO, TextIO
 
 import structlog
 
-from runtime.verbosity import set_verbosity, verbosity
+from runtime.verbosity import set_verbosity, use_color, verbosity
 
 __all__ = [
     "FOXGLOVE_LEVELS",
@@ -84,6 +84,8 @@ def configure_logging(*, quiet: bool = False, relay: bool = False) -> None:
     base = logging.WARNING if quiet else logging.INFO
     _sinks.terminal_level = min(max(base - 10 * verbosity(), logging.DEBUG), logging.CRITICAL)
     _sinks.terminal_json = not sys.stderr.isatty()
+    global _console  # noqa: PLW0603 - the renderer is rebuilt by each configure_logging, as the flags say
+    _console = structlog.dev.ConsoleRenderer(colors=use_color(sys.stderr))  # NO_COLOR, --color/--no-color
     if relay:
         _sinks.terminal_level, _sinks.terminal_json = logging.DEBUG, True
     structlog.configure(
@@ -164,7 +166,7 @@ def _add_bound_context(_: Any, __: str, event: EventDict) -> EventDict:
 
 _json = structlog.processors.JSONRenderer()
 _tracebacks = structlog.processors.dict_tracebacks
-_console = structlog.dev.ConsoleRenderer()
+_console = structlog.dev.ConsoleRenderer(colors=False)  # made again by configure_logging, as the flags say
 
 
 def _fan_out(logger: Any, method: str, event: EventDict) -> str:

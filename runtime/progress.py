@@ -160,11 +160,13 @@ def _rich_display(stream: TextIO, *, counted: bool) -> Iterator[Any]:
         TimeRemainingColumn,
     )
 
+    from runtime.verbosity import console_kwargs
+
     columns: list[Any] = [SpinnerColumn(finished_text="[green]✓"), TextColumn("{task.description}")]
     if counted:
         columns += [BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
     else:
         columns += [TimeElapsedColumn()]
     columns.append(TextColumn("{task.fields[note]}", style="dim"))
-    with Progress(*columns, console=Console(file=stream), transient=False) as display:
+    with Progress(*columns, console=Console(file=stream, **console_kwargs()), transient=False) as display:
         yield display

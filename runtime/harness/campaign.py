@@ -526,6 +526,8 @@ class CampaignProgress:
                 TimeRemainingColumn,
             )
 
+            from runtime.verbosity import console_kwargs
+
             self._live = Progress(
                 TextColumn("campaign"),
                 BarColumn(),
@@ -534,7 +536,7 @@ class CampaignProgress:
                 TimeElapsedColumn(),
                 TextColumn("eta"),
                 TimeRemainingColumn(),
-                console=Console(file=self._stream),
+                console=Console(file=self._stream, **console_kwargs()),
                 transient=False,
             )
 

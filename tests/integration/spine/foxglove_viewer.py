@@ -3,7 +3,8 @@
 It accepts what their ``parseJsonSchema`` accepts and nothing more: an object at the root; per property either a
 ``oneOf`` of numeric constants (an enum) or one ``type`` among boolean, string (no ``contentEncoding`` but base64),
 number, integer, object (with ``properties``, read recursively) and array (with a typed ``items``, not an array of
-arrays); no ``$ref`` is followed; ``patternProperties`` are passed by. It returns the datatypes it would build: type name -> [(field, type)].
+arrays); no ``$ref`` is followed; ``patternProperties`` are passed by. It returns the datatypes it would build:
+type name -> [(field, type)].
 """
 
 from __future__ import annotations

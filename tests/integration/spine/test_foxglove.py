@@ -289,8 +289,8 @@ def _layout_paths(layout: dict[str, Any]) -> list[str]:
 
 class TestLayout:
     def test_the_layout_has_foxglove_s_shape(self) -> None:
-        """The shipped layout (runtime/data/foxglove-layout.json) is a Foxglove layout: configById, a mosaic naming exactly its panels, the
-        panels a user asked for (3D, battery plot, task and mission state, log)."""
+        """The shipped layout (runtime/data/foxglove-layout.json) is a Foxglove layout: configById, a mosaic naming
+        exactly its panels, the panels a user asked for (3D, battery plot, task and mission state, log)."""
         layout = json.loads(LAYOUT.read_text())
         assert set(layout) == {"configById", "globalVariables", "userNodes", "playbackConfig", "layout"}
         leaves = _mosaic_leaves(layout["layout"])

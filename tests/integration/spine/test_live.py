@@ -195,21 +195,24 @@ def _level_c_run() -> tuple[Any, Any, Any, Any]:
 
 def test_live_view_is_complete_from_the_first_message(tmp_path: Path) -> None:
     """A viewer connected before a level c run receives, per channel, as many messages as the recording holds
-    (lockstep's markers aside); one that connects halfway (a task reached, a plan out) receives the scene, the mission's status and
-    the current plan within a second of subscribing."""
+    (lockstep's markers aside); one that connects halfway (a task reached, a plan out) receives the scene, the
+    mission's status and the current plan within a second of subscribing."""
     from recordings.live import MARKER_SCHEMA, RUN_CHANNELS
     from recordings.mcap_recorder import read_recording
 
     port = _free_port()
     subscribed: Counter[str] = Counter()
     all_subscribed = threading.Event()
-    plan_out = threading.Event()
+    halfway = threading.Event()
     seen: set[str] = set()
+    wake: list[Any] = []  # how to wake the test's loop from the viewer's thread
 
     def on_message(topic: str) -> None:
         seen.add(topic)
-        if {"/plan/plans", "/mission/status"} <= seen:  # halfway: a task reached, a plan out
-            plan_out.set()
+        if {"/plan/plans", "/mission/status"} <= seen and not halfway.is_set():  # a task reached, a plan out
+            halfway.set()
+            for callback in wake:
+                callback()
 
     def on_subscribe(topic: str) -> None:
         subscribed[topic] += 1
@@ -225,21 +228,35 @@ def test_live_view_is_complete_from_the_first_message(tmp_path: Path) -> None:
     spec, truth, front, settings = _level_c_run()
 
     async def main() -> Any:
+        reached = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        wake.append(lambda: loop.call_soon_threadsafe(reached.set))
+        if halfway.is_set():
+            reached.set()
         run = asyncio.create_task(
             run_mission(
-                spec, cp1.default_map(), truth, settings, front=front, run_id="livec", out_dir=tmp_path, observers=[live]
+                spec,
+                cp1.default_map(),
+                truth,
+                settings,
+                front=front,
+                run_id="livec",
+                out_dir=tmp_path,
+                observers=[live],
             )
         )
-        while not plan_out.is_set() and not run.done():
-            await asyncio.sleep(0.05)  # the condition is the plan's message; this only polls the thread's event
-        assert plan_out.is_set(), f"the run ended before a task was reached and a plan was out: {seen}"
+        waiting = asyncio.create_task(reached.wait())
+        await asyncio.wait({run, waiting}, return_when=asyncio.FIRST_COMPLETED)
+        waiting.cancel()
+        assert halfway.is_set(), f"the run ended before a task was reached and a plan was out: {seen}"
         late.start()
         return await run
 
     summary = asyncio.run(asyncio.wait_for(main(), 100))
     early.join(10)
     late.join(10)
-    assert early.error is None and late.error is None, (early.error, late.error)
+    assert early.error is None, early.error
+    assert late.error is None, late.error
     recording = read_recording(summary.recording)
     recorded: Counter[str] = Counter()
     for message in recording.messages:

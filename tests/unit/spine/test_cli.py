@@ -104,3 +104,51 @@ class TestJson:
         rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
         assert [row["config"] for row in rows] == [0, 5]
         assert set(rows[0]) == {"config", "value"}
+
+
+class TestTerminalHabits:
+    def test_quiet_and_verbose_reach_nested_commands(self) -> None:
+        """-q, -v and --color/--no-color are taken after any command, nested ones too (arcus harness report -q)."""
+        args = build_parser(["harness", "report", "results", "-q", "--no-color"]).parse_args(
+            ["harness", "report", "results", "-q", "--no-color"]
+        )
+        assert (args.quiet, args.color) == (1, False)
+        args = build_parser(["info", "x.mcap"]).parse_args(["-v", "info", "x.mcap"])
+        assert (args.verbose, args.color) == (1, None)
+
+    def test_no_color_is_honoured_unless_a_flag_says_otherwise(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        """NO_COLOR (set, not empty) turns colour off on a terminal; --color and --no-color win over it."""
+        import io
+
+        from runtime.verbosity import set_color, use_color
+
+        class Terminal(io.StringIO):
+            def isatty(self) -> bool:
+                return True
+
+        try:
+            set_color(None)
+            monkeypatch.setenv("NO_COLOR", "1")
+            assert use_color(Terminal()) is False
+            monkeypatch.setenv("NO_COLOR", "")
+            assert use_color(Terminal()) is True
+            assert use_color(io.StringIO()) is False
+            monkeypatch.setenv("NO_COLOR", "1")
+            set_color(True)
+            assert use_color(Terminal()) is True
+            set_color(False)
+            monkeypatch.delenv("NO_COLOR")
+            assert use_color(Terminal()) is False
+        finally:
+            set_color(None)
+
+    def test_the_log_console_follows_the_colour_setting(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        """configure_logging builds the terminal's renderer without colours under NO_COLOR."""
+        from runtime import logs
+        from runtime.verbosity import set_color
+
+        set_color(None)
+        monkeypatch.setenv("NO_COLOR", "1")
+        logs.configure_logging()
+        rendered = logs._console(None, "info", {"event": "symptom_detected", "level": "info"})
+        assert "\x1b[" not in rendered

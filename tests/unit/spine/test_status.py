@@ -29,9 +29,8 @@ class TestRunStatusLine:
         _publish(line, "log/daemon", log)
         assert line.render() == "t    12.5 s  tasks 1/2  charge 16280 mWh (50%)  config 5  last tactic_enacted"
         line.close()
-        drawn = out.getvalue()
-        assert drawn.endswith(line.render() + "\n")
-        assert drawn.count("\r") == 4  # three messages and the close, each redrawn in place
+        assert out.getvalue().rstrip().endswith(line.render())
+        assert line.draws == 4  # three messages and the close
 
     def test_redraws_at_most_at_its_pace(self) -> None:
         """With a long redraw period, a burst of messages draws once; close draws the final state."""
@@ -44,5 +43,32 @@ class TestRunStatusLine:
                 Battery(sim_time=t, charge_mwh=30000 - t, capacity_mwh=32560, charging=False, power_w=10.0, config=5),
             )
         line.close()
-        assert out.getvalue().count("\r") == 2
+        assert line.draws == 2  # the first message and the close
         assert "charge 29951 mWh" in out.getvalue()
+
+    def test_log_lines_print_above_the_line_not_into_it(self) -> None:
+        """On a terminal, a log line written to stderr while the line is up gets a line of its own above the
+        status line, which is drawn again below it; the status line ends the output."""
+        import sys
+
+        class Terminal(io.StringIO):
+            def isatty(self) -> bool:
+                return True
+
+        out = Terminal()
+        line = RunStatusLine(out, redraw_s=0.0)
+        line.open()
+        _publish(
+            line,
+            "sim/battery",
+            Battery(sim_time=3.0, charge_mwh=16280, capacity_mwh=32560, charging=False, power_w=10.0, config=5),
+        )
+        print("2026-01-01 [info     ] tactic_enacted graph=p2", file=sys.stderr)
+        line.close()
+        import re
+
+        text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", out.getvalue())  # cursor moves and colours
+        lines = [chunk for chunk in text.replace("\r", "\n").split("\n") if chunk.strip()]
+        logged = next(i for i, chunk in enumerate(lines) if "tactic_enacted graph=p2" in chunk)
+        assert "t " not in lines[logged].split("tactic_enacted")[0]  # not run into the status line
+        assert lines[-1].strip().endswith("config 5")
