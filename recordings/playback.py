@@ -87,6 +87,12 @@ class PlaybackControl:
         self.epoch += 1
         self._changed.set()
 
+    def load(self, times: list[float]) -> None:
+        """Know what is to be played: the planned messages' sim times (sets ``total``, ``start_s``, ``end_s``)."""
+        self.total = len(times)
+        if times:
+            self.start_s, self.end_s = times[0], times[-1]
+
     def pause(self) -> None:
         """Stop publishing after the message in flight."""
         self.paused = True

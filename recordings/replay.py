@@ -94,9 +94,7 @@ async def replay(
     """
     if control is None:
         control = PlaybackControl(options.rate)
-    control.total = len(plan)
-    if plan:
-        control.start_s, control.end_s = plan[0][0], plan[-1][0]
+    control.load([t for t, _, _ in plan])
     loop = asyncio.get_running_loop()
     sent = 0
     while True:

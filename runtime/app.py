@@ -321,10 +321,25 @@ async def _drive(
             if not started.ok:
                 raise SimulatorError(f"the mission did not start: {started.cause}: {started.message}")
             done, missing = await _wait_done(done_inbox, robot_alive, daemon_alive, progress)
+        except asyncio.CancelledError:  # SIGINT or SIGTERM: say so in the recording before anything is stopped
+            await _record_interrupted(harness, progress)
+            raise
         finally:
             follow.cancel()
             await asyncio.gather(follow, return_exceptions=True)
     return done, missing, time.monotonic() - wall_start
+
+
+#: The reason of a mission stopped by SIGINT or SIGTERM (outcome ``other-outcome``).
+INTERRUPTED_REASON = "interrupted: the run was stopped (SIGINT or SIGTERM) before the mission ended"
+
+
+async def _record_interrupted(harness: ZenohBus, progress: _Progress) -> None:
+    """Publish the interrupted mission's end (what the harness last saw of it) and log it; within a deadline."""
+    log.warning("run_interrupted", sim_time=progress.sim_time)
+    with contextlib.suppress(Exception):
+        async with asyncio.timeout(_STOP_TIMEOUT_S):
+            await harness.publish(harness.keys.key("mission", "done"), progress.lost(INTERRUPTED_REASON), "harness")
 
 
 class _Progress:
@@ -449,6 +464,10 @@ async def run_mission(
                     lockstep=lockstep,
                     before_start=before_start,
                 )
+            except asyncio.CancelledError:
+                if loop_task is not None:  # interrupted: the loop stops first, so it records no robot_lost
+                    loop_task.cancel()
+                raise
             finally:
                 if process is not None:
                     await _stop_process(process)

@@ -539,6 +539,7 @@ def _replay(args: argparse.Namespace) -> int:
     check_plan(recording, options, plan, args.recording)
     network = _zenoh(args, settings, client=True)
     control = PlaybackControl(args.rate, paused=args.paused)
+    control.load([t for t, _, _ in plan])  # so the first status query already says how many
     terminal = sys.stderr.isatty() and sys.stdin.isatty()
 
     async def main() -> int:

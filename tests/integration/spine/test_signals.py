@@ -52,6 +52,11 @@ class TestSignals:
         assert recording.complete
         assert any(m.topic.endswith("sim/pose") for m in recording.messages)
         assert not _robot_running(), "the robot process outlived the run"
+        ends = [json.loads(m.data) for m in recording.messages if m.topic.endswith("mission/done")]
+        assert [(d["outcome"], d["reason"].split(":")[0]) for d in ends] == [("other-outcome", "interrupted")]
+        logged = [json.loads(m.data)["message"] for m in recording.messages if m.topic.endswith("log/daemon")]
+        assert any(line.startswith("run_interrupted") for line in logged)
+        assert not any(line.startswith("robot_lost") for line in logged)
 
     def test_sigkill_leaves_complete_chunks_readable(self, tmp_path: Path) -> None:
         """SIGKILL mid-mission: the file has no summary but its complete chunks read back; the robot exits too."""
