@@ -109,6 +109,14 @@ def _verbosity_args(parser: argparse.ArgumentParser, default: object) -> None:
     )
 
 
+_requested: list[str] = []
+
+
+def requested_words() -> list[str]:
+    """The words (not flags) of the command line being parsed: a command module may register only what they name."""
+    return list(_requested)
+
+
 def _command_module(argv: Sequence[str]) -> str | None:
     """The module owning the command ``argv`` names (its first word that is not a flag), or None."""
     word = next((a for a in argv if not a.startswith("-")), None)
@@ -129,6 +137,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         dest="command", metavar="COMMAND", parser_class=_Parser, title="commands", help="one of:"
     )
     only = _command_module(argv) if argv is not None else None
+    _requested[:] = [a for a in argv if not a.startswith("-")] if argv is not None else []
     for name in (only,) if only else COMMAND_MODULES:
         try:
             module = importlib.import_module(name)

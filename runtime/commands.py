@@ -4,17 +4,18 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import dataclasses
 import json
 import os
-import signal
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from runtime.errors import InputError
+
+if TYPE_CHECKING:
+    import asyncio
 
 __all__ = ["register"]
 
@@ -223,6 +224,8 @@ def _main_task(coro: Any) -> Any:
     Both are handled here rather than left to Python's SIGINT handling: a process started in the background by a
     non-interactive shell inherits SIGINT ignored, and ``kill -INT`` must still stop a run cleanly.
     """
+    import asyncio
+    import signal
 
     async def wrapper() -> Any:
         task = asyncio.current_task()
@@ -325,6 +328,8 @@ def _observers(args: argparse.Namespace) -> list[Any]:
 
 
 def _daemon(args: argparse.Namespace) -> int:
+    import asyncio
+
     from runtime.logs import bind_log_context, configure_logging
     from runtime.loop import run_loop
     from runtime.zenoh_bus import ZenohBus
@@ -367,6 +372,8 @@ def _daemon(args: argparse.Namespace) -> int:
 
 async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
     """The daemon's live view, in its own task so the loop never waits on a viewer."""
+    import asyncio
+
     from recordings.live import FoxgloveLiveView, feed_live
 
     ready = asyncio.Event()
@@ -386,6 +393,8 @@ async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
 
 
 def _sim(args: argparse.Namespace) -> int:
+    import asyncio
+
     from robot_sim.process import serve_robot
     from runtime.logs import bind_log_context, configure_logging
     from runtime.zenoh_bus import ZenohBus
@@ -522,6 +531,8 @@ def _rerun(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    import asyncio
+
     from recordings.playback import CONTROL_KEY, KeyboardControls, PlaybackControl, control_handler
     from recordings.replay import ReplayOptions, check_plan, plan_replay, replay
     from runtime.messages import Keys

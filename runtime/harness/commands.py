@@ -11,19 +11,25 @@ from typing import Any
 
 __all__ = ["register"]
 
-#: The modules that add ``arcus harness`` subcommands, in the order ``arcus harness --help`` lists them.
-SUBCOMMAND_MODULES = (
-    "runtime.harness.generate",
-    "runtime.harness.campaign",
-    "runtime.harness.report",
-)
+#: The module that adds each ``arcus harness`` subcommand, in the order ``arcus harness --help`` lists them.
+SUBCOMMANDS = {
+    "generate": "runtime.harness.generate",
+    "run": "runtime.harness.campaign",
+    "report": "runtime.harness.report_cli",
+}
+SUBCOMMAND_MODULES = tuple(SUBCOMMANDS.values())
 
 
 def register(sub: Any) -> None:
-    """Add ``arcus harness`` and its subcommands."""
+    """Add ``arcus harness`` and its subcommands: only the one the command line names (``arcus harness report``
+    does not import the campaign's modules), or all of them to list them."""
+    from runtime.cli import requested_words
+
     p = sub.add_parser("harness", help="generate RoboTest specs, run a/b/c/d/o campaigns, report verdicts")
     kinds = p.add_subparsers(dest="harness_command", metavar="SUBCOMMAND", required=True, help="one of:")
-    for name in SUBCOMMAND_MODULES:
+    words = requested_words()
+    named = words[1] if len(words) > 1 and words[0] == "harness" else None
+    for name in (SUBCOMMANDS[named],) if named in SUBCOMMANDS else SUBCOMMAND_MODULES:
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:

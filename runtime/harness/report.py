@@ -38,7 +38,7 @@ from runtime.harness.verdicts import (
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["Chart", "load_results", "register", "render_report", "write_report"]
+__all__ = ["Chart", "load_results", "render_report", "report_command", "write_report"]
 
 TEMPLATE = "report.html.j2"
 #: Colours of the verdicts and the levels, the same in every figure and in the page.
@@ -46,22 +46,6 @@ VERDICT_COLOURS = {"pass": "#2e7d32", "degraded": "#f9a825", "fail": "#c62828"}
 LEVEL_COLOURS = {"a": "#555555", "b": "#d84315", "c": "#1565c0", "d": "#7b1fa2", "o": "#2e7d32"}
 _DPI = 100  # CSS pixels per inch of a figure; the PNG is drawn at twice that for sharp text
 _SCALE = 2
-
-
-def register(kinds: Any) -> None:
-    """Add ``arcus harness report``."""
-    p = kinds.add_parser(
-        "report",
-        help="write one HTML page of a campaign's verdicts, scores, adaptation metrics and plan quality",
-        description="Judge every test of RESULTS (a directory `arcus harness run` wrote) and write one "
-        "self-contained HTML page with figures (embedded PNG) and a table of every test linking its recordings.",
-    )
-    p.add_argument("results", metavar="RESULTS_DIR", help="a campaign's results directory (holds results.jsonl)")
-    p.add_argument("-o", "--out", metavar="HTML", help="the page to write (default RESULTS_DIR/report.html)")
-    p.add_argument(
-        "--json", action="store_true", help="print the verdicts and aggregates as JSON (the page only with -o)"
-    )
-    p.set_defaults(handler=_report)
 
 
 def load_results(results_dir: Path) -> list[ResultRow]:
@@ -86,7 +70,8 @@ def _one_line(text: str) -> str:
     return "; ".join(lines)
 
 
-def _report(args: argparse.Namespace) -> int:
+def report_command(args: argparse.Namespace) -> int:
+    """``arcus harness report``'s handler (registered by ``runtime.harness.report_cli``)."""
     results_dir = Path(args.results)
     rows = load_results(results_dir)
     if args.json:  # for scripts: the page only when asked for with -o

@@ -87,6 +87,24 @@ class TestOneCommandRegistered:
         assert sub_choices[("-v", "learn", "--budget", "5")] == {"learn", "pareto", "predict", "models"}
         assert sub_choices[()] == set(COMMANDS) == sub_choices[("lern",)]
 
+    def test_commands_reach_their_handlers_without_their_heavy_modules(self) -> None:
+        """Parsing ``arcus harness report``, ``arcus info`` or ``arcus run`` in a fresh interpreter loads neither the
+        harness's result models (pydantic), nor the campaign, nor asyncio: their handlers import them."""
+        import subprocess
+        import sys
+
+        for argv in (["harness", "report", "results"], ["info", "x.mcap"], ["run"], ["cat", "x.mcap"]):
+            code = (
+                "import sys\n"
+                "from runtime.cli import build_parser\n"
+                f"args = build_parser({argv!r}).parse_args({argv!r})\n"
+                "assert callable(args.handler)\n"
+                "heavy = ('pydantic', 'asyncio', 'runtime.harness.campaign', 'runtime.harness.results', 'structlog')\n"
+                "print(sorted(m for m in heavy if m in sys.modules))"
+            )
+            out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+            assert out.stdout.strip() == "[]", (argv, out.stdout)
+
 
 class TestJson:
     def test_pareto_and_predict(self, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
