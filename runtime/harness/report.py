@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from runtime.errors import InputError
-from runtime.harness.results import LEVELS, RESULTS, ResultRow, read_rows
+from runtime.harness.results import LEVELS, MANIFEST, RESULTS, ResultRow, read_rows
 from runtime.harness.verdicts import (
     KINDS,
     PAPER_OBSTACLE,
@@ -148,8 +148,10 @@ def render_report(rows: Sequence[ResultRow], results_dir: Path, page_dir: Path) 
         n_rows=len(rows),
         versions=sorted({r.arcus_version for r in rows if r.arcus_version}),
         seeds=sorted({r.seed for r in rows}),
+        when=_when(results_dir, rows),
         summary=summary,
         paper=PAPER_OBSTACLE,
+        paper_beside=_has_obstacle_campaign(summary),
         aggregates=_aggregates(summary),
         errors=summary.errors,
         figures=charts,
@@ -170,6 +172,35 @@ def render_report(rows: Sequence[ResultRow], results_dir: Path, page_dir: Path) 
             for k, v in enumerate(verdicts, 1)
         ],
     )
+
+
+def _has_obstacle_campaign(summary: CampaignSummary) -> bool:
+    """Whether the campaign judged obstacle-only tests, the kind of the paper's row (Lincoln Lab's campaign)."""
+    return any(by_kind["obstacle"].judged for by_kind in summary.systems.values())
+
+
+def _when(results_dir: Path, rows: Sequence[ResultRow]) -> dict[str, str]:
+    """When the campaign ran: the day its manifest was written and its last row, the wall time between (what a
+    reader waited, resumed runs included), and the sum of the runs' own wall times (one worker's worth)."""
+    from datetime import UTC, datetime
+
+    def day(path: Path) -> str:
+        return datetime.fromtimestamp(path.stat().st_mtime, UTC).strftime("%Y-%m-%d %H:%M UTC") if path.exists() else ""
+
+    manifest, results = results_dir / MANIFEST, results_dir / RESULTS
+    span = results.stat().st_mtime - manifest.stat().st_mtime if manifest.exists() and results.exists() else None
+    return {
+        "started": day(manifest),
+        "last_row": day(results),
+        "wall": _duration(span) if span is not None and span >= 0 else "",
+        "run_wall": _duration(sum(r.wall_seconds for r in rows)),
+    }
+
+
+def _duration(seconds: float) -> str:
+    minutes, secs = divmod(round(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}:{minutes:02d}:{secs:02d}"
 
 
 def _aggregates(summary: CampaignSummary) -> list[dict[str, Any]]:
@@ -258,17 +289,26 @@ def _test_row(
 
 
 def _why(v: TestVerdict, levels_rows: dict[str, ResultRow], systems: Sequence[str]) -> str:
-    """Why the test is invalid or an error, and how each judged system that fell short ended (one line each)."""
+    """Why the test is invalid or an error, then why each level that lost tasks (or broke) lost them: its outcome
+    and reason as the run ended (``b: other-outcome: instruction failed: obstacle-ahead``), levels that ended alike
+    on one line; a judged system that fell short without losing a task (too slow) by its verdict."""
     lines = [v.reason] if v.reason else []
-    if v.validity != "valid":
-        return "; ".join(lines)
     ends: dict[str, list[str]] = {}
-    for level in systems:
-        row, judged = levels_rows.get(level), v.systems.get(level)
-        if row is None or judged is None or judged.verdict == "pass":
+    for level in LEVELS:
+        row = levels_rows.get(level)
+        if row is None:
             continue
-        text = row.error if row.status == "error" else ": ".join(x for x in (row.outcome, row.reason) if x)
-        ends.setdefault(text or judged.verdict, []).append(level)
+        if row.status == "error":
+            text = row.error
+        elif row.tasks_reached < row.tasks_total:
+            text = ": ".join(x for x in (row.outcome, row.reason) if x) or "tasks lost"
+        elif level in systems and v.validity == "valid" and (judged := v.systems.get(level)) is not None:
+            if judged.verdict == "pass":
+                continue
+            text = f"{judged.verdict} on time"
+        else:
+            continue
+        ends.setdefault(text, []).append(level)
     lines += [f"{', '.join(names)}: {text}" for text, names in ends.items()]
     return "; ".join(lines)
 
@@ -303,7 +343,8 @@ def _charts(
     ]
     captions = {
         "verdicts": "Left: verdict counts of the valid tests, per campaign (obstacle-only, battery-only, mixed) and "
-        "system. Right: the same as shares, beside the paper's obstacle campaign (73 / 18 / 9 %).",
+        "system. Right: the same as shares; beside an obstacle-only campaign, the paper's (73 / 18 / 9 %), which "
+        "was obstacle-only.",
         "scores": "Tasks reached over the mission's tasks, per test, at levels a, b and c (numbers as in the table; "
         "grey bands: invalid tests).",
         "adaptation": "Per adaptation: reaction time (problem to running plan, sim s) and planning time (wall ms); "
@@ -334,6 +375,8 @@ def _png(fig: Figure) -> bytes:
 
 
 def _verdict_figure(summary: CampaignSummary) -> Figure | None:
+    from matplotlib.ticker import MaxNLocator
+
     bars: list[tuple[str, dict[str, float], dict[str, int]]] = []
     for kind in ("obstacle", "battery", "mixed"):
         for level, by_kind in summary.systems.items():
@@ -354,11 +397,15 @@ def _verdict_figure(summary: CampaignSummary) -> Figure | None:
                 counts_ax.text(k, bottom[k] + h / 2, f"{int(h)}", ha="center", va="center", color="white", fontsize=9)
         bottom = [b + h for b, h in zip(bottom, heights, strict=True)]
     counts_ax.set_xticks(x, [b[0] for b in bars], fontsize=9)
+    counts_ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # tests are counted whole
     counts_ax.set_ylabel("valid tests")
     counts_ax.set_title("Verdict counts")
     counts_ax.legend(loc="upper right", fontsize=8, frameon=False)
     counts_ax.set_ylim(0, max(bottom) * 1.18 + 0.5)
-    shares = [("paper\nobstacle c", PAPER_OBSTACLE), *[(label, pct) for label, pct, _ in bars]]
+    ours = [(label, pct) for label, pct, _ in bars]
+    # The paper's row (Lincoln Lab's obstacle-only campaign) stands beside campaigns of its kind only.
+    beside = any(label.startswith("obstacle") for label, _ in ours)
+    shares = [("paper\nobstacle c", PAPER_OBSTACLE), *ours] if beside else ours
     y = list(range(len(shares)))[::-1]
     left = [0.0] * len(shares)
     for verdict in VERDICTS:
@@ -369,10 +416,11 @@ def _verdict_figure(summary: CampaignSummary) -> Figure | None:
                 share_ax.text(left[k] + w / 2, y[k], f"{w:.0f}", ha="center", va="center", color="white", fontsize=8)
         left = [a + w for a, w in zip(left, widths, strict=True)]
     share_ax.set_yticks(y, [s[0].replace("\n", " ") for s in shares], fontsize=9)
-    share_ax.get_yticklabels()[0].set_fontstyle("italic")
+    if beside:
+        share_ax.get_yticklabels()[0].set_fontstyle("italic")
     share_ax.set_xlim(0, 100)
     share_ax.set_xlabel("% of valid tests")
-    share_ax.set_title("Shares, beside the paper's")
+    share_ax.set_title("Shares, beside the paper's obstacle campaign" if beside else "Shares")
     return fig
 
 

@@ -201,3 +201,35 @@ class TestBadInput:
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1
         assert "results.jsonl: line 1: not a result row" in err[0]
+
+
+class TestWhatThePageSays:
+    """What the page says about the campaign and each test, read from its HTML."""
+
+    def test_each_level_that_lost_tasks_says_why(self, page: Path) -> None:
+        """A test where b lost tasks names b's outcome and reason in its row (not only the judged systems')."""
+        html = page.read_text(encoding="utf-8")
+        row = html[html.index('data-test="B10_EasyOP_EasyM3_EasyT2"') :]
+        row = row[: row.index("</tr>")]
+        assert "b: other-outcome: no plan: target l1 cannot be reached from l2" in row
+
+    def test_the_page_dates_the_campaign_and_its_wall_time(self, page: Path) -> None:
+        """The header gives the Arcus version, when the runs ended and the runs' wall time."""
+        html = page.read_text(encoding="utf-8")
+        meta = html[html.index('<p class="meta">') :]
+        meta = meta[: meta.index("</p>")]
+        assert "Arcus 0.1.0" in meta
+        assert "last run ended 20" in meta
+        assert "runs' own wall time" in meta
+
+    def test_the_papers_row_is_labelled_beside_another_kind(self, tmp_path: Path) -> None:
+        """A campaign without obstacle-only tests shows the paper's row labelled as another kind."""
+        from report_rows import rows
+
+        from runtime.harness.report import render_report
+
+        battery = [r for r in rows() if r.perturbation_kind in ("battery", "none") and "BP" in r.test]
+        html = render_report(battery, tmp_path, tmp_path)
+        assert "obstacle only: not a kind this campaign ran" in html
+        full = render_report(rows(), tmp_path, tmp_path)
+        assert "not a kind this campaign ran" not in full
