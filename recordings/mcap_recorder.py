@@ -14,7 +14,7 @@ dropped and logged (``view_failed``, with key and source; rate-limited, ``runtim
 samples derive as before (:func:`derive_safely`, which the live view uses too).
 
 Topics leave out the run's prefix: the key ``arcus/<run>/<robot>/sim/pose`` is the topic ``/sim/pose`` (the run id and
-robot are in the metadata), so one Foxglove layout (``docs/foxglove-layout.json``) fits every recording. Keys of
+robot are in the metadata), so one Foxglove layout (``arcus layout``) fits every recording. Keys of
 another robot keep their full name. Reading a file gives each message its key back (:func:`key_of`), so what reads a
 recording sees keys, from files of either form (recordings made before this change named topics by their keys).
 """

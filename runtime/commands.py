@@ -132,9 +132,12 @@ def register(sub: Any) -> None:
     )
     p.set_defaults(handler=_rerun)
 
-    p = sub.add_parser("replay", help="re-publish a recording onto the bus")
+    p = sub.add_parser(
+        "replay",
+        help="re-publish a recording onto the bus, with controls: space pauses, -> steps, up/down change the rate",
+    )
     p.add_argument("recording", help="an MCAP file written by arcus run")
-    _network_args(p)
+    _network_args(p, run_help="run id to publish under (default: the recorded run id with -replay)")
     p.add_argument("--rate", type=float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
     p.add_argument("--start", type=float, default=0.0, help="sim second to start from")
     p.add_argument("--until", type=float, help="sim second to stop at")
@@ -155,9 +158,9 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=_replay)
 
 
-def _network_args(p: argparse.ArgumentParser) -> None:
+def _network_args(p: argparse.ArgumentParser, *, run_help: str = "") -> None:
     p.add_argument("--config", help="arcus.toml settings file")
-    p.add_argument("--run", help="run id (daemon: default a new one; others: required to join it)")
+    p.add_argument("--run", help=run_help or "run id (daemon: default a new one; others: required to join it)")
     p.add_argument("--robot", help="robot id (default from settings: bot)")
     p.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
     p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")

@@ -170,3 +170,13 @@ class TestTerminalHabits:
         logs.configure_logging()
         rendered = logs._console(None, "info", {"event": "symptom_detected", "level": "info"})
         assert "\x1b[" not in rendered
+
+
+def test_the_readme_lists_every_command() -> None:
+    """Every subcommand (and every harness subcommand) appears in the README's command list as `arcus NAME`."""
+    from runtime.harness.commands import SUBCOMMANDS
+
+    readme = (Path(__file__).parents[3] / "README.md").read_text()
+    missing = [name for name in COMMANDS if f"arcus {name}" not in readme]
+    missing += [f"harness {name}" for name in SUBCOMMANDS if f"arcus harness {name}" not in readme]
+    assert missing == []
