@@ -264,10 +264,12 @@ def cat(
     Raises:
         RecordingError: the file is missing or not MCAP.
     """
+    import zstandard
     from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
+    damaged = (McapError, ValueError, EOFError, KeyError, AssertionError, OSError, struct.error, zstandard.ZstdError)
     stream = _open(Path(path))
     with stream:
         stream.seek(0)
@@ -284,11 +286,7 @@ def cat(
                 elif isinstance(record, Channel):
                     wanted = bool(matching_topics([record.topic], globs))
                     channels[record.id] = (record.topic, schemas.get(record.schema_id, ""), wanted)
-        except (McapError, ValueError, EOFError, KeyError, AssertionError, OSError, struct.error) as exc:
+        except damaged as exc:  # what a cut or damaged file raises (as recordings.mcap_recorder reads it)
             if cut is None:
                 raise RecordingError(f"{path}: {exc}") from exc
-            cut.append(True)
-        except Exception as exc:  # zstandard's error, without importing it to name it
-            if type(exc).__name__ != "ZstdError" or cut is None:
-                raise
             cut.append(True)

@@ -268,3 +268,14 @@ def test_live_view_is_complete_from_the_first_message(tmp_path: Path) -> None:
         assert topic in late.first_at, topic
         assert late.first_at[topic] - late.subscribed_at < 1.0, topic
     assert "/lockstep/consumed" not in early.advertised.values()
+
+
+def test_the_channels_advertised_up_front_are_every_golden_recordings() -> None:
+    """Every channel of every golden recording (lockstep's markers aside) is in RUN_CHANNELS with its schema, so
+    a viewer connected before a run of any level sees it advertised before its first message."""
+    from recordings.live import MARKER_SCHEMA, RUN_CHANNELS
+    from recordings.mcap_inspect import summarize
+
+    for path in sorted((Path(__file__).parents[2] / "golden").glob("*.mcap")):
+        channels = {c.topic: c.schema for c in summarize(path).channels if c.schema != MARKER_SCHEMA}
+        assert channels.items() <= RUN_CHANNELS.items(), path.name
