@@ -41,6 +41,7 @@ Run `arcus COMMAND --help` for a command's arguments."""
 #: so ``arcus --help`` stays fast.
 COMMAND_MODULES = (
     "runtime.commands",
+    "recordings.cli",
     "runtime.cp1ta.cli",
     "runtime.harness.cli",
     "runtime.harness.commands",
@@ -52,7 +53,8 @@ COMMAND_MODULES = (
 #: does not pay for the harness's result models), ``arcus`` alone, ``--help`` or an unknown command all of them.
 #: ``tests/unit/spine/test_cli.py`` checks this against what the modules register.
 COMMANDS = {
-    **dict.fromkeys(("run", "daemon", "sim", "info", "regress", "rerun", "replay"), "runtime.commands"),
+    **dict.fromkeys(("run", "daemon", "sim", "regress", "rerun", "replay"), "runtime.commands"),
+    **dict.fromkeys(("info", "cat", "layout"), "recordings.cli"),
     "serve-cp1": "runtime.cp1ta.cli",
     "perturb": "runtime.harness.cli",
     "harness": "runtime.harness.commands",
@@ -99,6 +101,20 @@ def _verbosity_args(parser: argparse.ArgumentParser, default: object) -> None:
         help="show more log events on stderr: -v info, -vv debug (log files always get every level)",
     )
     group.add_argument("-q", "--quiet", action="count", default=default, help="show fewer: errors only")
+    group.add_argument(
+        "--color",
+        action=argparse.BooleanOptionalAction,
+        default=None if default == 0 else argparse.SUPPRESS,
+        help="colour on the terminal (default: on a terminal, unless NO_COLOR is set)",
+    )
+
+
+_requested: list[str] = []
+
+
+def requested_words() -> list[str]:
+    """The words (not flags) of the command line being parsed: a command module may register only what they name."""
+    return list(_requested)
 
 
 def _command_module(argv: Sequence[str]) -> str | None:
@@ -121,6 +137,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         dest="command", metavar="COMMAND", parser_class=_Parser, title="commands", help="one of:"
     )
     only = _command_module(argv) if argv is not None else None
+    _requested[:] = [a for a in argv if not a.startswith("-")] if argv is not None else []
     for name in (only,) if only else COMMAND_MODULES:
         try:
             module = importlib.import_module(name)
@@ -130,9 +147,18 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
             continue
         module.register(sub)
     for command in sub.choices.values():
-        # The same flags after the subcommand (``arcus run -v``); SUPPRESS keeps the top-level count when absent.
-        _verbosity_args(command, argparse.SUPPRESS)
+        _every_command_takes_the_flags(command)
     return parser
+
+
+def _every_command_takes_the_flags(command: argparse.ArgumentParser) -> None:
+    """The same flags after the subcommand, at any depth (``arcus run -v``, ``arcus harness report -q``);
+    SUPPRESS keeps the top-level value when absent."""
+    _verbosity_args(command, argparse.SUPPRESS)
+    for action in command._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for nested in action.choices.values():
+                _every_command_takes_the_flags(nested)
 
 
 def _subparser(parser: argparse.ArgumentParser, command: str | None) -> argparse.ArgumentParser:
@@ -156,9 +182,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     if extra:  # argparse blames the top-level parser; the user needs the subcommand's usage
         _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
-    from runtime.verbosity import set_verbosity
+    from runtime.verbosity import set_color, set_verbosity
 
     set_verbosity(args.verbose - args.quiet)
+    set_color(args.color)
     handler: Handler = args.handler
     try:
         return handler(args)

@@ -1,24 +1,40 @@
-"""The spine's subcommands: ``run``, ``daemon``, ``sim``, ``info``, ``replay``."""
+"""The spine's subcommands: ``run``, ``daemon``, ``sim``, ``regress``, ``rerun``, ``replay`` (``info``, ``cat`` and
+``layout`` are in ``recordings.cli``)."""
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import contextlib
 import dataclasses
 import json
 import os
-import signal
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from runtime.errors import InputError
+
+if TYPE_CHECKING:
+    import asyncio
 
 __all__ = ["register"]
 
 
-_LIVE_HELP = "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live])"
+_LIVE_HELP = (
+    "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live]); "
+    "arcus run --live paces the sim at real time unless --rtf is given"
+)
+
+
+def _port(text: str) -> int:
+    """A TCP port for --live (argparse turns the error into a usage error, exit 2)."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (0 to 65535)") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (0 to 65535)")
+    return port
 
 
 def register(sub: Any) -> None:
@@ -31,7 +47,9 @@ def register(sub: Any) -> None:
     p.add_argument("--run-id", help="run id (default: time and a random suffix)")
     p.add_argument("--seed", type=int, default=0, help="seed recorded with the run")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can)")
+    p.add_argument(
+        "--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can; with --live, 1)"
+    )
     p.add_argument(
         "--level",
         choices=["a", "b", "c", "d"],
@@ -49,7 +67,7 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="with --attach: the secured daemon's credentials file (default $ARCUS_CREDENTIALS)",
     )
-    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=_port, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
@@ -60,7 +78,7 @@ def register(sub: Any) -> None:
         help="make the run's credentials, write them to FILE (mode 0600) and admit only sessions holding them",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
-    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=_port, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],
@@ -88,11 +106,6 @@ def register(sub: Any) -> None:
     )
     p.set_defaults(handler=_sim)
 
-    p = sub.add_parser("info", help="channels, message counts, duration and metadata of a recording")
-    p.add_argument("recording", help="an MCAP file written by arcus run")
-    p.add_argument("--json", action="store_true", help="print the description as JSON")
-    p.set_defaults(handler=_info)
-
     p = sub.add_parser(
         "regress",
         help="replay a recording's inputs through the loop (no robot) and diff every decision; "
@@ -119,24 +132,35 @@ def register(sub: Any) -> None:
     )
     p.set_defaults(handler=_rerun)
 
-    p = sub.add_parser("replay", help="re-publish a recording onto the bus")
+    p = sub.add_parser(
+        "replay",
+        help="re-publish a recording onto the bus, with controls: space pauses, -> steps, up/down change the rate",
+    )
     p.add_argument("recording", help="an MCAP file written by arcus run")
-    _network_args(p)
+    _network_args(p, run_help="run id to publish under (default: the recorded run id with -replay)")
     p.add_argument("--rate", type=float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
     p.add_argument("--start", type=float, default=0.0, help="sim second to start from")
     p.add_argument("--until", type=float, help="sim second to stop at")
     p.add_argument(
-        "--topics", default="*", help="glob over the topics to replay: keys ('*/sim/*') or the file's ('/sim/*')"
+        "--topics",
+        action="append",
+        metavar="GLOB",
+        help="glob over the topics to replay: keys ('*/sim/*') or the file's ('/sim/*'); repeat to add more "
+        "(default: every topic)",
     )
     p.add_argument("--loop", action="store_true", help="start again at the end")
-    p.add_argument("--paused", action="store_true", help="wait for Enter before starting")
+    p.add_argument(
+        "--paused",
+        action="store_true",
+        help="start paused: space or Enter on a terminal, or a resume on the bus (replay/control), starts it",
+    )
     p.add_argument("--same-run", action="store_true", help="publish under the recorded run id")
     p.set_defaults(handler=_replay)
 
 
-def _network_args(p: argparse.ArgumentParser) -> None:
+def _network_args(p: argparse.ArgumentParser, *, run_help: str = "") -> None:
     p.add_argument("--config", help="arcus.toml settings file")
-    p.add_argument("--run", help="run id (daemon: default a new one; others: required to join it)")
+    p.add_argument("--run", help=run_help or "run id (daemon: default a new one; others: required to join it)")
     p.add_argument("--robot", help="robot id (default from settings: bot)")
     p.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
     p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
@@ -203,6 +227,8 @@ def _main_task(coro: Any) -> Any:
     Both are handled here rather than left to Python's SIGINT handling: a process started in the background by a
     non-interactive shell inherits SIGINT ignored, and ``kill -INT`` must still stop a run cleanly.
     """
+    import asyncio
+    import signal
 
     async def wrapper() -> Any:
         task = asyncio.current_task()
@@ -225,6 +251,8 @@ def _run(args: argparse.Namespace) -> int:
     from runtime.harness.driver import schedule_of
     from runtime.harness.levels import level_inputs
 
+    if args.live is not None and args.rtf is None:
+        args.rtf = 1.0  # a run watched live goes at the robot's own pace, not over before a viewer is open
     settings = _settings(args)
     env = _map(args.map)
     source = args.spec or "default spec"
@@ -282,9 +310,19 @@ def _observers(args: argparse.Namespace) -> list[Any]:
     observers: list[Any] = []
     if args.live is not None:
         from recordings.live import FoxgloveLiveView
+        from runtime.errors import RecordingError
 
-        observers.append(FoxgloveLiveView(args.live))
-        print(f"arcus: live view on ws://127.0.0.1:{args.live} (Foxglove: Open connection, WebSocket)", file=sys.stderr)
+        live = FoxgloveLiveView(args.live)
+        try:
+            live.open()  # now, so a port in use is refused before anything starts; the recorder finds it open
+        except RecordingError as exc:
+            raise InputError("--live", "", str(exc)) from None
+        observers.append(live)
+        print(
+            f"arcus: live view on ws://127.0.0.1:{live.port} (Foxglove: Open connection, Foxglove WebSocket; "
+            "layout: arcus layout -o arcus-layout.json, then Layouts, Import from file)",
+            file=sys.stderr,
+        )
     if sys.stderr.isatty():
         from recordings.status import RunStatusLine
 
@@ -293,6 +331,8 @@ def _observers(args: argparse.Namespace) -> list[Any]:
 
 
 def _daemon(args: argparse.Namespace) -> int:
+    import asyncio
+
     from runtime.logs import bind_log_context, configure_logging
     from runtime.loop import run_loop
     from runtime.zenoh_bus import ZenohBus
@@ -335,6 +375,8 @@ def _daemon(args: argparse.Namespace) -> int:
 
 async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
     """The daemon's live view, in its own task so the loop never waits on a viewer."""
+    import asyncio
+
     from recordings.live import FoxgloveLiveView, feed_live
 
     ready = asyncio.Event()
@@ -343,12 +385,19 @@ async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
     await asyncio.wait({task, waiting}, return_when=asyncio.FIRST_COMPLETED)
     waiting.cancel()
     if task.done():
-        task.result()  # it failed before serving (the port is taken): raise that
+        from runtime.errors import RecordingError
+
+        try:
+            task.result()  # it failed before serving (the port is taken): raise that
+        except RecordingError as exc:
+            raise InputError("--live", "", str(exc)) from None
     print(f"arcus daemon: live view on ws://127.0.0.1:{port}", flush=True)
     return task
 
 
 def _sim(args: argparse.Namespace) -> int:
+    import asyncio
+
     from robot_sim.process import serve_robot
     from runtime.logs import bind_log_context, configure_logging
     from runtime.zenoh_bus import ZenohBus
@@ -389,29 +438,6 @@ def _sim(args: argparse.Namespace) -> int:
     with prompt_threads():
         _main_task(main())
     return 0
-
-
-def _info(args: argparse.Namespace) -> int:
-    from recordings.info import describe
-
-    recording = _read_arcus(args.recording)
-    info = describe(recording)
-    status = 0 if recording.complete else EXIT_CUT_SHORT
-    if args.json:
-        print(json.dumps(info, indent=2))
-        return status
-    print(
-        f"file       {args.recording}" + ("" if recording.complete else f"  ({_cut_note(recording, args.recording)})")
-    )
-    print(f"messages   {info['messages']}   duration {info['duration_s']:.1f} sim s")
-    for name, values in info["metadata"].items():
-        for key, value in values.items():
-            print(f"meta       {name}.{key} = {value if len(value) < 100 else value[:97] + '...'}")
-    for name, size in info["attachments"].items():
-        print(f"attachment {name} ({size} bytes)")
-    for topic, count in info["channels"].items():
-        print(f"{count:>9}  {topic}")
-    return status
 
 
 #: Exit codes of regress and rerun: a decision differs; the recording was cut short (what it holds was compared).
@@ -511,7 +537,10 @@ def _rerun(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from recordings.replay import ReplayOptions, plan_replay, replay
+    import asyncio
+
+    from recordings.playback import CONTROL_KEY, KeyboardControls, PlaybackControl, control_handler
+    from recordings.replay import ReplayOptions, check_plan, plan_replay, replay
     from runtime.messages import Keys
     from runtime.zenoh_bus import ZenohBus
 
@@ -519,27 +548,62 @@ def _replay(args: argparse.Namespace) -> int:
         raise InputError("arguments", "--rate", "must be 0 (flat out) or more")
     settings = _settings(args)
     recording = _read_arcus(args.recording)
-    options = ReplayOptions(args.rate, args.start, args.until, args.topics, args.loop, args.same_run)
+    topics = tuple(args.topics or ("*",))
+    options = ReplayOptions(args.rate, args.start, args.until, topics, args.loop, args.same_run)
     old_run = recording.metadata.get("arcus", {}).get("run_id", "replay")
     keys = Keys(old_run if args.same_run else (args.run or f"{old_run}-replay"), args.robot or settings.robot)
     plan = plan_replay(recording, options, None if args.same_run else keys)
+    check_plan(recording, options, plan, args.recording)
     network = _zenoh(args, settings, client=True)
+    control = PlaybackControl(args.rate, paused=args.paused)
+    control.load([t for t, _, _ in plan])  # so the first status query already says how many
+    terminal = sys.stderr.isatty() and sys.stdin.isatty()
 
     async def main() -> int:
-        async with ZenohBus(keys, network) as bus:
-            resume = None
-            if args.paused:
-                resume = asyncio.Event()
-                print("paused: press Enter to start", flush=True)
-                asyncio.get_running_loop().add_reader(sys.stdin, resume.set)
+        async with (
+            ZenohBus(keys, network) as bus,
+            bus.serve(bus.keys.key(*CONTROL_KEY), control_handler(control)),  # type: ignore[arg-type]
+        ):
+            print(
+                f"replaying {len(plan)} messages under run {keys.run_id}; control: {bus.keys.key(*CONTROL_KEY)}"
+                + (" (paused)" if args.paused else ""),
+                file=sys.stderr,
+                flush=True,
+            )
             await asyncio.sleep(0.5)  # let subscribers on the network see this session
-            sent = await replay(plan, bus.publish_raw, options, resume=resume)
+            with contextlib.ExitStack() as stack:
+                progress = None
+                if terminal:
+                    stack.enter_context(KeyboardControls(control))
+                    progress = stack.enter_context(_progress_line(control))
+                elif args.paused and not sys.stdin.closed:
+                    loop = asyncio.get_running_loop()
+
+                    def resume_on_input() -> None:
+                        loop.remove_reader(sys.stdin)
+                        control.resume()
+
+                    with contextlib.suppress(OSError, ValueError, NotImplementedError):
+                        loop.add_reader(sys.stdin, resume_on_input)
+                sent = await replay(plan, bus.publish_raw, options, control=control, on_progress=progress)
             await asyncio.sleep(0.2)
             return sent
 
     sent = _main_task(main())
-    print(f"replayed {sent or 0} messages under run {keys.run_id}")
+    print(f"replayed {sent or control.sent} messages under run {keys.run_id}")
     if not recording.complete:
         print(_cut_note(recording, args.recording), file=sys.stderr)
         return EXIT_CUT_SHORT
     return 0
+
+
+@contextlib.contextmanager
+def _progress_line(control: Any) -> Any:
+    """On a terminal: the replay's progress line (rich's live display), redrawn a few times a second."""
+    from rich.console import Console
+    from rich.live import Live
+    from rich.text import Text
+
+    with Live(Text(control.render()), console=Console(stderr=True), refresh_per_second=5, transient=False) as live:
+        yield lambda c: live.update(Text(c.render()))
+        live.update(Text(control.render()))

@@ -605,6 +605,8 @@ class CampaignProgress:
                 TimeRemainingColumn,
             )
 
+            from runtime.verbosity import console_kwargs
+
             self._live = Progress(
                 TextColumn("campaign"),
                 BarColumn(),
@@ -613,7 +615,7 @@ class CampaignProgress:
                 TimeElapsedColumn(),
                 TextColumn("eta"),
                 TimeRemainingColumn(),
-                console=Console(file=self._stream),
+                console=Console(file=self._stream, **console_kwargs()),
                 transient=False,
             )
 
