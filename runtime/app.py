@@ -38,7 +38,6 @@ from runtime.domain.envmap import EnvMap
 from runtime.domain.options import DEFAULT_CONFIG
 from runtime.domain.spec import MissionSpec
 from runtime.errors import BusError, InputError, SimulatorError
-from runtime.gil import prompt_threads
 from runtime.harness.driver import PerturbationDriver, schedule_of
 from runtime.harness.levels import Truth
 from runtime.logs import relay_logs
@@ -61,7 +60,7 @@ from runtime.messages import (
 )
 from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings, member_settings
+from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 
 __all__ = ["Harness", "HarnessFactory", "RunSummary", "new_run_id", "run_mission"]
 
@@ -402,8 +401,8 @@ async def run_mission(
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
-    By default this starts everything: a recorder session listening on a free loopback port, the daemon's
-    components on a second session, and the robot process connected to them. With ``attach``, it starts only the
+    By default this starts everything: a recorder session listening on a free loopback port (the run's hub, on which
+    the daemon's components run too), and the robot process connected to it. With ``attach``, it starts only the
     recorder and the harness, joining a daemon and a robot already running under ``run_id``.
 
     ``harness_factory`` replaces the spec's perturbation schedule (:class:`PerturbationDriver`) with another source of
@@ -411,44 +410,6 @@ async def run_mission(
     added to the recording's (a campaign's learning key, say).
     """
     entered = time.monotonic()
-    with prompt_threads():
-        return await _run_mission(
-            spec,
-            env,
-            truth,
-            settings,
-            front=front,
-            learning=learning,
-            run_id=run_id,
-            out_dir=out_dir,
-            seed=seed,
-            attach=attach,
-            observers=observers,
-            harness_factory=harness_factory,
-            before_start=before_start,
-            metadata=metadata,
-            entered=entered,
-        )
-
-
-async def _run_mission(
-    spec: MissionSpec,
-    env: EnvMap,
-    truth: Truth,
-    settings: ArcusSettings,
-    *,
-    front: list[FrontEntry] | None,
-    learning: LearningState | None,
-    run_id: str | None,
-    out_dir: str | Path | None,
-    seed: int,
-    attach: ZenohSettings | None,
-    observers: Sequence[RecordObserver],
-    harness_factory: HarnessFactory | None,
-    before_start: Callable[[], Awaitable[None]] | None,
-    metadata: dict[str, str] | None,
-    entered: float,
-) -> RunSummary:
     run_id = run_id or new_run_id()
     if attach is not None:  # the daemon and robot were started by hand: they step freely
         settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "free"})})
@@ -493,11 +454,11 @@ async def _run_mission(
             await reports_ready.wait()
             try:
                 if attach is None:
-                    if os.environ.get("XMERGE") == "1":
-                        daemon = harness
-                    else:
-                        daemon_net = member_settings(credentials, "daemon", [endpoint])
-                        daemon = await stack.enter_async_context(ZenohBus(keys, daemon_net))
+                    # The daemon's loop runs on the hub's own session: it is this process's code, as the recorder
+                    # and the harness are, and the hub is the run's trust root (``arcus daemon`` is its run's hub
+                    # too). A robot message then reaches the loop, the recorder and the harness in one delivery, and
+                    # the loop's outputs reach the recorder and the harness without a trip through the network stack.
+                    daemon = harness
                     private = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="arcus-")))  # 0700
                     robot_credentials = credentials.only("robot").write(private / "robot.credentials")
                     loop_ready = asyncio.Event()

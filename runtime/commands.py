@@ -433,10 +433,7 @@ def _sim(args: argparse.Namespace) -> int:
             with contextlib.suppress(asyncio.CancelledError):
                 await robot
 
-    from runtime.gil import prompt_threads
-
-    with prompt_threads():
-        _main_task(main())
+    _main_task(main())
     return 0
 
 
