@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
@@ -942,9 +941,20 @@ def _first_not_finite(value: Any, path: tuple[str, ...] = ()) -> tuple[tuple[str
 
 
 #: What a JSON text must hold for one of its numbers not to be finite: a NaN or Infinity literal, an exponent of three
-#: digits or more, or a run of 300 digits (a literal beyond the float range). A payload without any of these cannot
-#: carry a number that is not finite, so it skips the parse-and-walk below (most of decode's cost: a scan's ranges).
-_MAYBE_NOT_FINITE = re.compile(rb"NaN|Infinity|[eE][-+]?[0-9]{3}|[0-9]{300}")
+#: digits or more, or a literal of 300 digits or more (beyond the float range). Seen through _FOLD (digits and signs
+#: as 0, E as e) the last two are "e000" and a run of 300 zeros. A payload without any of these cannot carry a number
+#: that is not finite, so it skips the parse-and-walk of _refuse_not_finite (most of decode's cost: a scan's ranges).
+#: Byte searches, not a regular expression: ``re`` took 40 us on a scan, these 5.
+_FOLD = bytes.maketrans(b"123456789+-E", b"00000000000e")
+_FOLDED_NOT_FINITE = (b"e000", b"0" * 300)
+
+
+def _maybe_not_finite(payload: bytes) -> bool:
+    """Whether ``payload`` could hold a number that is not finite (False: it cannot)."""
+    if b"NaN" in payload or b"Infinity" in payload:
+        return True
+    folded = payload.translate(_FOLD)
+    return _FOLDED_NOT_FINITE[0] in folded or _FOLDED_NOT_FINITE[1] in folded
 
 
 def decode(cls: type[M], payload: bytes, key: str = "") -> M:
@@ -954,7 +964,7 @@ def decode(cls: type[M], payload: bytes, key: str = "") -> M:
     Raises:
         InputError: naming the key and the first field that is wrong.
     """
-    if _MAYBE_NOT_FINITE.search(payload) is not None:
+    if _maybe_not_finite(payload):
         _refuse_not_finite(cls, payload, key)
     try:
         return cls.model_validate_json(payload)
