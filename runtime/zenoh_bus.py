@@ -243,6 +243,9 @@ class ZenohBus:
                 config.insert_json5("mode", '"router"')
                 config.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
                 config.insert_json5("scouting/gossip/enabled", "false")
+                # A router waits scouting/delay (500 ms) in open for scouting to find peers; a hub scouts for nobody
+                # (multicast and gossip off: its members connect to it), so that was half a second of every run.
+                config.insert_json5("scouting/delay", "0")
                 dictionary = os.path.join(private, "users")
                 fd = os.open(dictionary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
                 with os.fdopen(fd, "w") as f:
