@@ -19,13 +19,20 @@ from runtime.model.progress import progress
 from runtime.planning.problem import MWH_PER_JOULE as MWH_PER_WATT_SECOND
 from tactics.mission import ADAPTIVE_LEVELS
 
-__all__ = ["EnergyPredictor", "charge_stop_ahead", "energy_needed"]
+__all__ = ["EnergyPredictor", "charge_stop_ahead", "energy_needed", "rescue_ahead"]
 
 
 def charge_stop_ahead(model: Knowledge) -> bool:
     """Whether the running plan charges somewhere ahead of the robot."""
     where = progress(model)
     return where is not None and any(step.kind == "charge" for step in model.mission.steps[where.index :])
+
+
+def rescue_ahead(model: Knowledge) -> bool:
+    """Whether the running plan is a rescue (it goes below the floor to a station) not yet at its charge stop."""
+    rescue = model.mission.rescue
+    where = progress(model)
+    return rescue is not None and where is not None and where.index <= rescue.charge_step
 
 
 def energy_needed(env: EnvMap, model: Knowledge) -> float | None:
@@ -73,9 +80,10 @@ class EnergyPredictor:
         if need is None:
             return []
         charge = model.robot.charge_mwh
-        # Below the floor the floor is a margin, not the end of the battery: a plan on its way to a charge stop may
-        # spend what is left (the planner's rescue, tactics/planner.py).
-        rescue = charge < self._floor and charge_stop_ahead(model)
+        # The floor is a margin, not the end of the battery: below it, a plan on its way to a charge stop may spend
+        # what is left, and so may a rescue (a plan that goes below the floor to a station because none keeps it,
+        # tactics/planner.py) up to its charge stop. Either is flagged only when it cannot get there at all.
+        rescue = charge_stop_ahead(model) and (charge < self._floor or rescue_ahead(model))
         spare = charge if rescue else charge - self._floor
         if need * self._margin <= spare:
             return []

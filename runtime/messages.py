@@ -62,6 +62,7 @@ __all__ = [
     "Pose",
     "Problem",
     "RemoveObstacle",
+    "Rescue",
     "Reset",
     "RunGraph",
     "Scan",
@@ -580,6 +581,20 @@ class PlanStep(BaseModel):
     config: int = Field(ge=0, description="the configuration the instruction runs in (after it, for config)")
 
 
+class Rescue(BaseModel):
+    """A plan that lets the charge fall below the floor to reach a station, because no plan keeps the floor.
+
+    The floor is a margin, not the end of the battery (docs/adaptation.md, "The rescue"): the plan drives to the
+    station it can reach losing the least charge below the floor, charges there, and plans the rest with the floor.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    station: str = Field(description="the charging station the plan charges at first")
+    charge_step: int = Field(ge=0, description="the index, in the plan's steps, of that charge")
+    lowest_mwh: float = Field(ge=0.0, description="the lowest charge the plan expects before it (at planned power)")
+    below_floor_mwh: float = Field(ge=0.0, description="how far below the floor that is")
+
+
 class LearningState(BaseModel):
     """What level d needs to re-learn online: the learner, its offline measurements, and the speed model."""
 
@@ -617,6 +632,7 @@ class OpPlan(BaseModel):
     origin: str
     trigger: str
     front: list[FrontEntry] = Field(default_factory=list, description="a re-learned front, if the plan brought one")
+    rescue: Rescue | None = Field(default=None, description="set when the plan goes below the floor to a station")
 
 
 class OpFront(BaseModel):
@@ -754,6 +770,9 @@ class PlanMessage(Message):
     steps: list[PlanStep] = Field(default_factory=list)
     origin: str = ""
     front: list[FrontEntry] = Field(default_factory=list, description="level d: the front re-learned for this plan")
+    rescue: Rescue | None = Field(
+        default=None, description="no plan keeps the floor: this one goes below it to a station (how far, where)"
+    )
     time_s: float | None = None
     energy_mwh: float | None = None
     expansions: int = Field(default=0, ge=0, description="labels the planner's search expanded")

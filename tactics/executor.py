@@ -43,6 +43,7 @@ from runtime.messages import (
     OpTask,
     PlanMessage,
     PlanStep,
+    Rescue,
     RunGraph,
     TacticOutcome,
     TaskResult,
@@ -162,10 +163,14 @@ class MissionExecutor:
         problem_wall_ns: int,
         planning_wall_s: float | None,
         front: list[FrontEntry] | None = None,
+        rescue: Rescue | None = None,
     ) -> Flow[None]:
         """Replace the robot's graph: record the plan in the model, send it, report the tactic's outcome."""
         t = self._now()
-        yield self._emit(t, OpPlan(graph_id=graph_id, steps=steps, origin=origin, trigger=trigger, front=front or []))
+        yield self._emit(
+            t,
+            OpPlan(graph_id=graph_id, steps=steps, origin=origin, trigger=trigger, front=front or [], rescue=rescue),
+        )
         request = RunGraph(sim_time=t, graph_id=graph_id, graph=format_graph(instructions))
         outcome, why = yield from self._run_graph(request)
         configs = sorted({s.config for s in steps})
@@ -220,6 +225,7 @@ class MissionExecutor:
             problem_wall_ns=plan.problem_seen_wall_ns,
             planning_wall_s=plan.planning_wall_s,
             front=plan.front,
+            rescue=plan.rescue,
         )
 
     def _reactive_charge(self, model: Knowledge) -> tuple[list[Instruction], str] | None:

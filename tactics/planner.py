@@ -23,14 +23,14 @@ expansions, not wall time, so replay gives the same plan.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from runtime.domain.envmap import EnvMap
+from runtime.domain.envmap import EnvMap, Waypoint
 from runtime.domain.power import PolynomialModel
 from runtime.errors import InputError
-from runtime.messages import FrontEntry, LearningState, PlanStep, Problem
+from runtime.messages import FrontEntry, LearningState, PlanStep, Problem, Rescue
 from runtime.model.knowledge import Knowledge, apply
 from runtime.model.progress import progress
 from runtime.planning.instructions import Instruction
@@ -51,6 +51,17 @@ from tactics.mission import plan_steps
 __all__ = ["Replan", "Replanner", "front_entries", "relearn"]
 
 _AT_WAYPOINT_M = 0.3  # closer than this, the robot is at the waypoint: no lead-in move
+_RESCUE_TOL_MWH = 1.0  # a rescue's least dip below the floor is found to within this
+
+
+def _lowest(plan: Plan, charge: float) -> float:
+    """The lowest charge ``plan`` expects before it first charges (from ``charge``)."""
+    lowest = charge
+    for step in plan.steps:
+        if step.kind == "charge":
+            break
+        lowest = min(lowest, step.charge_after)
+    return lowest
 
 
 @dataclass(frozen=True)
@@ -66,6 +77,7 @@ class Replan:
     energy_mwh: float | None = None
     front: tuple[FrontEntry, ...] = ()  # the re-learned front, after a drift
     expansions: int = 0  # labels the search expanded (the planning cost, for a stated model of planning time)
+    rescue: Rescue | None = None  # no plan keeps the floor: this one goes below it to a station
 
 
 def relearn(learning: LearningState, observed: tuple[tuple[int, float], ...]) -> tuple[FrontEntry, ...]:
@@ -97,6 +109,31 @@ def front_entries(configs: list[int], power: list[float], speed: list[float]) ->
         if v > 0 and (key not in seen or c < seen[key]):
             seen[key] = int(c)
     return tuple(FrontEntry(config=c, power_w=p, speed=v) for (p, v), c in seen.items())
+
+
+@dataclass(frozen=True)
+class _Start:
+    """Where a plan starts: the lead-in there (``lead`` metres to ``wp``) and, once planned, its parts."""
+
+    wp: Waypoint
+    lead: float
+    heading: float
+    origin: str
+    charge: float  # left after the lead-in
+    lead_s: float
+    parts: list[tuple[PlanningProblem, Plan]] = field(default_factory=list)
+    lowest: float | None = None  # a rescue's lowest expected charge (None: the plan keeps the floor)
+
+
+def _keeps_more(a: _Start, b: _Start | str) -> bool:
+    """Whether plan ``a`` is the better rescue than ``b``: it keeps the floor, or dips less, or as little sooner."""
+    if isinstance(b, str):
+        return True
+    if a.lowest is None or b.lowest is None:
+        return a.lowest is None and b.lowest is not None
+    if abs(a.lowest - b.lowest) > _RESCUE_TOL_MWH:
+        return a.lowest > b.lowest
+    return a.lead_s + sum(p.time_s for _, p in a.parts) < b.lead_s + sum(p.time_s for _, p in b.parts)
 
 
 class Replanner:
@@ -148,7 +185,7 @@ class Replanner:
         current = by_mask.get(model.robot.config)
         start_cfg = current or min(configs, key=lambda c: (c.power_w / c.speed, c.id))
         where = progress(model)
-        robot = (model.robot.x, model.robot.y)
+        back: tuple[str, str] | None = None
         if problem.kind == "new-mission" or where is None:
             start, behind = mission.start, mission.start
         elif problem.kind == "blocked-edge":
@@ -157,22 +194,38 @@ class Replanner:
             start, behind = where.frm, where.frm
         else:
             start, behind = where.to, where.frm  # on to where it was going
-        wp = self._env.waypoints[start]
-        lead = math.hypot(wp.x - robot[0], wp.y - robot[1])
-        origin = behind if lead > _AT_WAYPOINT_M else start
+            back = (where.frm, where.to)  # or, for a rescue, back to where it came from
         lead_cfg = current or start_cfg
-        heading = math.atan2(wp.y - robot[1], wp.x - robot[0]) if lead > _AT_WAYPOINT_M else model.robot.yaw
-        charge = model.robot.charge_mwh - lead_cfg.power_w * lead / lead_cfg.speed * MWH_PER_JOULE
         targets = mission.targets[mission.next_task :]
-        parts: list[tuple[PlanningProblem, Plan]] = []
-        if any(t != start for t in targets):  # else the lead-in reaches the last target: nothing left to plan
+
+        def plan_from(start: str, behind: str) -> _Start | str:
+            """The plan from ``start`` after the lead-in there, or why there is none."""
+            at = self._lead_in(model, start, behind, lead_cfg)
+            # A lead-in that takes the charge below the floor is the first part of a rescue.
+            dip = at.charge if at.charge < self._power.floor else None
+            if not any(t != start for t in targets):  # the lead-in reaches the last target: nothing left to plan
+                return replace(at, lowest=dip)
             found = self._plan_parts(
-                configs, start, targets, charge=max(charge, 0.0), heading=heading, config=start_cfg.id,
+                configs, start, targets, charge=max(at.charge, 0.0), heading=at.heading, config=start_cfg.id,
                 blocked=mission.blocked,
             )  # fmt: skip
             if isinstance(found, str):
-                return Replan("infeasible", found)
-            parts = found
+                return found
+            parts, lowest = found
+            if dip is not None:
+                lowest = dip if lowest is None else min(lowest, dip)
+            return replace(at, parts=parts, lowest=lowest)
+
+        chosen = plan_from(start, behind)
+        if back is not None and (isinstance(chosen, str) or chosen.lowest is not None):
+            # No plan ahead keeps the floor: turning back may reach a station keeping more charge (or the floor).
+            turned = plan_from(*back)
+            if not isinstance(turned, str) and turned.charge >= 0 and _keeps_more(turned, chosen):
+                chosen = turned
+        if isinstance(chosen, str):
+            return Replan("infeasible", chosen)
+        wp, lead, heading, origin = chosen.wp, chosen.lead, chosen.heading, chosen.origin
+        parts, lowest = chosen.parts, chosen.lowest
         instructions: list[Instruction] = []
         if lead > _AT_WAYPOINT_M:
             instructions.append(Instruction("MoveAbsH", (wp.x, wp.y, lead_cfg.speed, round(heading, 4))))
@@ -181,6 +234,15 @@ class Replanner:
         for part_problem, part_plan in parts:
             instructions += [self._with_reserve(ins) for ins in plan_instructions(part_problem, part_plan)]
         steps = plan_steps(self._env, instructions, origin, model.robot.config)
+        rescue = None
+        charging = next((i for i, step in enumerate(steps) if step.kind == "charge"), None)
+        if lowest is not None and charging is not None:
+            rescue = Rescue(
+                station=steps[charging].to,
+                charge_step=charging,
+                lowest_mwh=max(lowest, 0.0),
+                below_floor_mwh=max(self._power.floor - lowest, 0.0),
+            )
         plans = [part_plan for _, part_plan in parts]
         status = "bounded" if any(p.bounded for p in plans) else "ok"
         return Replan(
@@ -193,6 +255,22 @@ class Replanner:
             sum(p.energy_mwh for p in plans),
             relearned,
             sum(int(p.stats.get("expansions", 0)) for p in plans),
+            rescue,
+        )
+
+    def _lead_in(self, model: Knowledge, start: str, behind: str, lead_cfg: FrontConfig) -> _Start:
+        """The lead-in move from the robot to ``start`` (none when it is there): heading, origin, charge left."""
+        wp = self._env.waypoints[start]
+        x, y = model.robot.x, model.robot.y
+        lead = math.hypot(wp.x - x, wp.y - y)
+        moving = lead > _AT_WAYPOINT_M
+        return _Start(
+            wp=wp,
+            lead=lead,
+            heading=math.atan2(wp.y - y, wp.x - x) if moving else model.robot.yaw,
+            origin=behind if moving else start,
+            charge=model.robot.charge_mwh - lead_cfg.power_w * lead / lead_cfg.speed * MWH_PER_JOULE,
+            lead_s=lead / lead_cfg.speed,
         )
 
     def _plan_parts(
@@ -205,12 +283,13 @@ class Replanner:
         heading: float,
         config: int,
         blocked: tuple[tuple[str, str], ...],
-    ) -> list[tuple[PlanningProblem, Plan]] | str:
-        """Plan the rest of the mission from ``start``: one optimal plan, or the rescue below the floor (two
-        parts); the reason when there is none."""
+    ) -> tuple[list[tuple[PlanningProblem, Plan]], float | None] | str:
+        """Plan the rest of the mission from ``start``: one optimal plan, or the rescue (two parts, and the lowest
+        charge the first expects) when no plan keeps the floor; the reason when there is neither."""
         # Obstacles come and go (RoboTest keeps one at a time): when every edge found blocked together leaves no
         # way, plan again believing only the latest.
         attempts = [blocked] + ([blocked[-1:]] if len(blocked) > 1 else [])
+        why_not = ""
         for believed in attempts:
             try:
                 planning, plan = self._solve(
@@ -219,14 +298,16 @@ class Replanner:
             except InputError as exc:
                 return exc.message
             if plan.status == "ok":
-                return [(planning, plan)]
-            if charge < self._power.floor and start not in self._env.stations:
-                rescued = self._rescue(
-                    configs, start, targets, charge=charge, heading=heading, config=config, blocked=believed
-                )
-                if rescued is not None:
-                    return rescued
-        return plan.reason
+                return [(planning, plan)], None
+            if start in self._env.stations:
+                continue  # a plan from a station may charge there first: a rescue could do no more
+            rescued = self._rescue(
+                configs, start, targets, charge=charge, heading=heading, config=config, blocked=believed
+            )
+            if not isinstance(rescued, str):
+                return rescued
+            why_not = rescued
+        return f"{plan.reason}; {why_not}" if why_not else plan.reason
 
     def _rescue(
         self,
@@ -238,22 +319,32 @@ class Replanner:
         heading: float,
         config: int,
         blocked: tuple[tuple[str, str], ...],
-    ) -> list[tuple[PlanningProblem, Plan]] | None:
-        """Below the floor away from a station: the floor is a margin, not the end of the battery. Drive to a
-        station on what is left (down to empty), charge, and plan the rest from there with the floor; of the
-        stations, the one whose two parts finish soonest. None when no station can be reached."""
-        empty = PowerView(capacity=self._power.capacity, floor=0.0)
-        best: list[tuple[PlanningProblem, Plan]] | None = None
-        best_time = math.inf
-        for station in self._env.stations:
-            try:
-                leg, first = self._solve(
-                    configs, start, (station,), charge, heading=heading, config=config, blocked=blocked, power=empty
-                )
-            except InputError:
+    ) -> tuple[list[tuple[PlanningProblem, Plan]], float] | str:
+        """No plan keeps the floor, away from a station: the floor is a margin, not the end of the battery.
+
+        Drive to the station that can be reached losing the least charge below the floor (down to empty at the
+        most; to within ``_RESCUE_TOL_MWH``), charge there, and plan the rest from there with the floor; of stations
+        that dip equally, the one whose two parts finish soonest. Returns the two parts and the lowest charge the
+        first expects, or why there is no rescue.
+        """
+        env = self._env.without_edges(blocked)
+        per_metre = min(c.power_w / c.speed for c in configs) * MWH_PER_JOULE  # the least energy a metre can take
+        near: list[tuple[float, str]] = []  # (metres, station): the shortest way there, nearest first
+        for station in env.stations:
+            path = env.shortest_path(start, station)
+            if path is not None:
+                near.append((env.path_length(path), station))
+        near.sort()
+        found: list[tuple[float, float, int, list[tuple[PlanningProblem, Plan]]]] = []  # (lowest, time, rank, parts)
+        cannot_finish = ""
+        for rank, (metres, station) in enumerate(near):
+            best = max((f[0] for f in found), default=-math.inf)
+            if charge - metres * per_metre < best - _RESCUE_TOL_MWH:
+                break  # this station and those further cannot dip less than the best found
+            reached = self._least_dip(configs, start, station, charge, heading=heading, config=config, blocked=blocked)
+            if reached is None:
                 continue
-            if first.status != "ok" or not first.steps or first.time_s >= best_time:
-                continue
+            leg, first, lowest = reached
             last = first.steps[-1]
             used = sum(1 for step in first.steps if step.kind == "reconfigure")
             try:
@@ -261,10 +352,70 @@ class Replanner:
                     configs, station, targets, last.charge_after, heading=last.heading_after, config=last.config,
                     blocked=blocked, reconfs=max(self._s.reconfigurations - used, 0),
                 )  # fmt: skip
-            except InputError:
+            except InputError as exc:
+                cannot_finish = cannot_finish or f"a rescue charging at {station} cannot finish either: {exc.message}"
                 continue
-            if second.status == "ok" and first.time_s + second.time_s < best_time:
-                best, best_time = [(leg, first), (rest, second)], first.time_s + second.time_s
+            if second.status != "ok":
+                cannot_finish = cannot_finish or f"a rescue charging at {station} cannot finish either: {second.reason}"
+                continue
+            found.append((lowest, first.time_s + second.time_s, rank, [(leg, first), (rest, second)]))
+        if found:
+            best = max(f[0] for f in found)
+            chosen = min((f for f in found if f[0] >= best - _RESCUE_TOL_MWH), key=lambda f: (f[1], f[2]))
+            return chosen[3], chosen[0]
+        if cannot_finish:
+            return cannot_finish
+        if not near:
+            return "no rescue: no charging station can be reached on the map"
+        metres, nearest = near[0]
+        return (
+            f"no rescue: no charging station can be reached on the {charge:.1f} mWh left, even down to empty "
+            f"(the nearest, {nearest}, is {metres:.1f} m away)"
+        )
+
+    def _least_dip(
+        self,
+        configs: tuple[FrontConfig, ...],
+        start: str,
+        station: str,
+        charge: float,
+        *,
+        heading: float,
+        config: int,
+        blocked: tuple[tuple[str, str], ...],
+    ) -> tuple[PlanningProblem, Plan, float] | None:
+        """The way to ``station`` that keeps the most charge, with the lowest charge it expects; None when it cannot
+        be reached even down to empty.
+
+        The highest floor the planner still reaches the station under, found by bisection to within
+        ``_RESCUE_TOL_MWH`` (each plan found lifts the lower end to the lowest charge it expects); of the plans under
+        that floor, the fastest.
+        """
+
+        def reach(floor: float) -> tuple[PlanningProblem, Plan, float] | None:
+            power = PowerView(capacity=self._power.capacity, floor=floor)
+            try:
+                leg, plan = self._solve(
+                    configs, start, (station,), charge, heading=heading, config=config, blocked=blocked, power=power
+                )
+            except InputError:
+                return None
+            if plan.status != "ok" or not plan.steps:
+                return None
+            return leg, plan, _lowest(plan, charge)
+
+        best = reach(0.0)
+        if best is None:
+            return None
+        high = min(self._power.floor, charge)  # no better than the floor itself (no dip at all)
+        probe = high
+        while high - best[2] > _RESCUE_TOL_MWH:
+            found = reach(probe)
+            if found is None:
+                high = probe
+            else:
+                best = found
+            probe = (best[2] + high) / 2
         return best
 
     def _solve(

@@ -99,6 +99,7 @@ class PlannerComponent:
             status=answer.status,
             trigger=problem.kind,
             planning_s=round(planning, 4),
+            rescue_below_floor_mwh=None if answer.rescue is None else round(answer.rescue.below_floor_mwh, 1),
         )
         return answer.model_copy(update={"planning_wall_s": planning})
 
@@ -140,6 +141,7 @@ def decide(
         time_s=replan.time_s,
         energy_mwh=replan.energy_mwh,
         front=list(replan.front),
+        rescue=replan.rescue,
         expansions=replan.expansions,
         planning_wall_s=0.0,
         problem_sim_time=problem.sim_time,

@@ -25,6 +25,7 @@ from runtime.messages import (
     OpSetPose,
     OpTask,
     PlanStep,
+    Rescue,
 )
 
 __all__ = ["Knowledge", "MissionState", "RobotState", "apply", "knowledge_from_json"]
@@ -68,6 +69,7 @@ class MissionState:
     front: tuple[FrontEntry, ...] = ()
     observed: tuple[tuple[int, float], ...] = ()  # (configuration, watts) the battery showed, latest per config
     learning: LearningState | None = None
+    rescue: Rescue | None = None  # the running plan goes below the floor to a station (no plan keeps the floor)
 
     def corrected_power(self) -> dict[int, float]:
         """The power to plan each front configuration at, correcting the learned model by what the battery showed.
@@ -108,6 +110,7 @@ class Knowledge:
         data["mission"]["front"] = [entry.model_dump() for entry in self.mission.front]
         data["mission"]["steps"] = [step.model_dump() for step in self.mission.steps]
         data["mission"]["learning"] = self.mission.learning.model_dump() if self.mission.learning else None
+        data["mission"]["rescue"] = self.mission.rescue.model_dump() if self.mission.rescue else None
         return data
 
 
@@ -125,6 +128,7 @@ def knowledge_from_json(data: dict[str, Any]) -> Knowledge:
     mission["front"] = tuple(FrontEntry.model_validate(entry) for entry in mission["front"])
     mission["observed"] = tuple((int(c), float(w)) for c, w in mission["observed"])
     mission["learning"] = LearningState.model_validate(mission["learning"]) if mission["learning"] else None
+    mission["rescue"] = Rescue.model_validate(mission["rescue"]) if mission.get("rescue") else None
     last = data.get("last_instruction")
     return Knowledge(
         version=data["version"],
@@ -181,6 +185,7 @@ def apply(model: Knowledge, operation: Operation, sim_time: float) -> Knowledge:
                 origin=operation.origin,
                 plans=mission.plans + 1,
                 front=tuple(operation.front) or mission.front,
+                rescue=operation.rescue,
             )
         case OpFront():
             mission = replace(mission, front=tuple(operation.front))
