@@ -119,6 +119,44 @@ class TestBattery:
         assert c.outcome == "at-goal", c.reason
 
 
+class TestRescue:
+    """Issue 29 with the real robot: a hard drop leaves the charge a few mWh above the floor, away from a station."""
+
+    def test_a_charge_just_above_the_floor_drives_to_the_station_then_the_target(self, tmp_path: Path) -> None:
+        """Cycle: drop to 3,283 mWh just past l2 (28 mWh above the floor, l4 the station 99 m on) -> energy -> no plan
+        keeps the floor -> rescue to l4 (planned below the floor) -> charge -> l5 -> at-goal; one energy problem only
+        (the rescue is not flagged again for going below the floor); a replay decides the same."""
+        env = load_map(DATA / "floor_corridor.json")
+        summary = _run(_spec("floor_drop.json", "c"), env, tmp_path, "rescue")
+        assert summary.outcome == "at-goal", summary.reason
+        drop = summary.perturbations[0]
+        assert drop["ok"]
+        assert 3255.0 < drop["charge_mwh"] < 3290.0
+        assert [a["trigger"] for a in summary.adaptations] == ["new-mission", "energy"]
+        recording = read_recording(summary.recording)
+        plans = [json.loads(m.data) for m in recording.messages if m.topic.endswith("plan/plans")]
+        rescues = [p["rescue"] for p in plans if p.get("rescue")]
+        assert len(rescues) == 1
+        assert rescues[0]["station"] == "l4"
+        assert rescues[0]["below_floor_mwh"] > 0
+        batteries = [decode(Battery, m.data) for m in recording.messages if m.topic.endswith("sim/battery")]
+        assert any(b.charging for b in batteries), "the robot never charged"
+        assert 0.0 < min(b.charge_mwh for b in batteries) < 3255.0  # below the floor on the way, never empty
+        report = regress(recording, env, ArcusSettings())
+        assert report.ok, report.difference
+
+    def test_no_station_in_reach_ends_the_mission_saying_why(self, tmp_path: Path) -> None:
+        """The same drop 301 m from the only station (l1, behind) and 899 m from the target: no rescue can reach a
+        station even down to empty, so the mission ends other-outcome with the reason."""
+        env = load_map(DATA / "far_station_corridor.json")
+        summary = _run(_spec("floor_drop.json", "c"), env, tmp_path, "no-rescue")
+        assert summary.outcome == "other-outcome"
+        assert "no plan keeps the charge at or above the floor" in summary.reason
+        assert "no charging station can be reached" in summary.reason
+        assert "the nearest, l1, is 301.0 m away" in summary.reason
+        assert summary.tasks[0]["reached_at"] is None
+
+
 class _SimTimeReached:
     """A recorder observer: sets ``event`` once a recorded message is at ``sim_time`` or later."""
 
