@@ -14,6 +14,11 @@ the charge the plan starts with. If the robot's configuration is not on the fron
 a level-c mission), the plan starts in the front's most energy-efficient configuration and the graph begins with
 that ``SetConfig``.
 
+When no plan keeps the floor and the robot is not at a station, it plans a rescue (docs/adaptation.md, "The
+rescue"): the way to the station it can reach losing the least charge below the floor (down to empty at the most;
+turning back along the edge it is on counts), a charge there, and the rest of the mission with the floor. The plan
+says so (:class:`~runtime.messages.Rescue`); it gives up only when no station can be reached, and the reason says so.
+
 Every power is planned times the energy margin, at the larger of its learned value and what the battery has shown
 that configuration draw: exactly what the energy predictor checks, so a fresh plan never trips it (the two cannot
 disagree into a loop of replans). Charge stops carry a reserve (see ``_with_reserve``). The search is bounded by
