@@ -49,6 +49,7 @@ def _standing(front: list[FrontEntry]) -> Knowledge:
 
 
 def _replan(front: list[FrontEntry]) -> Replan:
+    """The replanner's answer to an energy problem in that situation, with ``front``."""
     replanner = Replanner(cp1.default_map(), SETTINGS, capacity_mwh=32560.0, charge_rate=69.9555)
     problem = Problem(sim_time=3.0, kind="energy", graph_id="g", detail="test", version=1)
     return replanner.plan(_standing(front), problem)

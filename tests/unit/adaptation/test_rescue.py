@@ -236,6 +236,7 @@ class TestPredictorAndRescue:
     """The energy predictor does not flag a rescue for going below the floor, only for not reaching its station."""
 
     def _rescuing(self, charge: float) -> Knowledge:
+        """The rescue from l4 running (recorded in the model as the executor records it), the battery at ``charge``."""
         model = _standing(["l5", "l8"], ["l3", "l4"], charge=ISSUE_CHARGE)
         replan = _replanner().plan(model, _problem())
         assert replan.rescue is not None
