@@ -795,6 +795,7 @@ class TacticOutcome(Message):
     planning_wall_s: float | None = None
     configs_used: list[int] = Field(default_factory=list)
     reconfigurations: int = 0
+    rescue: Rescue | None = Field(default=None, description="the plan enacted was a rescue (docs/adaptation.md)")
 
 
 # --- mission -------------------------------------------------------------------------------------------

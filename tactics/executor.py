@@ -187,6 +187,7 @@ class MissionExecutor:
             planning_wall_s=planning_wall_s,
             configs_used=configs,
             reconfigurations=reconfigurations,
+            rescue=rescue,
         )
         self._adaptations.append(report)
         log.info("tactic_enacted", graph=graph_id, trigger=trigger, outcome=outcome.value)

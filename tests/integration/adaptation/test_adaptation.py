@@ -133,6 +133,7 @@ class TestRescue:
         assert drop["ok"]
         assert 3255.0 < drop["charge_mwh"] < 3290.0
         assert [a["trigger"] for a in summary.adaptations] == ["new-mission", "energy"]
+        assert summary.adaptations[1]["rescue"]["station"] == "l4"  # the run summary says it was a rescue
         recording = read_recording(summary.recording)
         plans = [json.loads(m.data) for m in recording.messages if m.topic.endswith("plan/plans")]
         rescues = [p["rescue"] for p in plans if p.get("rescue")]
