@@ -222,8 +222,9 @@ class Replanner:
             return replace(at, parts=parts, lowest=lowest)
 
         chosen = plan_from(start, behind)
-        if back is not None and (isinstance(chosen, str) or chosen.lowest is not None):
+        if back is not None and (isinstance(chosen, str) or (chosen.lowest is not None and chosen.parts)):
             # No plan ahead keeps the floor: turning back may reach a station keeping more charge (or the floor).
+            # (Not when the lead-in ahead reaches the last target: the mission ends there.)
             turned = plan_from(*back)
             if not isinstance(turned, str) and turned.charge >= 0 and _keeps_more(turned, chosen):
                 chosen = turned

@@ -208,6 +208,16 @@ class TestRescueAboveTheFloor:
         l3 = cp1.default_map().waypoints["l3"]
         assert _moves(replan)[0] == (l3.x, l3.y)
 
+    def test_just_past_a_station_below_the_floor_it_still_drives_on_to_the_last_target(self) -> None:
+        """Below the floor a tenth of the way from l3 (a station) to l4, the last target: the robot drives on to l4,
+        which ends the mission, rather than turning back to charge."""
+        model = _driving(["l4"], ["l3", "l4"], charge=FLOOR - 100.0, at=0.1)
+        replan = _replanner().plan(model, _problem())
+        l4 = cp1.default_map().waypoints["l4"]
+        assert replan.status == "ok", replan.reason
+        assert _moves(replan) == [(l4.x, l4.y)]
+        assert replan.rescue is None
+
     def test_no_station_in_reach_gives_up_saying_why(self) -> None:
         """With a front that needs 4,180 mWh to reach even l9, 3,259.8 mWh reaches no station: infeasible, and the
         reason says no station can be reached and how far the nearest is."""
