@@ -68,7 +68,7 @@ log = structlog.get_logger(component="app")
 
 _ROBOT_START_TIMEOUT_S = 60.0
 _STOP_TIMEOUT_S = 5.0
-_QUIET_S = 0.3
+_QUIET_S = 0.1  # the robot has exited and the loop is stopped by then: what is still on its way is on loopback
 #: What orders a message on the wire; a run's summary leaves it out (issue 13).
 _WIRE_FIELDS = {"schema_version", "seq", "source"}
 

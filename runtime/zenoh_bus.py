@@ -19,7 +19,7 @@ import os
 import socket
 import tempfile
 import time
-from collections.abc import AsyncIterator, Callable, Sequence
+from collections.abc import AsyncIterator, Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -213,6 +213,10 @@ class ZenohBus:
         self._closed = False
         self._publishers: dict[str, Any] = {}
         self._seq: dict[str, int] = {}
+        # This session's own subscribers, fed in Python by what this session publishes (see _deliver_here): a tuple
+        # replaced on change, so a publishing thread iterates a stable one.
+        self._here: tuple[tuple[str, Callable[[Sample], None]], ...] = ()
+        self._matches: dict[tuple[str, str], bool] = {}
         self._loop: asyncio.AbstractEventLoop | None = None
 
     @property
@@ -307,28 +311,57 @@ class ZenohBus:
         its ``seq`` stays one count in publishing order."""
         seq = message.seq if message.seq else self._next_seq(source)
         sent = message.model_copy(update={"seq": seq, "source": source})
-        pub = self._publishers.get(key)
-        if pub is None:
-            pub = self._live().declare_publisher(
-                key,
-                encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(type(message).SCHEMA),
-                congestion_control=zenoh.CongestionControl.BLOCK,
-            )
-            self._publishers[key] = pub
-        try:
-            pub.put(sent.to_bytes())
-        except zenoh.ZError as exc:
-            raise BusError(f"cannot publish on {key}: {exc}") from exc
+        payload = sent.to_bytes()
+        self._put(key, payload, type(message).SCHEMA)
         return sent
 
     def publish_raw(self, key: str, payload: bytes, schema: str) -> None:
         """Publish bytes as they are (replay): no seq is set, the payload keeps the recorded one."""
-        self._live().put(
-            key,
-            payload,
-            encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(schema),
-            congestion_control=zenoh.CongestionControl.BLOCK,
-        )
+        self._put(key, payload, schema)
+
+    def _put(self, key: str, payload: bytes, schema: str) -> None:
+        """Send to the other sessions through Zenoh, and to this session's own subscribers directly."""
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._live().declare_publisher(
+                key,
+                encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(schema),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                allowed_destination=zenoh.Locality.REMOTE,
+            )
+            self._publishers[key] = pub
+        try:
+            pub.put(payload)
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot publish on {key}: {exc}") from exc
+        if self._here:
+            self._deliver_here(Sample(key, payload, schema, time.time_ns()))
+
+    def _deliver_here(self, sample: Sample) -> None:
+        """Hand what this session published to its own subscribers, in the publishing thread.
+
+        Zenoh's own delivery to the publishing session released the GIL inside ``put`` and ran each subscriber's
+        callback on another thread, which then had to win the GIL back while samples from the robot arrived: a third
+        of the runtime's time in a lockstep run (the daemon, the harness and the recorder share the hub's session).
+        So publishers send only to other sessions (``Locality.REMOTE``), subscribers take only other sessions'
+        samples from Zenoh, and this fan-out gives the same samples, in publishing order, without the round trip.
+        """
+        for expr, deliver in self._here:
+            hit = self._matches.get((expr, sample.key))
+            if hit is None:
+                hit = self._matches[(expr, sample.key)] = zenoh.KeyExpr(expr).intersects(zenoh.KeyExpr(sample.key))
+            if hit:
+                deliver(sample)
+
+    @contextlib.contextmanager
+    def _here_while(self, exprs: Sequence[str], deliver: Callable[[Sample], None]) -> Iterator[None]:
+        """Feed ``deliver`` with this session's own samples on ``exprs`` while the block runs."""
+        entries = tuple((expr, deliver) for expr in exprs)
+        self._here = (*self._here, *entries)
+        try:
+            yield
+        finally:
+            self._here = tuple(e for e in self._here if e not in entries)
 
     @contextlib.asynccontextmanager
     async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:
@@ -345,10 +378,13 @@ class ZenohBus:
                 Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
             )
 
-        handles = [self._live().declare_subscriber(expr, on_sample) for expr in (key_expr, *more)]
+        exprs = (key_expr, *more)
+        remote = zenoh.Locality.REMOTE  # this session's own samples come through _deliver_here
+        handles = [self._live().declare_subscriber(expr, on_sample, allowed_origin=remote) for expr in exprs]
         sub.handle = handles[0]
         try:
-            yield sub
+            with self._here_while(exprs, sub.inbox.put):
+                yield sub
         finally:
             await sub.aclose()
             for handle in handles[1:]:
@@ -366,9 +402,14 @@ class ZenohBus:
                     Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
                 )
 
-        handle = self._live().declare_subscriber(key_expr, on_sample)
+        def here(sample: Sample) -> None:
+            with contextlib.suppress(Exception):
+                callback(sample)
+
+        handle = self._live().declare_subscriber(key_expr, on_sample, allowed_origin=zenoh.Locality.REMOTE)
         try:
-            yield
+            with self._here_while((key_expr,), here):
+                yield
         finally:
             with contextlib.suppress(zenoh.ZError):
                 handle.undeclare()
