@@ -18,7 +18,6 @@ import json
 import os
 import platform
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -58,6 +57,7 @@ from runtime.messages import (
     TaskResult,
     decode,
 )
+from runtime.robot_process import RobotProcess, start_robot
 from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
@@ -209,7 +209,7 @@ def robot_command(
     ]
 
 
-async def _wait_alive(bus: ZenohBus, component: str, process: asyncio.subprocess.Process | None) -> None:
+async def _wait_alive(bus: ZenohBus, component: str, process: RobotProcess | None) -> None:
     async with bus.watch_alive(bus.keys.alive(component)) as changes:
         async with asyncio.timeout(_ROBOT_START_TIMEOUT_S):
             async for change in changes:
@@ -220,7 +220,7 @@ async def _wait_alive(bus: ZenohBus, component: str, process: asyncio.subprocess
     raise SimulatorError(f"{component} did not come up (its log is beside the recording: *.robot.log)")
 
 
-async def _stop_process(process: asyncio.subprocess.Process) -> None:
+async def _stop_process(process: RobotProcess) -> None:
     if process.returncode is None:
         with contextlib.suppress(ProcessLookupError):
             process.send_signal(signal.SIGTERM)
@@ -288,7 +288,7 @@ async def _drive(
     harness: ZenohBus,
     start: MissionStart,
     reset: Reset,
-    robot_process: asyncio.subprocess.Process | None,
+    robot_process: RobotProcess | None,
     *,
     driver: Harness,
     lockstep: bool,
@@ -398,6 +398,7 @@ async def run_mission(
     harness_factory: HarnessFactory | None = None,
     before_start: Callable[[], Awaitable[None]] | None = None,
     metadata: dict[str, str] | None = None,
+    warm_robot: bool = False,
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
@@ -407,7 +408,8 @@ async def run_mission(
 
     ``harness_factory`` replaces the spec's perturbation schedule (:class:`PerturbationDriver`) with another source of
     perturbations; ``before_start`` is awaited once the robot is placed, before the mission starts. ``metadata`` is
-    added to the recording's (a campaign's learning key, say).
+    added to the recording's (a campaign's learning key, say). With ``warm_robot`` a spare robot process is left
+    ready for this process's next run (``runtime/robot_process.py``: a campaign worker's).
     """
     entered = time.monotonic()
     run_id = run_id or new_run_id()
@@ -429,7 +431,7 @@ async def run_mission(
     schedule = schedule_of(spec) if spec.level != "a" else []
     endpoint = free_endpoint()
     credentials = RunCredentials.new(keys)  # the run's bus admits only the sessions this run starts
-    process: asyncio.subprocess.Process | None = None
+    process: RobotProcess | None = None
     loop_task: asyncio.Task[None] | None = None
     relay_task: asyncio.Task[None] | None = None
     with recorder:
@@ -464,14 +466,11 @@ async def run_mission(
                     loop_ready = asyncio.Event()
                     loop_task = asyncio.create_task(run_loop(daemon, env, settings, loop_ready))
                     robot_log = stack.enter_context(path.with_suffix(".robot.log").open("wb"))
-                    process = await asyncio.create_subprocess_exec(
-                        *robot_command(settings, run_id, endpoint, env, robot_credentials),
-                        stdin=subprocess.DEVNULL,
-                        stdout=robot_log,
-                        stderr=subprocess.PIPE,  # its log events join the run's (runtime.logs.relay_logs)
+                    process = await start_robot(
+                        robot_command(settings, run_id, endpoint, env, robot_credentials)[3:], keep_spare=warm_robot
                     )
-                    assert process.stderr is not None
-                    relay_task = asyncio.create_task(relay_logs(process.stderr, robot_log, component=ROBOT))
+                    # Its output, to the end: each line beside the recording, its log events into the run's.
+                    relay_task = asyncio.create_task(relay_logs(process.output, robot_log, component=ROBOT))
                     await asyncio.wait_for(loop_ready.wait(), _ROBOT_START_TIMEOUT_S)
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
                 lockstep = attach is None and settings.timing.mode == "lockstep"
@@ -492,9 +491,11 @@ async def run_mission(
                 finishing = time.monotonic()
                 if process is not None:
                     await _stop_process(process)
-                if relay_task is not None:  # the robot's last lines, up to the end of its stderr
+                if relay_task is not None:  # the robot's last lines, up to the end of its output
                     with contextlib.suppress(TimeoutError):
                         await asyncio.wait_for(relay_task, _STOP_TIMEOUT_S)
+                if process is not None:
+                    process.close()
                 if loop_task is not None:
                     loop_task.cancel()
                     with contextlib.suppress(asyncio.CancelledError, Exception):

@@ -413,6 +413,7 @@ def _run_pair(
                     seed=seed,
                     observers=[meter],
                     metadata={"learning_key": key, "learning": _learning_note(key, learned)} if key else None,
+                    warm_robot=True,  # a worker runs mission after mission: the next one's robot is ready
                 ),
                 RUN_TIMEOUT_S,
             )

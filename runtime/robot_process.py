@@ -1,0 +1,123 @@
+"""Starting the robot process, warm when a run asks for it: a spare, already imported, waiting for its run.
+
+A robot process spends about a second before it can join a run, importing Arcus, pydantic's models, Zenoh and
+PyBullet. A campaign worker runs mission after mission, so each run that asks (``keep_spare``) leaves a spare behind:
+a ``python -m robot_sim --args-from-stdin`` that imports everything and then waits on its stdin for the next run's
+arguments. That run takes it and only then does it build its world, open its session and join, exactly as a
+process started for it would: the same code from the same arguments, so the same decisions, recording and row (a
+fresh world per run; nothing of a previous mission is kept). Every robot process is started this way, warm or not,
+so there is one code path; a spare that died, or one of a process that ends, is simply not used (its stdin closes
+and it exits).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import atexit
+import contextlib
+import json
+import signal
+import subprocess
+import sys
+from collections.abc import Sequence
+
+__all__ = ["RobotProcess", "start_robot"]
+
+_STREAM_LIMIT = 2**16  # as asyncio's subprocess streams: a longer line is dropped by the log relay
+#: The spare robot process of this process, if one waits (at most one).
+_spares: list[subprocess.Popen[bytes]] = []
+
+
+class RobotProcess:
+    """A started robot process: its combined stdout and stderr as a stream, its exit status, how to stop it."""
+
+    def __init__(self, popen: subprocess.Popen[bytes], output: asyncio.StreamReader, transport: asyncio.BaseTransport):
+        self._popen = popen
+        self.output = output
+        self._transport = transport
+
+    @property
+    def pid(self) -> int:
+        """The process id."""
+        return self._popen.pid
+
+    @property
+    def returncode(self) -> int | None:
+        """The exit status, None while it runs."""
+        return self._popen.poll()
+
+    def send_signal(self, signum: int) -> None:
+        """Send ``signum`` (ProcessLookupError once it has gone, as asyncio's processes raise)."""
+        if self._popen.poll() is not None:
+            raise ProcessLookupError(self._popen.pid)
+        self._popen.send_signal(signum)
+
+    def kill(self) -> None:
+        """SIGKILL it."""
+        self.send_signal(signal.SIGKILL)
+
+    async def wait(self) -> int:
+        """Wait for it to exit; return its status."""
+        return await asyncio.to_thread(self._popen.wait)
+
+    def close(self) -> None:
+        """Let go of its output pipe (once its output has been read to the end)."""
+        self._transport.close()
+
+
+def _spawn() -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "robot_sim", "--args-from-stdin"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,  # one stream: the log relay writes it all beside the recording
+    )
+
+
+def _drop_spare() -> None:
+    """Stop the spare, if one waits (at exit, and in tests)."""
+    while _spares:
+        _discard(_spares.pop())
+
+
+def _discard(popen: subprocess.Popen[bytes]) -> None:
+    if popen.poll() is None:
+        with contextlib.suppress(OSError):
+            popen.kill()
+    popen.wait()
+    for pipe in (popen.stdin, popen.stdout):
+        if pipe is not None:
+            with contextlib.suppress(OSError):
+                pipe.close()
+
+
+atexit.register(_drop_spare)
+
+
+async def start_robot(args: Sequence[str], *, keep_spare: bool = False) -> RobotProcess:
+    """Start a robot process with ``args`` (those of ``python -m robot_sim``), from the spare if one waits.
+
+    With ``keep_spare`` a new spare is started for the next run of this process.
+    """
+    line = json.dumps(list(args)).encode() + b"\n"
+    popen = _spares.pop() if _spares else None
+    try:
+        if popen is None or popen.poll() is not None:
+            raise BrokenPipeError
+        assert popen.stdin is not None
+        popen.stdin.write(line)
+        popen.stdin.close()
+    except (BrokenPipeError, OSError):
+        if popen is not None:
+            _discard(popen)
+        popen = _spawn()
+        assert popen.stdin is not None
+        popen.stdin.write(line)
+        popen.stdin.close()
+    if keep_spare:
+        _spares.append(_spawn())
+    loop = asyncio.get_running_loop()
+    reader = asyncio.StreamReader(limit=_STREAM_LIMIT, loop=loop)
+    assert popen.stdout is not None
+    transport, _ = await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader, loop=loop), popen.stdout)
+    return RobotProcess(popen, reader, transport)
