@@ -56,8 +56,10 @@ def register(sub: Any) -> None:
     _network_args(p)
     p.add_argument(
         "--credentials",
-        metavar="FILE",
-        help="make the run's credentials, write them to FILE (mode 0600) and admit only sessions holding them",
+        metavar="DIR",
+        help="secure the run: make a new private folder DIR holding one credentials file per member "
+        "(robot.credentials for arcus sim, harness.credentials for arcus run --attach, perturber.credentials for "
+        "arcus perturb) and admit only sessions holding them; removed when the daemon exits",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
@@ -172,19 +174,17 @@ def _map(path: str | None) -> Any:
 
 
 def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "") -> Any:
-    """The session's settings; with a credentials file, the run's hub (``identity`` "hub") or a member."""
+    """The session's settings; with ``identity`` and a credentials file, a member of a secured run."""
     from runtime.security import RunCredentials
-    from runtime.zenoh_bus import ZenohSettings, hub_settings, member_settings
+    from runtime.zenoh_bus import ZenohSettings, member_settings
 
     listen = args.listen if args.listen is not None else ([] if client else settings.zenoh.listen)
     connect = (
         args.connect if args.connect is not None else (settings.zenoh.listen if client else settings.zenoh.connect)
     )
-    path = args.credentials if identity == "hub" else _credentials_path(args)  # the hub only from its own flag
-    if path is None or not identity:
+    path = _credentials_path(args) if identity else None
+    if path is None:
         return ZenohSettings(listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote)
-    if identity == "hub":
-        return hub_settings(RunCredentials.read(path), listen)
     return member_settings(RunCredentials.read(path), identity, connect)
 
 
@@ -303,13 +303,16 @@ def _daemon(args: argparse.Namespace) -> int:
     env = _map(args.map)
     keys = _keys(args, settings, required=False)
     bind_log_context(run=keys.run_id, robot=keys.robot)
-    secured = ""
-    if args.credentials:  # the daemon makes the run's credentials and is its hub
-        from runtime.security import RunCredentials
+    network, files = _daemon_network(args, settings, keys)
+    first = f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}"
+    if files:
+        given = ", ".join(f"{path} for {command}" for path, command in files)
+        first += f", credentials in {args.credentials} ({given})"
+    else:
+        first += f": OPEN, any process on this host can drive the robot ({_OPEN_HINT})"
+        import structlog
 
-        RunCredentials.new(keys).write(args.credentials)
-        secured = f", credentials in {args.credentials}"
-    network = _zenoh(args, settings, client=False, identity="hub")
+        structlog.get_logger(component="daemon").warning("daemon_open", run=keys.run_id, hint=_OPEN_HINT)
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
@@ -318,19 +321,46 @@ def _daemon(args: argparse.Namespace) -> int:
                 ready = asyncio.Event()
                 task = asyncio.create_task(run_loop(bus, env, settings, ready))
                 await ready.wait()
-                print(
-                    f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}"
-                    f"{secured}",
-                    flush=True,
-                )
+                print(first, flush=True)
                 await task
             finally:
                 if live is not None:
                     live.cancel()
                     await asyncio.wait({live}, timeout=5.0)
 
-    _main_task(main())
+    try:
+        _main_task(main())
+    finally:
+        if files:  # the run's passwords die with its hub: leave none behind
+            from runtime.security import remove_member_files
+
+            remove_member_files(Path(args.credentials))
     return 0
+
+
+_OPEN_HINT = "give --credentials DIR to admit only the run's own sessions"
+
+
+def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple[Any, list[tuple[str, str]]]:
+    """The daemon's session settings, and with ``--credentials DIR`` the member files it wrote: (path, command).
+
+    Everything is checked before a file is written: the endpoints (a port beyond 65535, one already taken: exit 2).
+    """
+    from runtime.endpoints import check_port_free
+
+    network = _zenoh(args, settings, client=False)
+    network.check()
+    check_port_free(network.listen, "--listen")
+    if not args.credentials:
+        return network, []
+    from runtime.security import COMMAND_OF, RunCredentials
+    from runtime.zenoh_bus import hub_settings
+
+    credentials = RunCredentials.new(keys)  # the daemon is the hub: every password stays in this process
+    network = hub_settings(credentials, network.listen)
+    network.check()
+    written = credentials.only(*COMMAND_OF).write_members(args.credentials)
+    return network, [(str(path), COMMAND_OF[identity]) for identity, path in written.items()]
 
 
 async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 from runtime.errors import InputError
 
 __all__ = [
+    "MAX_ID_CHARS",
     "MAX_SIM_TIME_S",
     "SCHEMA_VERSION",
     "Battery",
@@ -966,6 +967,11 @@ def decode(cls: type[M], payload: bytes, key: str = "") -> M:
         raise InputError(key or cls.SCHEMA, field, first["msg"]) from None
 
 
+#: The longest run or robot id: a run id names the run's files (``<run>.robot.log``, a rerun's ``<run>-rerun-...``),
+#: and a file name has at most 255 bytes.
+MAX_ID_CHARS = 128
+
+
 class Keys:
     """Key names of one run and robot: ``arcus/<run>/<robot>/<layer>/<name>``."""
 
@@ -973,6 +979,8 @@ class Keys:
         for part, value in (("run id", run_id), ("robot id", robot)):
             if not value or any(c in value for c in "/*$#?"):
                 raise InputError("keys", part, f"{value!r} is empty or holds one of / * $ # ?")
+            if len(value) > MAX_ID_CHARS:  # a run id names files (<run>.mcap, <run>.robot.log): keep it short
+                raise InputError("keys", part, f"{len(value)} characters; at most {MAX_ID_CHARS}")
         self.run_id = run_id
         self.robot = robot
         self.root = f"arcus/{run_id}"

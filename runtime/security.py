@@ -13,6 +13,7 @@ Passwords never appear in ``repr``, logs or command lines: they travel in a file
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import secrets
@@ -26,7 +27,9 @@ from runtime.messages import Keys
 
 __all__ = [
     "ACTIONS",
+    "COMMAND_OF",
     "CREDENTIALS_ENV",
+    "MEMBER_FILES",
     "GRANTS",
     "IDENTITIES",
     "RESERVED_TOKENS",
@@ -35,7 +38,10 @@ __all__ = [
     "RunCredentials",
     "grants_for",
     "perturb_key",
+    "private_folder",
+    "remove_member_files",
     "requester_of",
+    "write_secret",
 ]
 
 #: Environment variable a child process may read the path of its credentials file from.
@@ -105,6 +111,19 @@ GRANTS: tuple[Grant, ...] = (
 RESERVED_TOKENS: Mapping[str, str] = {"alive/robot_sim": "robot"}
 
 
+#: The file each member identity's credentials go in, inside the folder ``arcus daemon --credentials`` makes, and
+#: the command that is given it: ``robot`` for ``arcus sim``, ``harness`` for ``arcus run --attach`` and
+#: ``serve-cp1``-style harnesses, ``perturber`` for ``arcus perturb``.
+MEMBER_FILES: Mapping[str, str] = {
+    "robot": "robot.credentials",
+    "harness": "harness.credentials",
+    "perturber": "perturber.credentials",
+}
+
+
+#: The command each member identity's file is given to.
+COMMAND_OF: Mapping[str, str] = {"robot": "arcus sim", "harness": "arcus run --attach", "perturber": "arcus perturb"}
+
 #: Who asks on the plain ``perturb/<name>`` key (the only identity granted it).
 _PLAIN_REQUESTER = "harness"
 
@@ -170,28 +189,37 @@ class RunCredentials:
         try:
             return self.passwords[identity]
         except KeyError:
-            raise InputError("credentials", identity, f"not held here (held: {', '.join(self.passwords)})") from None
+            held = ", ".join(self.passwords) or "none"
+            raise InputError("credentials", identity, f"not in these credentials (they hold {held})") from None
 
     def only(self, *identities: str) -> RunCredentials:
         """Return these credentials restricted to ``identities`` (what one child process needs)."""
         return RunCredentials(self.run_id, self.robot, {i: self.password(i) for i in identities})
 
     def write(self, path: str | Path) -> Path:
-        """Write the credentials to ``path``, readable by its owner only (0600; created so, never widened).
+        """Write the credentials to a new file ``path``, readable by its owner only (mode 0600 from creation).
+
+        The file is created exclusively and without following a symlink (``write_secret``): a path that already
+        exists, a file or a link planted by someone else, is refused rather than written through.
 
         Raises:
-            InputError: naming the file when it cannot be written.
+            InputError: naming the file when it exists or cannot be written.
         """
-        path = Path(path)
         data = json.dumps({"run": self.run_id, "robot": self.robot, "passwords": dict(self.passwords)})
-        try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-            with os.fdopen(fd, "w") as f:
-                os.fchmod(f.fileno(), 0o600)
-                f.write(data)
-        except OSError as exc:
-            raise InputError(str(path), "", f"cannot write credentials: {exc.strerror}") from None
-        return path
+        return write_secret(path, data, what="credentials")
+
+    def write_members(self, folder: str | Path) -> dict[str, Path]:
+        """Write one file per member identity into a new private ``folder``; return identity -> path.
+
+        Each file holds that identity's password only (:data:`MEMBER_FILES`): whoever is given the perturber's file
+        cannot log in as the daemon or the robot. The hub's own identities (``daemon``) are not written: the hub
+        keeps them in memory. ``folder`` is created with mode 0700 and must not exist (``private_folder``).
+
+        Raises:
+            InputError: naming the folder when it exists or cannot be made, or a file that cannot be written.
+        """
+        made = private_folder(folder, what="credentials folder")
+        return {i: self.only(i).write(made / name) for i, name in MEMBER_FILES.items() if i in self.passwords}
 
     @classmethod
     def read(cls, path: str | Path) -> RunCredentials:
@@ -201,6 +229,11 @@ class RunCredentials:
             InputError: naming the file and what is wrong (missing, readable by others, malformed).
         """
         path = Path(path)
+        if path.is_dir():
+            files = ", ".join(f"{name} for {COMMAND_OF[i]}" for i, name in MEMBER_FILES.items())
+            raise InputError(
+                str(path), "", f"a folder, not a credentials file: give the file of your command ({files})"
+            )
         try:
             mode = path.stat().st_mode
             text = path.read_text()
@@ -220,3 +253,59 @@ class RunCredentials:
             raise InputError(str(path), "passwords", f"unknown identities {unknown}")
         Keys(run, robot)  # refuse a run or robot id that is no key segment
         return cls(run, robot, dict(passwords))
+
+
+def private_folder(folder: str | Path, *, what: str = "folder") -> Path:
+    """Create ``folder`` for secrets: new, mode 0700, ours (never an existing folder or a symlink to one).
+
+    Raises:
+        InputError: naming the folder when it exists (say so: it may be someone else's) or cannot be made.
+    """
+    folder = Path(folder)
+    try:
+        os.mkdir(folder, 0o700)  # fails on anything already there, a symlink included
+    except FileExistsError:
+        raise InputError(str(folder), "", f"already exists: give a new path for the {what}") from None
+    except OSError as exc:
+        raise InputError(str(folder), "", f"cannot make the {what}: {exc.strerror}") from None
+    os.chmod(folder, 0o700)  # whatever the umask took away, never more
+    return folder
+
+
+def write_secret(path: str | Path, text: str, *, what: str = "secret") -> Path:
+    """Write ``text`` to a new file ``path`` with mode 0600: exclusive create, no symlink followed.
+
+    A file that exists already (pre-created by another user, who would keep owning it and reading it) or a
+    symlink (whose target would be overwritten) is refused, never written through.
+
+    Raises:
+        InputError: naming the file when it exists or cannot be written.
+    """
+    path = Path(path)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags, 0o600)
+    except FileExistsError:
+        raise InputError(str(path), "", f"already exists: {what} are written only to a new file") from None
+    except OSError as exc:
+        raise InputError(str(path), "", f"cannot write {what}: {exc.strerror}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            os.fchmod(f.fileno(), 0o600)
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            path.unlink()
+        raise InputError(str(path), "", f"cannot write {what}: {exc.strerror}") from None
+    return path
+
+
+def remove_member_files(folder: Path) -> None:
+    """Remove what :meth:`RunCredentials.write_members` wrote into ``folder``, then the folder if it is empty."""
+    for name in MEMBER_FILES.values():
+        with contextlib.suppress(OSError):
+            (folder / name).unlink()
+    with contextlib.suppress(OSError):
+        folder.rmdir()

@@ -25,6 +25,7 @@ from typing import Any
 
 import zenoh
 
+from runtime.endpoints import check_endpoint
 from runtime.errors import BusError, InputError
 from runtime.inbox import Inbox
 from runtime.messages import Keys, Message
@@ -81,6 +82,9 @@ class ZenohSettings:
                 raise InputError(
                     "zenoh", "allow_remote", "a run's credentials beyond loopback need mutual TLS, not set up yet"
                 )
+        for kind, endpoints in (("listen", self.listen), ("connect", self.connect)):
+            for endpoint in endpoints:
+                check_endpoint(endpoint, f"--{kind}")  # a port beyond 65535 is bad input, not a fault after start-up
         if self.allow_remote:
             return
         for kind, endpoints in (("listen", self.listen), ("connect", self.connect)):

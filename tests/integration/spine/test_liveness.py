@@ -35,18 +35,23 @@ _ENDS_WITHIN_S = 20
 @contextlib.contextmanager
 def _daemon_and_robot(
     run: str, endpoint: str, secured: Path | None
-) -> Iterator[tuple[subprocess.Popen[str], list[str]]]:
-    """`arcus daemon` and `arcus sim` (at 10x real time) on ``endpoint``; yields the daemon and the credential flags."""
-    flags = ["--credentials", str(secured)] if secured is not None else []
+) -> Iterator[tuple[subprocess.Popen[str], dict[str, list[str]]]]:
+    """`arcus daemon` and `arcus sim` (at 10x real time) on ``endpoint``; yields the daemon and the credential flags
+    of each member identity (the file of its own that the daemon wrote into the folder ``secured``)."""
+    flags = {
+        identity: ["--credentials", str(secured / f"{identity}.credentials")] if secured is not None else []
+        for identity in ("robot", "harness", "perturber")
+    }
+    hub = ["--credentials", str(secured)] if secured is not None else []
     daemon = subprocess.Popen(
-        [*ARCUS, "daemon", "--run", run, "--listen", endpoint, *flags], stdout=subprocess.PIPE, text=True
+        [*ARCUS, "daemon", "--run", run, "--listen", endpoint, *hub], stdout=subprocess.PIPE, text=True
     )
     robot: subprocess.Popen[str] | None = None
     try:
         assert daemon.stdout is not None
         assert "arcus daemon" in daemon.stdout.readline()
         robot = subprocess.Popen(
-            [*ARCUS, "sim", "--run", run, "--connect", endpoint, "--rtf", "10", *flags],
+            [*ARCUS, "sim", "--run", run, "--connect", endpoint, "--rtf", "10", *flags["robot"]],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             text=True,
@@ -64,12 +69,18 @@ def _daemon_and_robot(
 
 
 def _attach_and_kill_daemon(
-    run: str, endpoint: str, out: Path, flags: list[str], *, daemon: subprocess.Popen[str], before: Callable[[], None]
+    run: str,
+    endpoint: str,
+    out: Path,
+    flags: dict[str, list[str]],
+    *,
+    daemon: subprocess.Popen[str],
+    before: Callable[[], None],
 ) -> dict[str, Any]:
     """`arcus run --attach` onto the daemon; once ``before`` returns (it waits for a moment of the mission, and may
     act), SIGKILL the daemon (by pid); return the run's summary, once it exits 0 within :data:`_ENDS_WITHIN_S`."""
     mission = subprocess.Popen(
-        [*ARCUS, "run", "--attach", run, "--connect", endpoint, "--out", str(out), "--json", *flags],
+        [*ARCUS, "run", "--attach", run, "--connect", endpoint, "--out", str(out), "--json", *flags["harness"]],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -133,10 +144,23 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
     with _daemon_and_robot("told", endpoint, credentials) as (daemon, flags):
 
         def perturb_then_wait() -> None:
-            watcher = member_settings(RunCredentials.read(credentials), "perturber", [endpoint])
+            watcher = member_settings(
+                RunCredentials.read(credentials / "perturber.credentials"), "perturber", [endpoint]
+            )
             asyncio.run(_until_sim_time(watcher, keys, 15.0))
             perturb = subprocess.run(
-                [*ARCUS, "perturb", "--run", "told", "--connect", endpoint, *flags, "battery", "--charge", "20000"],
+                [
+                    *ARCUS,
+                    "perturb",
+                    "--run",
+                    "told",
+                    "--connect",
+                    endpoint,
+                    *flags["perturber"],
+                    "battery",
+                    "--charge",
+                    "20000",
+                ],
                 capture_output=True,
                 text=True,
                 timeout=30,

@@ -1,4 +1,5 @@
-"""`arcus daemon --credentials`: the run's bus admits `arcus sim` and `arcus perturb` holding the file, no one else."""
+"""`arcus daemon --credentials DIR`: one file per member; the run's bus admits `arcus sim` and `arcus perturb` holding
+their own file, no one else; secret files are written only new."""
 
 from __future__ import annotations
 
@@ -29,9 +30,17 @@ def _perturb(endpoint: str, *args: str, env: dict[str, str] | None = None) -> su
     )
 
 
+def _members(folder: Path) -> dict[str, dict[str, str]]:
+    """identity -> the passwords its file holds."""
+    return {
+        i: json.loads((folder / f"{i}.credentials").read_text())["passwords"] for i in ("robot", "harness", "perturber")
+    }
+
+
 def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> None:
-    """The daemon writes its credentials 0600 and prints no password; the robot joins with them; a perturbation
-    with them reaches the robot (it obeys), one without them finds nobody to answer."""
+    """The daemon makes a private folder with one 0600 file per member, each holding only its own identity, and
+    prints no password; the robot joins with its file; a perturbation with the perturber's file reaches the robot
+    (it obeys), one without credentials finds nobody to answer; the folder is gone once the daemon stops."""
     endpoint = free_endpoint()
     credentials = tmp_path / "locked.credentials"
     daemon = subprocess.Popen(
@@ -45,10 +54,16 @@ def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> 
         assert daemon.stdout is not None
         line = daemon.stdout.readline()
         assert f"credentials in {credentials}" in line
-        assert credentials.stat().st_mode & 0o777 == 0o600
-        passwords = json.loads(credentials.read_text())["passwords"]
-        assert not any(p in line for p in passwords.values())
-        env = {**os.environ, "ARCUS_CREDENTIALS": str(credentials)}  # sim reads the path from the environment
+        assert f"{credentials / 'perturber.credentials'} for arcus perturb" in line
+        assert credentials.stat().st_mode & 0o777 == 0o700
+        members = _members(credentials)
+        assert {i: sorted(p) for i, p in members.items()} == {i: [i] for i in members}  # each holds itself only
+        assert sorted(f.name for f in credentials.iterdir()) == sorted(f"{i}.credentials" for i in members)
+        for identity in members:
+            assert (credentials / f"{identity}.credentials").stat().st_mode & 0o777 == 0o600
+        assert not any(p in line for held in members.values() for p in held.values())
+        # sim reads the path from the environment
+        env = {**os.environ, "ARCUS_CREDENTIALS": str(credentials / "robot.credentials")}
         robot = subprocess.Popen(
             [*ARCUS, "sim", "--run", "locked", "--connect", endpoint],
             stdout=subprocess.DEVNULL,
@@ -57,14 +72,20 @@ def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> 
             env=env,
         )
         deadline = time.monotonic() + 60
+        perturber = str(credentials / "perturber.credentials")
         while True:  # wait for the robot process to come up: its queryable answers
-            held = _perturb(endpoint, "--credentials", str(credentials), "battery", "--charge", "100")
+            held = _perturb(endpoint, "--credentials", perturber, "battery", "--charge", "100")
             if held.stdout.strip() or time.monotonic() > deadline:
                 break
         assert json.loads(held.stdout)["reply"]["ok"] is True, held.stderr  # the robot answered and obeyed
         outsider = _perturb(endpoint, "battery", "--charge", "0")
         assert outsider.returncode == 1
         assert "no answer on arcus/locked/bot/perturb/set_battery" in outsider.stderr
+        wrong = _perturb(endpoint, "--credentials", str(credentials / "robot.credentials"), "battery", "--charge", "0")
+        assert wrong.returncode == 2  # the robot's file holds no perturber: one line, nothing sent
+        assert wrong.stderr.strip().splitlines() == [
+            "arcus: credentials: perturber: not in these credentials (they hold robot)"
+        ]
     finally:
         for process in (robot, daemon):
             if process is not None:
@@ -73,6 +94,57 @@ def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> 
             if process is not None:
                 process.wait(15)
         daemon.stdout.close()  # type: ignore[union-attr]
+    assert not credentials.exists()  # the run's passwords went with its hub
+
+
+class TestSecretFilesAreWrittenSafely:
+    def test_a_credentials_path_that_exists_is_refused_and_left_alone(self, tmp_path: Path) -> None:
+        """A folder someone made beforehand (they would own it, and read what goes in): exit 2, one line, untouched;
+        a symlink to another folder: the same, nothing written through it."""
+        planted = tmp_path / "planted"
+        planted.mkdir(mode=0o777)
+        target = tmp_path / "elsewhere"
+        target.mkdir()
+        link = tmp_path / "link"
+        link.symlink_to(target)
+        for path in (planted, link):
+            daemon = subprocess.run(
+                [*ARCUS, "daemon", "--run", "planted", "--listen", free_endpoint(), "--credentials", str(path)],
+                capture_output=True,
+                text=True,
+                timeout=60,
+                check=False,
+            )
+            assert daemon.returncode == 2, daemon.stderr
+            assert daemon.stderr.strip().splitlines() == [
+                f"arcus: {path}: already exists: give a new path for the credentials folder"
+            ]
+        assert list(planted.iterdir()) == [] and list(target.iterdir()) == []
+
+    def test_write_secret_creates_exclusively_without_following_links(self, tmp_path: Path) -> None:
+        """A secret file is new, 0600 from creation; an existing file or a symlink (even to nothing) is refused, and
+        the file or the link's target keeps what it had."""
+        from runtime.errors import InputError
+        from runtime.security import RunCredentials, write_secret
+        from runtime.messages import Keys
+
+        fresh = write_secret(tmp_path / "new", "s3cret")
+        assert fresh.stat().st_mode & 0o777 == 0o600
+        theirs = tmp_path / "theirs"
+        theirs.write_text("mine")
+        theirs.chmod(0o666)
+        victim = tmp_path / "victim"
+        victim.write_text("keep")
+        dangling = tmp_path / "dangling"
+        dangling.symlink_to(tmp_path / "nothing-yet")
+        pointing = tmp_path / "pointing"
+        pointing.symlink_to(victim)
+        credentials = RunCredentials.new(Keys("safe"))
+        for path in (theirs, dangling, pointing):
+            with pytest.raises(InputError, match="already exists"):
+                credentials.write(path)
+        assert theirs.read_text() == "mine" and victim.read_text() == "keep"
+        assert not (tmp_path / "nothing-yet").exists()
 
 
 def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
@@ -101,12 +173,21 @@ def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
         assert daemon.stdout is not None
         assert "credentials in" in daemon.stdout.readline()
         robot = subprocess.Popen(
-            [*ARCUS, "sim", "--run", "mission", "--connect", endpoint, "--credentials", str(credentials)],
+            [
+                *ARCUS,
+                "sim",
+                "--run",
+                "mission",
+                "--connect",
+                endpoint,
+                "--credentials",
+                str(credentials / "robot.credentials"),
+            ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
         spec = MissionSpec(start="l1", targets=("l2",))
-        harness = member_settings(RunCredentials.read(credentials), "harness", [endpoint])
+        harness = member_settings(RunCredentials.read(credentials / "harness.credentials"), "harness", [endpoint])
         summary = asyncio.run(
             run_mission(
                 spec,

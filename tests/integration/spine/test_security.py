@@ -210,3 +210,20 @@ async def test_a_member_may_start_before_its_hub() -> None:
             assert await _until(inbox, "robot-ig") == ["robot-ig"]
         finally:
             await member.aclose()
+
+
+@pytest.mark.parametrize("held", ["perturber", "robot", "harness"])
+async def test_a_member_file_cannot_log_in_as_the_daemon(held: str) -> None:
+    """The password in a member's own file, offered as ``daemon`` (or as any identity but its own), opens no session:
+    the hub refuses it, so whoever may perturb cannot publish ``mission/done``, and the robot's file forges no
+    ``daemon`` output (issue 22, finding 1)."""
+    keys = Keys(f"sec-as-daemon-{held}")
+    credentials = RunCredentials.new(keys)
+    endpoint = free_endpoint()
+    password = credentials.password(held)
+    async with ZenohBus(keys, hub_settings(credentials, [endpoint])):
+        for claimed in ("daemon", *(i for i in ("robot", "harness", "perturber") if i != held)):
+            forged = RunCredentials(keys.run_id, keys.robot, {claimed: password})
+            with pytest.raises(BusError):
+                async with ZenohBus(keys, member_settings(forged, claimed, [endpoint], join_timeout_s=1.0)):
+                    pass
