@@ -36,7 +36,7 @@ from runtime.harness.results import (
     CampaignManifest,
     ResultRow,
     append_row,
-    read_rows,
+    resume_rows,
 )
 from runtime.progress import is_terminal
 
@@ -470,7 +470,7 @@ def run_campaign(
     tests = discover(specs)
     out.mkdir(parents=True, exist_ok=True)
     open_results(out, tests, seed, settings_json)
-    rows = read_rows(out)
+    rows = resume_rows(out)  # a torn last row set aside, and said
     done: set[tuple[str, str]] = {(r.test, r.level) for r in rows if r.status == "ok" or not retry_errors}
     pairs = plan_campaign(tests, levels, done)
     counts = CampaignCounts(total=len(pairs))

@@ -8,6 +8,8 @@ run), so an interrupted campaign loses nothing it finished, and a rerun skips ev
 from __future__ import annotations
 
 import json
+import os
+import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, Literal
@@ -20,15 +22,20 @@ __all__ = [
     "LEVELS",
     "MANIFEST",
     "RESULTS",
+    "TORN",
     "CampaignManifest",
     "ResultRow",
     "append_row",
     "read_rows",
+    "resume_rows",
+    "set_aside_torn",
 ]
 
 #: The levels a campaign can run: RoboTest's a-d and ``o``, level c with the true front (perfect learning).
 LEVELS = ("a", "b", "c", "d", "o")
 RESULTS = "results.jsonl"
+#: Where a torn last line of ``results.jsonl`` is set aside on resume (kept, never parsed).
+TORN = "results.torn"
 MANIFEST = "campaign.json"
 #: The version of the row format; a results directory of another format is refused.
 FORMAT = 1
@@ -81,10 +88,59 @@ class CampaignManifest(BaseModel):
 
 
 def append_row(results_dir: Path, row: ResultRow) -> None:
-    """Append ``row`` to the results file and flush it to disk."""
-    with (results_dir / RESULTS).open("a", encoding="utf-8") as f:
-        f.write(row.model_dump_json() + "\n")
+    """Append ``row`` to the results file, always on a line of its own, and flush it to disk.
+
+    A file whose last line was torn (a campaign killed mid-write) would glue this row onto it, and the pair would
+    never be read back (issue 22, finding 3); so a file that does not end in a newline gets one first.
+    """
+    path = results_dir / RESULTS
+    with path.open("a+b") as f:
+        if f.tell() > 0:
+            f.seek(-1, os.SEEK_END)
+            if f.read(1) != b"\n":
+                f.write(b"\n")
+        f.write(row.model_dump_json().encode() + b"\n")
         f.flush()
+        os.fsync(f.fileno())
+
+
+def set_aside_torn(results_dir: Path) -> str | None:
+    """Before resuming: move a torn last line of the results file to ``results.torn`` and say so; None if none.
+
+    The pair whose row it was has no row then, so it runs again, once: its new row starts on a fresh line.
+    """
+    path = results_dir / RESULTS
+    if not path.exists():
+        return None
+    data = path.read_bytes()
+    end = data.rstrip(b"\n")
+    if not end:
+        return None
+    start = end.rfind(b"\n") + 1
+    last = end[start:]
+    try:
+        ResultRow.model_validate(json.loads(last))
+        if data.endswith(b"\n"):
+            return None
+    except (ValueError, TypeError):
+        with (results_dir / TORN).open("ab") as torn:
+            torn.write(last + b"\n")
+        with path.open("r+b") as f:
+            f.truncate(start)
+            os.fsync(f.fileno())
+        number = end.count(b"\n") + 1
+        return f"{path}: line {number} was cut short (a run stopped mid-write); set aside in {TORN}, its pair runs again"
+    with path.open("ab") as f:  # a whole row that lost only its newline: keep it, end its line
+        f.write(b"\n")
+    return None
+
+
+def resume_rows(results_dir: Path) -> list[ResultRow]:
+    """The rows a resumed campaign starts from: a torn last line set aside first (said on stderr)."""
+    note = set_aside_torn(results_dir)
+    if note is not None:
+        print(f"arcus harness: {note}", file=sys.stderr, flush=True)
+    return read_rows(results_dir)
 
 
 def read_rows(results_dir: Path) -> list[ResultRow]:

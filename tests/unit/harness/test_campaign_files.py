@@ -8,7 +8,7 @@ import pytest
 
 from runtime.errors import InputError
 from runtime.harness.campaign import discover, open_results, plan_campaign, split_spec_name
-from runtime.harness.results import ResultRow, append_row, read_rows
+from runtime.harness.results import ResultRow, append_row, read_rows, resume_rows
 
 
 def test_level_as_suffix_or_prefix() -> None:
@@ -65,3 +65,42 @@ def test_another_campaigns_results_are_refused(tmp_path: Path) -> None:
     (stray / "notes.txt").write_text("mine")
     with pytest.raises(InputError, match="not a campaign"):
         open_results(stray, discover(specs), seed=0)
+
+
+class TestATornRowIsRecovered:
+    """Issue 22, finding 3: a campaign killed mid-write leaves half a row; resuming twice must not wedge the file."""
+
+    def test_the_next_row_starts_on_a_fresh_line(self, tmp_path: Path) -> None:
+        """A row appended after a torn one is read back (it was glued onto the torn half before)."""
+        append_row(tmp_path, _row("a", "a"))
+        with (tmp_path / "results.jsonl").open("a") as f:
+            f.write('{"test": "b", "le')
+        append_row(tmp_path, _row("b", "a"))
+        append_row(tmp_path, _row("c", "a"))
+        with pytest.raises(InputError, match="line 2"):  # the torn half is now a bad line of its own, and says so
+            read_rows(tmp_path)
+        assert (tmp_path / "results.jsonl").read_text().splitlines()[2:] == [
+            _row("b", "a").model_dump_json(),
+            _row("c", "a").model_dump_json(),
+        ]
+
+    def test_resuming_sets_the_torn_line_aside_once(self, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        """Resume: the torn last line goes to results.torn (said on stderr, naming the line); its pair has no row, so
+        it runs again once; the next resume and the report read every row."""
+        append_row(tmp_path, _row("a", "a"))
+        with (tmp_path / "results.jsonl").open("a") as f:
+            f.write('{"test": "b", "le')
+        assert [r.test for r in resume_rows(tmp_path)] == ["a"]
+        assert "results.jsonl: line 2 was cut short" in capsys.readouterr().err
+        assert (tmp_path / "results.torn").read_text() == '{"test": "b", "le\n'
+        append_row(tmp_path, _row("b", "a"))  # the pair ran again
+        assert [r.test for r in resume_rows(tmp_path)] == ["a", "b"]
+        assert [r.test for r in read_rows(tmp_path)] == ["a", "b"]
+        assert capsys.readouterr().err == ""
+
+    def test_a_whole_last_row_without_its_newline_is_kept(self, tmp_path: Path) -> None:
+        """Killed between the row and its newline: the row is whole, so it counts, and the next one follows it."""
+        (tmp_path / "results.jsonl").write_text(_row("a", "a").model_dump_json())
+        assert [r.test for r in resume_rows(tmp_path)] == ["a"]
+        append_row(tmp_path, _row("b", "a"))
+        assert [r.test for r in read_rows(tmp_path)] == ["a", "b"]
