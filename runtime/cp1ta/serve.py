@@ -113,12 +113,16 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
         server_task = asyncio.create_task(server.serve(sockets=[sock]))
         host = f"[{address[0]}]" if ":" in address[0] else address[0]
         print(f"arcus serve-cp1: test adapter on http://{host}:{address[1]}, harness {th.base_url}", flush=True)
+        told = False  # whether /error was posted: every way out tells the harness, once
         try:
-            reply = await th.ready(options.ready_timeout_s)
             source = f"{th.base_url}/ready"
             try:
+                # Both halves refuse what is no configuration: the reply's schema (a wrong type, NaN) in ready(),
+                # its sense on the map in spec_of(); the harness is told either way (issue 22, finding 5).
+                reply = await th.ready(options.ready_timeout_s)
                 spec = spec_of(reply, env, options.level, source)
             except InputError as exc:
+                told = True
                 await th.error(ErrorParams(error="parsing-error", message=str(exc)))
                 raise
             adapter.configure(spec)
@@ -147,6 +151,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
                     before_start=adapter.before_start,
                 )
             except ArcusError as exc:
+                told = True
                 await th.error(ErrorParams(error="other-error", message=f"{type(exc).__name__}: {exc}"))
                 return ServeResult(1, f"arcus: {type(exc).__name__}: {exc}")
             done = adapter.done_body(summary.outcome, summary.reason, summary.final_charge_mwh, summary.sim_seconds)
@@ -162,6 +167,12 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
         except asyncio.CancelledError:  # SIGTERM or SIGINT (any recording is closed by now): tell the harness
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(th.error(_INTERRUPTED), _SERVER_STOP_S)
+            raise
+        except Exception as exc:  # a fault of ours, or a harness that never answered: still say why, if it listens
+            if not told:
+                message = f"{type(exc).__name__}: {exc}"
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(th.error(ErrorParams(error="other-error", message=message)), _SERVER_STOP_S)
             raise
         finally:
             server.should_exit = True

@@ -197,6 +197,26 @@ class TestBadInput:
         assert "target-locs[1]" in adapter.output()
         assert "recording" not in adapter.output()
 
+    @pytest.mark.parametrize(
+        ("field", "value"),
+        [("level", "e"), ("discharge-budget", 10.5), ("target-locs", "l2"), ("power-model", float("nan"))],
+    )
+    def test_a_field_of_the_wrong_type_is_posted_to_error(
+        self, scripted_harness: Start, serve_cp1: Serve, field: str, value: Any
+    ) -> None:
+        """A /ready reply whose field has the wrong type (an unknown level, a float budget, a string for the target
+        list, NaN) is the harness's parsing-error naming the field, then one line and exit 2 (it was exit 2 with
+        the harness never told, issue 22 finding 5)."""
+        config = {"level": "a", "start-loc": "l1", "target-locs": ["l2"], field: value}
+        harness = scripted_harness(config)
+        adapter = serve_cp1(harness.url)
+        assert adapter.wait() == 2, adapter.output()
+        error = harness.wait_for(lambda r: r["path"] == "/error", "/error")
+        assert error["error"] == "parsing-error"
+        assert field in error["message"]
+        assert field in adapter.output().splitlines()[-1]
+        assert "Traceback" not in adapter.output()
+
     def test_a_port_that_is_taken(self, scripted_harness: Start, serve_cp1: Serve) -> None:
         """A --port something else listens on: one line, exit 2, the harness never asked."""
         harness = scripted_harness({})
