@@ -10,7 +10,7 @@ __all__ = ["SimSettings"]
 class SimSettings(BaseModel):
     """Physics, telemetry rates and the battery. Times are sim seconds, charge mWh, speeds m/s."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     time_step_s: float = Field(default=0.02, gt=0.0, le=0.1, description="fixed physics step")
     real_time_factor: float = Field(

@@ -60,6 +60,7 @@ from runtime.messages import (
 )
 from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
+from runtime.startup import ChildExited, failure_of, wait_up
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings, member_settings
 
 __all__ = ["Harness", "HarnessFactory", "RunSummary", "new_run_id", "run_mission"]
@@ -207,13 +208,7 @@ def robot_command(
 
 async def _wait_alive(bus: ZenohBus, component: str, process: asyncio.subprocess.Process | None) -> None:
     async with bus.watch_alive(bus.keys.alive(component)) as changes:
-        async with asyncio.timeout(_ROBOT_START_TIMEOUT_S):
-            async for change in changes:
-                if change.alive:
-                    return
-                if process is not None and process.returncode is not None:
-                    break
-    raise SimulatorError(f"{component} did not come up (its log is beside the recording: *.robot.log)")
+        await wait_up(changes, process, f"the {component} process", _ROBOT_START_TIMEOUT_S)  # its exit noticed at once
 
 
 async def _stop_process(process: asyncio.subprocess.Process) -> None:
@@ -449,6 +444,10 @@ async def run_mission(
                     lockstep=lockstep,
                     before_start=before_start,
                 )
+            except ChildExited as exc:  # the robot died while starting: say what it said, at once
+                if relay_task is not None:
+                    await asyncio.wait({relay_task}, timeout=_STOP_TIMEOUT_S)
+                raise failure_of(exc, path.with_suffix(".robot.log")) from None
             finally:
                 if process is not None:
                     await _stop_process(process)

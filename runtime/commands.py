@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from runtime.argtypes import finite_float, port_number
 from runtime.errors import InputError
 
 __all__ = ["register"]
@@ -31,7 +32,7 @@ def register(sub: Any) -> None:
     p.add_argument("--run-id", help="run id (default: time and a random suffix)")
     p.add_argument("--seed", type=int, default=0, help="seed recorded with the run")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can)")
+    p.add_argument("--rtf", type=finite_float, help="cap the sim at RTF x real time (default: as fast as it can)")
     p.add_argument(
         "--level",
         choices=["a", "b", "c", "d"],
@@ -49,7 +50,7 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="with --attach: the secured daemon's credentials file (default $ARCUS_CREDENTIALS)",
     )
-    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=port_number, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
@@ -62,7 +63,7 @@ def register(sub: Any) -> None:
         "arcus perturb) and admit only sessions holding them; removed when the daemon exits",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
-    p.add_argument("--live", nargs="?", type=int, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=port_number, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],
@@ -80,7 +81,7 @@ def register(sub: Any) -> None:
     p.add_argument("--settings-json", help=argparse.SUPPRESS)
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.add_argument("--map-json", help=argparse.SUPPRESS)
-    p.add_argument("--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can)")
+    p.add_argument("--rtf", type=finite_float, help="cap the sim at RTF x real time (default: as fast as it can)")
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],
@@ -102,7 +103,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("recording", help="an arcus run recording (.mcap)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--tolerance", type=float, default=0.0, help="relative tolerance on floats (default 0: exact)")
+    p.add_argument(
+        "--tolerance", type=finite_float, default=0.0, help="relative tolerance on floats (default 0: exact)"
+    )
     p.set_defaults(handler=_regress)
 
     p = sub.add_parser(
@@ -115,7 +118,7 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument(
         "--tolerance",
-        type=float,
+        type=finite_float,
         default=0.0,
         help="relative tolerance on floats, decisions and telemetry (default 0: exact, for the same machine)",
     )
@@ -124,9 +127,9 @@ def register(sub: Any) -> None:
     p = sub.add_parser("replay", help="re-publish a recording onto the bus")
     p.add_argument("recording", help="an MCAP file written by arcus run")
     _network_args(p)
-    p.add_argument("--rate", type=float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
-    p.add_argument("--start", type=float, default=0.0, help="sim second to start from")
-    p.add_argument("--until", type=float, help="sim second to stop at")
+    p.add_argument("--rate", type=finite_float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
+    p.add_argument("--start", type=finite_float, default=0.0, help="sim second to start from")
+    p.add_argument("--until", type=finite_float, help="sim second to stop at")
     p.add_argument(
         "--topics", default="*", help="glob over the topics to replay: keys ('*/sim/*') or the file's ('/sim/*')"
     )
@@ -155,7 +158,13 @@ def _settings(args: argparse.Namespace) -> Any:
     from runtime.settings import ArcusSettings, load_settings
 
     if getattr(args, "settings_json", None):
-        settings = ArcusSettings.model_validate_json(args.settings_json)
+        from pydantic import ValidationError
+
+        try:
+            settings = ArcusSettings.model_validate_json(args.settings_json)
+        except ValidationError as exc:  # one line naming the setting: the parent prints it as the robot's refusal
+            first = exc.errors()[0]
+            raise InputError("--settings-json", ".".join(str(p) for p in first["loc"]), first["msg"]) from None
     else:
         settings = load_settings(args.config)
     rtf = getattr(args, "rtf", None)
@@ -281,6 +290,9 @@ def _observers(args: argparse.Namespace) -> list[Any]:
     """What watches the run besides the recording: the live view (--live), a status line on a terminal."""
     observers: list[Any] = []
     if args.live is not None:
+        from runtime.endpoints import check_port_free
+
+        check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
         from recordings.live import FoxgloveLiveView
 
         observers.append(FoxgloveLiveView(args.live))
@@ -303,6 +315,10 @@ def _daemon(args: argparse.Namespace) -> int:
     env = _map(args.map)
     keys = _keys(args, settings, required=False)
     bind_log_context(run=keys.run_id, robot=keys.robot)
+    if args.live is not None:
+        from runtime.endpoints import check_port_free
+
+        check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
     network, files = _daemon_network(args, settings, keys)
     first = f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}"
     if files:

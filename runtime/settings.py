@@ -37,7 +37,7 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 class ZenohEndpoints(BaseModel):
     """Where sessions listen and connect. Loopback only unless ``allow_remote``."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     listen: list[str] = Field(default_factory=lambda: [DEFAULT_ENDPOINT])
     connect: list[str] = Field(default_factory=list)
     allow_remote: bool = False
@@ -46,7 +46,7 @@ class ZenohEndpoints(BaseModel):
 class MissionSettings(BaseModel):
     """How missions are judged."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     task_radius_m: float = Field(default=2.0, gt=0.0, description="CP1: a task counts within 2 m of the target")
     speed_mps: float = Field(default=0.68, gt=0.0, description="speed of the default configuration's moves")
     timeout_s: float = Field(default=3600.0, gt=0.0, description="sim seconds before other-outcome")
@@ -55,7 +55,7 @@ class MissionSettings(BaseModel):
 class PlannerSettings(BaseModel):
     """The adaptive levels' planner (native, over the learned front) and its analyzers."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     reconfigurations: int = Field(default=6, ge=0, description="K: reconfigurations allowed per plan")
     floor_mwh: float = Field(default=3255.0, ge=0.0, description="the charge a plan may never go below")
     omega_rad_s: float = Field(default=0.3, gt=0.0, description="turning rate the planner assumes")
@@ -73,7 +73,7 @@ class PlannerSettings(BaseModel):
 class TimingSettings(BaseModel):
     """How sim time and the loop's decisions are interleaved (docs/time-and-determinism.md)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     mode: Literal["lockstep", "free"] = Field(
         default="lockstep",
         description="lockstep: the robot steps a tick only once the loop (and the harness) consumed the last; "
@@ -100,7 +100,7 @@ class TimingSettings(BaseModel):
 class RecorderSettings(BaseModel):
     """Where and how recordings are written."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     directory: str = "runs"
     chunk_size: int = Field(default=256 * 1024, ge=1024, description="bytes per MCAP chunk")
 
@@ -108,7 +108,7 @@ class RecorderSettings(BaseModel):
 class ArcusSettings(BaseModel):
     """Everything Arcus can be told, with its default."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     robot: str = "bot"
     zenoh: ZenohEndpoints = Field(default_factory=ZenohEndpoints)
     sim: SimSettings = Field(default_factory=SimSettings)

@@ -7,6 +7,7 @@ import sys
 from typing import Any
 from urllib.parse import urlsplit
 
+from runtime.argtypes import finite_float
 from runtime.errors import InputError
 
 __all__ = ["register"]
@@ -27,7 +28,7 @@ def register(sub: Any) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this machine only)")
     p.add_argument(
         "--rtf",
-        type=float,
+        type=finite_float,
         default=1.0,
         help="sim seconds per wall second while serving (default 1: real time; 0: as fast as it can)",
     )
@@ -38,7 +39,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--ready-timeout",
-        type=float,
+        type=finite_float,
         default=120.0,
         metavar="S",
         help="wall seconds to keep posting /ready before giving up with exit 2 (default 120)",

@@ -129,7 +129,9 @@ def set_aside_torn(results_dir: Path) -> str | None:
             f.truncate(start)
             os.fsync(f.fileno())
         number = end.count(b"\n") + 1
-        return f"{path}: line {number} was cut short (a run stopped mid-write); set aside in {TORN}, its pair runs again"
+        return (
+            f"{path}: line {number} was cut short (a run stopped mid-write); set aside in {TORN}, its pair runs again"
+        )
     with path.open("ab") as f:  # a whole row that lost only its newline: keep it, end its line
         f.write(b"\n")
     return None

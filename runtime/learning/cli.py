@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from runtime.argtypes import finite_float
+
 if TYPE_CHECKING:
     from runtime.domain.power import PolynomialModel
     from runtime.learning.predictor import Predictor
@@ -44,7 +46,7 @@ def register(sub: Any) -> None:
         help="uniform, random, pairwise, designed or ioptimal (default: the learner's own; the default learner's "
         "is ioptimal from budget 50 to 99)",
     )
-    learn.add_argument("--noise", type=float, default=0.0, help="relative measurement noise sigma (default 0)")
+    learn.add_argument("--noise", type=finite_float, default=0.0, help="relative measurement noise sigma (default 0)")
     learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
     learn.add_argument("--json", action="store_true", help="print the result as one JSON object")
     learn.set_defaults(handler=_learn)
