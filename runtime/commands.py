@@ -553,6 +553,15 @@ def _rerun(args: argparse.Namespace) -> int:
     return EXIT_CUT_SHORT if not recording.complete else 0
 
 
+#: How long ``replay --same-run`` looks for a session of the run that would receive it.
+_SAME_RUN_WAIT_S = 3.0
+_NOBODY = (
+    "no session of run {run} subscribes to it: a secured run's hub admits no replay (re-publishing the robot's and the "
+    "daemon's keys would be forging them), and no open session of that run is listening; replay under a run id of "
+    "its own (without --same-run)"
+)
+
+
 def _replay(args: argparse.Namespace) -> int:
     from recordings.replay import ReplayOptions, plan_replay, replay
     from runtime.messages import Keys
@@ -576,6 +585,8 @@ def _replay(args: argparse.Namespace) -> int:
                 print("paused: press Enter to start", flush=True)
                 asyncio.get_running_loop().add_reader(sys.stdin, resume.set)
             await asyncio.sleep(0.5)  # let subscribers on the network see this session
+            if args.same_run and not await bus.has_subscribers(keys.key("sim", "clock"), _SAME_RUN_WAIT_S):
+                raise InputError("--same-run", "", _NOBODY.format(run=keys.run_id))
             sent = await replay(plan, bus.publish_raw, options, resume=resume)
             await asyncio.sleep(0.2)
             return sent

@@ -326,6 +326,21 @@ class ZenohBus:
             congestion_control=zenoh.CongestionControl.BLOCK,
         )
 
+    async def has_subscribers(self, key: str, within_s: float) -> bool:
+        """Whether any session subscribes to ``key`` (a concrete key), waiting up to ``within_s`` wall seconds for
+        one to be seen (Zenoh's matching status). A session the run's hub refused sees none, ever."""
+        publisher = self._live().declare_publisher(key)
+        try:
+            deadline = time.monotonic() + within_s
+            while not publisher.matching_status.matching:
+                if time.monotonic() >= deadline:
+                    return False
+                await asyncio.sleep(0.05)
+            return True
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                publisher.undeclare()
+
     @contextlib.asynccontextmanager
     async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:
         """Receive samples matching ``key_expr`` or any of ``more`` until the context exits, in one stream.
