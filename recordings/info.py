@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from recordings.mcap_recorder import Recording
@@ -11,7 +12,7 @@ __all__ = ["describe"]
 
 def describe(recording: Recording) -> dict[str, Any]:
     """Return channels (topics as the file names them) with counts and schema names, message total, sim duration,
-    metadata and attachment sizes."""
+    metadata and attachment sizes, and every damaged part found (with whether the file carries a data-section CRC)."""
     times = [m.log_time_ns for m in recording.messages]
     return {
         "complete": recording.complete,
@@ -22,4 +23,7 @@ def describe(recording: Recording) -> dict[str, Any]:
         "schemas": {recording.file_topics.get(m.topic, m.topic): m.schema for m in recording.messages},
         "metadata": recording.metadata,
         "attachments": {name: len(data) for name, data in recording.attachments.items()},
+        "damage": [dataclasses.asdict(d) for d in recording.damage],
+        "readable_after_damage": recording.beyond,
+        "data_crc": recording.data_crc,
     }

@@ -19,10 +19,12 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from typing import Any
 
+from pydantic import ValidationError
+
 from recordings.mcap_recorder import Recording
 from robot_sim import COMPONENT as ROBOT
 from runtime.domain.envmap import EnvMap
-from runtime.errors import InputError
+from runtime.errors import DamagedRecording, InputError
 from runtime.flow import Offload, Publish, Query, run_flow
 from runtime.loop import DAEMON, TELEMETRY, build_loop
 from runtime.messages import SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, Tick, schema_class
@@ -179,11 +181,18 @@ def messages_of(recording: Recording) -> list[tuple[str, Message]]:
     meta = recording.metadata.get("arcus", {})
     prefix = f"arcus/{meta.get('run_id', '')}/{meta.get('robot', 'bot')}/"
     out = []
-    for item in recording.messages:
+    for n, item in enumerate(recording.messages):
         cls = schema_class(item.schema)
         if cls is None or not item.topic.startswith(prefix):
             continue
-        out.append((item.topic[len(prefix) :], cls.model_validate_json(item.data)))
+        try:
+            out.append((item.topic[len(prefix) :], cls.model_validate_json(item.data)))
+        except ValueError as exc:  # damage no CRC caught (a file written without them): say where, never a traceback
+            first = exc.errors()[0]["msg"] if isinstance(exc, ValidationError) else str(exc)
+            raise DamagedRecording(
+                f"message {n} on {item.topic} at sim {item.log_time_ns / 1e9:.1f} s does not decode ({first}): "
+                "the recording is damaged"
+            ) from None
     return out
 
 

@@ -15,7 +15,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from runtime.errors import ArcusError, InputError
+from runtime.errors import ArcusError, DamagedRecording, InputError
 
 __all__ = ["EXIT_CUT_SHORT", "EXIT_DIFFERENT", "EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_OK", "main"]
 
@@ -32,7 +32,7 @@ exit codes:
   1    internal fault (a component or the simulator broke)
   2    bad input or usage: one line naming the file and field, or the subcommand's usage
   3    arcus regress, rerun: a decision differs from the recorded one
-  4    info, replay, regress, rerun: the recording is cut short (what it holds was used)
+  4    info, replay, regress, rerun: the recording is cut short or damaged (what it holds was used)
   130  interrupted (Ctrl-C, SIGTERM); a run's recording is still finished
 
 Run `arcus COMMAND --help` for a command's arguments."""
@@ -165,6 +165,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"arcus: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except DamagedRecording as exc:
+        print(f"arcus: {exc}", file=sys.stderr)
+        return EXIT_CUT_SHORT
     except ArcusError as exc:
         print(f"arcus: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_FAULT

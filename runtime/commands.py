@@ -446,6 +446,12 @@ def _info(args: argparse.Namespace) -> int:
     print(
         f"file       {args.recording}" + ("" if recording.complete else f"  ({_cut_note(recording, args.recording)})")
     )
+    for damage in recording.damage:
+        print(f"damage     {damage.render()}")
+    if recording.beyond:
+        print(f"damage     {recording.beyond} more messages readable after the first damage, not used")
+    if not recording.data_crc:
+        print("integrity  no data-section CRC (recorded before issue 22): chunks and attachments checked, metadata not")
     print(f"messages   {info['messages']}   duration {info['duration_s']:.1f} sim s")
     for name, values in info["metadata"].items():
         for key, value in values.items():
@@ -476,8 +482,36 @@ def _read_arcus(path: str) -> Any:
         recording = read_recording(path)
     except RecordingError as exc:
         raise InputError(path, "", str(exc)) from None
-    arcus_metadata(recording, path)
+    with _damage_explains(recording, path):
+        arcus_metadata(recording, path)
     return recording
+
+
+@contextlib.contextmanager
+def _damage_explains(recording: Any, path: str) -> Any:
+    """Within: a recording that is damaged and fails a check is damaged (exit 4), not bad input (exit 2)."""
+    from runtime.errors import DamagedRecording
+
+    try:
+        yield
+    except (InputError, ValueError, KeyError) as exc:
+        if recording.damage:
+            raise DamagedRecording(f"{_cut_note(recording, path)}; then: {_one_line(exc)}") from None
+        if isinstance(exc, InputError):
+            raise
+        # What Arcus wrote does not parse: damage no CRC could show (a file without the data-section CRC).
+        why = "it carries no data-section CRC (recorded before issue 22)" if not recording.data_crc else "its CRCs pass"
+        raise DamagedRecording(f"{path} is damaged: {_one_line(exc)} ({why})") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    from pydantic import ValidationError
+
+    if isinstance(exc, ValidationError):
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        return f"{where + ': ' if where else ''}{first['msg']}"
+    return " ".join(str(exc).split())[:300]
 
 
 def _open_run(path: str) -> tuple[Any, Any, Any]:
@@ -491,17 +525,28 @@ def _open_run(path: str) -> tuple[Any, Any, Any]:
     from runtime.settings import ArcusSettings
 
     recording = _read_arcus(path)
-    check_version(recording, path)
-    if "map.json" not in recording.attachments:
-        raise InputError(path, "attachments", "no map.json: not an arcus run recording")
-    env = parse_map(json.loads(recording.attachments["map.json"]), f"{path}: map.json")
-    settings = ArcusSettings.model_validate_json(recording.metadata["arcus"].get("settings", "{}"))
+    with _damage_explains(recording, path):
+        check_version(recording, path)
+        if "map.json" not in recording.attachments:
+            raise InputError(path, "attachments", "no map.json: not an arcus run recording")
+        env = parse_map(json.loads(recording.attachments["map.json"]), f"{path}: map.json")
+        settings = ArcusSettings.model_validate_json(recording.metadata["arcus"].get("settings", "{}"))
     return recording, env, settings
+
+
+_UNCHECKED = (
+    "note: this recording carries no data-section CRC (recorded before issue 22): its chunks passed their CRCs, but "
+    "damage to its metadata (settings, spec) cannot be ruled out"
+)
 
 
 def _cut_note(recording: Any, path: str) -> str:
     times = [m.log_time_ns for m in recording.messages]
     end = max(times) / 1e9 if times else 0.0
+    if recording.damage:
+        first = recording.damage[0].render()
+        more = f" and {len(recording.damage) - 1} more damaged parts" if len(recording.damage) > 1 else ""
+        return f"{path} is damaged: {first}{more}; what it holds was used, up to sim {end:.1f} s"
     return f"{path} is cut short: it stops at sim {end:.1f} s (the rest is missing or damaged)"
 
 
@@ -514,7 +559,8 @@ def _regress(args: argparse.Namespace) -> int:
 
     configure_logging(quiet=True)
     recording, env, settings = _open_run(args.recording)
-    report = regress(recording, env, settings, tolerance=args.tolerance)
+    with _damage_explains(recording, args.recording):
+        report = regress(recording, env, settings, tolerance=args.tolerance)
     if args.json:
         print(json.dumps(report.to_json(), indent=2))
     else:
@@ -523,7 +569,13 @@ def _regress(args: argparse.Namespace) -> int:
         if report.cut_at_s is not None:
             print(_cut_note(recording, args.recording))
         print(report.difference.render() if report.difference else "reproduced every recorded decision")
+    if recording.damage:  # a difference in a damaged file is no evidence against the loop
+        if report.difference is not None:
+            print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
+        return EXIT_CUT_SHORT
     if report.difference is not None:
+        if not recording.data_crc:
+            print(_UNCHECKED, file=sys.stderr)
         return EXIT_DIFFERENT
     return EXIT_CUT_SHORT if report.cut_at_s is not None else 0
 
@@ -540,7 +592,8 @@ def _rerun(args: argparse.Namespace) -> int:
     if recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
         print(f"{args.recording} was recorded in free timing: a lockstep rerun may decide otherwise", file=sys.stderr)
     configure_logging(quiet=True)
-    result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
+    with _damage_explains(recording, args.recording):
+        result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
     if result is None:
         print("arcus: rerun interrupted", file=sys.stderr)
         return 130
@@ -548,7 +601,13 @@ def _rerun(args: argparse.Namespace) -> int:
         print(json.dumps(result.to_json(), indent=2))
     else:
         print(result.render())
+    if recording.damage:  # a difference in a damaged file is no evidence against the loop
+        if not result.ok:
+            print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
+        return EXIT_CUT_SHORT
     if not result.ok:
+        if not recording.data_crc:
+            print(_UNCHECKED, file=sys.stderr)
         return EXIT_DIFFERENT
     return EXIT_CUT_SHORT if not recording.complete else 0
 

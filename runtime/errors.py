@@ -8,11 +8,12 @@ These are raised only when something is wrong with what Arcus was given or with 
      +-- BusError          the Zenoh session could not be opened, or a query found nobody to answer
      +-- SimulatorError    the robot process or PyBullet failed
      +-- RecordingError    an MCAP file could not be written or read
+          +-- DamagedRecording  a recording's CRCs or records say it is damaged where it was needed (exit 4)
 """
 
 from __future__ import annotations
 
-__all__ = ["ArcusError", "BusError", "InputError", "RecordingError", "SimulatorError"]
+__all__ = ["ArcusError", "BusError", "DamagedRecording", "InputError", "RecordingError", "SimulatorError"]
 
 
 class ArcusError(Exception):
@@ -46,3 +47,10 @@ class SimulatorError(ArcusError):
 
 class RecordingError(ArcusError):
     """Raised when a recording cannot be written or read back."""
+
+
+class DamagedRecording(RecordingError):
+    """Raised when a recording is damaged (a CRC that fails, a record that does not parse) where a command needed it.
+
+    The message says where; the command exits 4 (the file is damaged or cut short), never with a decision difference.
+    """

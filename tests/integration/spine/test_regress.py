@@ -210,7 +210,7 @@ class TestMoreDamage:
             result = _arcus(command, str(corrupt))
             assert result.returncode == 4, (command, result.stderr)
             assert "Traceback" not in result.stderr
-            assert "cut short: it stops at sim" in result.stdout
+            assert "is damaged: chunk at byte" in result.stdout
 
     def test_an_mcap_file_without_arcus_metadata_is_one_line_and_exit_2(self, tmp_path: Path) -> None:
         """An MCAP file from something else: info, replay, regress and rerun refuse it in one line naming it."""
