@@ -21,6 +21,7 @@ recording sees keys, from files of either form (recordings made before this chan
 
 from __future__ import annotations
 
+import contextlib
 import io
 import stat
 import struct
@@ -170,6 +171,10 @@ class McapRecorder:
         self._observers = tuple(observers)
         self._logs: deque[tuple[str, int, str, str]] = deque()
         self.count = 0
+        #: Why the recording stopped before its end ("" while it goes on): the disk full, the file system read-only.
+        #: What was written up to there reads back as a file cut short; later samples are counted in ``dropped``.
+        self.failure = ""
+        self.dropped = 0
 
     def __enter__(self) -> McapRecorder:
         self.open()
@@ -230,14 +235,32 @@ class McapRecorder:
         self._logs.append((topic, level, message, name))
 
     def write(self, sample: Sample) -> None:
-        """Append one sample and what it derives; its log time is its sim time (the last one seen if it has none)."""
+        """Append one sample and what it derives; its log time is its sim time (the last one seen if it has none).
+
+        Once the file cannot be written (``failure``), samples are counted and dropped: the run goes on.
+        """
+        if self.failure:
+            self.dropped += 1
+            return
         if self._writer is None:
             raise RecordingError("the recorder is not open")
-        self._write_logs(sample.wall_ns)
-        self._write(sample)
-        if self._view is not None:
-            for derived in derive_safely(self._view, sample, self._view_failures):
-                self._write(derived)
+        try:
+            self._write_logs(sample.wall_ns)
+            self._write(sample)
+            if self._view is not None:
+                for derived in derive_safely(self._view, sample, self._view_failures):
+                    self._write(derived)
+        except OSError as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """Stop writing for good (the disk is full, the file system read-only): say so once, keep the run going."""
+        self.failure = f"cannot write {self.path}: {exc.strerror or exc}"
+        self._writer = None
+        if self._file is not None:
+            with contextlib.suppress(OSError):
+                self._file.close()
+        log.error("recording_failed", path=str(self.path), error=exc.strerror or str(exc), messages=self.count)
 
     def _write_logs(self, wall_ns: int) -> None:
         while self._logs:
@@ -281,23 +304,34 @@ class McapRecorder:
     def flush(self) -> None:
         """Finish the chunk in progress and write it out."""
         if self._writer is not None:
-            self._writer.flush()
+            try:
+                self._writer.flush()
+            except OSError as exc:
+                self._fail(exc)
             self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        """Write the summary and close the file. Idempotent."""
+        """Write the summary and close the file. Idempotent. A file that cannot be finished stays readable up to
+        its last complete chunk (``failure`` says why)."""
         if self._closed:
             return
         self._closed = True
         if self._writer is not None:
-            now = time.time_ns()
-            self._write_logs(now)
-            for derived in finish_safely(self._view, now, self._view_failures) if self._view is not None else ():
-                self._write(derived)
-            self._view_failures.flush()
-            self._writer.finish()
+            try:
+                now = time.time_ns()
+                self._write_logs(now)
+                for derived in finish_safely(self._view, now, self._view_failures) if self._view is not None else ():
+                    self._write(derived)
+                self._view_failures.flush()
+                self._writer.finish()
+            except OSError as exc:
+                self._fail(exc)
         if self._file is not None:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:  # the last buffered bytes could not be written
+                if not self.failure:
+                    self._fail(exc)
         for observer in self._observers:
             observer.close()
 
@@ -329,7 +363,7 @@ class Recording:
     file_topics: dict[str, str] = field(default_factory=dict)
     damage: list[Damage] = field(default_factory=list)  # every damaged part found (CRC mismatch, no record there)
     beyond: int = 0  # messages readable after the first damage that lost messages (not in ``messages``)
-    data_crc: bool = True  # whether the file carries a data-section CRC (header and metadata checked)
+    data_crc: bool | None = True  # whether the file carries a data-section CRC (None: cut before it could say)
 
     def topics(self) -> dict[str, int]:
         """Return message counts per topic."""
@@ -384,7 +418,7 @@ class _Scan:
     records: list[Any] = field(default_factory=list)  # (offset, mcap record) in file order, chunks broken up
     damage: list[Damage] = field(default_factory=list)
     finished: bool = False  # the footer and closing magic are there
-    data_crc: bool = False  # the file carries a data-section CRC (written since issue 22)
+    data_crc: bool | None = None  # the file carries a data-section CRC (written since issue 22); None: no data end
     lost_at: int | None = None  # the offset of the first damage that lost messages
 
 

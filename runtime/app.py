@@ -113,6 +113,7 @@ class RunSummary:
     level: str = "a"
     adaptations: list[dict[str, Any]] = field(default_factory=list)
     perturbations: list[dict[str, Any]] = field(default_factory=list)
+    recording_error: str = ""  # why the recording stopped before the end (disk full); "" when it is whole
 
     @property
     def ratio(self) -> float:
@@ -481,6 +482,7 @@ async def run_mission(
         level=spec.level,
         adaptations=[a.model_dump(exclude=_WIRE_FIELDS) for a in done.adaptations],
         perturbations=_perturbations(driver.applied, reports),
+        recording_error=recorder.failure,
     )
 
 

@@ -283,6 +283,9 @@ def _run(args: argparse.Namespace) -> int:
         print("arcus: run interrupted; the recording was finished", file=sys.stderr)
         return 130
     print(json.dumps(summary.to_json(), indent=2) if args.json else summary.render())
+    if summary.recording_error:  # the disk filled up (or turned read-only) during the run: the mission went on
+        print(f"arcus: {summary.recording_error}; the recording is readable up to there", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -450,7 +453,7 @@ def _info(args: argparse.Namespace) -> int:
         print(f"damage     {damage.render()}")
     if recording.beyond:
         print(f"damage     {recording.beyond} more messages readable after the first damage, not used")
-    if not recording.data_crc:
+    if recording.data_crc is False:
         print("integrity  no data-section CRC (recorded before issue 22): chunks and attachments checked, metadata not")
     print(f"messages   {info['messages']}   duration {info['duration_s']:.1f} sim s")
     for name, values in info["metadata"].items():
@@ -500,7 +503,9 @@ def _damage_explains(recording: Any, path: str) -> Any:
         if isinstance(exc, InputError):
             raise
         # What Arcus wrote does not parse: damage no CRC could show (a file without the data-section CRC).
-        why = "it carries no data-section CRC (recorded before issue 22)" if not recording.data_crc else "its CRCs pass"
+        why = "its CRCs pass"
+        if recording.data_crc is False:
+            why = "it carries no data-section CRC (recorded before issue 22)"
         raise DamagedRecording(f"{path} is damaged: {_one_line(exc)} ({why})") from None
 
 
@@ -574,7 +579,7 @@ def _regress(args: argparse.Namespace) -> int:
             print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
         return EXIT_CUT_SHORT
     if report.difference is not None:
-        if not recording.data_crc:
+        if recording.data_crc is False:
             print(_UNCHECKED, file=sys.stderr)
         return EXIT_DIFFERENT
     return EXIT_CUT_SHORT if report.cut_at_s is not None else 0
@@ -606,7 +611,7 @@ def _rerun(args: argparse.Namespace) -> int:
             print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
         return EXIT_CUT_SHORT
     if not result.ok:
-        if not recording.data_crc:
+        if recording.data_crc is False:
             print(_UNCHECKED, file=sys.stderr)
         return EXIT_DIFFERENT
     return EXIT_CUT_SHORT if not recording.complete else 0

@@ -112,14 +112,17 @@ def log_to_file(path: str | Path) -> Iterator[Path]:
     _ensure_configured()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a", encoding="utf-8") as stream:
+    stream = path.open("a", encoding="utf-8")
+    with _sinks.lock:
+        _sinks.files.append(stream)
+    try:
+        yield path
+    finally:
         with _sinks.lock:
-            _sinks.files.append(stream)
-        try:
-            yield path
-        finally:
-            with _sinks.lock:
+            if stream in _sinks.files:
                 _sinks.files.remove(stream)
+        with contextlib.suppress(OSError):  # the disk filled up: what was written stays
+            stream.close()
 
 
 @contextlib.contextmanager
@@ -182,9 +185,16 @@ def _fan_out(logger: Any, method: str, event: EventDict) -> str:
 def _to_files_and_taps(method: str, event: EventDict, json_line: str) -> None:
     with _sinks.lock:  # one line at a time into each file, whichever thread logs
         taps = list(_sinks.taps)
-        for stream in _sinks.files:
-            stream.write(json_line + "\n")
-            stream.flush()
+        for stream in list(_sinks.files):
+            try:
+                stream.write(json_line + "\n")
+                stream.flush()
+            except OSError as exc:  # disk full, read-only: that file stops, said once; logging never raises
+                _sinks.files.remove(stream)
+                print(
+                    f"arcus: cannot write {stream.name}: {exc.strerror or exc}; its log lines stop here",
+                    file=sys.stderr,
+                )
     if taps:
         record = LogEvent(
             FOXGLOVE_LEVELS.get(method, 2), _one_line(event), str(event.get("component", "arcus")), json_line

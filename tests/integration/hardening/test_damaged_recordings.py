@@ -106,7 +106,7 @@ class TestCrcsAreWritten:
             recording = read_recording(golden)
             assert recording.complete, golden
             assert recording.damage == [], golden
-            assert not recording.data_crc, golden
+            assert recording.data_crc is False, golden
 
 
 class TestOddPaths:
