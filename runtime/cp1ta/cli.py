@@ -44,6 +44,27 @@ def register(sub: Any) -> None:
         metavar="S",
         help="wall seconds to keep posting /ready before giving up with exit 2 (default 120)",
     )
+    p.add_argument(
+        "--max-connections",
+        type=int,
+        default=64,
+        metavar="N",
+        help="connections open at once (default 64); one more evicts the one waiting longest without a request",
+    )
+    p.add_argument(
+        "--idle-timeout",
+        type=finite_float,
+        default=10.0,
+        metavar="S",
+        help="wall seconds a connection may wait without sending a whole request head (default 10)",
+    )
+    p.add_argument(
+        "--max-body",
+        type=int,
+        default=64 * 1024,
+        metavar="BYTES",
+        help="largest request body taken (default 65536; CP1's largest is under 100 bytes)",
+    )
     p.add_argument("--config", help="arcus.toml settings file")
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--out", help="folder for the recording (default: runs/)")
@@ -68,6 +89,12 @@ def _serve(args: argparse.Namespace) -> int:
         raise InputError("arguments", "--rtf", "must be 0 (no cap) or more")
     if not args.ready_timeout > 0:
         raise InputError("arguments", "--ready-timeout", "must be more than 0 seconds")
+    if args.max_connections < 1:
+        raise InputError("arguments", "--max-connections", "must be 1 or more")
+    if not args.idle_timeout > 0:
+        raise InputError("arguments", "--idle-timeout", "must be more than 0 seconds")
+    if args.max_body < 1:
+        raise InputError("arguments", "--max-body", "must be 1 byte or more")
     settings = load_settings(args.config)
     settings = settings.model_copy(
         update={
@@ -78,6 +105,7 @@ def _serve(args: argparse.Namespace) -> int:
     env = _map(args.map)
 
     from runtime.cp1ta.client import HarnessUnreachable
+    from runtime.cp1ta.guard import Limits
     from runtime.cp1ta.serve import ServeOptions, serve_cp1
     from runtime.logs import configure_logging
 
@@ -90,6 +118,9 @@ def _serve(args: argparse.Namespace) -> int:
         ready_timeout_s=args.ready_timeout,
         seed=args.seed,
         out_dir=args.out,
+        limits=Limits(
+            max_connections=args.max_connections, idle_timeout_s=args.idle_timeout, max_body_bytes=args.max_body
+        ),
     )
     try:
         result = _main_task(serve_cp1(options, settings, env))

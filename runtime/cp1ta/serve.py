@@ -12,13 +12,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import socket
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import structlog
 
 from runtime.cp1ta.adapter import TestAdapter
 from runtime.cp1ta.client import HarnessClient
 from runtime.cp1ta.contract import ErrorParams, ReadyReply, StatusCode, StatusParams
+from runtime.cp1ta.guard import AcceptErrors, BodyLimit, Limits, guarded_protocol, raise_fd_limit
 from runtime.cp1ta.statuses import where
 from runtime.domain.envmap import EnvMap
 from runtime.domain.spec import MissionSpec, parse_spec
@@ -44,6 +45,7 @@ class ServeOptions:
     ready_timeout_s: float = 120.0
     seed: int = 0
     out_dir: str | None = None
+    limits: Limits = field(default_factory=Limits)
 
 
 @dataclass
@@ -96,6 +98,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
         HarnessUnreachable: the harness never answered ``/ready``.
     """
     sock = bind(options.host, options.port)  # a port that is taken is the first thing to say
+    raise_fd_limit()  # headroom for the adapter's own client, whatever a flood of connections does
 
     import uvicorn
 
@@ -107,9 +110,20 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
     capacity = settings.sim.capacity_mwh
     async with HarnessClient(options.th_url) as th:
         adapter = TestAdapter(env, capacity, th.status)
-        app = build_app(adapter)
-        config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off")
+        app = BodyLimit(build_app(adapter), options.limits.max_body_bytes)
+        config = uvicorn.Config(
+            app,
+            log_level="warning",
+            access_log=False,
+            lifespan="off",
+            http=guarded_protocol(options.limits),  # idle and header deadlines, a cap on connections (guard.py)
+            timeout_keep_alive=max(1, round(options.limits.idle_timeout_s)),
+            h11_max_incomplete_event_size=options.limits.max_header_bytes,
+            # asyncio accepts up to `backlog` connections in one go before any is seen: bound that burst too.
+            backlog=options.limits.max_connections,
+        )
         server = uvicorn.Server(config)
+        accept_errors = AcceptErrors(asyncio.get_running_loop()).__enter__()
         server_task = asyncio.create_task(server.serve(sockets=[sock]))
         host = f"[{address[0]}]" if ":" in address[0] else address[0]
         print(f"arcus serve-cp1: test adapter on http://{host}:{address[1]}, harness {th.base_url}", flush=True)
@@ -180,6 +194,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
                 await asyncio.wait_for(asyncio.shield(server_task), _SERVER_STOP_S)
             server_task.cancel()
             await asyncio.gather(server_task, return_exceptions=True)
+            accept_errors.__exit__()
             sock.close()
 
 
