@@ -450,16 +450,21 @@ async def _forge(bus: ZenohBus, who: str, answered: dict[tuple[str, str], str], 
 
 async def _mission(
     harness: ZenohSettings, forgers: list[tuple[str, ZenohSettings]], folder: Path, answered: dict[tuple[str, str], str]
-) -> RunSummary:
-    """Run CP1's sample mission as the harness while the forgers forge."""
+) -> tuple[RunSummary, list[str]]:
+    """Run CP1's sample mission as the harness while the forgers forge; also return the forgers the hub refused."""
     stop = asyncio.Event()
+    refused: list[str] = []
     async with contextlib.AsyncExitStack() as stack:
         tasks = []
         for who, network in forgers:
-            bus = await stack.enter_async_context(ZenohBus(Keys(RUN), network))
+            try:
+                bus = await stack.enter_async_context(ZenohBus(Keys(RUN), network))
+            except BusError:  # a password under another identity's name: the hub does not let it log in
+                refused.append(who)
+                continue
             tasks.append(asyncio.create_task(_forge(bus, who, answered, stop)))
         try:
-            return (await _attached_mission(RUN, harness, folder))[0]
+            return (await _attached_mission(RUN, harness, folder))[0], refused
         finally:
             stop.set()
             for failed in await asyncio.gather(*tasks, return_exceptions=True):
@@ -467,14 +472,22 @@ async def _mission(
                     raise failed
 
 
+def _as(credentials: RunCredentials, identity: str, endpoint: str) -> ZenohSettings:
+    """A session logging in as ``identity`` with the one password ``credentials`` (one member's file) holds."""
+    (password,) = credentials.passwords.values()
+    forged = RunCredentials(credentials.run_id, credentials.robot, {identity: password})
+    return member_settings(forged, identity, [endpoint], join_timeout_s=3.0)
+
+
 def forgery(open_run: bool) -> bool:
-    print("\n== forgery: the issue's forged messages from outside the run (and from a leaked perturber file)")
+    print("\n== forgery: the issue's forged messages from outside the run and with each command's own file")
     folder = Path(tempfile.mkdtemp(prefix="arcus-forgery-"))
     endpoint = free_endpoint()
     keys = Keys(RUN)
-    credentials_file = folder / "run.credentials"
-    secure = [] if open_run else ["--credentials", str(credentials_file)]
-    daemon = _daemon(RUN, endpoint, folder / "daemon.log", None if open_run else credentials_file)
+    credentials_dir = folder / "run.credentials"  # the daemon makes it: one file per member
+    member = {i: credentials_dir / f"{i}.credentials" for i in ("robot", "harness", "perturber")}
+    secure = [] if open_run else ["--credentials", str(member["robot"])]
+    daemon = _daemon(RUN, endpoint, folder / "daemon.log", None if open_run else credentials_dir)
     robot: subprocess.Popen[str] | None = None
     answered: dict[tuple[str, str], str] = {}
     try:
@@ -482,10 +495,16 @@ def forgery(open_run: bool) -> bool:
         forgers: list[tuple[str, ZenohSettings]] = [("outsider", ZenohSettings(connect=[endpoint]))]
         harness = ZenohSettings(connect=[endpoint])
         if not open_run:
-            credentials = RunCredentials.read(credentials_file)
-            harness = member_settings(credentials, "harness", [endpoint])
-            forgers.append(("perturber", member_settings(credentials, "perturber", [endpoint])))
-        summary = asyncio.run(_mission(harness, forgers, folder, answered))
+            harness = member_settings(RunCredentials.read(member["harness"]), "harness", [endpoint])
+            perturber = RunCredentials.read(member["perturber"])
+            robot_file = RunCredentials.read(member["robot"])
+            forgers += [
+                ("perturber", member_settings(perturber, "perturber", [endpoint])),  # what arcus perturb holds
+                ("perturber-file-as-daemon", _as(perturber, "daemon", endpoint)),  # issue 22, finding 1
+                ("perturber-file-as-robot", _as(perturber, "robot", endpoint)),
+                ("robot-file-as-daemon", _as(robot_file, "daemon", endpoint)),
+            ]
+        summary, refused = asyncio.run(_mission(harness, forgers, folder, answered))
     finally:
         _stop(robot, daemon)
     recorded = read_recording(summary.recording).messages
@@ -495,19 +514,24 @@ def forgery(open_run: bool) -> bool:
         if m.topic == keys.key(*key.split("/")) and json.loads(m.data).get("source") == f"{FORGER}-{who}"
     )
     accepted = 0
-    print(f"\n{'sender':<10} {'forgery':<40} result")
+    print(f"\n{'sender':<25} {'forgery':<40} result")
     for who, _network in forgers:
+        if who in refused:
+            print(f"{who:<25} {'(every forgery)':<40} refused: the hub did not let it log in")
+            continue
         for what, where, _message in _forged_samples():
             n = forged_in_recording(where, who)
             accepted += n > 0
-            print(f"{who:<10} {what:<40} {'ACCEPTED (recorded)' if n else 'dropped (never delivered)'}")
+            print(f"{who:<25} {what:<40} {'ACCEPTED (recorded)' if n else 'dropped (never delivered)'}")
         for what, _where, _message in _forged_queries():
             if (who, what) in answered:
                 accepted += answered[(who, what)].startswith("ACCEPTED")
-                print(f"{who:<10} {what:<40} {answered[(who, what)]}")
+                print(f"{who:<25} {what:<40} {answered[(who, what)]}")
     reached = sum(1 for t in summary.tasks if t["reached_at"] is not None)
     print(f"\nmission    {summary.outcome}, {reached}/{len(summary.tasks)} tasks, {summary.sim_seconds:.0f} sim s")
-    print(f"accepted   {accepted} forgeries ({'open run' if open_run else 'secured run'})")
+    print(
+        f"accepted   {accepted} forgeries ({'open run' if open_run else 'secured run'}); logins refused {len(refused)}"
+    )
     return accepted == 0 and summary.outcome == "at-goal" and reached == len(summary.tasks)
 
 
@@ -599,10 +623,15 @@ def kills(count: int, seed: int) -> bool:
     for i in range(count):
         run_id = f"kill-daemon-{i}"
         endpoint = free_endpoint()
-        credentials = folder / f"{run_id}.credentials"
+        credentials = folder / f"{run_id}.credentials"  # the daemon's folder: one file per member
         daemon = _daemon(run_id, endpoint, folder / f"{run_id}.daemon.log", credentials)
         robot_process = _robot(
-            run_id, folder / f"{run_id}.robot.log", "--connect", endpoint, "--credentials", str(credentials)
+            run_id,
+            folder / f"{run_id}.robot.log",
+            "--connect",
+            endpoint,
+            "--credentials",
+            str(credentials / "robot.credentials"),
         )
         run = subprocess.Popen(
             [
@@ -613,7 +642,7 @@ def kills(count: int, seed: int) -> bool:
                 "--connect",
                 endpoint,
                 "--credentials",
-                str(credentials),
+                str(credentials / "harness.credentials"),
                 "--out",
                 str(folder),
                 "--json",
@@ -624,7 +653,9 @@ def kills(count: int, seed: int) -> bool:
         )
         moment = rng.uniform(2.0, 200.0)
         try:
-            watcher = member_settings(RunCredentials.read(credentials), "perturber", [endpoint])
+            watcher = member_settings(
+                RunCredentials.read(credentials / "perturber.credentials"), "perturber", [endpoint]
+            )
             seen = asyncio.run(_until_sim_time(watcher, Keys(run_id), moment))
             os.kill(daemon.pid, signal.SIGKILL)
             killed = time.monotonic()
@@ -688,9 +719,287 @@ def soak(missions: int) -> bool:
     return all_at_goal and abs(growth) <= 0.10
 
 
+# --- issue 22: torn campaign row, connection flood, bit flips ---------------------------------------------
+
+
+def torn() -> bool:
+    """A campaign row torn mid-write, then two resumes: said once, its pair run again once, the file readable."""
+    print("\n== torn: a results.jsonl row cut mid-write, resumed twice")
+    folder = Path(tempfile.mkdtemp(prefix="arcus-torn-"))
+    specs, out = folder / "specs", folder / "results"
+    specs.mkdir()
+    for name, targets in (("T1", ["l2"]), ("T2", ["l4"])):
+        body = {"test_configuration": {"level": "a", "start-loc": "l1", "target-locs": targets}, "perturbation": {}}
+        (specs / f"{name}_a.json").write_text(json.dumps(body))
+
+    def campaign() -> subprocess.CompletedProcess[str]:
+        command = [*ARCUS, "harness", "run", str(specs), "--levels", "a", "--jobs", "1", "-o", str(out)]
+        return subprocess.run(command, capture_output=True, text=True, timeout=900, check=False)
+
+    first = campaign()
+    results = out / "results.jsonl"
+    rows = results.read_text().splitlines()
+    results.write_text("\n".join(rows[:-1]) + "\n" + rows[-1][: len(rows[-1]) // 2])  # the kill mid-write
+    second = campaign()
+    third = campaign()
+    report = subprocess.run(
+        [*ARCUS, "harness", "report", str(out), "-o", str(folder / "report.html")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    final = [json.loads(line) for line in results.read_text().splitlines()]
+    said = [line for line in second.stderr.splitlines() if "cut short" in line]
+    ran_again = second.stdout.count("at-goal")
+    print(f"first run      exit {first.returncode}, {len(rows)} rows")
+    print(f"torn           the last row cut at half its length ({len(rows[-1]) // 2} of {len(rows[-1])} bytes)")
+    print(f"first resume   exit {second.returncode}; said: {said[0] if said else 'NOTHING'}")
+    print(f"second resume  exit {third.returncode}; pairs run: {third.stdout.count('at-goal')}")
+    print(f"report         exit {report.returncode}; rows now {len(final)} ({sorted(r['test'] for r in final)})")
+    print(f"set aside      {(out / 'results.torn').read_text().strip()[:60]!r}...")
+    return (
+        first.returncode == second.returncode == third.returncode == report.returncode == 0
+        and len(said) == 1
+        and ran_again >= 1
+        and sorted(r["test"] for r in final) == ["T1", "T2"]
+    )
+
+
+_ATTACKER = """
+import resource, socket, sys, time
+soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))
+port, count = int(sys.argv[1]), int(sys.argv[2])
+held, failed = [], 0
+for i in range(count):
+    try:
+        held.append(socket.create_connection(("127.0.0.1", port), timeout=2))
+    except OSError:
+        failed += 1
+    if i % 1000 == 999:
+        print(f"opened {len(held)} failed {failed}", flush=True)
+print(f"opened {len(held)} failed {failed}", flush=True)
+sys.stdin.read()  # hold every socket until told to go
+closed = 0
+for s in held:
+    s.setblocking(False)
+    try:
+        closed += s.recv(1) == b""
+    except BlockingIOError:
+        pass
+    except OSError:
+        closed += 1
+print(f"closed-by-server {closed}", flush=True)
+"""
+
+
+def flood(sockets: int) -> bool:
+    """``sockets`` idle connections against ``arcus serve-cp1`` during CP1's sample mission: /done still arrives."""
+    import threading
+    from http.server import BaseHTTPRequestHandler, HTTPServer
+
+    print(f"\n== flood: {sockets:,} idle sockets against arcus serve-cp1 during CP1's sample mission")
+    folder = Path(tempfile.mkdtemp(prefix="arcus-flood-"))
+    received: list[dict[str, Any]] = []
+    arrived = threading.Condition()
+    spec = cp1.default_spec()
+    config = {"level": "a", "start-loc": spec.start, "target-locs": list(spec.targets)}
+
+    class Harness(BaseHTTPRequestHandler):
+        def log_message(self, format: str, *args: Any) -> None:
+            pass
+
+        def do_POST(self) -> None:
+            length = int(self.headers.get("Content-Length") or 0)
+            body = json.loads(self.rfile.read(length)) if length else {}
+            with arrived:
+                received.append({"path": self.path, **body})
+                arrived.notify_all()
+            data = json.dumps(config if self.path == "/ready" else {"ack": True}).encode()
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(data)))
+            self.end_headers()
+            self.wfile.write(data)
+
+    def wait_for(what: Callable[[dict[str, Any]], bool], timeout: float = 600) -> dict[str, Any] | None:
+        deadline = time.monotonic() + timeout
+        with arrived:
+            while True:
+                found = next((r for r in received if what(r)), None)
+                if found is not None or time.monotonic() > deadline:
+                    return found
+                arrived.wait(1.0)
+
+    server = HTTPServer(("127.0.0.1", 0), Harness)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    with socket_free() as port:
+        pass
+    log = folder / "serve.log"
+    command = [*ARCUS, "serve-cp1", "--th", f"http://127.0.0.1:{server.server_address[1]}", "--port", str(port)]
+    with log.open("wb") as out:
+        adapter = subprocess.Popen(
+            [*command, "--out", str(folder / "runs"), "--rtf", "0"], stdout=out, stderr=subprocess.STDOUT
+        )
+    attackers: list[subprocess.Popen[str]] = []
+    fds: list[int] = []
+    try:
+        if wait_for(lambda r: r.get("status") == "live", 120) is None:
+            print("the adapter never said live")
+            return False
+        per = 5000
+        for i in range(0, sockets, per):
+            attackers.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", _ATTACKER, str(port), str(min(per, sockets - i))],
+                    stdin=subprocess.PIPE,
+                    stdout=subprocess.PIPE,
+                    text=True,
+                )
+            )
+        time.sleep(2.0)  # the flood under way
+        fds.append(len(os.listdir(f"/proc/{adapter.pid}/fd")))
+        import httpx
+
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as client:
+            started = client.post("/start").status_code
+            observed = sum(client.get("/observe").status_code == 200 for _ in range(5))
+        while wait_for(lambda r: r["path"] in ("/done", "/error"), 1.0) is None and adapter.poll() is None:
+            fds.append(len(os.listdir(f"/proc/{adapter.pid}/fd")))
+        done = wait_for(lambda r: r["path"] in ("/done", "/error"), 60)
+        code = adapter.wait(120)
+    finally:
+        opened = closed = 0
+        for attacker in attackers:
+            assert attacker.stdin is not None
+            with contextlib.suppress(OSError):
+                attacker.stdin.close()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                output, _ = attacker.communicate(timeout=120)
+                lines = output.splitlines()
+                opened += int(next((ln.split()[1] for ln in reversed(lines) if ln.startswith("opened")), "0"))
+                closed += int(next((ln.split()[1] for ln in lines if ln.startswith("closed-by-server")), "0"))
+        _stop(adapter, *attackers)
+        server.shutdown()
+    statuses = [r["status"] for r in received if r["path"] == "/status"]
+    output = log.read_text()
+    print(f"sockets        {opened:,} opened by the attackers; {closed:,} of them closed by the adapter")
+    print(f"adapter fds    at most {max(fds) if fds else 0} open during the flood")
+    print(f"/start         HTTP {started}; /observe 200 {observed} of 5 during the flood")
+    print(
+        f"harness got    {len(statuses)} statuses ({', '.join(sorted(set(statuses)))}), "
+        f"then {done['path'] if done else 'NOTHING'}"
+    )
+    if done and done["path"] == "/done":
+        print(f"/done          {done['outcome']}, {len(done['tasks-finished'])} tasks, sim {done['sim-time']} s")
+    print(
+        f"adapter        exit {code}, {len(output.splitlines())} lines of output, "
+        f"tracebacks {output.count('Traceback')}"
+    )
+    return (
+        done is not None
+        and done["path"] == "/done"
+        and done["outcome"] == "at-goal"
+        and code == 0
+        and "Traceback" not in output
+        and opened >= sockets * 0.9
+    )
+
+
+@contextlib.contextmanager
+def socket_free() -> Iterator[int]:
+    """A free port on 127.0.0.1."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+    yield port
+
+
+def bitflip(flips: int, seed: int, golden: Path) -> bool:
+    """``flips`` single-bit flips of a golden recording, each through info and regress (and a sample through replay
+    and rerun), in process: every flip caught (exit 4 with a damage note) or harmless (exit 0), none crashing, none
+    called a decision difference without a note."""
+    import io
+
+    from runtime.cli import main as arcus
+
+    print(f"\n== bitflip: {flips:,} single-bit flips of {golden.name}, each through info and regress")
+    original = golden.read_bytes()
+    rng = random.Random(seed)
+    folder = Path(tempfile.mkdtemp(prefix="arcus-bitflip-"))
+    flipped = folder / "flipped.mcap"
+    outcomes: Counter[tuple[str, str]] = Counter()
+    bad: list[str] = []
+    started = time.monotonic()
+
+    def run(*argv: str) -> tuple[int | str, str]:
+        said = io.StringIO()
+        try:
+            with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+                code: int | str = arcus([*argv])
+        except BaseException as exc:  # a crash is what is being counted
+            code = f"crash {type(exc).__name__}"
+        return code, said.getvalue()
+
+    replay_every, rerun_at = max(1, flips // 20), set(rng.sample(range(flips), min(3, flips)))
+    for i in range(flips):
+        data = bytearray(original)
+        at = rng.randrange(len(data))
+        data[at] ^= 1 << rng.randrange(8)
+        flipped.write_bytes(bytes(data))
+        commands: list[tuple[str, ...]] = [("info",), ("regress",)]
+        if i % replay_every == 0:
+            commands.append(("replay", "--rate", "0", "--until", "0.5"))
+        if i in rerun_at:
+            commands.append(("rerun", "--out", str(folder / "runs")))
+        for argv in commands:
+            code, said = run(argv[0], str(flipped), *argv[1:])
+            noted = "is damaged" in said or "damage" in said.lower()
+            if isinstance(code, str) or "Traceback" in said:
+                verdict = "CRASH"
+            elif code == 3 and not noted:
+                verdict = "DIFFERS, NO NOTE"
+            elif code == 3:
+                verdict = "differs, with the unchecked-metadata note"
+            elif code == 4 and noted:
+                verdict = "caught (exit 4, where)"
+            elif code == 0:
+                verdict = "harmless (exit 0)"
+            elif code == 2:
+                verdict = "refused (exit 2, one line)"
+            else:
+                verdict = f"exit {code}"
+            outcomes[(argv[0], verdict)] += 1
+            if verdict in ("CRASH", "DIFFERS, NO NOTE") or verdict.startswith("exit"):
+                bad.append(f"byte {at}: {argv[0]} {verdict}: {said.strip().splitlines()[-1:]}")
+    print(f"\n{'command':<8} {'result':<45} flips")
+    for (command, verdict), count in sorted(outcomes.items()):
+        print(f"{command:<8} {verdict:<45} {count}")
+    for line in bad[:10]:
+        print(f"  {line}")
+    print(f"{flips} flips in {time.monotonic() - started:.0f} s; crashes and unnoted differences: {len(bad)}")
+    return not bad
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", default="fuzz,forgery,kills,soak", help="comma-separated: fuzz,forgery,kills,soak")
+    parser.add_argument(
+        "--parts",
+        default="fuzz,forgery,kills,soak,torn,flood,bitflip",
+        help="comma-separated: fuzz,forgery,kills,soak,torn,flood,bitflip",
+    )
+    parser.add_argument("--sockets", type=int, default=20000, help="flood: idle sockets (default 20,000)")
+    parser.add_argument(
+        "--flips", type=int, help="bitflip: single-bit flips (default 1,000 with --full, 200 otherwise)"
+    )
+    parser.add_argument(
+        "--golden",
+        default=str(Path(__file__).resolve().parents[1] / "tests" / "golden" / "a_default.mcap"),
+        help="bitflip: the recording to flip bits of (default tests/golden/a_default.mcap)",
+    )
     parser.add_argument(
         "--full", action="store_true", help="the issue's sizes: 1,000 inputs per type, 10 kills, 50 missions"
     )
@@ -704,7 +1013,7 @@ def main() -> int:
 
     configure_logging(quiet=True)  # this process's own warnings (refused inputs in the loop part) stay off the table
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
-    unknown = sorted(set(parts) - {"fuzz", "forgery", "kills", "soak"})
+    unknown = sorted(set(parts) - {"fuzz", "forgery", "kills", "soak", "torn", "flood", "bitflip"})
     if unknown:
         parser.error(f"--parts: unknown {', '.join(unknown)}")
     results: dict[str, bool] = {}
@@ -716,6 +1025,12 @@ def main() -> int:
             results[part] = forgery(args.open)
         elif part == "kills":
             results[part] = kills(args.kills or (10 if args.full else 3), args.seed)
+        elif part == "torn":
+            results[part] = torn()
+        elif part == "flood":
+            results[part] = flood(args.sockets)
+        elif part == "bitflip":
+            results[part] = bitflip(args.flips or (1000 if args.full else 200), args.seed, Path(args.golden))
         else:
             results[part] = soak(args.missions or (50 if args.full else 5))
         print(f"[{part}: {'met' if results[part] else 'NOT MET'}, {time.monotonic() - started:.0f} s]")
