@@ -754,7 +754,7 @@ def torn() -> bool:
     ran_again = second.stdout.count("at-goal")
     print(f"first run      exit {first.returncode}, {len(rows)} rows")
     print(f"torn           the last row cut at half its length ({len(rows[-1]) // 2} of {len(rows[-1])} bytes)")
-    print(f"first resume   exit {second.returncode}; said: {said[0] if said else 'NOTHING'}")
+    print(f"first resume   exit {second.returncode}; pairs run: {ran_again}; said: {said[0] if said else 'NOTHING'}")
     print(f"second resume  exit {third.returncode}; pairs run: {third.stdout.count('at-goal')}")
     print(f"report         exit {report.returncode}; rows now {len(final)} ({sorted(r['test'] for r in final)})")
     print(f"set aside      {(out / 'results.torn').read_text().strip()[:60]!r}...")
@@ -774,7 +774,7 @@ port, count = int(sys.argv[1]), int(sys.argv[2])
 held, failed = [], 0
 for i in range(count):
     try:
-        held.append(socket.create_connection(("127.0.0.1", port), timeout=2))
+        held.append(socket.create_connection(("127.0.0.1", port), timeout=10))
     except OSError:
         failed += 1
     if i % 1000 == 999:
@@ -840,7 +840,7 @@ def flood(sockets: int) -> bool:
     command = [*ARCUS, "serve-cp1", "--th", f"http://127.0.0.1:{server.server_address[1]}", "--port", str(port)]
     with log.open("wb") as out:
         adapter = subprocess.Popen(
-            [*command, "--out", str(folder / "runs"), "--rtf", "0"], stdout=out, stderr=subprocess.STDOUT
+            [*command, "--out", str(folder / "runs"), "--rtf", "10"], stdout=out, stderr=subprocess.STDOUT
         )
     attackers: list[subprocess.Popen[str]] = []
     fds: list[int] = []
@@ -858,25 +858,34 @@ def flood(sockets: int) -> bool:
                     text=True,
                 )
             )
-        time.sleep(2.0)  # the flood under way
+        time.sleep(1.0)  # the flood under way
         fds.append(len(os.listdir(f"/proc/{adapter.pid}/fd")))
         import httpx
 
-        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as client:
-            started = client.post("/start").status_code
-            observed = sum(client.get("/observe").status_code == 200 for _ in range(5))
-        while wait_for(lambda r: r["path"] in ("/done", "/error"), 1.0) is None and adapter.poll() is None:
+        def ask(method: str, path: str) -> int:
+            """One request on a connection of its own, as RoboTest's harness makes them (requests, no session)."""
+            try:
+                return httpx.request(method, f"http://127.0.0.1:{port}{path}", timeout=30).status_code
+            except httpx.HTTPError:
+                return 0
+
+        started = ask("POST", "/start")
+        observed = sum(ask("GET", "/observe") == 200 for _ in range(5))
+        deadline = time.monotonic() + 300
+        while (
+            started == 200
+            and wait_for(lambda r: r["path"] in ("/done", "/error"), 1.0) is None
+            and adapter.poll() is None
+            and time.monotonic() < deadline
+        ):
             fds.append(len(os.listdir(f"/proc/{adapter.pid}/fd")))
-        done = wait_for(lambda r: r["path"] in ("/done", "/error"), 60)
-        code = adapter.wait(120)
+        done = wait_for(lambda r: r["path"] in ("/done", "/error"), 60 if started == 200 else 0)
+        code = adapter.wait(120) if done is not None else -1
     finally:
         opened = closed = 0
         for attacker in attackers:
-            assert attacker.stdin is not None
-            with contextlib.suppress(OSError):
-                attacker.stdin.close()
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                output, _ = attacker.communicate(timeout=120)
+            with contextlib.suppress(subprocess.TimeoutExpired, OSError, ValueError):
+                output, _ = attacker.communicate(input="", timeout=120)  # closes its stdin: it counts, then goes
                 lines = output.splitlines()
                 opened += int(next((ln.split()[1] for ln in reversed(lines) if ln.startswith("opened")), "0"))
                 closed += int(next((ln.split()[1] for ln in lines if ln.startswith("closed-by-server")), "0"))

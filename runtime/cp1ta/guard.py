@@ -6,9 +6,9 @@ with "too many open files"; a 300 MB chunked body was read into memory before it
 
 - :func:`guarded_protocol`: uvicorn's h11 protocol with a deadline on every connection that has not sent a complete
   request head (a fresh connection, and a kept-alive one between requests): past ``idle_timeout_s`` it is closed. At
-  most ``max_connections`` are open: one more evicts the connection that has waited longest without a request (or
-  is itself closed if every one is busy), so a connection flood cannot lock the harness out and the process keeps
-  its descriptors for its own client.
+  most ``max_connections`` are open: one more evicts the connection that has waited longest without ever sending a
+  request (then the longest-waiting kept-alive one; or itself if every one is busy), so a connection flood cannot
+  lock the harness out and the process keeps its descriptors for its own client.
 - :class:`BodyLimit`: an ASGI middleware refusing a body over ``max_body_bytes`` (declared or streamed) with the
   contract's 400, before it is read whole.
 - :class:`AcceptErrors`: the event loop's exception handler while serving: a failed ``accept()`` (out of descriptors)
@@ -23,6 +23,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import select
 import time
 from collections.abc import Awaitable, Callable, MutableMapping
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from typing import Any
 
 import structlog
 
-__all__ = ["AcceptErrors", "BodyLimit", "Limits", "guarded_protocol", "raise_fd_limit"]
+__all__ = ["AcceptErrors", "BodyLimit", "Limits", "deepen_queue", "guarded_protocol", "raise_fd_limit"]
 
 log = structlog.get_logger(component="cp1ta")
 
@@ -65,11 +66,10 @@ def guarded_protocol(limits: Limits) -> type[asyncio.Protocol]:
             self._guard_since = time.monotonic()
             self._guard_cycle: Any = None
             self._guard_timer: asyncio.TimerHandle | None = None
+            self._guard_heard = False  # it has sent something
             self._guard_wait()
             if len(self.connections) > limits.max_connections:
-                waiting: list[Any] = [c for c in self.connections if getattr(c, "_guard_timer", None) is not None]
-                victim: Any = min(waiting, key=lambda c: c._guard_since) if waiting else self
-                victim._guard_close("connections")
+                _evict(self, [c for c in self.connections if getattr(c, "_guard_timer", None) is not None])
 
         def _guard_wait(self) -> None:
             """Start the deadline for a request head."""
@@ -88,6 +88,10 @@ def guarded_protocol(limits: Limits) -> type[asyncio.Protocol]:
             if not self.transport.is_closing():
                 self.transport.abort()  # its descriptor goes now, not after a lingering close
 
+        def data_received(self, data: bytes) -> None:
+            self._guard_heard = True
+            super().data_received(data)
+
         def handle_events(self) -> None:
             super().handle_events()
             if self.cycle is not None and self.cycle is not self._guard_cycle:  # a request head came in whole
@@ -104,6 +108,32 @@ def guarded_protocol(limits: Limits) -> type[asyncio.Protocol]:
             super().connection_lost(exc)
 
     return GuardedH11
+
+
+def _evict(newcomer: Any, waiting: list[Any]) -> None:
+    """Close one connection to make room for ``newcomer``: one that has sent nothing at all (a flood's idle socket;
+    bytes already waiting in the kernel count as sent, so a client accepted in the same burst as a flood keeps its
+    place), the one waiting longest first; else one that sent part of a request head; else one kept alive after a
+    whole request (a client's); if every connection is busy with a request, the newcomer itself."""
+    ranked = sorted(waiting, key=lambda c: (c._guard_cycle is not None, c._guard_heard, c._guard_since))
+    for candidate in ranked:
+        if candidate._guard_heard or candidate._guard_cycle is not None or _pending(candidate):
+            continue
+        candidate._guard_close("connections")
+        return
+    (ranked[0] if ranked else newcomer)._guard_close("connections")
+
+
+def _pending(connection: Any) -> bool:
+    """Whether bytes (or its end) wait on the connection's socket, not yet read by the loop."""
+    sock = connection.transport.get_extra_info("socket")
+    if sock is None:
+        return False
+    try:
+        readable, _, _ = select.select([sock.fileno()], [], [], 0)
+    except (OSError, ValueError):
+        return False
+    return bool(readable)
 
 
 #: How many connections the guard closed, by why ("idle", "connections"): read by the benchmark and the tests.
@@ -209,3 +239,13 @@ def raise_fd_limit() -> None:
     if soft != resource.RLIM_INFINITY and (hard == resource.RLIM_INFINITY or soft < hard):
         with contextlib.suppress(ValueError, OSError):
             resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))
+
+
+async def deepen_queue(server: Any, sock: Any, depth: int = 4096) -> None:
+    """Once uvicorn listens, let the kernel queue ``depth`` connections. uvicorn's ``backlog`` is also how many
+    connections asyncio accepts in one go before any is seen, so it stays small (``max_connections``), and the kernel
+    queue is set apart here: a flood then waits in the kernel, not in this process's descriptors."""
+    while not server.started:  # noqa: ASYNC110 - uvicorn offers a flag, no event
+        await asyncio.sleep(0.05)
+    with contextlib.suppress(OSError):
+        sock.listen(depth)

@@ -19,7 +19,7 @@ import structlog
 from runtime.cp1ta.adapter import TestAdapter
 from runtime.cp1ta.client import HarnessClient
 from runtime.cp1ta.contract import ErrorParams, ReadyReply, StatusCode, StatusParams
-from runtime.cp1ta.guard import AcceptErrors, BodyLimit, Limits, guarded_protocol, raise_fd_limit
+from runtime.cp1ta.guard import AcceptErrors, BodyLimit, Limits, deepen_queue, guarded_protocol, raise_fd_limit
 from runtime.cp1ta.statuses import where
 from runtime.domain.envmap import EnvMap
 from runtime.domain.spec import MissionSpec, parse_spec
@@ -125,6 +125,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
         server = uvicorn.Server(config)
         accept_errors = AcceptErrors(asyncio.get_running_loop()).__enter__()
         server_task = asyncio.create_task(server.serve(sockets=[sock]))
+        deepen = asyncio.create_task(deepen_queue(server, sock))
         host = f"[{address[0]}]" if ":" in address[0] else address[0]
         print(f"arcus serve-cp1: test adapter on http://{host}:{address[1]}, harness {th.base_url}", flush=True)
         told = False  # whether /error was posted: every way out tells the harness, once
@@ -193,7 +194,8 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
             with contextlib.suppress(TimeoutError, asyncio.CancelledError):
                 await asyncio.wait_for(asyncio.shield(server_task), _SERVER_STOP_S)
             server_task.cancel()
-            await asyncio.gather(server_task, return_exceptions=True)
+            deepen.cancel()
+            await asyncio.gather(server_task, deepen, return_exceptions=True)
             accept_errors.__exit__()
             sock.close()
 
