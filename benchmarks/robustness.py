@@ -1,6 +1,8 @@
-"""Robustness (issue 14): fuzzing, forgery, kills and a soak, each against real processes on 127.0.0.1.
+"""Robustness (issues 14 and 22): fuzzing, forgery, kills, a soak, a torn campaign row, a connection flood and bit
+flips, each against real processes on 127.0.0.1.
 
-    python benchmarks/robustness.py [--parts fuzz,forgery,kills,soak] [--full] [--missions N] [--open]
+    python benchmarks/robustness.py [--parts fuzz,forgery,kills,soak,torn,flood,bitflip] [--full] [--missions N]
+        [--open] [--sockets N] [--flips N] [--golden FILE]
 
 - **fuzz**: per inbound key of the daemon (its telemetry, ``mission/start``, ``model/snapshot``) and of the robot
   (``effect/*``, ``perturb/*``), generated inputs (``runtime/fuzzing.py``: Hypothesis strategies from the pydantic
@@ -10,13 +12,23 @@
   that daemon and to a spare ``arcus sim``. Then the same telemetry, signed as the robot's, through a mission under
   way in the loop itself (in process: past the edge, into the components). Prints per type sent / rejected /
   accepted / crashes (an input a component raised on, an error reply, or no reply: a hang). ``--full``: 1,000 each.
-- **forgery**: the issue's forged messages, from a session without the run's credential and from one holding the
-  ``perturber`` file, during a mission on a secured daemon: 0 accepted (``--open``: the same unsecured, to compare).
+- **forgery**: the issue's forged messages during a mission on a secured daemon, from a session without the run's
+  credential and from each command's own file as that command holds it (the ``perturber`` file as ``arcus
+  perturb``), and from a member's password offered under another identity (the perturber's file as ``daemon`` and as
+  ``robot``, the robot's as ``daemon``: issue 22): 0 accepted (``--open``: the same unsecured, to compare).
 - **kills**: SIGKILLs of ``arcus run`` at random moments (the recording reads back, no process left), of the robot
   process under ``arcus run`` (other-outcome, finished recording), and of a secured daemon under ``--attach``
   (other-outcome, finished recording). ``--full``: 10 of each, 3 otherwise.
 - **soak**: missions back to back on one daemon (``--missions``, 50 with ``--full``, 5 otherwise): every one
   at-goal, the daemon's resident memory at the end within 10 % of after the first.
+
+- **torn** (issue 22): a two-pair campaign, its last ``results.jsonl`` row cut in half as a kill mid-write would,
+  then two resumes and a report: the torn line set aside and said once, its pair run again once, every command exit 0.
+- **flood** (issue 22): ``--sockets`` idle connections (20,000) from four processes against ``arcus serve-cp1``
+  during CP1's sample mission at ``--rtf 10``: the harness still gets every status and ``/done``.
+- **bitflip** (issue 22): ``--flips`` single-bit flips (1,000 with ``--full``, 200 otherwise) of ``--golden``
+  (``tests/golden/a_default.mcap``), each through ``info`` and ``regress`` in process, one in 50 through ``replay``
+  and three through ``rerun``: none may crash, none may be a decision difference without a damage note.
 
 Exit 0 when every part run met its target.
 """
