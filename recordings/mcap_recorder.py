@@ -497,7 +497,7 @@ def _scan(data: bytes) -> _Scan:
                 summary_start = 0
             elif crc and zlib.crc32(data[summary_start : footer + 25]) != crc:
                 _damage(scan, Damage(summary_start, footer - summary_start, "summary", "CRC mismatch", lost=False))
-            end = summary_start if summary_start else footer
+            end = footer  # the data end record ends the walk; a damaged summary offset must not cut it short
     if data[: len(_MAGIC)] != _MAGIC:
         _damage(scan, Damage(0, len(_MAGIC), "magic", "not MCAP's", lost=False))
     at = len(_MAGIC)

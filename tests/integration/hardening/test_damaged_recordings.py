@@ -88,7 +88,9 @@ class TestCrcsAreWritten:
                 payload = b'{"sim_time": %d.0}' % i
                 recorder.write(Sample("arcus/fresh/bot/sim/clock", payload, "arcus.Clock", time.time_ns()))
         clean = read_recording(path)
-        assert clean.complete and clean.data_crc and clean.damage == []
+        assert clean.complete
+        assert clean.data_crc
+        assert clean.damage == []
         data = bytearray(path.read_bytes())
         at = data.index(b'{"x": 0.2}') + 7  # the 2 of 0.2: one bit makes it 0.3, still valid settings
         data[at] ^= 0x01

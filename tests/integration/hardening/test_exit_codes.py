@@ -88,21 +88,19 @@ class TestSameRunReplay:
         endpoint = free_endpoint()
 
         async def main() -> subprocess.CompletedProcess[str]:
-            async with ZenohBus(keys, hub_settings(RunCredentials.new(keys), [endpoint])) as hub:
-                async with hub.subscribe(keys.all()):
-                    return await asyncio.to_thread(
-                        _arcus, "replay", str(GOLDEN), "--same-run", "--rate", "0", "--connect", endpoint
-                    )
+            async with (
+                ZenohBus(keys, hub_settings(RunCredentials.new(keys), [endpoint])) as hub,
+                hub.subscribe(keys.all()),
+            ):
+                return await asyncio.to_thread(
+                    _arcus, "replay", str(GOLDEN), "--same-run", "--rate", "0", "--connect", endpoint
+                )
 
         done = asyncio.run(main())
         assert done.returncode == 2, done.stderr
-        assert (
-            done.stderr.strip()
-            .splitlines()[-1]
-            .startswith(
-                "arcus: --same-run: no session of run golden-a_default subscribes to it: a secured run's hub admits no replay"
-            )
-        )
+        last = done.stderr.strip().splitlines()[-1]
+        assert last.startswith("arcus: --same-run: no session of run golden-a_default subscribes to it: ")
+        assert "a secured run's hub admits no replay" in last
         assert "replayed" not in done.stdout
 
     def test_onto_an_open_listener_is_delivered(self) -> None:
@@ -111,21 +109,14 @@ class TestSameRunReplay:
         endpoint = free_endpoint()
 
         async def main() -> tuple[subprocess.CompletedProcess[str], int]:
-            async with ZenohBus(keys, ZenohSettings(listen=[endpoint])) as listener:
-                async with listener.subscribe(keys.all()) as inbox:
-                    done = await asyncio.to_thread(
-                        _arcus,
-                        "replay",
-                        str(GOLDEN),
-                        "--same-run",
-                        "--rate",
-                        "0",
-                        "--until",
-                        "3",
-                        "--connect",
-                        endpoint,
-                    )
-                    return done, len(inbox.drain())
+            async with (
+                ZenohBus(keys, ZenohSettings(listen=[endpoint])) as listener,
+                listener.subscribe(keys.all()) as inbox,
+            ):
+                done = await asyncio.to_thread(
+                    _arcus, "replay", str(GOLDEN), "--same-run", "--rate", "0", "--until", "3", "--connect", endpoint
+                )
+                return done, len(inbox.drain())
 
         done, received = asyncio.run(main())
         assert done.returncode == 0, done.stderr

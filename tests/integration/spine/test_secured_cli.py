@@ -119,14 +119,15 @@ class TestSecretFilesAreWrittenSafely:
             assert daemon.stderr.strip().splitlines() == [
                 f"arcus: {path}: already exists: give a new path for the credentials folder"
             ]
-        assert list(planted.iterdir()) == [] and list(target.iterdir()) == []
+        assert list(planted.iterdir()) == []
+        assert list(target.iterdir()) == []
 
     def test_write_secret_creates_exclusively_without_following_links(self, tmp_path: Path) -> None:
         """A secret file is new, 0600 from creation; an existing file or a symlink (even to nothing) is refused, and
         the file or the link's target keeps what it had."""
         from runtime.errors import InputError
-        from runtime.security import RunCredentials, write_secret
         from runtime.messages import Keys
+        from runtime.security import RunCredentials, write_secret
 
         fresh = write_secret(tmp_path / "new", "s3cret")
         assert fresh.stat().st_mode & 0o777 == 0o600
@@ -143,7 +144,8 @@ class TestSecretFilesAreWrittenSafely:
         for path in (theirs, dangling, pointing):
             with pytest.raises(InputError, match="already exists"):
                 credentials.write(path)
-        assert theirs.read_text() == "mine" and victim.read_text() == "keep"
+        assert theirs.read_text() == "mine"
+        assert victim.read_text() == "keep"
         assert not (tmp_path / "nothing-yet").exists()
 
 
