@@ -272,7 +272,7 @@ def private_folder(folder: str | Path, *, what: str = "folder") -> Path:
     return folder
 
 
-def write_secret(path: str | Path, text: str, *, what: str = "secret") -> Path:
+def write_secret(path: str | Path, text: str, *, what: str = "secret", durable: bool = True) -> Path:
     """Write ``text`` to a new file ``path`` with mode 0600: exclusive create, no symlink followed.
 
     A file that exists already (pre-created by another user, who would keep owning it and reading it) or a
@@ -294,7 +294,8 @@ def write_secret(path: str | Path, text: str, *, what: str = "secret") -> Path:
             os.fchmod(f.fileno(), 0o600)
             f.write(text)
             f.flush()
-            os.fsync(f.fileno())
+            if durable:  # a file handed to another process; a private temporary one need not reach the disk
+                os.fsync(f.fileno())
     except OSError as exc:
         with contextlib.suppress(OSError):
             path.unlink()

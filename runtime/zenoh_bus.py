@@ -30,7 +30,7 @@ from runtime.errors import BusError, InputError
 from runtime.inbox import Inbox
 from runtime.messages import Keys, Message
 from runtime.ports import LivelinessChange, QueryHandler, Sample
-from runtime.security import IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for
+from runtime.security import IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
 
 __all__ = ["ZenohBus", "ZenohSettings", "access_control", "free_endpoint", "hub_settings", "member_settings"]
 
@@ -248,9 +248,10 @@ class ZenohBus:
                 config.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
                 config.insert_json5("scouting/gossip/enabled", "false")
                 dictionary = os.path.join(private, "users")
-                fd = os.open(dictionary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-                with os.fdopen(fd, "w") as f:
-                    f.writelines(f"{i}:{p}\n" for i, p in settings.credentials.passwords.items())
+                users = "".join(f"{i}:{p}\n" for i, p in settings.credentials.passwords.items())
+                write_secret(
+                    dictionary, users, what="the hub's passwords", durable=False
+                )  # new, 0600, no link followed
                 config.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": dictionary}))
                 config.insert_json5("access_control", json.dumps(access_control(settings.credentials)))
             else:
