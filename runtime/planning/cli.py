@@ -12,8 +12,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from runtime.argtypes import finite_float
-
 __all__ = ["DEFAULT_STORM_QUANTUM", "register"]
 
 #: Battery discretisation (mWh) used for the PRISM model and Storm when ``--quantum`` is not given.
@@ -31,8 +29,8 @@ def register(sub: Any) -> None:
     p.add_argument("--configs", required=True, help='front file: {"configurations": [...]}')
     p.add_argument("--start", required=True, help="start waypoint")
     p.add_argument("--targets", required=True, help="targets in order, comma-separated")
-    p.add_argument("--charge", required=True, type=finite_float, help="start charge, mWh")
-    p.add_argument("--heading", type=finite_float, default=0.0, help="start heading, rad (default 0)")
+    p.add_argument("--charge", required=True, type=float, help="start charge, mWh")
+    p.add_argument("--heading", type=float, default=0.0, help="start heading, rad (default 0)")
     p.add_argument(
         "--start-config",
         dest="config",
@@ -41,15 +39,15 @@ def register(sub: Any) -> None:
         help="start configuration's front id (default 0); --config means a settings file in every other command",
     )
     p.add_argument("--reconfs", type=int, default=1, help="at most this many reconfigurations (default 1)")
-    p.add_argument("--floor", type=finite_float, default=3255.0, help="charge floor, mWh (default 3255)")
-    p.add_argument("--capacity", type=finite_float, default=32560.0, help="battery capacity, mWh (default 32560)")
-    p.add_argument("--charge-rate", type=finite_float, default=69.9555, help="charging rate, mWh/s (default 69.9555)")
-    p.add_argument("--omega", type=finite_float, default=0.3, help="turning rate, rad/s (default 0.3)")
-    p.add_argument("--reconf-time", type=finite_float, default=5.0, help="seconds per reconfiguration (default 5)")
+    p.add_argument("--floor", type=float, default=3255.0, help="charge floor, mWh (default 3255)")
+    p.add_argument("--capacity", type=float, default=32560.0, help="battery capacity, mWh (default 32560)")
+    p.add_argument("--charge-rate", type=float, default=69.9555, help="charging rate, mWh/s (default 69.9555)")
+    p.add_argument("--omega", type=float, default=0.3, help="turning rate, rad/s (default 0.3)")
+    p.add_argument("--reconf-time", type=float, default=5.0, help="seconds per reconfiguration (default 5)")
     p.add_argument("--blocked", default="", help="blocked edges, e.g. l2-l3,l5-l6")
     p.add_argument(
         "--quantum",
-        type=finite_float,
+        type=float,
         default=None,
         help=f"battery grid, mWh (native default: none; Storm, --emit-prism: {DEFAULT_STORM_QUANTUM:g})",
     )
@@ -60,7 +58,7 @@ def register(sub: Any) -> None:
         help="native: Arcus's exact planner (default); storm: the PRISM model solved by Storm (arcus[storm]); "
         "reactive: go to the nearest station and charge",
     )
-    p.add_argument("--time-limit", type=finite_float, default=None, help="planning-time bound, s (native)")
+    p.add_argument("--time-limit", type=float, default=None, help="planning-time bound, s (native)")
     p.add_argument("--max-expansions", type=int, default=None, help="expansion bound (native; deterministic)")
     p.add_argument("--emit-prism", metavar="FILE", help="also write the problem as a PRISM MDP to FILE")
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
