@@ -142,3 +142,30 @@ class TestOddPaths:
         done = _arcus("info", str(tmp_path))
         assert done.returncode == 2
         assert "is not a regular file" in done.stderr
+
+
+class TestTheWalkPastDamage:
+    def test_a_broken_record_frame_is_skipped_to_the_next_chunk(self, tmp_path: Path) -> None:
+        """An opcode flipped between two chunks (no record starts there any more): the reader says where, skips to
+        the next chunk whose header adds up, uses the messages before the damage and counts the ones after."""
+        from mcap.reader import make_reader
+
+        path = tmp_path / "chunks.mcap"
+        with McapRecorder(path, metadata={"run_id": "walk", "robot": "bot"}, chunk_size=512, views=False) as recorder:
+            for i in range(200):
+                payload = b'{"sim_time": %d.0}' % i
+                recorder.write(Sample("arcus/walk/bot/sim/clock", payload, "arcus.Clock", time.time_ns()))
+                recorder.flush()  # a chunk per message
+        with path.open("rb") as f:
+            summary = make_reader(f).get_summary()
+        assert summary is not None
+        chunk = summary.chunk_indexes[100]
+        after = chunk.chunk_start_offset + chunk.chunk_length  # the first message index record after that chunk
+        data = bytearray(path.read_bytes())
+        data[after] = 0xEE  # no MCAP opcode
+        damaged = tmp_path / "damaged.mcap"
+        damaged.write_bytes(bytes(data))
+        back = read_recording(damaged)
+        assert [(d.what, d.why, d.offset, d.lost) for d in back.damage] == [("bytes", "no record there", after, True)]
+        assert [int(m.log_time_ns / 1e9) for m in back.messages] == list(range(101))
+        assert back.beyond == 99
