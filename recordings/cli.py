@@ -118,6 +118,12 @@ def _info_of_damaged(args: argparse.Namespace) -> int:
         return status
     note = "" if recording.complete else f"  ({_cut_note(recording, args.recording)})"
     print(f"file       {args.recording}{note}")
+    for damage in recording.damage:
+        print(f"damage     {damage.render()}")
+    if recording.beyond:
+        print(f"damage     {recording.beyond} more messages readable after the first damage, not used")
+    if recording.data_crc is False:
+        print("integrity  no data-section CRC (recorded before issue 22): chunks and attachments checked, metadata not")
     print(f"messages   {info['messages']}   duration {info['duration_s']:.1f} sim s")
     for name, values in info["metadata"].items():
         for key, value in values.items():

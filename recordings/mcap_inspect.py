@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import fnmatch
 import json
+import stat
 import struct
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -134,6 +136,7 @@ def summarize(path: str | Path) -> FileInfo:
             kind["uncompressed"] += index.uncompressed_size
             stream.seek(index.chunk_start_offset)
             _count_chunk(stream.read(index.chunk_length), channels, path)
+        _check_data_crc(stream, path)
         stats = summary.statistics
         if sum(c.count for c in channels.values()) != stats.message_count:
             raise Unreadable(f"{path}: its chunks hold another number of messages than its summary says")
@@ -150,7 +153,35 @@ def summarize(path: str | Path) -> FileInfo:
         )
 
 
+_DATA_END = 0x0F
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, summary CRC
+
+
+def _check_data_crc(stream: BinaryIO, path: Path) -> None:
+    """The data section's CRC, where the file carries one (recordings made before issue 22 do not): a flip in the
+    metadata or an attachment, which no chunk CRC covers, then sends ``info`` to the slow reader."""
+    stream.seek(-(len(_MAGIC) + _FOOTER.size), 2)
+    _op, _length, summary_start, _offset, _crc = _FOOTER.unpack(stream.read(_FOOTER.size))
+    if summary_start < 13:
+        return
+    stream.seek(summary_start - 13)
+    record = stream.read(13)
+    opcode, length, crc = struct.unpack("<BQI", record)
+    if opcode != _DATA_END or length != 4:
+        raise Unreadable(f"{path}: no data-end record before the summary")
+    if crc:
+        stream.seek(0)
+        if zlib.crc32(stream.read(summary_start - 13)) != crc:
+            raise Unreadable(f"{path}: the data section's CRC does not match")
+
+
 def _open(path: Path) -> BinaryIO:
+    try:
+        kind = path.stat().st_mode
+    except OSError as exc:
+        raise RecordingError(f"cannot open {path}: {exc.strerror}") from exc
+    if not stat.S_ISREG(kind):  # a FIFO would block for ever, a folder is no file (issue 22, finding 9)
+        raise RecordingError(f"{path} is not a regular file (a FIFO, a device or a folder): give a recording")
     try:
         stream = path.open("rb")
     except OSError as exc:
@@ -168,7 +199,7 @@ def _count_chunk(record: bytes, channels: dict[int, ChannelInfo], path: Path) ->
         if opcode != _CHUNK:
             raise Unreadable(f"{path}: a chunk index points at a record that is not a chunk")
         offset = 9 + 8 + 8  # message start and end time
-        uncompressed_size, _crc, name_length = struct.unpack_from("<QII", record, offset)
+        uncompressed_size, crc, name_length = struct.unpack_from("<QII", record, offset)
         offset += 16
         kind = record[offset : offset + name_length].decode()
         offset += name_length
@@ -177,6 +208,8 @@ def _count_chunk(record: bytes, channels: dict[int, ChannelInfo], path: Path) ->
         records = _decompress(kind, record[offset : offset + records_length], uncompressed_size)
     except (struct.error, UnicodeDecodeError, ValueError) as exc:
         raise Unreadable(f"{path}: {exc}") from exc
+    if crc and zlib.crc32(records) != crc:  # a damaged chunk: the slow reader says where (issue 22, finding 8)
+        raise Unreadable(f"{path}: a chunk's CRC does not match")
     position, end = 0, len(records)
     while position < end:
         opcode, length = struct.unpack_from("<BQ", records, position)

@@ -60,6 +60,7 @@ from runtime.messages import (
 from runtime.robot_process import RobotProcess, start_robot
 from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
+from runtime.startup import ChildExited, failure_of, wait_up
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 
 __all__ = ["Harness", "HarnessFactory", "RunSummary", "new_run_id", "run_mission"]
@@ -115,6 +116,7 @@ class RunSummary:
     #: Wall seconds of the run's phases (a metric, never an input): ``startup`` (sessions, the robot process, the
     #: reset) up to the mission's start, ``mission`` (= ``wall_seconds``), ``finish`` (stopping, the recording closed).
     phases_wall_s: dict[str, float] = field(default_factory=dict)
+    recording_error: str = ""  # why the recording stopped before the end (disk full); "" when it is whole
 
     @property
     def ratio(self) -> float:
@@ -211,13 +213,7 @@ def robot_command(
 
 async def _wait_alive(bus: ZenohBus, component: str, process: RobotProcess | None) -> None:
     async with bus.watch_alive(bus.keys.alive(component)) as changes:
-        async with asyncio.timeout(_ROBOT_START_TIMEOUT_S):
-            async for change in changes:
-                if change.alive:
-                    return
-                if process is not None and process.returncode is not None:
-                    break
-    raise SimulatorError(f"{component} did not come up (its log is beside the recording: *.robot.log)")
+        await wait_up(changes, process, f"the {component} process", _ROBOT_START_TIMEOUT_S)  # its exit noticed at once
 
 
 async def _stop_process(process: RobotProcess) -> None:
@@ -483,6 +479,10 @@ async def run_mission(
                     lockstep=lockstep,
                     before_start=before_start,
                 )
+            except ChildExited as exc:  # the robot died while starting: say what it said, at once
+                if relay_task is not None:
+                    await asyncio.wait({relay_task}, timeout=_STOP_TIMEOUT_S)
+                raise failure_of(exc, path.with_suffix(".robot.log")) from None
             except asyncio.CancelledError:
                 if loop_task is not None:  # interrupted: the loop stops first, so it records no robot_lost
                     loop_task.cancel()
@@ -526,6 +526,7 @@ async def run_mission(
         adaptations=[a.model_dump(exclude=_WIRE_FIELDS) for a in done.adaptations],
         perturbations=_perturbations(driver.applied, reports),
         phases_wall_s={"startup": total - wall - finish_wall, "mission": wall, "finish": finish_wall},
+        recording_error=recorder.failure,
     )
 
 

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from runtime.argtypes import finite_float
 from runtime.errors import InputError
 
 if TYPE_CHECKING:
@@ -48,7 +49,7 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed recorded with the run")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument(
-        "--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can; with --live, 1)"
+        "--rtf", type=finite_float, help="cap the sim at RTF x real time (default: as fast as it can; with --live, 1)"
     )
     p.add_argument(
         "--level",
@@ -74,8 +75,10 @@ def register(sub: Any) -> None:
     _network_args(p)
     p.add_argument(
         "--credentials",
-        metavar="FILE",
-        help="make the run's credentials, write them to FILE (mode 0600) and admit only sessions holding them",
+        metavar="DIR",
+        help="secure the run: make a new private folder DIR holding one credentials file per member "
+        "(robot.credentials for arcus sim, harness.credentials for arcus run --attach, perturber.credentials for "
+        "arcus perturb) and admit only sessions holding them; removed when the daemon exits",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--live", nargs="?", type=_port, const=8765, metavar="PORT", help=_LIVE_HELP)
@@ -96,7 +99,7 @@ def register(sub: Any) -> None:
     p.add_argument("--settings-json", help=argparse.SUPPRESS)
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.add_argument("--map-json", help=argparse.SUPPRESS)
-    p.add_argument("--rtf", type=float, help="cap the sim at RTF x real time (default: as fast as it can)")
+    p.add_argument("--rtf", type=finite_float, help="cap the sim at RTF x real time (default: as fast as it can)")
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],
@@ -113,7 +116,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("recording", help="an arcus run recording (.mcap)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--tolerance", type=float, default=0.0, help="relative tolerance on floats (default 0: exact)")
+    p.add_argument(
+        "--tolerance", type=finite_float, default=0.0, help="relative tolerance on floats (default 0: exact)"
+    )
     p.set_defaults(handler=_regress)
 
     p = sub.add_parser(
@@ -126,7 +131,7 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument(
         "--tolerance",
-        type=float,
+        type=finite_float,
         default=0.0,
         help="relative tolerance on floats, decisions and telemetry (default 0: exact, for the same machine)",
     )
@@ -138,9 +143,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("recording", help="an MCAP file written by arcus run")
     _network_args(p, run_help="run id to publish under (default: the recorded run id with -replay)")
-    p.add_argument("--rate", type=float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
-    p.add_argument("--start", type=float, default=0.0, help="sim second to start from")
-    p.add_argument("--until", type=float, help="sim second to stop at")
+    p.add_argument("--rate", type=finite_float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
+    p.add_argument("--start", type=finite_float, default=0.0, help="sim second to start from")
+    p.add_argument("--until", type=finite_float, help="sim second to stop at")
     p.add_argument(
         "--topics",
         action="append",
@@ -177,7 +182,13 @@ def _settings(args: argparse.Namespace) -> Any:
     from runtime.settings import ArcusSettings, load_settings
 
     if getattr(args, "settings_json", None):
-        settings = ArcusSettings.model_validate_json(args.settings_json)
+        from pydantic import ValidationError
+
+        try:
+            settings = ArcusSettings.model_validate_json(args.settings_json)
+        except ValidationError as exc:  # one line naming the setting: the parent prints it as the robot's refusal
+            first = exc.errors()[0]
+            raise InputError("--settings-json", ".".join(str(p) for p in first["loc"]), first["msg"]) from None
     else:
         settings = load_settings(args.config)
     rtf = getattr(args, "rtf", None)
@@ -196,19 +207,17 @@ def _map(path: str | None) -> Any:
 
 
 def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "") -> Any:
-    """The session's settings; with a credentials file, the run's hub (``identity`` "hub") or a member."""
+    """The session's settings; with ``identity`` and a credentials file, a member of a secured run."""
     from runtime.security import RunCredentials
-    from runtime.zenoh_bus import ZenohSettings, hub_settings, member_settings
+    from runtime.zenoh_bus import ZenohSettings, member_settings
 
     listen = args.listen if args.listen is not None else ([] if client else settings.zenoh.listen)
     connect = (
         args.connect if args.connect is not None else (settings.zenoh.listen if client else settings.zenoh.connect)
     )
-    path = args.credentials if identity == "hub" else _credentials_path(args)  # the hub only from its own flag
-    if path is None or not identity:
+    path = _credentials_path(args) if identity else None
+    if path is None:
         return ZenohSettings(listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote)
-    if identity == "hub":
-        return hub_settings(RunCredentials.read(path), listen)
     return member_settings(RunCredentials.read(path), identity, connect)
 
 
@@ -302,6 +311,9 @@ def _run(args: argparse.Namespace) -> int:
         print("arcus: run interrupted; the recording was finished", file=sys.stderr)
         return 130
     print(json.dumps(summary.to_json(), indent=2) if args.json else summary.render())
+    if summary.recording_error:  # the disk filled up (or turned read-only) during the run: the mission went on
+        print(f"arcus: {summary.recording_error}; the recording is readable up to there", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -309,6 +321,9 @@ def _observers(args: argparse.Namespace) -> list[Any]:
     """What watches the run besides the recording: the live view (--live), a status line on a terminal."""
     observers: list[Any] = []
     if args.live is not None:
+        from runtime.endpoints import check_port_free
+
+        check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
         from recordings.live import FoxgloveLiveView
         from runtime.errors import RecordingError
 
@@ -343,13 +358,20 @@ def _daemon(args: argparse.Namespace) -> int:
     env = _map(args.map)
     keys = _keys(args, settings, required=False)
     bind_log_context(run=keys.run_id, robot=keys.robot)
-    secured = ""
-    if args.credentials:  # the daemon makes the run's credentials and is its hub
-        from runtime.security import RunCredentials
+    if args.live is not None:
+        from runtime.endpoints import check_port_free
 
-        RunCredentials.new(keys).write(args.credentials)
-        secured = f", credentials in {args.credentials}"
-    network = _zenoh(args, settings, client=False, identity="hub")
+        check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
+    network, files = _daemon_network(args, settings, keys)
+    first = f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}"
+    if files:
+        given = ", ".join(f"{path} for {command}" for path, command in files)
+        first += f", credentials in {args.credentials} ({given})"
+    else:
+        first += f": OPEN, any process on this host can drive the robot ({_OPEN_HINT})"
+        import structlog
+
+        structlog.get_logger(component="daemon").warning("daemon_open", run=keys.run_id, hint=_OPEN_HINT)
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
@@ -358,19 +380,46 @@ def _daemon(args: argparse.Namespace) -> int:
                 ready = asyncio.Event()
                 task = asyncio.create_task(run_loop(bus, env, settings, ready))
                 await ready.wait()
-                print(
-                    f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}"
-                    f"{secured}",
-                    flush=True,
-                )
+                print(first, flush=True)
                 await task
             finally:
                 if live is not None:
                     live.cancel()
                     await asyncio.wait({live}, timeout=5.0)
 
-    _main_task(main())
+    try:
+        _main_task(main())
+    finally:
+        if files:  # the run's passwords die with its hub: leave none behind
+            from runtime.security import remove_member_files
+
+            remove_member_files(Path(args.credentials))
     return 0
+
+
+_OPEN_HINT = "give --credentials DIR to admit only the run's own sessions"
+
+
+def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple[Any, list[tuple[str, str]]]:
+    """The daemon's session settings, and with ``--credentials DIR`` the member files it wrote: (path, command).
+
+    Everything is checked before a file is written: the endpoints (a port beyond 65535, one already taken: exit 2).
+    """
+    from runtime.endpoints import check_port_free
+
+    network = _zenoh(args, settings, client=False)
+    network.check()
+    check_port_free(network.listen, "--listen")
+    if not args.credentials:
+        return network, []
+    from runtime.security import COMMAND_OF, RunCredentials
+    from runtime.zenoh_bus import hub_settings
+
+    credentials = RunCredentials.new(keys)  # the daemon is the hub: every password stays in this process
+    network = hub_settings(credentials, network.listen)
+    network.check()
+    written = credentials.only(*COMMAND_OF).write_members(args.credentials)
+    return network, [(str(path), COMMAND_OF[identity]) for identity, path in written.items()]
 
 
 async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
@@ -456,8 +505,38 @@ def _read_arcus(path: str) -> Any:
         recording = read_recording(path)
     except RecordingError as exc:
         raise InputError(path, "", str(exc)) from None
-    arcus_metadata(recording, path)
+    with _damage_explains(recording, path):
+        arcus_metadata(recording, path)
     return recording
+
+
+@contextlib.contextmanager
+def _damage_explains(recording: Any, path: str) -> Any:
+    """Within: a recording that is damaged and fails a check is damaged (exit 4), not bad input (exit 2)."""
+    from runtime.errors import DamagedRecording
+
+    try:
+        yield
+    except (InputError, ValueError, KeyError) as exc:
+        if recording.damage:
+            raise DamagedRecording(f"{_cut_note(recording, path)}; then: {_one_line(exc)}") from None
+        if isinstance(exc, InputError):
+            raise
+        # What Arcus wrote does not parse: damage no CRC could show (a file without the data-section CRC).
+        why = "its CRCs pass"
+        if recording.data_crc is False:
+            why = "it carries no data-section CRC (recorded before issue 22)"
+        raise DamagedRecording(f"{path} is damaged: {_one_line(exc)} ({why})") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    from pydantic import ValidationError
+
+    if isinstance(exc, ValidationError):
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first["loc"])
+        return f"{where + ': ' if where else ''}{first['msg']}"
+    return " ".join(str(exc).split())[:300]
 
 
 def _open_run(path: str) -> tuple[Any, Any, Any]:
@@ -471,17 +550,28 @@ def _open_run(path: str) -> tuple[Any, Any, Any]:
     from runtime.settings import ArcusSettings
 
     recording = _read_arcus(path)
-    check_version(recording, path)
-    if "map.json" not in recording.attachments:
-        raise InputError(path, "attachments", "no map.json: not an arcus run recording")
-    env = parse_map(json.loads(recording.attachments["map.json"]), f"{path}: map.json")
-    settings = ArcusSettings.model_validate_json(recording.metadata["arcus"].get("settings", "{}"))
+    with _damage_explains(recording, path):
+        check_version(recording, path)
+        if "map.json" not in recording.attachments:
+            raise InputError(path, "attachments", "no map.json: not an arcus run recording")
+        env = parse_map(json.loads(recording.attachments["map.json"]), f"{path}: map.json")
+        settings = ArcusSettings.model_validate_json(recording.metadata["arcus"].get("settings", "{}"))
     return recording, env, settings
+
+
+_UNCHECKED = (
+    "note: this recording carries no data-section CRC (recorded before issue 22): its chunks passed their CRCs, but "
+    "damage to its metadata (settings, spec) cannot be ruled out"
+)
 
 
 def _cut_note(recording: Any, path: str) -> str:
     times = [m.log_time_ns for m in recording.messages]
     end = max(times) / 1e9 if times else 0.0
+    if recording.damage:
+        first = recording.damage[0].render()
+        more = f" and {len(recording.damage) - 1} more damaged parts" if len(recording.damage) > 1 else ""
+        return f"{path} is damaged: {first}{more}; what it holds was used, up to sim {end:.1f} s"
     return f"{path} is cut short: it stops at sim {end:.1f} s (the rest is missing or damaged)"
 
 
@@ -494,7 +584,8 @@ def _regress(args: argparse.Namespace) -> int:
 
     configure_logging(quiet=True)
     recording, env, settings = _open_run(args.recording)
-    report = regress(recording, env, settings, tolerance=args.tolerance)
+    with _damage_explains(recording, args.recording):
+        report = regress(recording, env, settings, tolerance=args.tolerance)
     if args.json:
         print(json.dumps(report.to_json(), indent=2))
     else:
@@ -503,7 +594,13 @@ def _regress(args: argparse.Namespace) -> int:
         if report.cut_at_s is not None:
             print(_cut_note(recording, args.recording))
         print(report.difference.render() if report.difference else "reproduced every recorded decision")
+    if recording.damage:  # a difference in a damaged file is no evidence against the loop
+        if report.difference is not None:
+            print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
+        return EXIT_CUT_SHORT
     if report.difference is not None:
+        if recording.data_crc is False:
+            print(_UNCHECKED, file=sys.stderr)
         return EXIT_DIFFERENT
     return EXIT_CUT_SHORT if report.cut_at_s is not None else 0
 
@@ -520,7 +617,8 @@ def _rerun(args: argparse.Namespace) -> int:
     if recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
         print(f"{args.recording} was recorded in free timing: a lockstep rerun may decide otherwise", file=sys.stderr)
     configure_logging(quiet=True)
-    result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
+    with _damage_explains(recording, args.recording):
+        result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
     if result is None:
         print("arcus: rerun interrupted", file=sys.stderr)
         return 130
@@ -528,9 +626,24 @@ def _rerun(args: argparse.Namespace) -> int:
         print(json.dumps(result.to_json(), indent=2))
     else:
         print(result.render())
+    if recording.damage:  # a difference in a damaged file is no evidence against the loop
+        if not result.ok:
+            print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
+        return EXIT_CUT_SHORT
     if not result.ok:
+        if recording.data_crc is False:
+            print(_UNCHECKED, file=sys.stderr)
         return EXIT_DIFFERENT
     return EXIT_CUT_SHORT if not recording.complete else 0
+
+
+#: How long ``replay --same-run`` looks for a session of the run that would receive it.
+_SAME_RUN_WAIT_S = 3.0
+_NOBODY = (
+    "no session of run {run} subscribes to it: a secured run's hub admits no replay (re-publishing the robot's and the "
+    "daemon's keys would be forging them), and no open session of that run is listening; replay under a run id of "
+    "its own (without --same-run)"
+)
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -568,6 +681,8 @@ def _replay(args: argparse.Namespace) -> int:
                 flush=True,
             )
             await asyncio.sleep(0.5)  # let subscribers on the network see this session
+            if args.same_run and not await bus.has_subscribers(keys.key("sim", "clock"), _SAME_RUN_WAIT_S):
+                raise InputError("--same-run", "", _NOBODY.format(run=keys.run_id))
             with contextlib.ExitStack() as stack:
                 progress = None
                 if terminal:

@@ -25,11 +25,12 @@ from typing import Any
 
 import zenoh
 
+from runtime.endpoints import check_endpoint
 from runtime.errors import BusError, InputError
 from runtime.inbox import Inbox
 from runtime.messages import Keys, Message
 from runtime.ports import LivelinessChange, QueryHandler, Sample
-from runtime.security import IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for
+from runtime.security import IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
 
 __all__ = ["ZenohBus", "ZenohSettings", "access_control", "free_endpoint", "hub_settings", "member_settings"]
 
@@ -81,6 +82,9 @@ class ZenohSettings:
                 raise InputError(
                     "zenoh", "allow_remote", "a run's credentials beyond loopback need mutual TLS, not set up yet"
                 )
+        for kind, endpoints in (("listen", self.listen), ("connect", self.connect)):
+            for endpoint in endpoints:
+                check_endpoint(endpoint, f"--{kind}")  # a port beyond 65535 is bad input, not a fault after start-up
         if self.allow_remote:
             return
         for kind, endpoints in (("listen", self.listen), ("connect", self.connect)):
@@ -251,9 +255,10 @@ class ZenohBus:
                 # (multicast and gossip off: its members connect to it), so that was half a second of every run.
                 config.insert_json5("scouting/delay", "0")
                 dictionary = os.path.join(private, "users")
-                fd = os.open(dictionary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-                with os.fdopen(fd, "w") as f:
-                    f.writelines(f"{i}:{p}\n" for i, p in settings.credentials.passwords.items())
+                users = "".join(f"{i}:{p}\n" for i, p in settings.credentials.passwords.items())
+                write_secret(
+                    dictionary, users, what="the hub's passwords", durable=False
+                )  # new, 0600, no link followed
                 config.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": dictionary}))
                 config.insert_json5("access_control", json.dumps(access_control(settings.credentials)))
             else:
@@ -362,6 +367,21 @@ class ZenohBus:
             yield
         finally:
             self._here = tuple(e for e in self._here if e not in entries)
+
+    async def has_subscribers(self, key: str, within_s: float) -> bool:
+        """Whether any session subscribes to ``key`` (a concrete key), waiting up to ``within_s`` wall seconds for
+        one to be seen (Zenoh's matching status). A session the run's hub refused sees none, ever."""
+        publisher = self._live().declare_publisher(key)
+        try:
+            deadline = time.monotonic() + within_s
+            while not publisher.matching_status.matching:
+                if time.monotonic() >= deadline:
+                    return False
+                await asyncio.sleep(0.05)
+            return True
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                publisher.undeclare()
 
     @contextlib.asynccontextmanager
     async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:

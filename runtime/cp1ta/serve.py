@@ -12,13 +12,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import socket
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import structlog
 
 from runtime.cp1ta.adapter import TestAdapter
 from runtime.cp1ta.client import HarnessClient
 from runtime.cp1ta.contract import ErrorParams, ReadyReply, StatusCode, StatusParams
+from runtime.cp1ta.guard import AcceptErrors, BodyLimit, Limits, deepen_queue, guarded_protocol, raise_fd_limit
 from runtime.cp1ta.statuses import where
 from runtime.domain.envmap import EnvMap
 from runtime.domain.spec import MissionSpec, parse_spec
@@ -44,6 +45,7 @@ class ServeOptions:
     ready_timeout_s: float = 120.0
     seed: int = 0
     out_dir: str | None = None
+    limits: Limits = field(default_factory=Limits)
 
 
 @dataclass
@@ -96,6 +98,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
         HarnessUnreachable: the harness never answered ``/ready``.
     """
     sock = bind(options.host, options.port)  # a port that is taken is the first thing to say
+    raise_fd_limit()  # headroom for the adapter's own client, whatever a flood of connections does
 
     import uvicorn
 
@@ -107,18 +110,34 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
     capacity = settings.sim.capacity_mwh
     async with HarnessClient(options.th_url) as th:
         adapter = TestAdapter(env, capacity, th.status)
-        app = build_app(adapter)
-        config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off")
+        app = BodyLimit(build_app(adapter), options.limits.max_body_bytes)
+        config = uvicorn.Config(
+            app,
+            log_level="warning",
+            access_log=False,
+            lifespan="off",
+            http=guarded_protocol(options.limits),  # idle and header deadlines, a cap on connections (guard.py)
+            timeout_keep_alive=max(1, round(options.limits.idle_timeout_s)),
+            h11_max_incomplete_event_size=options.limits.max_header_bytes,
+            # asyncio accepts up to `backlog` connections in one go before any is seen: bound that burst too.
+            backlog=options.limits.max_connections,
+        )
         server = uvicorn.Server(config)
+        accept_errors = AcceptErrors(asyncio.get_running_loop()).__enter__()
         server_task = asyncio.create_task(server.serve(sockets=[sock]))
+        deepen = asyncio.create_task(deepen_queue(server, sock))
         host = f"[{address[0]}]" if ":" in address[0] else address[0]
         print(f"arcus serve-cp1: test adapter on http://{host}:{address[1]}, harness {th.base_url}", flush=True)
+        told = False  # whether /error was posted: every way out tells the harness, once
         try:
-            reply = await th.ready(options.ready_timeout_s)
             source = f"{th.base_url}/ready"
             try:
+                # Both halves refuse what is no configuration: the reply's schema (a wrong type, NaN) in ready(),
+                # its sense on the map in spec_of(); the harness is told either way (issue 22, finding 5).
+                reply = await th.ready(options.ready_timeout_s)
                 spec = spec_of(reply, env, options.level, source)
             except InputError as exc:
+                told = True
                 await th.error(ErrorParams(error="parsing-error", message=str(exc)))
                 raise
             adapter.configure(spec)
@@ -147,6 +166,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
                     before_start=adapter.before_start,
                 )
             except ArcusError as exc:
+                told = True
                 await th.error(ErrorParams(error="other-error", message=f"{type(exc).__name__}: {exc}"))
                 return ServeResult(1, f"arcus: {type(exc).__name__}: {exc}")
             done = adapter.done_body(summary.outcome, summary.reason, summary.final_charge_mwh, summary.sim_seconds)
@@ -163,12 +183,20 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(th.error(_INTERRUPTED), _SERVER_STOP_S)
             raise
+        except Exception as exc:  # a fault of ours, or a harness that never answered: still say why, if it listens
+            if not told:
+                message = f"{type(exc).__name__}: {exc}"
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(th.error(ErrorParams(error="other-error", message=message)), _SERVER_STOP_S)
+            raise
         finally:
             server.should_exit = True
             with contextlib.suppress(TimeoutError, asyncio.CancelledError):
                 await asyncio.wait_for(asyncio.shield(server_task), _SERVER_STOP_S)
             server_task.cancel()
-            await asyncio.gather(server_task, return_exceptions=True)
+            deepen.cancel()
+            await asyncio.gather(server_task, deepen, return_exceptions=True)
+            accept_errors.__exit__()
             sock.close()
 
 
