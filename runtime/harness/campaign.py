@@ -68,6 +68,15 @@ def register(kinds: Any) -> None:
     p.add_argument("--config", help="arcus.toml settings file for every run")
     p.add_argument("--retry-errors", action="store_true", help="run again the pairs that ended as errors")
     p.add_argument("--json", action="store_true", help="print the campaign's counts as JSON at the end")
+    p.add_argument(
+        "--dashboard",
+        nargs="?",
+        const=8787,
+        type=_dashboard_port,
+        metavar="PORT",
+        help="serve the local cluster's Dask dashboard on http://127.0.0.1:PORT (default 8787) and print its link "
+        "(needs arcus[dashboard]); with --scheduler, print the scheduler's",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -484,16 +493,36 @@ def _store(out: Path, result: dict[str, Any]) -> ResultRow:
     return row
 
 
+def _dashboard_port(text: str) -> int:
+    """A TCP port for --dashboard (argparse makes the error a usage error, exit 2)."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (1 to 65535)") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (1 to 65535)")
+    return port
+
+
 @contextlib.contextmanager
-def _client(jobs: int, scheduler: str | None) -> Iterator[Any]:
-    """A Dask client on a running scheduler, or on a local cluster of ``jobs`` single-threaded worker processes.
+def _client(jobs: int, scheduler: str | None, dashboard: int | None = None) -> Iterator[Any]:
+    """A Dask client on a running scheduler, or on a local cluster of ``jobs`` single-threaded worker processes
+    (with its dashboard on loopback port ``dashboard``, if given).
 
     Raises:
-        InputError: when the scheduler does not answer.
+        InputError: when the scheduler does not answer, or the dashboard cannot be served (bokeh missing).
     """
     import logging
 
     from distributed import Client, LocalCluster
+
+    if dashboard is not None and not scheduler:
+        try:
+            import bokeh  # noqa: F401 - what Dask's dashboard is drawn with
+        except ImportError:
+            raise InputError(
+                "arguments", "--dashboard", "Dask's dashboard needs bokeh: pip install 'arcus[dashboard]'"
+            ) from None
 
     if scheduler:
         try:
@@ -510,7 +539,7 @@ def _client(jobs: int, scheduler: str | None) -> Iterator[Any]:
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address=None if dashboard is None else f"127.0.0.1:{dashboard}",
         silence_logs=logging.ERROR,
     )
     with cluster, Client(cluster) as client:
@@ -528,8 +557,13 @@ def run_campaign(
     settings_json: str = "{}",
     retry_errors: bool = False,
     progress: Any = None,
+    dashboard: int | None = None,
+    on_dashboard: Any = None,
 ) -> CampaignCounts:
     """Run what is left of a campaign; return its counts. ``progress`` gets ``update(counts, row | None)``.
+
+    ``dashboard`` serves the local cluster's Dask dashboard on that loopback port; ``on_dashboard`` is called with
+    its link (or the running scheduler's) once the cluster is up.
 
     Raises:
         InputError: for a specs path with no spec, a results directory of another campaign, a scheduler that does
@@ -546,7 +580,9 @@ def run_campaign(
     counts = CampaignCounts(total=len(pairs))
     if not pairs:
         return counts
-    with _client(jobs, scheduler) as client:
+    with _client(jobs, scheduler, dashboard) as client:
+        if on_dashboard is not None and (dashboard is not None or scheduler):
+            on_dashboard(client.dashboard_link or "")
         # Learning once per content key (levels c, d and o of a test, and tests of the same model, budget and seed): a
         # Dask task of its own, whose result every run of that key is handed, on whichever worker it runs.
         learnings: dict[str, Any] = {}
@@ -672,6 +708,8 @@ def _run(args: argparse.Namespace) -> int:
             settings_json=settings.model_dump_json(),
             retry_errors=args.retry_errors,
             progress=progress,
+            dashboard=args.dashboard,
+            on_dashboard=lambda link: print(f"dashboard  {link or 'none (the scheduler serves none)'}", flush=True),
         )
     if args.json:
         print(json.dumps(counts.to_json(), indent=2))

@@ -165,3 +165,39 @@ def test_the_same_campaign_on_a_running_scheduler(cp1_reference: Path, tmp_path:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait()
+
+
+def test_the_dashboard_is_served_while_the_campaign_runs(cp1_reference: Path, tmp_path: Path) -> None:
+    """--dashboard PORT: the link is printed once the local cluster is up, and Dask's dashboard answers there."""
+    import socket
+
+    import httpx
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    specs = tmp_path / "specs"
+    specs.mkdir()
+    shutil.copy(cp1_reference / "test_specs" / "c_M71_B100_1T_EasyP.json", specs)
+    argv = ["harness", "run", str(specs), "--levels", "a", "--jobs", "1", "--dashboard", str(port)]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "runtime.cli", *argv, "-o", str(tmp_path / "results")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert process.stdout is not None
+        first = process.stdout.readline()
+        assert first.startswith("dashboard  http://127.0.0.1:"), first
+        link = first.split()[1]
+        assert f":{port}/" in link
+        assert httpx.get(link, timeout=10.0, follow_redirects=True).status_code == 200
+        process.wait(timeout=300)
+        assert process.returncode == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        if process.stdout is not None:
+            process.stdout.close()
