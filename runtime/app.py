@@ -18,7 +18,6 @@ import json
 import os
 import platform
 import signal
-import sys
 import tempfile
 import time
 import uuid
@@ -184,17 +183,15 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def robot_command(
+def robot_args(
     settings: ArcusSettings, run_id: str, endpoint: str, env: EnvMap, credentials: Path | None = None
 ) -> list[str]:
-    """Return the command line that starts the robot process for this run, in this run's world.
+    """Return the arguments of ``python -m robot_sim`` (``arcus sim``) for this run, in this run's world.
 
-    ``credentials`` is the path of the robot's own credentials file (never the password itself: argv is public).
+    ``credentials`` is the path of the robot's own credentials file (never the password itself: arguments can be
+    seen by other users).
     """
     return [
-        sys.executable,
-        "-m",
-        "robot_sim",
         "--run",
         run_id,
         "--robot",
@@ -422,7 +419,7 @@ async def run_mission(
         settings=settings,
         seed=seed,
         observers=observers,
-        metadata=metadata or {},
+        metadata=metadata,
     )
     schedule = schedule_of(spec) if spec.level != "a" else []
     endpoint = free_endpoint()
@@ -463,7 +460,7 @@ async def run_mission(
                     loop_task = asyncio.create_task(run_loop(daemon, env, settings, loop_ready))
                     robot_log = stack.enter_context(path.with_suffix(".robot.log").open("wb"))
                     process = await start_robot(
-                        robot_command(settings, run_id, endpoint, env, robot_credentials)[3:], keep_spare=warm_robot
+                        robot_args(settings, run_id, endpoint, env, robot_credentials), keep_spare=warm_robot
                     )
                     # Its output, to the end: each line beside the recording, its log events into the run's.
                     relay_task = asyncio.create_task(relay_logs(process.output, robot_log, component=ROBOT))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["finite_float", "port_number"]
+__all__ = ["finite_float", "tcp_port"]
 
 
 def finite_float(text: str) -> float:
@@ -24,12 +24,12 @@ def finite_float(text: str) -> float:
     return value
 
 
-def port_number(text: str) -> int:
-    """A TCP port, 1 to 65535."""
+def tcp_port(text: str) -> int:
+    """A TCP port, 0 (any free one) to 65535."""
     try:
-        value = int(text)
+        port = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{value} is not a port number (1 to 65535)")
-    return value
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (0 to 65535)") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (0 to 65535)")
+    return port

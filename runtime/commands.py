@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from runtime.argtypes import finite_float
+from runtime.argtypes import finite_float, tcp_port
 from runtime.errors import InputError
 
 if TYPE_CHECKING:
@@ -25,17 +25,6 @@ _LIVE_HELP = (
     "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live]); "
     "arcus run --live paces the sim at real time unless --rtf is given"
 )
-
-
-def _port(text: str) -> int:
-    """A TCP port for --live (argparse turns the error into a usage error, exit 2)."""
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (0 to 65535)") from None
-    if not 0 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (0 to 65535)")
-    return port
 
 
 def register(sub: Any) -> None:
@@ -68,7 +57,7 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="with --attach: the secured daemon's credentials file (default $ARCUS_CREDENTIALS)",
     )
-    p.add_argument("--live", nargs="?", type=_port, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
@@ -81,7 +70,7 @@ def register(sub: Any) -> None:
         "arcus perturb) and admit only sessions holding them; removed when the daemon exits",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
-    p.add_argument("--live", nargs="?", type=_port, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],

@@ -74,6 +74,19 @@ def _spawn() -> subprocess.Popen[bytes]:
     )
 
 
+def _hand(popen: subprocess.Popen[bytes], line: bytes) -> bool:
+    """Give a waiting robot process its run's arguments; False if it is no longer there to take them."""
+    if popen.poll() is not None:
+        return False
+    assert popen.stdin is not None
+    try:
+        popen.stdin.write(line)
+        popen.stdin.close()
+    except OSError:  # BrokenPipeError: it exited since
+        return False
+    return True
+
+
 def _drop_spare() -> None:
     """Stop the spare, if one waits (at exit, and in tests)."""
     while _spares:
@@ -101,19 +114,13 @@ async def start_robot(args: Sequence[str], *, keep_spare: bool = False) -> Robot
     """
     line = json.dumps(list(args)).encode() + b"\n"
     popen = _spares.pop() if _spares else None
-    try:
-        if popen is None or popen.poll() is not None:
-            raise BrokenPipeError
-        assert popen.stdin is not None
-        popen.stdin.write(line)
-        popen.stdin.close()
-    except (BrokenPipeError, OSError):
+    if popen is None or not _hand(popen, line):  # no spare, or one that died while it waited
         if popen is not None:
             _discard(popen)
         popen = _spawn()
-        assert popen.stdin is not None
-        popen.stdin.write(line)
-        popen.stdin.close()
+        if not _hand(popen, line):
+            _discard(popen)
+            raise OSError("the robot process exited before it took its arguments")
     if keep_spare:
         _spares.append(_spawn())
     loop = asyncio.get_running_loop()

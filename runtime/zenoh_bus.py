@@ -394,9 +394,7 @@ class ZenohBus:
         sub = _Sub(Inbox[Sample](self._loop))
 
         def on_sample(sample: Any) -> None:
-            sub.inbox.put(
-                Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
-            )
+            sub.inbox.put(_received(sample))
 
         exprs = (key_expr, *more)
         remote = zenoh.Locality.REMOTE  # this session's own samples come through _deliver_here
@@ -418,9 +416,7 @@ class ZenohBus:
 
         def on_sample(sample: Any) -> None:
             with contextlib.suppress(Exception):
-                callback(
-                    Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
-                )
+                callback(_received(sample))
 
         def here(sample: Sample) -> None:
             with contextlib.suppress(Exception):
@@ -458,7 +454,7 @@ class ZenohBus:
         for reply in replies:
             if reply.ok is not None:
                 ok = reply.ok
-                return Sample(str(ok.key_expr), ok.payload.to_bytes(), _schema(ok.encoding), time.time_ns())
+                return _received(ok)
         errors = [r.err.payload.to_string() for r in replies if r.err is not None]
         raise BusError(f"no answer on {key}" + (f": {errors[0]}" if errors else f" within {timeout} s"))
 
@@ -529,6 +525,11 @@ class ZenohBus:
             yield sub
         finally:
             await sub.aclose()
+
+
+def _received(sample: Any) -> Sample:
+    """Our Sample of a Zenoh sample (or reply), stamped with the wall time it arrived."""
+    return Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
 
 
 def _schema(encoding: Any) -> str:

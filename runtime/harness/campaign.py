@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from runtime.argtypes import tcp_port
 from runtime.errors import InputError
 from runtime.harness.results import (
     LEVELS,
@@ -72,7 +73,7 @@ def register(kinds: Any) -> None:
         "--dashboard",
         nargs="?",
         const=8787,
-        type=_dashboard_port,
+        type=tcp_port,
         metavar="PORT",
         help="serve the local cluster's Dask dashboard on http://127.0.0.1:PORT (default 8787) and print its link "
         "(needs arcus[dashboard]); with --scheduler, print the scheduler's",
@@ -286,12 +287,11 @@ def _power_class(model: int | str) -> str:
 
 @dataclass(frozen=True)
 class Learned:
-    """What a level learns, computed once per campaign for every pair of the same :func:`learning_key`."""
+    """What a level learns, computed once per campaign for every pair of the same :func:`learning_key_of`: the level
+    inputs of level d (the learned front and its measurements), or of level o (the true front)."""
 
     key: str
-    front: list[Any]  # FrontEntry
-    learning: Any  # LearningState (the measurements level d re-learns from), None for the true front
-    wall_seconds: float
+    inputs: Any  # runtime.harness.levels.LevelInputs
 
 
 def _pair_spec(pair: Pair) -> Any:
@@ -322,20 +322,19 @@ def learn_for(pair: Pair, seed: int, key: str) -> Learned | None:
 
     None when it cannot (a bad budget, say): each run then learns itself, and its row says why, as without sharing.
     """
-    from runtime.harness.levels import learn_offline, true_front, truth_of
+    from runtime.harness.levels import level_inputs
 
-    began = time.monotonic()
     try:
         spec = _pair_spec(pair)
         spec.check_budget(pair.spec_name)
-        truth = truth_of(spec, pair.spec_name)
-        if pair.level == "o":
-            front, learning = true_front(truth), None
-        else:  # what level_inputs learns for c and for d alike; c is given the front, d the measurements too
-            front, learning = learn_offline(truth, spec.discharge_budget, seed)
+        oracle = pair.level == "o"
+        # Levels c and d learn the same front; d's inputs also hold the measurements, so one learning serves both.
+        given = level_inputs(
+            spec if oracle else dataclasses.replace(spec, level="d"), seed, pair.spec_name, oracle=oracle
+        )
     except Exception:  # the pair's own run meets the same fault and reports it as its row
         return None
-    return Learned(key, front, learning, time.monotonic() - began)
+    return Learned(key, given)
 
 
 def run_pair(pair: Pair, seed: int, settings_json: str, learned: Learned | None = None) -> dict[str, Any]:
@@ -373,7 +372,7 @@ def _run_pair(
 ) -> dict[str, Any]:
     from runtime.domain import cp1
     from runtime.harness.driver import schedule_of
-    from runtime.harness.levels import LevelInputs, level_inputs, truth_of
+    from runtime.harness.levels import learning_key, level_inputs
     from runtime.settings import ArcusSettings
 
     source = pair.spec_name
@@ -393,9 +392,9 @@ def _run_pair(
         "tasks_total": len(spec.targets),
     }
     learning_began = time.monotonic()
-    key = learning_key_of(pair, seed)
+    key = learning_key(spec, seed, source, oracle=oracle)
     if learned is not None and learned.key == key:  # the campaign's one learning of this key
-        given = LevelInputs(truth_of(spec, source), learned.front, learned.learning if spec.level == "d" else None)
+        given = learned.inputs if spec.level == "d" else dataclasses.replace(learned.inputs, learning=None)
     else:
         given = level_inputs(spec, seed, source, oracle=oracle)
     learning_wall = time.monotonic() - learning_began
@@ -491,17 +490,6 @@ def _store(out: Path, result: dict[str, Any]) -> ResultRow:
         part.replace(path)  # a kill mid-write leaves no truncated .mcap behind
     append_row(out, row)
     return row
-
-
-def _dashboard_port(text: str) -> int:
-    """A TCP port for --dashboard (argparse makes the error a usage error, exit 2)."""
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port (1 to 65535)") from None
-    if not 1 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"{port} is not a TCP port (1 to 65535)")
-    return port
 
 
 @contextlib.contextmanager

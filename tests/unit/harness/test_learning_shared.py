@@ -70,9 +70,9 @@ class TestSharedLearning:
         assert shared is not None
         spec = parse_spec(json.loads(pair.spec_bytes), "T_c.json")
         own = level_inputs(dataclasses.replace(spec, level=level), 0)
-        assert shared.front == own.front
+        assert shared.inputs.front == own.front
         if level == "d":
-            assert shared.learning == own.learning
+            assert shared.inputs.learning == own.learning
 
     def test_o_shares_the_true_front(self) -> None:
         """Level o's shared result is the true front and no measurements."""
@@ -82,8 +82,8 @@ class TestSharedLearning:
         shared = learn_for(pair, 0, learning_key_of(pair, 0))
         assert shared is not None
         spec = parse_spec(json.loads(pair.spec_bytes), "T_c.json")
-        assert shared.front == level_inputs(spec, 0, oracle=True).front
-        assert shared.learning is None
+        assert shared.inputs.front == level_inputs(spec, 0, oracle=True).front
+        assert shared.inputs.learning is None
 
     def test_learning_that_cannot_be_done_is_left_to_the_run(self) -> None:
         """A budget the learner refuses gives no shared result: each run then fails as it would have alone."""
