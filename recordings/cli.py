@@ -143,6 +143,8 @@ def _cat(args: argparse.Namespace) -> int:
         raise InputError("arguments", "--until", f"{args.until} is before --start {args.start}")
     cut: list[bool] = []
     globs = args.topics or ["*"]
+    if args.topics:  # the default "*" matches whatever the file holds
+        _refuse_unmatched(args.recording, globs)
     until_ns = None if args.until is None else round(args.until * 1e9)
     printed = 0
     write = sys.stdout.write
@@ -157,6 +159,24 @@ def _cat(args: argparse.Namespace) -> int:
         print(f"arcus cat: {args.recording} is cut short: {printed} messages read", file=sys.stderr)
         return EXIT_CUT_SHORT
     return 0
+
+
+def _refuse_unmatched(recording: str, globs: list[str]) -> None:
+    """A ``--topics`` glob that matches no channel of a finished file is bad input, as it is for ``arcus replay``,
+    not a silent empty stream (a file with no summary, cut short, is streamed as far as it reads)."""
+    from recordings.mcap_inspect import Unreadable, matching_topics, summarize
+    from runtime.errors import RecordingError
+
+    try:
+        topics = [c.topic for c in summarize(recording).channels]
+    except (Unreadable, RecordingError):
+        return  # cat itself reads what it can, and says why it stops
+    for glob in globs:
+        if not matching_topics(topics, [glob]):
+            shown = ", ".join(topics[:6])
+            raise InputError(
+                recording, "--topics", f"{glob!r} matches no channel (it has {shown}, ...; see arcus info)"
+            )
 
 
 def _layout(args: argparse.Namespace) -> int:

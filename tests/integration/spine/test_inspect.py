@@ -94,6 +94,14 @@ class TestCat:
         window = list(cat(path, ["/sim/pose"], start_ns=10_000_000_000, until_ns=11_000_000_000))
         assert [round(line.log_ns / 1e9, 2) for line in window] == [round(10 + k * 0.2, 2) for k in range(6)]
 
+    def test_a_topic_glob_that_matches_no_channel_is_bad_input(self) -> None:
+        """As for arcus replay: one line naming the glob and some channels the file has, exit 2, nothing printed."""
+        path = next(p for p in GOLDEN if p.stem == "a_default")
+        result = _arcus("cat", str(path), "--topics", "/mission/*", "--topics", "/nope")
+        assert result.returncode == 2, result.stderr
+        assert "--topics: '/nope' matches no channel" in result.stderr
+        assert result.stdout == ""
+
     def test_cat_streams_a_cut_file_as_far_as_it_reads(self, tmp_path: Path) -> None:
         """A file cut short: the messages before the cut are printed, then one line says so, and exit 4."""
         data = next(p for p in GOLDEN if p.stem == "c_obstacle_reroute").read_bytes()
