@@ -294,7 +294,10 @@ class McapRecorder:
                 except Exception as exc:  # a viewer's fault must not cost the recording
                     self._observer_failed(observer, exc)
         if time.monotonic() - self._last_flush >= _FLUSH_EVERY_S:
-            self.flush()
+            # Not self.flush(): a failure here must stop the caller's loop (logs, derived samples) through its own
+            # `except OSError`, not leave it writing on with no writer.
+            self._writer.flush()
+            self._last_flush = time.monotonic()
 
     def _observer_failed(self, observer: RecordObserver, exc: Exception) -> None:
         """Drop an observer that raised, and say so once on the terminal and in the log."""

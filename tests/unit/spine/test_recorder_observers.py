@@ -166,3 +166,32 @@ class TestDerivedTime:
         bad = Sample(KEY, json.dumps(doc).encode(), Pose.SCHEMA, 0)
         (tf, _track) = ViewDeriver().derive(bad)
         assert json.loads(tf.payload)["timestamp"] == Time.of(2.5).model_dump()
+
+
+class TestWriteFailure:
+    """The disk fills in the middle of one write (a timed flush between a pose and what it derives)."""
+
+    def test_a_flush_that_fails_mid_write_stops_the_recording_not_the_run(self, tmp_path: Path, monkeypatch) -> None:
+        """The sample's derived messages and queued logs are not written on with no writer (the AssertionError CI
+        saw once): the failure is said once, later samples are counted and dropped, close still succeeds."""
+        import errno
+
+        import recordings.mcap_recorder as module
+
+        recorder = McapRecorder(tmp_path / "r.mcap", metadata={})
+        recorder.open()
+        recorder.write(_pose(0.1))
+        assert recorder._writer is not None
+
+        def full() -> None:
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        monkeypatch.setattr(module, "_FLUSH_EVERY_S", 0.0)
+        monkeypatch.setattr(recorder._writer, "flush", full)
+        recorder.log("arcus/r/bot/log/daemon", 2, "one", "test")
+        recorder.log("arcus/r/bot/log/daemon", 2, "two", "test")
+        recorder.write(_pose(0.6))  # logs, the pose, its transform and track: the first flush fails
+        assert recorder.failure == f"cannot write {tmp_path / 'r.mcap'}: No space left on device"
+        recorder.write(_pose(0.7))
+        assert recorder.dropped == 1
+        recorder.close()
