@@ -10,7 +10,9 @@ Target: 100 %.
 Part 2: sim/wall ratio of the default mission, lockstep and free side by side in one run (target: lockstep at
 least 50x real time).
 
-    python benchmarks/determinism.py [--repeats 3] [--specs NAME ...] [--speed-repeats 3]
+    python benchmarks/determinism.py [--repeats 3] [--specs NAME ...] [--speed-repeats 3] [--robot process]
+
+``--robot in-process`` runs part 1 with the robot in the run's own process, as a campaign runs it.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from pathlib import Path
 
 from recordings.mcap_recorder import read_recording
 from recordings.regress import decisions, diff, messages_of
-from runtime.app import RunSummary, run_mission
+from runtime.app import RobotPlacement, RunSummary, run_mission
 from runtime.domain import cp1
 from runtime.domain.spec import parse_spec
 from runtime.harness.levels import level_inputs, truth_of
@@ -36,7 +38,9 @@ SPECS = Path(__file__).parent / "specs"
 SEED = 0
 
 
-def run_spec(raw: dict, level: str, out: str, run_id: str, settings: ArcusSettings) -> RunSummary:
+def run_spec(
+    raw: dict, level: str, out: str, run_id: str, settings: ArcusSettings, robot: RobotPlacement = "process"
+) -> RunSummary:
     raw = json.loads(json.dumps(raw))
     raw["test_configuration"]["level"] = level
     spec = parse_spec(raw)
@@ -52,11 +56,12 @@ def run_spec(raw: dict, level: str, out: str, run_id: str, settings: ArcusSettin
             run_id=run_id,
             out_dir=out,
             seed=SEED,
+            robot=robot,
         )
     )
 
 
-def determinism(names: list[str], repeats: int) -> None:
+def determinism(names: list[str], repeats: int, robot: RobotPlacement = "process") -> None:
     paths = sorted(SPECS.glob("*.json"))
     if names:
         paths = [p for p in paths if p.stem in names]
@@ -65,7 +70,10 @@ def determinism(names: list[str], repeats: int) -> None:
     with tempfile.TemporaryDirectory() as out, progress("determinism: (spec, level) pairs", total=len(pairs)) as shown:
         for path, level in pairs:
             raw = json.loads(path.read_text())
-            runs = [run_spec(raw, level, out, f"det-{path.stem}-{level}-{k}", ArcusSettings()) for k in range(repeats)]
+            runs = [
+                run_spec(raw, level, out, f"det-{path.stem}-{level}-{k}", ArcusSettings(), robot)
+                for k in range(repeats)
+            ]
             streams = [decisions(messages_of(read_recording(r.recording))) for r in runs]
             first = "-"
             identical = True
@@ -127,10 +135,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs per (spec, level); 0 skips part 1")
     parser.add_argument("--specs", nargs="*", default=[], help="spec names in benchmarks/specs (default: all)")
     parser.add_argument("--speed-repeats", type=int, default=3, help="default missions per timing; 0 skips part 2")
+    parser.add_argument("--robot", choices=("process", "in-process"), default="process", help="part 1's robot")
     args = parser.parse_args()
     configure_logging(quiet=True)
     if args.repeats > 0:
-        determinism(args.specs, args.repeats)
+        determinism(args.specs, args.repeats, args.robot)
     if args.speed_repeats > 0:
         speed(args.speed_repeats)
 

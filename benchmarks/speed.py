@@ -1,19 +1,22 @@
 """Issue 28's numbers: what a run costs next to the physics it paces, measured on this machine at this moment.
 
-    python benchmarks/speed.py [--missions 3] [--count 8] [--levels a,b,c,d] [--jobs 2] [--compare-jobs]
+    python benchmarks/speed.py [--missions 3] [--robots process,in-process] [--count 8] [--levels a,b,c,d]
+                               [--jobs 2] [--campaign-robot in-process] [--compare-jobs] [--compare-robot]
                                [--skip-campaign] [--out DIR]
 
 Prints one table per part, every figure beside the **physics limit**: PyBullet stepping the Husky alone in DIRECT mode
 on the default map at the settings' step (0.02 s), its wheels driven from Python every fifth step, as fast as it goes
 (``physics_limit``). It is measured before and after each part, so a loaded machine shows in both.
 
-- **Default mission** (CP1's sample, level a, lockstep, as ``arcus run`` does): sim/wall and its ratio to the limit,
+- **Default mission** (CP1's sample, level a, lockstep, as ``arcus run`` does, with the robot in a process of its own
+  and, in turn, in the run's process as a campaign runs it: ``--robots``): sim/wall and its ratio to the limit,
   wall seconds split into start-up (sessions, robot process, reset), mission and finish (stopping, the recording
   closed), CPU seconds of the runtime's process and of the robot's, messages per sim second.
 - **Campaign** (``arcus harness generate --count N``, run as ``arcus harness run`` does, on a local Dask cluster of
   ``--jobs`` workers): wall time, worker-seconds per run split into learning, start-up, mission and finish, per level,
   and the projection for RoboTest's size (945 tests x a-d) on this machine. ``--compare-jobs`` runs the same campaign
-  on one worker too, reports the speed-up and checks that the rows are identical (wall times aside).
+  on one worker too, reports the speed-up and checks that the rows are identical (wall times aside);
+  ``--compare-robot`` runs it with each run's robot in a process of its own too, and compares the same way.
 
 Targets (issue 28): default mission >= 150x real time; 945 tests x a-d in <= 60 min with --jobs 2 (<= 1.9 worker-s per
 run); --jobs 2 >= 1.8x faster than --jobs 1.
@@ -66,8 +69,8 @@ def _cpu() -> tuple[float, float]:
     return me.ru_utime + me.ru_stime, children.ru_utime + children.ru_stime
 
 
-def missions(repeats: int) -> list[dict[str, Any]]:
-    """Run the default mission ``repeats`` times; one dict of figures per run."""
+def missions(repeats: int, robots: list[str]) -> list[dict[str, Any]]:
+    """Run the default mission ``repeats`` times with the robot in each of ``robots`` in turn; a dict per run."""
     from runtime.app import run_mission
     from runtime.domain import cp1
     from runtime.harness.levels import truth_of
@@ -76,12 +79,14 @@ def missions(repeats: int) -> list[dict[str, Any]]:
     spec, env = cp1.default_spec(), cp1.default_map()
     rows = []
     with tempfile.TemporaryDirectory() as out:
-        for k in range(repeats):
+        for k, robot in [(k, robot) for k in range(repeats) for robot in robots]:
             limit_before = physics_limit()
             cpu0 = _cpu()
             began = time.perf_counter()
             summary = asyncio.run(
-                run_mission(spec, env, truth_of(spec), ArcusSettings(), run_id=f"speed{k}", out_dir=out)
+                run_mission(
+                    spec, env, truth_of(spec), ArcusSettings(), run_id=f"speed{k}-{robot}", out_dir=out, robot=robot
+                )
             )
             total = time.perf_counter() - began
             cpu1 = _cpu()
@@ -89,6 +94,7 @@ def missions(repeats: int) -> list[dict[str, Any]]:
             phases = getattr(summary, "phases_wall_s", {}) or {}
             rows.append(
                 {
+                    "robot": robot,
                     "outcome": summary.outcome,
                     "sim_s": summary.sim_seconds,
                     "ratio": summary.ratio,
@@ -108,23 +114,30 @@ def missions(repeats: int) -> list[dict[str, Any]]:
 def print_missions(rows: list[dict[str, Any]]) -> None:
     print("\n## Default mission (level a, lockstep)\n")
     print(
-        "| run | outcome | sim s | sim/wall | physics limit | of limit | start-up s | mission s | finish s "
+        "| run | robot | outcome | sim s | sim/wall | physics limit | of limit | start-up s | mission s | finish s "
         "| CPU runtime s | CPU robot s | msgs/sim s |"
     )
-    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for n, r in enumerate(rows, 1):
         print(
-            f"| {n} | {r['outcome']} | {r['sim_s']:.1f} | {r['ratio']:.0f}x | {r['limit']:.0f}x "
+            f"| {n} | {r['robot']} | {r['outcome']} | {r['sim_s']:.1f} | {r['ratio']:.0f}x | {r['limit']:.0f}x "
             f"| {r['ratio'] / r['limit']:.0%} | {r['startup_s']:.2f} | {r['mission_s']:.2f} | {r['finish_s']:.2f} "
             f"| {r['cpu_runtime_s']:.2f} | {r['cpu_robot_s']:.2f} | {r['messages'] / r['sim_s']:.1f} |"
         )
-    ratio = statistics.median(r["ratio"] for r in rows)
-    limit = statistics.median(r["limit"] for r in rows)
-    print(f"\nmedian {ratio:.0f}x real time; physics limit {limit:.0f}x ({ratio / limit:.0%} of it; target >= 150x)")
+    print("\n(CPU runtime includes the robot's when it runs in the run's process)")
+    for robot in dict.fromkeys(r["robot"] for r in rows):
+        mine = [r for r in rows if r["robot"] == robot]
+        ratio = statistics.median(r["ratio"] for r in mine)
+        limit = statistics.median(r["limit"] for r in mine)
+        print(
+            f"robot {robot}: median {ratio:.0f}x real time; physics limit {limit:.0f}x "
+            f"({ratio / limit:.0%} of it; target >= 150x)"
+        )
 
 
-def campaign(count: int, seed: int, levels: list[str], jobs: int, out: Path) -> dict[str, Any]:
-    """Generate ``count`` specs and run them at ``levels`` on ``jobs`` workers into ``out``; return the figures."""
+def campaign(count: int, seed: int, levels: list[str], jobs: int, out: Path, robot: str) -> dict[str, Any]:
+    """Generate ``count`` specs and run them at ``levels`` on ``jobs`` workers into ``out``, each run's robot where
+    ``robot`` says; return the figures."""
     from runtime.harness.campaign import run_campaign
     from runtime.harness.generate import generate, write_specs
     from runtime.harness.results import read_rows
@@ -134,11 +147,11 @@ def campaign(count: int, seed: int, levels: list[str], jobs: int, out: Path) -> 
         write_specs(generate(count, seed, "mixed"), specs)
     limit_before = physics_limit()
     began = time.perf_counter()
-    run_campaign(specs, out / "results", levels, jobs=jobs, seed=0)
+    run_campaign(specs, out / "results", levels, jobs=jobs, seed=0, robot=robot)
     wall = time.perf_counter() - began
     limit = (limit_before + physics_limit()) / 2
     rows = read_rows(out / "results")
-    return {"wall_s": wall, "limit": limit, "rows": rows, "jobs": jobs}
+    return {"wall_s": wall, "limit": limit, "rows": rows, "jobs": jobs, "robot": robot}
 
 
 def _phase(row: Any, name: str) -> float:
@@ -149,7 +162,10 @@ def _phase(row: Any, name: str) -> float:
 def print_campaign(result: dict[str, Any], levels: list[str]) -> None:
     rows, jobs, wall = result["rows"], result["jobs"], result["wall_s"]
     ok = [r for r in rows if r.status == "ok"]
-    print(f"\n## Campaign: {len(rows)} runs ({len(ok)} ok) on {jobs} worker(s), physics limit {result['limit']:.0f}x\n")
+    print(
+        f"\n## Campaign: {len(rows)} runs ({len(ok)} ok) on {jobs} worker(s), robot {result['robot']}, "
+        f"physics limit {result['limit']:.0f}x\n"
+    )
     print(
         "| level | runs | sim s / run | worker-s / run | learning | start-up | mission | finish | sim/wall in mission |"
     )
@@ -191,12 +207,17 @@ def _decisions(row: Any) -> str:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--missions", type=int, default=3, help="default missions to run (0: none)")
+    p.add_argument("--missions", type=int, default=3, help="default missions to run per robot placement (0: none)")
+    p.add_argument("--robots", default="process,in-process", help="the default mission's robot placements, in turn")
     p.add_argument("--count", type=int, default=8, help="tests in the generated campaign")
     p.add_argument("--seed", type=int, default=7, help="the generator's seed")
     p.add_argument("--levels", default="a,b,c,d")
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--campaign-robot", default="in-process", choices=("in-process", "process"))
     p.add_argument("--compare-jobs", action="store_true", help="also run the campaign on 1 worker and compare rows")
+    p.add_argument(
+        "--compare-robot", action="store_true", help="also run the campaign with robot processes and compare rows"
+    )
     p.add_argument("--skip-campaign", action="store_true")
     p.add_argument("--out", type=Path, help="keep the campaigns here (default: a temporary directory)")
     args = p.parse_args()
@@ -207,15 +228,24 @@ def main() -> int:
     levels = [x.strip() for x in args.levels.split(",") if x.strip()]
     print(f"physics limit now: {physics_limit():.0f}x real time")
     if args.missions:
-        print_missions(missions(args.missions))
+        print_missions(missions(args.missions, [x.strip() for x in args.robots.split(",") if x.strip()]))
     if args.skip_campaign:
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         base = args.out or Path(tmp)
-        main_run = campaign(args.count, args.seed, levels, args.jobs, base / f"jobs{args.jobs}")
+        main_run = campaign(args.count, args.seed, levels, args.jobs, base / f"jobs{args.jobs}", args.campaign_robot)
         print_campaign(main_run, levels)
+        if args.compare_robot:
+            other = "process" if args.campaign_robot == "in-process" else "in-process"
+            apart = campaign(args.count, args.seed, levels, args.jobs, base / f"jobs{args.jobs}-{other}", other)
+            print_campaign(apart, levels)
+            same = sorted(map(_decisions, apart["rows"])) == sorted(map(_decisions, main_run["rows"]))
+            print(
+                f"\nrobot {args.campaign_robot} vs {other}: {apart['wall_s'] / main_run['wall_s']:.2f}x faster; "
+                f"rows identical (wall times aside): {'yes' if same else 'NO'}"
+            )
         if args.compare_jobs:
-            one = campaign(args.count, args.seed, levels, 1, base / "jobs1")
+            one = campaign(args.count, args.seed, levels, 1, base / "jobs1", args.campaign_robot)
             print_campaign(one, levels)
             same = sorted(map(_decisions, one["rows"])) == sorted(map(_decisions, main_run["rows"]))
             print(

@@ -25,7 +25,7 @@ from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import structlog
 
@@ -56,13 +56,17 @@ from runtime.messages import (
     TaskResult,
     decode,
 )
-from runtime.robot_process import RobotProcess, start_robot
+from runtime.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
 from runtime.security import RunCredentials
 from runtime.settings import ArcusSettings
 from runtime.startup import ChildExited, failure_of, wait_up
 from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 
-__all__ = ["Harness", "HarnessFactory", "RunSummary", "new_run_id", "run_mission"]
+__all__ = ["Harness", "HarnessFactory", "RobotPlacement", "RunSummary", "new_run_id", "run_mission"]
+
+#: Where a run's robot runs: its own process (``arcus run``), its own process from a spare left by the last run (a
+#: worker's runs, one after another), or in this process on the hub's session (a campaign's; ``runtime/robot_process``).
+RobotPlacement = Literal["process", "spare", "in-process"]
 
 log = structlog.get_logger(component="app")
 
@@ -208,7 +212,7 @@ def robot_args(
     ]
 
 
-async def _wait_alive(bus: ZenohBus, component: str, process: RobotProcess | None) -> None:
+async def _wait_alive(bus: ZenohBus, component: str, process: RobotProcess | RobotInProcess | None) -> None:
     async with bus.watch_alive(bus.keys.alive(component)) as changes:
         await wait_up(changes, process, f"the {component} process", _ROBOT_START_TIMEOUT_S)  # its exit noticed at once
 
@@ -281,7 +285,7 @@ async def _drive(
     harness: ZenohBus,
     start: MissionStart,
     reset: Reset,
-    robot_process: RobotProcess | None,
+    robot_process: RobotProcess | RobotInProcess | None,
     *,
     driver: Harness,
     lockstep: bool,
@@ -391,7 +395,7 @@ async def run_mission(
     harness_factory: HarnessFactory | None = None,
     before_start: Callable[[], Awaitable[None]] | None = None,
     metadata: dict[str, str] | None = None,
-    warm_robot: bool = False,
+    robot: RobotPlacement = "process",
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
@@ -401,8 +405,8 @@ async def run_mission(
 
     ``harness_factory`` replaces the spec's perturbation schedule (:class:`PerturbationDriver`) with another source of
     perturbations; ``before_start`` is awaited once the robot is placed, before the mission starts. ``metadata`` is
-    added to the recording's (a campaign's learning key, say). With ``warm_robot`` a spare robot process is left
-    ready for this process's next run (``runtime/robot_process.py``: a campaign worker's).
+    added to the recording's (a campaign's learning key, say). ``robot`` says where the robot runs
+    (:data:`RobotPlacement`); every placement gives the same decisions and recording, logs aside.
     """
     entered = time.monotonic()
     run_id = run_id or new_run_id()
@@ -425,6 +429,7 @@ async def run_mission(
     endpoint = free_endpoint()
     credentials = RunCredentials.new(keys)  # the run's bus admits only the sessions this run starts
     process: RobotProcess | None = None
+    in_process: RobotInProcess | None = None
     loop_task: asyncio.Task[None] | None = None
     relay_task: asyncio.Task[None] | None = None
     with recorder:
@@ -458,12 +463,15 @@ async def run_mission(
                     robot_credentials = credentials.only("robot").write(private / "robot.credentials")
                     loop_ready = asyncio.Event()
                     loop_task = asyncio.create_task(run_loop(daemon, env, settings, loop_ready))
-                    robot_log = stack.enter_context(path.with_suffix(".robot.log").open("wb"))
-                    process = await start_robot(
-                        robot_args(settings, run_id, endpoint, env, robot_credentials), keep_spare=warm_robot
-                    )
-                    # Its output, to the end: each line beside the recording, its log events into the run's.
-                    relay_task = asyncio.create_task(relay_logs(process.output, robot_log, component=ROBOT))
+                    if robot == "in-process":
+                        in_process = start_in_process(daemon, env, settings)
+                    else:
+                        robot_log = stack.enter_context(path.with_suffix(".robot.log").open("wb"))
+                        process = await start_robot(
+                            robot_args(settings, run_id, endpoint, env, robot_credentials), keep_spare=robot == "spare"
+                        )
+                        # Its output, to the end: each line beside the recording, its log events into the run's.
+                        relay_task = asyncio.create_task(relay_logs(process.output, robot_log, component=ROBOT))
                     await asyncio.wait_for(loop_ready.wait(), _ROBOT_START_TIMEOUT_S)
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
                 lockstep = attach is None and settings.timing.mode == "lockstep"
@@ -471,12 +479,14 @@ async def run_mission(
                     harness,
                     start,
                     _reset_for(spec, env, truth),
-                    process,
+                    process or in_process,
                     driver=driver,
                     lockstep=lockstep,
                     before_start=before_start,
                 )
             except ChildExited as exc:  # the robot died while starting: say what it said, at once
+                if in_process is not None:
+                    raise SimulatorError(f"the robot failed while starting: {in_process.error}") from None
                 if relay_task is not None:
                     await asyncio.wait({relay_task}, timeout=_STOP_TIMEOUT_S)
                 raise failure_of(exc, path.with_suffix(".robot.log")) from None
@@ -488,6 +498,8 @@ async def run_mission(
                 finishing = time.monotonic()
                 if process is not None:
                     await _stop_process(process)
+                if in_process is not None:
+                    await in_process.stop()
                 if relay_task is not None:  # the robot's last lines, up to the end of its output
                     with contextlib.suppress(TimeoutError):
                         await asyncio.wait_for(relay_task, _STOP_TIMEOUT_S)

@@ -1,4 +1,5 @@
-"""Starting the robot process, warm when a run asks for it: a spare, already imported, waiting for its run.
+"""Starting the robot: its own process (warm when a run asks for it: a spare, already imported, waiting for its run),
+or in this process, on the run's hub session (a campaign's runs).
 
 A robot process spends about a second before it can join a run, importing Arcus, pydantic's models, Zenoh and
 PyBullet. A campaign worker runs mission after mission, so each run that asks (``keep_spare``) leaves a spare behind:
@@ -8,6 +9,15 @@ process started for it would: the same code from the same arguments, so the same
 fresh world per run; nothing of a previous mission is kept). Every robot process is started this way, warm or not,
 so there is one code path; a spare that died, or one of a process that ends, is simply not used (its stdin closes
 and it exits).
+
+A campaign asks for the robot **in process** (``start_in_process``): the same ``serve_robot``, its physics on its own
+thread, on the hub's own session, so its telemetry reaches the loop, the recorder and the harness by the session's
+local fan-out (no encoding round trip through the network stack, no second interpreter) and a run keeps one core
+busy instead of two half-idle ones; two campaign workers on two cores then run side by side. The robot is the same
+code from the same settings in the same lockstep, so the decisions, the recording (logs aside) and the row are those
+of a robot process (``tests/integration/spine/test_warm_robot.py``). What it gives up is the process boundary: the
+robot's messages are not checked by the hub's access control (they are this process's own), so ``arcus run`` and
+``arcus daemon`` keep the robot in its own process. ``docs/speed.md`` has the measurements.
 """
 
 from __future__ import annotations
@@ -20,8 +30,14 @@ import signal
 import subprocess
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-__all__ = ["RobotProcess", "start_robot"]
+if TYPE_CHECKING:
+    from runtime.domain.envmap import EnvMap
+    from runtime.ports import Bus
+    from runtime.settings import ArcusSettings
+
+__all__ = ["RobotInProcess", "RobotProcess", "start_in_process", "start_robot"]
 
 _STREAM_LIMIT = 2**16  # as asyncio's subprocess streams: a longer line is dropped by the log relay
 #: The spare robot process of this process, if one waits (at most one).
@@ -128,3 +144,44 @@ async def start_robot(args: Sequence[str], *, keep_spare: bool = False) -> Robot
     assert popen.stdout is not None
     transport, _ = await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader, loop=loop), popen.stdout)
     return RobotProcess(popen, reader, transport)
+
+
+class RobotInProcess:
+    """The robot served on this process's hub session: a task, with what a run needs of a robot process."""
+
+    def __init__(self, task: asyncio.Task[None]) -> None:
+        self._task = task
+
+    @property
+    def returncode(self) -> int | None:
+        """None while it serves; 0 once stopped, 1 if it failed."""
+        if not self._task.done():
+            return None
+        return 0 if self._task.cancelled() or self._task.exception() is None else 1
+
+    @property
+    def error(self) -> str:
+        """Why it failed ("" while it serves or once stopped)."""
+        if not self._task.done() or self._task.cancelled() or self._task.exception() is None:
+            return ""
+        exc = self._task.exception()
+        return f"{type(exc).__name__}: {exc}"
+
+    async def wait(self) -> int:
+        """Wait for it to end; return its status."""
+        await asyncio.wait({self._task})
+        code = self.returncode
+        assert code is not None
+        return code
+
+    async def stop(self) -> None:
+        """Stop it (its physics thread joins) and wait."""
+        self._task.cancel()
+        await asyncio.gather(self._task, return_exceptions=True)
+
+
+def start_in_process(bus: Bus, env: EnvMap, settings: ArcusSettings) -> RobotInProcess:
+    """Serve the robot on ``bus`` (the run's hub session) in this process, in ``settings``' timing."""
+    from robot_sim.process import serve_robot
+
+    return RobotInProcess(asyncio.create_task(serve_robot(bus, env, settings.sim, timing=settings.timing)))

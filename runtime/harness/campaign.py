@@ -4,8 +4,10 @@ One code path for one machine and for many: the pairs are Dask tasks, on a local
 processes (one thread each: one mission per worker at a time) by default, or on a running scheduler
 (``--scheduler tcp://HOST:8786``). A task gets the spec's bytes (not its path) and returns the result row and the
 recording's bytes, so a remote worker needs Arcus installed and nothing else; the recordings land in the client's
-``results/recordings/``. Each finished pair's row is appended to ``results.jsonl`` at once, so an interrupted
-campaign loses nothing it finished and a second ``run`` skips it.
+``results/recordings/``. Each run's robot runs in the worker's own process on the run's hub session (``--robot
+in-process``, the default: a run keeps one core busy, so two workers use two) or in a robot process of its own
+(``--robot process``); the rows are the same (``runtime/robot_process.py``). Each finished pair's row is appended
+to ``results.jsonl`` at once, so an interrupted campaign loses nothing it finished and a second ``run`` skips it.
 
 Levels: RoboTest's a-d, each run with the spec's level replaced, and ``o``: level c given the true Pareto front
 (what perfect learning would give). The same perturbations land at the same sim times in b, c, d and o, since every
@@ -68,6 +70,13 @@ def register(kinds: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="the learning seed of levels c and d (default 0)")
     p.add_argument("--config", help="arcus.toml settings file for every run")
     p.add_argument("--retry-errors", action="store_true", help="run again the pairs that ended as errors")
+    p.add_argument(
+        "--robot",
+        choices=("in-process", "process"),
+        default="in-process",
+        help="where each run's robot runs: in the worker's process on the run's hub session (default: one core per "
+        "run), or in a robot process of its own, as arcus run does; the rows are the same",
+    )
     p.add_argument("--json", action="store_true", help="print the campaign's counts as JSON at the end")
     p.add_argument(
         "--dashboard",
@@ -337,11 +346,15 @@ def learn_for(pair: Pair, seed: int, key: str) -> Learned | None:
     return Learned(key, given)
 
 
-def run_pair(pair: Pair, seed: int, settings_json: str, learned: Learned | None = None) -> dict[str, Any]:
+def run_pair(
+    pair: Pair, seed: int, settings_json: str, learned: Learned | None = None, robot: str = "in-process"
+) -> dict[str, Any]:
     """Run one pair to its end; return ``{"row": ..., "recording": bytes | None}``. Never raises for a bad spec
     or a broken run: those are error rows (the campaign goes on).
 
     ``learned`` is the campaign's shared learning for this pair's :func:`learning_key_of` (None: learn here).
+    ``robot`` is where the run's robot runs (``runtime.app.RobotPlacement``; a robot process of its own is started
+    from a spare, the worker's next run's robot left waiting).
     """
     from runtime.cli import _version
 
@@ -354,7 +367,7 @@ def run_pair(pair: Pair, seed: int, settings_json: str, learned: Learned | None 
     }
     wall_start = time.monotonic()
     try:
-        return _run_pair(pair, seed, settings_json, base, wall_start, learned=learned)
+        return _run_pair(pair, seed, settings_json, base, wall_start, learned=learned, robot=robot)
     except InputError as exc:
         row = ResultRow(**base, status="error", error=str(exc), wall_seconds=time.monotonic() - wall_start)
     except Exception as exc:  # the run itself broke: reported apart, never a verdict
@@ -368,7 +381,14 @@ def run_pair(pair: Pair, seed: int, settings_json: str, learned: Learned | None 
 
 
 def _run_pair(
-    pair: Pair, seed: int, settings_json: str, base: dict[str, Any], wall_start: float, *, learned: Learned | None
+    pair: Pair,
+    seed: int,
+    settings_json: str,
+    base: dict[str, Any],
+    wall_start: float,
+    *,
+    learned: Learned | None,
+    robot: str,
 ) -> dict[str, Any]:
     from runtime.domain import cp1
     from runtime.harness.driver import schedule_of
@@ -421,7 +441,7 @@ def _run_pair(
                     seed=seed,
                     observers=[meter],
                     metadata={"learning_key": key, "learning": _learning_note(key, learned)} if key else None,
-                    warm_robot=True,  # a worker runs mission after mission: the next one's robot is ready
+                    robot="in-process" if robot == "in-process" else "spare",
                 ),
                 RUN_TIMEOUT_S,
             )
@@ -547,11 +567,13 @@ def run_campaign(
     progress: Any = None,
     dashboard: int | None = None,
     on_dashboard: Any = None,
+    robot: str = "in-process",
 ) -> CampaignCounts:
     """Run what is left of a campaign; return its counts. ``progress`` gets ``update(counts, row | None)``.
 
     ``dashboard`` serves the local cluster's Dask dashboard on that loopback port; ``on_dashboard`` is called with
-    its link (or the running scheduler's) once the cluster is up.
+    its link (or the running scheduler's) once the cluster is up. ``robot`` is where each run's robot runs
+    (``in-process`` or ``process``: the same rows).
 
     Raises:
         InputError: for a specs path with no spec, a results directory of another campaign, a scheduler that does
@@ -581,7 +603,14 @@ def run_campaign(
                 learnings[key] = client.submit(learn_for, p, seed, key, key=f"learn-{key}", pure=False)
             futures.append(
                 client.submit(
-                    run_pair, p, seed, settings_json, learnings.get(key), key=f"{p.test}-{p.level}-{seed}", pure=False
+                    run_pair,
+                    p,
+                    seed,
+                    settings_json,
+                    learnings.get(key),
+                    robot,
+                    key=f"{p.test}-{p.level}-{seed}",
+                    pure=False,
                 )
             )
         counts.running = min(len(futures), _slots(client))
@@ -698,6 +727,7 @@ def _run(args: argparse.Namespace) -> int:
             progress=progress,
             dashboard=args.dashboard,
             on_dashboard=lambda link: print(f"dashboard  {link or 'none (the scheduler serves none)'}", flush=True),
+            robot=args.robot,
         )
     if args.json:
         print(json.dumps(counts.to_json(), indent=2))

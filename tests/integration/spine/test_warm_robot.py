@@ -1,5 +1,6 @@
-"""Warm robot processes (issue 28): a campaign worker's next robot is already imported and waiting; a run on it is
-the same run as on a robot started cold: every message of the recording but the logs, field for field."""
+"""Where the robot runs (issue 28): a robot process started cold, one from a spare (already imported and waiting), or
+in the run's own process on its hub session (a campaign's): the same run, every message of the recording but the
+logs, field for field."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import pytest
 from recordings.mcap_recorder import read_recording
 from recordings.regress import messages_of
 from runtime import robot_process
-from runtime.app import RunSummary, run_mission
+from runtime.app import RobotPlacement, RunSummary, run_mission
 from runtime.domain import cp1
 from runtime.domain.spec import parse_spec
 from runtime.harness.levels import truth_of
@@ -24,10 +25,11 @@ from runtime.settings import ArcusSettings
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(300)]
 
 
-def _run(spec: Any, out: Path, run_id: str, *, warm: bool) -> RunSummary:
+def _run(spec: Any, out: Path, run_id: str, *, warm: bool = False, robot: RobotPlacement | None = None) -> RunSummary:
+    placement: RobotPlacement = robot or ("spare" if warm else "process")
     return asyncio.run(
         run_mission(
-            spec, cp1.default_map(), truth_of(spec), ArcusSettings(), run_id=run_id, out_dir=out, warm_robot=warm
+            spec, cp1.default_map(), truth_of(spec), ArcusSettings(), run_id=run_id, out_dir=out, robot=placement
         )
     )
 
@@ -81,3 +83,16 @@ def test_a_spare_that_died_is_not_used(spec: Any, tmp_path: Path) -> None:
     after = _run(spec, tmp_path, "after", warm=False)
     assert after.outcome in ("at-goal", "out-of-battery", "other-outcome")
     assert not robot_process._spares
+
+
+def test_a_robot_in_process_is_the_robot_process(spec: Any, tmp_path: Path) -> None:
+    """In the run's own process, on its hub session: the messages of a robot process's run, field for field, and no
+    robot process started (no robot log beside the recording)."""
+    robot_process._drop_spare()
+    cold = _run(spec, tmp_path, "cold")
+    inside = _run(spec, tmp_path, "inside", robot="in-process")
+    assert not robot_process._spares
+    assert not (tmp_path / "inside.robot.log").exists()
+    assert cold.perturbations
+    assert _content(inside) == _content(cold)
+    assert (inside.outcome, inside.tasks) == (cold.outcome, cold.tasks)
