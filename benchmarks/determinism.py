@@ -39,7 +39,7 @@ SEED = 0
 
 
 def run_spec(
-    raw: dict, level: str, out: str, run_id: str, settings: ArcusSettings, robot: RobotPlacement = "process"
+    raw: dict, level: str, out: str, run_id: str, settings: ArcusSettings, *, robot: RobotPlacement = "process"
 ) -> RunSummary:
     raw = json.loads(json.dumps(raw))
     raw["test_configuration"]["level"] = level

@@ -135,7 +135,7 @@ def print_missions(rows: list[dict[str, Any]]) -> None:
         )
 
 
-def campaign(count: int, seed: int, levels: list[str], jobs: int, out: Path, robot: str) -> dict[str, Any]:
+def campaign(count: int, seed: int, levels: list[str], jobs: int, out: Path, *, robot: str) -> dict[str, Any]:
     """Generate ``count`` specs and run them at ``levels`` on ``jobs`` workers into ``out``, each run's robot where
     ``robot`` says; return the figures."""
     from runtime.harness.campaign import run_campaign
@@ -233,11 +233,13 @@ def main() -> int:
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         base = args.out or Path(tmp)
-        main_run = campaign(args.count, args.seed, levels, args.jobs, base / f"jobs{args.jobs}", args.campaign_robot)
+        main_run = campaign(
+            args.count, args.seed, levels, args.jobs, base / f"jobs{args.jobs}", robot=args.campaign_robot
+        )
         print_campaign(main_run, levels)
         if args.compare_robot:
             other = "process" if args.campaign_robot == "in-process" else "in-process"
-            apart = campaign(args.count, args.seed, levels, args.jobs, base / f"jobs{args.jobs}-{other}", other)
+            apart = campaign(args.count, args.seed, levels, args.jobs, base / f"jobs{args.jobs}-{other}", robot=other)
             print_campaign(apart, levels)
             same = sorted(map(_decisions, apart["rows"])) == sorted(map(_decisions, main_run["rows"]))
             print(
@@ -245,7 +247,7 @@ def main() -> int:
                 f"rows identical (wall times aside): {'yes' if same else 'NO'}"
             )
         if args.compare_jobs:
-            one = campaign(args.count, args.seed, levels, 1, base / "jobs1", args.campaign_robot)
+            one = campaign(args.count, args.seed, levels, 1, base / "jobs1", robot=args.campaign_robot)
             print_campaign(one, levels)
             same = sorted(map(_decisions, one["rows"])) == sorted(map(_decisions, main_run["rows"]))
             print(
