@@ -1,7 +1,8 @@
 """``arcus harness run`` as a user runs it: a small campaign on a local Dask cluster of two workers.
 
-Real runs (lockstep, the robot process, Zenoh on loopback, MCAP recordings read back), CP1's own RoboTest spec
-(model 71, one target, an obstacle and three battery sets) plus a spec naming an unknown waypoint.
+Real runs (lockstep, the robot in the worker's process or its own, Zenoh on loopback, MCAP recordings read back),
+CP1's own RoboTest spec (model 71, one target, an obstacle and three battery sets) plus a spec naming an unknown
+waypoint.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -124,9 +126,19 @@ def test_a_scheduler_that_does_not_answer(tmp_path: Path) -> None:
     assert len(refused.stderr.strip().splitlines()) == 1
 
 
-def test_the_same_campaign_on_a_running_scheduler(cp1_reference: Path, tmp_path: Path) -> None:
-    """--scheduler: a Dask scheduler and a worker started apart (as on a cluster) run the pair; the recording comes
-    back to the client's results directory."""
+def _decided(row: Any) -> dict[str, Any]:
+    """A row without what the wall clock says (times, the recording's file name)."""
+    data = row.model_dump(exclude={"wall_seconds", "phases_wall_s", "recording"})
+    data["adaptations"] = [{k: v for k, v in a.items() if not k.endswith("_wall_s")} for a in data["adaptations"]]
+    return data
+
+
+def test_the_same_campaign_on_a_running_scheduler(
+    campaign: tuple[Path, Path, str], cp1_reference: Path, tmp_path: Path
+) -> None:
+    """--scheduler: a Dask scheduler and a worker started apart (as on a cluster) run the pair, here with the robot in
+    a process of its own (--robot process); the recording comes back to the client's results directory, and the row
+    is the local cluster's, whose runs had the robot in the worker's process."""
     import socket
 
     with socket.socket() as s:
@@ -152,11 +164,15 @@ def test_the_same_campaign_on_a_running_scheduler(cp1_reference: Path, tmp_path:
         specs.mkdir()
         shutil.copy(cp1_reference / "test_specs" / "c_M71_B100_1T_EasyP.json", specs)
         out = tmp_path / "results"
-        done = _arcus("harness", "run", str(specs), "--levels", "a", "--scheduler", address, "-o", str(out))
+        argv = ["harness", "run", str(specs), "--levels", "b", "--scheduler", address, "--robot", "process"]
+        done = _arcus(*argv, "-o", str(out))
         assert done.returncode == 0, done.stderr
         [row] = read_rows(out)
-        assert (row.test, row.level, row.status) == ("M71_B100_1T_EasyP", "a", "ok")
+        assert (row.test, row.level, row.status) == ("M71_B100_1T_EasyP", "b", "ok")
         assert read_recording(out / row.recording).complete
+        [local] = [r for r in read_rows(campaign[1]) if (r.test, r.level) == (row.test, row.level)]
+        assert row.perturbations  # perturbed: the comparison is not of a quiet run
+        assert _decided(row) == _decided(local)
     finally:
         for process in (worker, scheduler):
             process.terminate()
