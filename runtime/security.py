@@ -9,15 +9,21 @@ member that holds the ``perturber`` password still cannot publish ``sim/*`` or a
 
 Passwords never appear in ``repr``, logs or command lines: they travel in a file only its owner can read
 (:meth:`RunCredentials.write`, mode 0600) whose path is passed to child processes.
+
+Beyond loopback the links are mutual TLS (issue 25): :meth:`RunCredentials.with_authority` adds the run's own
+certificate authority and a certificate per identity (``runtime/authority.py``), and each member's file becomes a
+*bundle*: its password, its certificate and key, and the run's CA certificate. The hub then grants by the
+certificate's common name what it grants by user name on loopback.
 """
 
 from __future__ import annotations
 
 import contextlib
+import datetime
 import json
 import os
 import secrets
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -30,10 +36,12 @@ __all__ = [
     "COMMAND_OF",
     "CREDENTIALS_ENV",
     "GRANTS",
+    "HUB",
     "IDENTITIES",
     "MEMBER_FILES",
     "RESERVED_TOKENS",
     "Action",
+    "Certificate",
     "Grant",
     "RunCredentials",
     "grants_for",
@@ -43,6 +51,9 @@ __all__ = [
     "requester_of",
     "write_secret",
 ]
+
+#: The common name of the hub's own TLS certificate (a server's; no member identity is called that).
+HUB = "hub"
 
 #: Environment variable a child process may read the path of its credentials file from.
 CREDENTIALS_ENV = "ARCUS_CREDENTIALS"
@@ -160,8 +171,17 @@ def grants_for(keys: Keys) -> list[Grant]:
 
 
 @dataclass(frozen=True)
+class Certificate:
+    """One identity's TLS certificate and private key (PEM), issued by its run's authority. ``repr`` shows neither."""
+
+    certificate: str = field(repr=False)
+    private_key: str = field(repr=False)
+
+
+@dataclass(frozen=True)
 class RunCredentials:
-    """The secrets of one run: a random password per identity. ``repr`` never shows them.
+    """The secrets of one run: a random password per identity and, with :meth:`with_authority`, the run's CA
+    certificate and a TLS certificate per identity. ``repr`` never shows a secret.
 
     Make one per run with :meth:`new`; hand a member only its own entry (:meth:`only`), in a file (:meth:`write`).
     """
@@ -169,16 +189,53 @@ class RunCredentials:
     run_id: str
     robot: str
     passwords: Mapping[str, str] = field(repr=False)
+    #: The run's CA certificate (PEM); empty when the run has no authority (loopback only).
+    authority: str = field(default="", repr=False)
+    certificates: Mapping[str, Certificate] = field(default_factory=dict, repr=False)
 
     @classmethod
     def new(cls, keys: Keys) -> RunCredentials:
         """Return fresh credentials for every identity of ``keys``' run (``secrets``, 256 bits each)."""
         return cls(keys.run_id, keys.robot, {i: secrets.token_hex(_PASSWORD_BYTES) for i in IDENTITIES})
 
+    def with_authority(
+        self, *, lifetime_s: float, hub_hosts: Sequence[str], now: datetime.datetime | None = None
+    ) -> RunCredentials:
+        """Return these credentials with a new certificate authority for the run and a certificate for each of their
+        identities and for the hub (named for ``hub_hosts``), valid ``lifetime_s`` from ``now`` (the wall clock:
+        certificates are about hosts' time, not the mission's)."""
+        from runtime.authority import issue
+
+        when = now or datetime.datetime.now(datetime.UTC)
+        ca, issued = issue(self.keys, self.passwords, lifetime_s=lifetime_s, hub_hosts=hub_hosts, now=when)
+        certificates = {i: Certificate(cert, key) for i, (cert, key) in issued.items()}
+        return RunCredentials(self.run_id, self.robot, self.passwords, ca, certificates)
+
     @property
     def keys(self) -> Keys:
         """The run's keys."""
         return Keys(self.run_id, self.robot)
+
+    def certificate(self, identity: str) -> Certificate:
+        """Return ``identity``'s TLS certificate (``hub`` for the hub's).
+
+        Raises:
+            InputError: when these credentials hold none for it (made for loopback only, or another identity's).
+        """
+        try:
+            return self.certificates[identity]
+        except KeyError:
+            held = ", ".join(self.certificates) or "none"
+            why = f"they hold {held}" if self.certificates else "they were made without a certificate authority"
+            raise InputError("credentials", identity, f"no TLS certificate in these credentials ({why})") from None
+
+    def valid_until(self) -> datetime.datetime | None:
+        """When the certificates end (None without an authority)."""
+        if not self.authority:
+            return None
+        from runtime.authority import valid_until
+
+        return valid_until(self.authority)
 
     def password(self, identity: str) -> str:
         """Return ``identity``'s password.
@@ -194,7 +251,9 @@ class RunCredentials:
 
     def only(self, *identities: str) -> RunCredentials:
         """Return these credentials restricted to ``identities`` (what one child process needs)."""
-        return RunCredentials(self.run_id, self.robot, {i: self.password(i) for i in identities})
+        passwords = {i: self.password(i) for i in identities}
+        certificates = {i: self.certificates[i] for i in identities if i in self.certificates}
+        return RunCredentials(self.run_id, self.robot, passwords, self.authority, certificates)
 
     def write(self, path: str | Path) -> Path:
         """Write the credentials to a new file ``path``, readable by its owner only (mode 0600 from creation).
@@ -205,8 +264,13 @@ class RunCredentials:
         Raises:
             InputError: naming the file when it exists or cannot be written.
         """
-        data = json.dumps({"run": self.run_id, "robot": self.robot, "passwords": dict(self.passwords)})
-        return write_secret(path, data, what="credentials")
+        data: dict[str, object] = {"run": self.run_id, "robot": self.robot, "passwords": dict(self.passwords)}
+        if self.authority:
+            data["authority"] = self.authority
+            data["certificates"] = {
+                i: {"certificate": c.certificate, "private_key": c.private_key} for i, c in self.certificates.items()
+            }
+        return write_secret(path, json.dumps(data), what="credentials")
 
     def write_members(self, folder: str | Path) -> dict[str, Path]:
         """Write one file per member identity into a new private ``folder``; return identity -> path.
@@ -251,8 +315,25 @@ class RunCredentials:
         unknown = sorted(set(passwords) - set(IDENTITIES))
         if unknown:
             raise InputError(str(path), "passwords", f"unknown identities {unknown}")
-        Keys(run, robot)  # refuse a run or robot id that is no key segment
-        return cls(run, robot, dict(passwords))
+        keys = Keys(run, robot)  # refuse a run or robot id that is no key segment
+        authority = data.get("authority", "")
+        raw = data.get("certificates", {})
+        if not isinstance(authority, str) or not isinstance(raw, dict) or bool(authority) != bool(raw):
+            raise InputError(str(path), "certificates", "expected the run's authority and {identity: certificate}")
+        certificates: dict[str, Certificate] = {}
+        if authority:
+            from runtime.authority import check
+
+            now = datetime.datetime.now(datetime.UTC)
+            for identity, held in raw.items():
+                if identity not in passwords or not isinstance(held, dict):
+                    raise InputError(str(path), "certificates", f"{identity}: no such identity in this bundle")
+                cert, key = held.get("certificate"), held.get("private_key")
+                if not (isinstance(cert, str) and isinstance(key, str)):
+                    raise InputError(str(path), "certificates", f"{identity}: expected a certificate and a private key")
+                check(keys, authority, identity, cert, key, source=str(path), now=now)
+                certificates[identity] = Certificate(cert, key)
+        return cls(run, robot, dict(passwords), authority, certificates)
 
 
 def private_folder(folder: str | Path, *, what: str = "folder") -> Path:

@@ -8,11 +8,17 @@ With a run's credentials (``runtime/security.py``) the sessions of a run form a 
 one user per identity) and enforces the run's grants on everything it receives (Zenoh access control, default
 deny); the *members* (:func:`member_settings`) are Zenoh clients that connect to the hub only. A session without
 the right password cannot open; a member cannot publish, serve or ask what its identity does not own.
+
+Beyond loopback the same star runs over mutual TLS (``tls/HOST:PORT`` endpoints, issue 25): every member presents
+its certificate from the run's authority and the hub grants by the certificate's common name; every member checks
+the hub's certificate (from the same authority, naming the host it connects to, a server's). A run's links are all
+TLS or all user/password on loopback, never both.
 """
 
 from __future__ import annotations
 
 import asyncio
+import base64
 import contextlib
 import json
 import os
@@ -30,9 +36,17 @@ from runtime.errors import BusError, InputError
 from runtime.inbox import Inbox
 from runtime.messages import Keys, Message
 from runtime.ports import LivelinessChange, QueryHandler, Sample
-from runtime.security import IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
+from runtime.security import HUB, IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
 
-__all__ = ["ZenohBus", "ZenohSettings", "access_control", "free_endpoint", "hub_settings", "member_settings"]
+__all__ = [
+    "ZenohBus",
+    "ZenohSettings",
+    "access_control",
+    "free_endpoint",
+    "hub_settings",
+    "is_tls",
+    "member_settings",
+]
 
 _CLOSE_TIMEOUT_S = 5.0
 
@@ -44,9 +58,23 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
+def is_tls(endpoint: str) -> bool:
+    """Whether ``endpoint`` is a TLS one (``tls/HOST:PORT``)."""
+    return endpoint.split("/", 1)[0] == "tls"
+
+
+def _host(endpoint: str) -> str:
+    return endpoint.split("#", 1)[0].split("?", 1)[0].split("/", 1)[-1].rsplit(":", 1)[0]
+
+
+_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
+_WILDCARD = ("0.0.0.0", "[::]")
+
+
 @dataclass(frozen=True)
 class ZenohSettings:
-    """How a session joins the network. Endpoints must be on loopback unless ``allow_remote``.
+    """How a session joins the network. Endpoints must be on loopback unless ``allow_remote`` (and ``insecure``: an
+    open session beyond loopback lets anyone who reaches it drive the robot) or the session is a secured one on TLS.
 
     Without ``credentials`` the session is an open peer (tests, replays, benchmarks). With them it is the run's hub
     (``identity`` ``"hub"``: a router holding every password) or a member (``identity`` one of
@@ -61,6 +89,12 @@ class ZenohSettings:
     credentials: RunCredentials | None = None
     identity: str = ""
     join_timeout_s: float = 10.0
+    insecure: bool = False
+
+    @property
+    def tls(self) -> bool:
+        """Whether this session's links are mutual TLS (its endpoints are ``tls/``)."""
+        return any(is_tls(e) for e in (*self.listen, *self.connect))
 
     def check(self) -> None:
         """Refuse non-loopback endpoints unless asked for, and a secured session that cannot work.
@@ -68,6 +102,18 @@ class ZenohSettings:
         Raises:
             InputError: naming the endpoint or the field.
         """
+        endpoints = [("listen", e) for e in self.listen] + [("connect", e) for e in self.connect]
+        for kind, endpoint in endpoints:
+            check_endpoint(endpoint, f"--{kind}")  # a port beyond 65535 is bad input, not a fault after start-up
+        tls = [e for _, e in endpoints if is_tls(e)]
+        if tls and self.credentials is None:
+            kind = next(k for k, e in endpoints if is_tls(e))
+            raise InputError(
+                f"--{kind}", "", f"{tls[0]}: a TLS link needs the run's certificates: give --credentials (a bundle)"
+            )
+        if tls and len(tls) != len(endpoints):
+            kind, other = next((k, e) for k, e in endpoints if not is_tls(e))
+            raise InputError(f"--{kind}", "", f"{other}: a run's links are all tls/ or all tcp/ on loopback, not both")
         if self.credentials is not None:
             if self.identity == "hub":
                 if not self.listen or self.connect:
@@ -78,20 +124,36 @@ class ZenohSettings:
                     raise InputError("zenoh", "connect", "a member of a run connects to its hub and listens on nothing")
             else:
                 raise InputError("zenoh", "identity", f"{self.identity!r} is not hub or one of {', '.join(IDENTITIES)}")
-            if self.allow_remote:
+            if tls:
+                self.credentials.certificate(HUB if self.identity == "hub" else self.identity)
+                for endpoint in self.listen:
+                    if _host(endpoint) in _WILDCARD:
+                        raise InputError(
+                            "--listen",
+                            "",
+                            f"{endpoint}: give the address members connect to (the hub's certificate names it, and "
+                            "members check it), not a wildcard",
+                        )
+                return  # mutual TLS: the link is authenticated and encrypted both ways, wherever it goes
+        elif self.allow_remote and not self.insecure:
+            raise InputError(
+                "zenoh",
+                "allow_remote",
+                "an open session beyond loopback lets anyone who reaches it drive the robot: secure the run "
+                "(--credentials, tls/ endpoints) or say --insecure",
+            )
+        for kind, endpoint in endpoints:
+            if _host(endpoint) in _LOOPBACK:
+                continue
+            if self.credentials is not None:
                 raise InputError(
-                    "zenoh", "allow_remote", "a run's credentials beyond loopback need mutual TLS, not set up yet"
+                    f"--{kind}",
+                    "",
+                    f"{endpoint}: a secured run beyond loopback is mutual TLS: give tls/HOST:PORT "
+                    "(user/password over plain TCP neither encrypts nor authenticates the hub)",
                 )
-        for kind, endpoints in (("listen", self.listen), ("connect", self.connect)):
-            for endpoint in endpoints:
-                check_endpoint(endpoint, f"--{kind}")  # a port beyond 65535 is bad input, not a fault after start-up
-        if self.allow_remote:
-            return
-        for kind, endpoints in (("listen", self.listen), ("connect", self.connect)):
-            for endpoint in endpoints:
-                host = endpoint.split("/", 1)[-1].rsplit(":", 1)[0]
-                if host not in ("127.0.0.1", "localhost", "[::1]"):
-                    raise InputError("zenoh", kind, f"{endpoint!r} is not on loopback (set allow_remote)")
+            if not self.allow_remote:
+                raise InputError("zenoh", kind, f"{endpoint!r} is not on loopback (set allow_remote)")
 
 
 def hub_settings(credentials: RunCredentials, listen: Sequence[str]) -> ZenohSettings:
@@ -130,11 +192,12 @@ _ALL_MESSAGES = [
 ]
 
 
-def access_control(credentials: RunCredentials) -> dict[str, Any]:
+def access_control(credentials: RunCredentials, *, tls: bool = False) -> dict[str, Any]:
     """Return the hub's Zenoh ``access_control`` config for the run: default deny, each identity its grants.
 
     Every identity may subscribe (samples and liveliness) under the run's root; what the hub sends is not filtered
-    (it goes only to sessions that authenticated). Rules apply to what the hub *receives* from each member.
+    (it goes only to sessions that authenticated). Rules apply to what the hub *receives* from each member. A member
+    is known by its user name, or with ``tls`` by its certificate's common name (the run's authority issued it).
     """
     keys = credentials.keys
     rules: list[dict[str, Any]] = [
@@ -179,9 +242,32 @@ def access_control(credentials: RunCredentials) -> dict[str, Any]:
         "enabled": True,
         "default_permission": "deny",
         "rules": rules,
-        "subjects": [{"id": i, "usernames": [i]} for i in IDENTITIES],
+        "subjects": [{"id": i, ("cert_common_names" if tls else "usernames"): [i]} for i in IDENTITIES],
         "policies": [{"rules": r, "subjects": [i]} for i, r in policies.items()],
     }
+
+
+def _tls(config: Any, credentials: RunCredentials, identity: str) -> None:
+    """Mutual TLS on ``config``: the run's CA is the only root, this session presents its own certificate.
+
+    The PEMs go into the config in memory (Zenoh's ``*_base64`` fields, which it keeps as secrets), never onto a
+    disk or an argv. The hub asks every member for its certificate (``enable_mtls``) and grants by its common name; a
+    member presents its own and checks the hub's name against the host it connects to (Zenoh's default).
+    """
+
+    def pem(text: str) -> str:
+        return json.dumps(base64.b64encode(text.encode()).decode())
+
+    mine = credentials.certificate(HUB if identity == "hub" else identity)
+    side = "listen" if identity == "hub" else "connect"
+    config.insert_json5("transport/link/protocols", '["tls"]')
+    config.insert_json5("transport/link/tls/root_ca_certificate_base64", pem(credentials.authority))
+    config.insert_json5(f"transport/link/tls/{side}_certificate_base64", pem(mine.certificate))
+    config.insert_json5(f"transport/link/tls/{side}_private_key_base64", pem(mine.private_key))
+    config.insert_json5("transport/link/tls/enable_mtls", "true")
+    config.insert_json5("transport/link/tls/verify_name_on_connect", "true")
+    if identity == "hub":
+        config.insert_json5("access_control", json.dumps(access_control(credentials, tls=True)))
 
 
 @dataclass
@@ -254,18 +340,23 @@ class ZenohBus:
                 # A router waits scouting/delay (500 ms) in open for scouting to find peers; a hub scouts for nobody
                 # (multicast and gossip off: its members connect to it), so that was half a second of every run.
                 config.insert_json5("scouting/delay", "0")
-                dictionary = os.path.join(private, "users")
-                users = "".join(f"{i}:{p}\n" for i, p in settings.credentials.passwords.items())
-                write_secret(
-                    dictionary, users, what="the hub's passwords", durable=False
-                )  # new, 0600, no link followed
-                config.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": dictionary}))
-                config.insert_json5("access_control", json.dumps(access_control(settings.credentials)))
             else:
                 config.insert_json5("mode", '"client"')
                 config.insert_json5("connect/timeout_ms", str(round(settings.join_timeout_s * 1000)))
                 config.insert_json5("listen/endpoints", "[]")
-                auth = {"user": settings.identity, "password": settings.credentials.password(settings.identity)}
+            held = settings.credentials
+            if held is not None and settings.tls:  # beyond loopback: certificates, granted by common name
+                _tls(config, held, settings.identity)
+            elif held is not None and settings.identity == "hub":  # loopback: user/password, granted by user name
+                dictionary = os.path.join(private, "users")
+                users = "".join(f"{i}:{p}\n" for i, p in held.passwords.items())
+                write_secret(
+                    dictionary, users, what="the hub's passwords", durable=False
+                )  # new, 0600, no link followed
+                config.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": dictionary}))
+                config.insert_json5("access_control", json.dumps(access_control(held)))
+            elif held is not None:
+                auth = {"user": settings.identity, "password": held.password(settings.identity)}
                 config.insert_json5("transport/auth/usrpwd", json.dumps(auth))
             try:
                 self._session = await asyncio.to_thread(zenoh.open, config)
