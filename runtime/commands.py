@@ -51,12 +51,15 @@ def register(sub: Any) -> None:
         metavar="RUN",
         help="start nothing: join the daemon and robot already running under run id RUN (see arcus daemon/sim)",
     )
-    p.add_argument("--connect", action="append", help="with --attach: Zenoh endpoint of the daemon")
+    p.add_argument(
+        "--connect", action="append", help="with --attach: Zenoh endpoint of the daemon (tls/HOST:PORT: another host)"
+    )
     p.add_argument(
         "--credentials",
         metavar="FILE",
-        help="with --attach: the secured daemon's credentials file (default $ARCUS_CREDENTIALS)",
+        help="with --attach: the secured daemon's harness.credentials (default $ARCUS_CREDENTIALS)",
     )
+    p.add_argument("--insecure", action="store_true", help=_INSECURE_HELP)
     p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=_LIVE_HELP)
     p.set_defaults(handler=_run)
 
@@ -65,9 +68,10 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--credentials",
         metavar="DIR",
-        help="secure the run: make a new private folder DIR holding one credentials file per member "
-        "(robot.credentials for arcus sim, harness.credentials for arcus run --attach, perturber.credentials for "
-        "arcus perturb) and admit only sessions holding them; removed when the daemon exits",
+        help="secure the run: make the run's certificate authority and a new private folder DIR holding one "
+        "credentials bundle per member (robot.credentials for arcus sim, harness.credentials for arcus run --attach, "
+        "perturber.credentials for arcus perturb) and admit only sessions holding them (on tls/ endpoints by "
+        "mutual TLS); removed when the daemon exits",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=_LIVE_HELP)
@@ -152,12 +156,23 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=_replay)
 
 
+_INSECURE_HELP = (
+    "allow an open session beyond loopback (with zenoh.allow_remote and no credentials): anyone who reaches it can "
+    "drive the robot"
+)
+
+
 def _network_args(p: argparse.ArgumentParser, *, run_help: str = "") -> None:
     p.add_argument("--config", help="arcus.toml settings file")
     p.add_argument("--run", help=run_help or "run id (daemon: default a new one; others: required to join it)")
     p.add_argument("--robot", help="robot id (default from settings: bot)")
-    p.add_argument("--listen", action="append", help="Zenoh endpoint to listen on (repeatable)")
-    p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (repeatable)")
+    p.add_argument(
+        "--listen", action="append", help="Zenoh endpoint to listen on (repeatable; tls/HOST:PORT: mutual TLS)"
+    )
+    p.add_argument(
+        "--connect", action="append", help="Zenoh endpoint to connect to (repeatable; tls/HOST:PORT: mutual TLS)"
+    )
+    p.add_argument("--insecure", action="store_true", help=_INSECURE_HELP)
 
 
 def _credentials_path(args: argparse.Namespace) -> str | None:
@@ -206,7 +221,10 @@ def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: s
     )
     path = _credentials_path(args) if identity else None
     if path is None:
-        return ZenohSettings(listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote)
+        insecure = bool(getattr(args, "insecure", False)) or settings.zenoh.insecure
+        return ZenohSettings(
+            listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote, insecure=insecure
+        )
     return member_settings(RunCredentials.read(path), identity, connect)
 
 
@@ -277,7 +295,8 @@ def _run(args: argparse.Namespace) -> int:
 
             attach = member_settings(RunCredentials.read(credentials), "harness", connect)
         else:
-            attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
+            insecure = args.insecure or settings.zenoh.insecure
+            attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote, insecure=insecure)
         attach.check()
     run_id = args.attach or args.run_id
     observers = _observers(args)
@@ -356,8 +375,12 @@ def _daemon(args: argparse.Namespace) -> int:
     if files:
         given = ", ".join(f"{path} for {command}" for path, command in files)
         first += f", credentials in {args.credentials} ({given})"
+        until = network.credentials.valid_until()
+        if network.tls and until is not None:
+            first += f", mutual TLS (this run's authority, certificates valid until {until:%Y-%m-%d %H:%M} UTC)"
     else:
-        first += f": OPEN, any process on this host can drive the robot ({_OPEN_HINT})"
+        who = "any process on this host" if not network.allow_remote else "anyone who reaches it (--insecure)"
+        first += f": OPEN, {who} can drive the robot ({_OPEN_HINT})"
         import structlog
 
         structlog.get_logger(component="daemon").warning("daemon_open", run=keys.run_id, hint=_OPEN_HINT)
@@ -394,17 +417,25 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
 
     Everything is checked before a file is written: the endpoints (a port beyond 65535, one already taken: exit 2).
     """
-    from runtime.endpoints import check_port_free
+    from runtime.endpoints import check_endpoint, check_port_free
 
     network = _zenoh(args, settings, client=False)
-    network.check()
+    if args.credentials:  # the hub's checks (TLS needs credentials, loopback otherwise) come once they are made
+        for endpoint in network.listen:
+            check_endpoint(endpoint, "--listen")
+    else:
+        network.check()
     check_port_free(network.listen, "--listen")
     if not args.credentials:
         return network, []
     from runtime.security import COMMAND_OF, RunCredentials
-    from runtime.zenoh_bus import hub_settings
+    from runtime.zenoh_bus import hub_settings, is_tls
 
-    credentials = RunCredentials.new(keys)  # the daemon is the hub: every password stays in this process
+    # The daemon is the hub: every password stays in this process, and the run's authority (its CA's key dropped
+    # once the certificates are issued) names the hosts the hub listens on, which members check.
+    hosts = [check_endpoint(e, "--listen")[1] for e in network.listen if is_tls(e)]
+    lifetime_s = settings.zenoh.certificate_lifetime_h * 3600.0
+    credentials = RunCredentials.new(keys).with_authority(lifetime_s=lifetime_s, hub_hosts=hosts)
     network = hub_settings(credentials, network.listen)
     network.check()
     written = credentials.only(*COMMAND_OF).write_members(args.credentials)

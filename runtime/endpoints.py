@@ -43,14 +43,14 @@ def check_endpoint(endpoint: str, flag: str) -> tuple[str, str, int]:
 
 
 def check_port_free(endpoints: Iterable[str], flag: str) -> None:
-    """Refuse a TCP endpoint to listen on whose port something else already listens on.
+    """Refuse a TCP (or TLS) endpoint to listen on whose port something else already listens on.
 
     Raises:
         InputError: naming ``flag`` and the endpoint.
     """
     for endpoint in endpoints:
         protocol, host, port = check_endpoint(endpoint, flag)
-        if protocol != "tcp" or port == 0:
+        if protocol not in ("tcp", "tls") or port == 0:  # TLS listens on TCP too
             continue
         bare = host.strip("[]")
         family = socket.AF_INET6 if ":" in bare else socket.AF_INET

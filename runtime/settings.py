@@ -35,12 +35,22 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 class ZenohEndpoints(BaseModel):
-    """Where sessions listen and connect. Loopback only unless ``allow_remote``."""
+    """Where sessions listen and connect. Loopback only unless ``allow_remote`` (open runs, with ``insecure``) or
+    the run is secured and its endpoints are ``tls/`` (mutual TLS, docs/security.md)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     listen: list[str] = Field(default_factory=lambda: [DEFAULT_ENDPOINT])
     connect: list[str] = Field(default_factory=list)
     allow_remote: bool = False
+    insecure: bool = Field(
+        default=False, description="allow an open session beyond loopback (anyone who reaches it drives the robot)"
+    )
+    certificate_lifetime_h: float = Field(
+        default=24.0,
+        gt=0.0,
+        le=24.0 * 366,
+        description="how long a secured daemon's certificates last: the run's expected life (a new run, a new CA)",
+    )
 
 
 class MissionSettings(BaseModel):

@@ -31,7 +31,9 @@ def register(sub: Any) -> None:
     p.add_argument("--config", help="arcus.toml settings file")
     p.add_argument("--run", required=True, help="run id of the mission to perturb")
     p.add_argument("--robot", help="robot id (default from settings: bot)")
-    p.add_argument("--connect", action="append", help="Zenoh endpoint to connect to (default: the daemon's)")
+    p.add_argument(
+        "--connect", action="append", help="Zenoh endpoint to connect to (default: the daemon's; tls/HOST:PORT: TLS)"
+    )
     p.add_argument("--map", help="the mission's map, for --on-path (default: CP1's)")
     p.add_argument(
         "--credentials", metavar="FILE", help="join a secured run with its credentials (default $ARCUS_CREDENTIALS)"
@@ -112,7 +114,9 @@ def _perturb(args: argparse.Namespace) -> int:
     if credentials:
         network = member_settings(RunCredentials.read(credentials), "perturber", connect)
     else:
-        network = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote)
+        network = ZenohSettings(
+            connect=connect, allow_remote=settings.zenoh.allow_remote, insecure=settings.zenoh.insecure
+        )
     env = load_map(args.map) if args.map else cp1.default_map()
 
     async def main() -> dict[str, Any]:
