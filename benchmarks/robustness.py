@@ -83,12 +83,16 @@ FORGER = "forger"
 # --- shared ----------------------------------------------------------------------------------------------
 
 
-def _daemon(run: str, endpoint: str, log: Path, credentials: Path | None = None) -> subprocess.Popen[str]:
-    """Start ``arcus daemon`` (its JSON log lines into ``log``); return once it says it listens."""
+def _daemon(
+    run: str, endpoint: str, log: Path, credentials: Path | None = None, netns: str | None = None
+) -> subprocess.Popen[str]:
+    """Start ``arcus daemon`` (its JSON log lines into ``log``), in network namespace ``netns`` if given; return
+    once it says it listens."""
     flags = ["--credentials", str(credentials)] if credentials is not None else []
+    where = ["ip", "netns", "exec", netns] if netns else []
     with log.open("w") as err:
         daemon = subprocess.Popen(
-            [*ARCUS, "daemon", "--run", run, "--listen", endpoint, *flags],
+            [*where, *ARCUS, "daemon", "--run", run, "--listen", endpoint, *flags],
             stdout=subprocess.PIPE,
             stderr=err,
             text=True,
@@ -491,22 +495,55 @@ def _as(credentials: RunCredentials, identity: str, endpoint: str) -> ZenohSetti
     return member_settings(forged, identity, [endpoint], join_timeout_s=3.0)
 
 
-def forgery(open_run: bool) -> bool:
+def _tls_as(credentials: RunCredentials, identity: str, endpoint: str) -> ZenohSettings:
+    """A TLS session claiming ``identity`` with the one certificate ``credentials`` (one member's bundle) holds: the
+    hub knows it by the certificate's common name, whatever it claims."""
+    ((held, certificate),) = credentials.certificates.items()
+    forged = RunCredentials(
+        credentials.run_id,
+        credentials.robot,
+        {identity: credentials.password(held)},
+        credentials.authority,
+        {identity: certificate},
+    )
+    return member_settings(forged, identity, [endpoint], join_timeout_s=3.0)
+
+
+def forgery(open_run: bool, tls: bool = False, daemon_netns: str | None = None, daemon_host: str = "") -> bool:
+    """The forgery part; with ``tls`` over mutual TLS, with ``daemon_netns`` the daemon in that network namespace at
+    ``daemon_host`` (this process, the robot, the harness and the forgers in another: ``--netns``)."""
     print("\n== forgery: the issue's forged messages from outside the run and with each command's own file")
     folder = Path(tempfile.mkdtemp(prefix="arcus-forgery-"))
     endpoint = free_endpoint()
+    if tls:
+        endpoint = f"tls/{daemon_host}:7447" if daemon_netns else endpoint.replace("tcp/", "tls/")
+        print(
+            f"   over mutual TLS on {endpoint}" + (f", the daemon in namespace {daemon_netns}" if daemon_netns else "")
+        )
     keys = Keys(RUN)
     credentials_dir = folder / "run.credentials"  # the daemon makes it: one file per member
     member = {i: credentials_dir / f"{i}.credentials" for i in ("robot", "harness", "perturber")}
     secure = [] if open_run else ["--credentials", str(member["robot"])]
-    daemon = _daemon(RUN, endpoint, folder / "daemon.log", None if open_run else credentials_dir)
+    daemon = _daemon(RUN, endpoint, folder / "daemon.log", None if open_run else credentials_dir, daemon_netns)
     robot: subprocess.Popen[str] | None = None
     answered: dict[tuple[str, str], str] = {}
     try:
         robot = _robot(RUN, folder / "robot.log", "--connect", endpoint, *secure)
         forgers: list[tuple[str, ZenohSettings]] = [("outsider", ZenohSettings(connect=[endpoint]))]
         harness = ZenohSettings(connect=[endpoint])
-        if not open_run:
+        if tls:  # an outsider cannot even offer a TLS session without a certificate: it holds another run's CA's
+            harness = member_settings(RunCredentials.read(member["harness"]), "harness", [endpoint])
+            perturber = RunCredentials.read(member["perturber"])
+            robot_file = RunCredentials.read(member["robot"])
+            other = RunCredentials.new(keys).with_authority(lifetime_s=3600, hub_hosts=[])  # same run id, its own CA
+            forgers = [
+                ("another-runs-ca-as-robot", member_settings(other, "robot", [endpoint], join_timeout_s=3.0)),
+                ("perturber", member_settings(perturber, "perturber", [endpoint])),  # what arcus perturb holds
+                ("perturber-cert-as-daemon", _tls_as(perturber, "daemon", endpoint)),
+                ("perturber-cert-as-robot", _tls_as(perturber, "robot", endpoint)),
+                ("robot-cert-as-daemon", _tls_as(robot_file, "daemon", endpoint)),
+            ]
+        elif not open_run:
             harness = member_settings(RunCredentials.read(member["harness"]), "harness", [endpoint])
             perturber = RunCredentials.read(member["perturber"])
             robot_file = RunCredentials.read(member["robot"])
@@ -1029,7 +1066,25 @@ def main() -> int:
     parser.add_argument("--missions", type=int, help="soak missions (default 50 with --full, 5 otherwise)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the fuzz and of the kill moments")
     parser.add_argument("--open", action="store_true", help="forgery: run unsecured, to show what it did before")
+    parser.add_argument("--tls", action="store_true", help="forgery: the run's links over mutual TLS")
+    parser.add_argument(
+        "--netns",
+        action="store_true",
+        help="forgery over TLS between two network namespaces: the daemon on one, this process, the robot, the "
+        "harness and the forgers on the other (root, ip)",
+    )
+    parser.add_argument("--daemon-netns", help=argparse.SUPPRESS)
+    parser.add_argument("--daemon-host", default="", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.netns:
+        from runtime.netns import two_hosts, unavailable
+
+        why = unavailable()
+        if why is not None:
+            parser.error(f"--netns: {why}")
+        with two_hosts("arcus-f") as hosts:  # this script again, on host b, its daemon on host a
+            again = [sys.executable, __file__, "--parts", "forgery", "--tls", "--daemon-netns", hosts.a]
+            return subprocess.run([*hosts.run("b", again), "--daemon-host", hosts.address_a], check=False).returncode
     from runtime.logs import configure_logging
 
     configure_logging(quiet=True)  # this process's own warnings (refused inputs in the loop part) stay off the table
@@ -1043,7 +1098,7 @@ def main() -> int:
         if part == "fuzz":
             results[part] = fuzz(args.fuzz or (1000 if args.full else 60), args.seed)
         elif part == "forgery":
-            results[part] = forgery(args.open)
+            results[part] = forgery(args.open, args.tls, args.daemon_netns, args.daemon_host)
         elif part == "kills":
             results[part] = kills(args.kills or (10 if args.full else 3), args.seed)
         elif part == "torn":

@@ -211,3 +211,109 @@ def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
             if process is not None:
                 process.wait(15)
         daemon.stdout.close()  # type: ignore[union-attr]
+
+
+class TestBeyondLoopback:
+    """What `arcus daemon` refuses before it starts anything (issue 25): one line, exit 2, no file written."""
+
+    @staticmethod
+    def _daemon(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [*ARCUS, "daemon", "--run", "far", *args], capture_output=True, text=True, timeout=60, check=False, cwd=cwd
+        )
+
+    def test_tls_without_credentials_is_refused(self) -> None:
+        done = self._daemon("--listen", "tls/127.0.0.1:7447")
+        assert done.returncode == 2
+        assert done.stderr.strip().splitlines() == [
+            "arcus: --listen: tls/127.0.0.1:7447: a TLS link needs the run's certificates: "
+            "give --credentials (a bundle)"
+        ]
+
+    def test_allow_remote_without_security_is_refused_unless_insecure(self, tmp_path: Path) -> None:
+        """zenoh.allow_remote on an open daemon: refused; with --insecure it starts, and its first line says it is
+        open to anyone who reaches it."""
+        config = tmp_path / "arcus.toml"
+        config.write_text(f'[zenoh]\nallow_remote = true\nlisten = ["{free_endpoint()}"]\n')
+        done = self._daemon("--config", str(config))
+        assert done.returncode == 2
+        assert done.stderr.strip().splitlines() == [
+            "arcus: zenoh: allow_remote: an open session beyond loopback lets anyone who reaches it drive the robot: "
+            "secure the run (--credentials, tls/ endpoints) or say --insecure"
+        ]
+        daemon = subprocess.Popen(
+            [*ARCUS, "daemon", "--run", "far", "--config", str(config), "--insecure"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        try:
+            assert daemon.stdout is not None
+            assert "OPEN, anyone who reaches it (--insecure) can drive the robot" in daemon.stdout.readline()
+        finally:
+            daemon.terminate()
+            daemon.wait(15)
+            daemon.stdout.close()  # type: ignore[union-attr]
+
+    def test_a_wildcard_tls_address_is_refused_and_no_file_written(self, tmp_path: Path) -> None:
+        folder = tmp_path / "far.credentials"
+        done = self._daemon("--listen", "tls/0.0.0.0:7447", "--credentials", str(folder))
+        assert done.returncode == 2
+        assert "not a wildcard" in done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1
+        assert not folder.exists()
+
+
+def test_a_mission_runs_over_mutual_tls_and_the_bundles_say_so(tmp_path: Path) -> None:
+    """A secured daemon on tls/127.0.0.1: each member file is a bundle (its password, its certificate, the run's
+    CA; 0600), the daemon's first line says mutual TLS and until when; `arcus sim` and `arcus run --attach` with
+    their bundles run l1 -> l2 to at-goal over TLS; `arcus perturb` without its bundle is refused at once."""
+    endpoint = free_endpoint().replace("tcp/", "tls/")
+    credentials = tmp_path / "tls.credentials"
+    daemon = subprocess.Popen(
+        [*ARCUS, "daemon", "--run", "tlsrun", "--listen", endpoint, "--credentials", str(credentials)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    robot: subprocess.Popen[str] | None = None
+    try:
+        assert daemon.stdout is not None
+        line = daemon.stdout.readline()
+        assert "mutual TLS (this run's authority, certificates valid until" in line
+        member = {i: credentials / f"{i}.credentials" for i in ("robot", "harness")}
+        bundle = json.loads(member["robot"].read_text())
+        assert sorted(bundle) == ["authority", "certificates", "passwords", "robot", "run"]
+        assert sorted(bundle["certificates"]) == ["robot"]
+        assert "PRIVATE KEY" in bundle["certificates"]["robot"]["private_key"]
+        assert "PRIVATE KEY" not in line
+        robot = subprocess.Popen(
+            [*ARCUS, "sim", "--run", "tlsrun", "--connect", endpoint, "--credentials", str(member["robot"])],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        spec = tmp_path / "spec.json"
+        spec.write_text(json.dumps({"test_configuration": {"level": "a", "start-loc": "l1", "target-locs": ["l2"]}}))
+        harness = str(member["harness"])
+        run = subprocess.run(
+            [*ARCUS, "run", str(spec), "--attach", "tlsrun", "--connect", endpoint, "--credentials", harness, "--json"],
+            cwd=tmp_path,  # the recording goes to runs/ there
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert json.loads(run.stdout)["outcome"] == "at-goal"
+        bare = _perturb(endpoint, "battery", "--charge", "0")
+        assert bare.returncode == 2
+        assert "a TLS link needs the run's certificates" in bare.stderr
+    finally:
+        for process in (robot, daemon):
+            if process is not None:
+                process.terminate()
+        for process in (robot, daemon):
+            if process is not None:
+                process.wait(15)
+        daemon.stdout.close()  # type: ignore[union-attr]

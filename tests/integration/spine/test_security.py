@@ -82,11 +82,26 @@ class TestRunCredentials:
             credentials.write(Path(str(tmp_path)) / "no" / "such" / "folder")
 
     def test_secured_settings_refuse_what_cannot_work(self) -> None:
-        """Credentials beyond loopback (no TLS yet), a member that listens and an unknown identity are refused."""
+        """Credentials over plain TCP beyond loopback (that is TLS's), a TLS endpoint without credentials or without a
+        certificate, tls/ mixed with tcp/, a hub on a wildcard TLS address, an open session with allow_remote but not
+        insecure, a member that listens and an unknown identity are refused."""
         credentials = RunCredentials.new(Keys("sec"))
         remote = ZenohSettings(connect=["tcp/10.0.0.1:7447"], allow_remote=True, credentials=credentials)
-        with pytest.raises(InputError, match="allow_remote"):
+        with pytest.raises(InputError, match="mutual TLS: give tls/HOST:PORT"):
             dataclasses.replace(remote, identity="robot").check()
+        with pytest.raises(InputError, match="needs the run's certificates"):
+            ZenohSettings(connect=["tls/10.0.0.1:7447"]).check()
+        with pytest.raises(InputError, match="no TLS certificate"):
+            ZenohSettings(connect=["tls/10.0.0.1:7447"], credentials=credentials, identity="robot").check()
+        with_ca = credentials.with_authority(lifetime_s=60, hub_hosts=["10.0.0.1"])
+        with pytest.raises(InputError, match="all tls/ or all tcp/"):
+            ZenohSettings(listen=["tls/10.0.0.1:1", "tcp/127.0.0.1:2"], credentials=with_ca, identity="hub").check()
+        with pytest.raises(InputError, match="not a wildcard"):
+            ZenohSettings(listen=["tls/0.0.0.0:7447"], credentials=with_ca, identity="hub").check()
+        ZenohSettings(connect=["tls/10.0.0.1:7447"], credentials=with_ca, identity="robot").check()  # no allow_remote
+        with pytest.raises(InputError, match="say --insecure"):
+            ZenohSettings(connect=["tcp/10.0.0.1:7447"], allow_remote=True).check()
+        ZenohSettings(connect=["tcp/10.0.0.1:7447"], allow_remote=True, insecure=True).check()
         with pytest.raises(InputError, match="listens on nothing"):
             ZenohSettings(listen=["tcp/127.0.0.1:7447"], credentials=credentials, identity="robot").check()
         with pytest.raises(InputError, match="identity"):
@@ -172,13 +187,18 @@ _OWNED = {
 }
 
 
+@pytest.mark.parametrize("link", ["tcp", "tls"])
 @pytest.mark.parametrize("identity", sorted(_OWN))
-async def test_no_identity_can_forge_another_layer(identity: str) -> None:
+async def test_no_identity_can_forge_another_layer(identity: str, link: str) -> None:
     """Each identity publishes on every layer: only its own samples reach the others (the forged outcome, graph,
-    plan and telemetry of the issue among the refused)."""
-    keys = Keys(f"sec-forge-{identity}")
+    plan and telemetry of the issue among the refused), granted by user name on loopback TCP and by the
+    certificate's common name over mutual TLS alike."""
+    keys = Keys(f"sec-forge-{identity}-{link}")
     credentials = RunCredentials.new(keys)
     endpoint = free_endpoint()
+    if link == "tls":
+        credentials = credentials.with_authority(lifetime_s=600, hub_hosts=["127.0.0.1"])
+        endpoint = endpoint.replace("tcp/", "tls/")
     async with (
         ZenohBus(keys, hub_settings(credentials, [endpoint])) as hub,
         hub.subscribe(keys.all()) as inbox,
@@ -226,4 +246,78 @@ async def test_a_member_file_cannot_log_in_as_the_daemon(held: str) -> None:
             forged = RunCredentials(keys.run_id, keys.robot, {claimed: password})
             with pytest.raises(BusError):
                 async with ZenohBus(keys, member_settings(forged, claimed, [endpoint], join_timeout_s=1.0)):
+                    pass
+
+
+class TestMutualTls:
+    """The run's links over TLS: members show a certificate of the run's authority, and check the hub's."""
+
+    @staticmethod
+    def _run(name: str, hub_hosts: tuple[str, ...] = ("127.0.0.1",)) -> tuple[Keys, RunCredentials, str]:
+        keys = Keys(name)
+        credentials = RunCredentials.new(keys).with_authority(lifetime_s=600, hub_hosts=hub_hosts)
+        return keys, credentials, free_endpoint().replace("tcp/", "tls/")
+
+    def test_a_bundle_round_trips_and_refuses_what_is_not_its_own(self, tmp_path: object) -> None:
+        """A member's bundle holds its password, its certificate and the CA, no other identity's, no secret in repr;
+        a certificate from another run's authority, someone else's certificate, or an expired one is refused on
+        reading, naming the file."""
+        import datetime
+        import json
+        from pathlib import Path
+
+        folder = Path(str(tmp_path))
+        keys, credentials, _ = self._run("sec-bundle")
+        path = credentials.only("robot").write(folder / "robot.credentials")
+        back = RunCredentials.read(path)
+        assert list(back.certificates) == ["robot"]
+        assert back.certificate("robot") == credentials.certificate("robot")
+        assert credentials.certificate("robot").private_key not in repr(credentials) + repr(back.certificate("robot"))
+        other = RunCredentials.new(keys).with_authority(lifetime_s=600, hub_hosts=[])  # the same run id, another CA
+        for n, (authority, held) in enumerate(
+            [
+                (credentials.authority, other.certificate("robot")),
+                (credentials.authority, credentials.certificate("perturber")),
+            ]
+        ):
+            data = json.loads(path.read_text())
+            data["authority"] = authority
+            data["certificates"] = {"robot": {"certificate": held.certificate, "private_key": held.private_key}}
+            forged = folder / f"forged-{n}"
+            forged.write_text(json.dumps(data))
+            forged.chmod(0o600)
+            with pytest.raises(InputError, match=f"{forged}: certificates: robot: not issued by|someone else's"):
+                RunCredentials.read(forged)
+        then = datetime.datetime(2020, 1, 1, tzinfo=datetime.UTC)
+        old = RunCredentials.new(keys).with_authority(lifetime_s=3600, hub_hosts=[], now=then)
+        with pytest.raises(InputError, match="expired at 2020-01-01 01:00 UTC"):
+            RunCredentials.read(old.only("robot").write(folder / "old.credentials"))
+
+    async def test_sessions_without_the_runs_certificate_cannot_open(self) -> None:
+        """No certificate, or one from another run's authority (named for the same run), opens no session."""
+        keys, credentials, endpoint = self._run("sec-tls-refused")
+        other = RunCredentials.new(keys).with_authority(lifetime_s=600, hub_hosts=["127.0.0.1"])
+        async with ZenohBus(keys, hub_settings(credentials, [endpoint])) as hub, hub.subscribe(keys.all()) as inbox:
+            with pytest.raises(BusError):
+                async with ZenohBus(keys, member_settings(other, "robot", [endpoint], join_timeout_s=1.0)):
+                    pass
+            no_certificate = dataclasses.replace(credentials.only("robot"), certificates={})
+            with pytest.raises(InputError, match="no TLS certificate"):
+                ZenohBus(keys, member_settings(no_certificate, "robot", [endpoint]))
+            async with ZenohBus(keys, member_settings(credentials, "robot", [endpoint])) as robot:
+                await robot.publish(keys.key("sim", "ig"), _ig("robot-ig"), "robot_sim")
+                assert await _until(inbox, "robot-ig") == ["robot-ig"]
+
+    @pytest.mark.parametrize("posing", ["a member's certificate", "a hub certificate for another host"])
+    async def test_a_member_refuses_a_hub_that_is_not_the_runs(self, posing: str) -> None:
+        """Whoever binds the hub's port first (with the perturber's certificate, or a hub certificate naming another
+        host) does not receive the robot: the robot checks the hub's certificate and does not join."""
+        keys, credentials, endpoint = self._run("sec-tls-fake-hub", hub_hosts=("10.9.9.9",))
+        if posing == "a member's certificate":
+            fake = dataclasses.replace(credentials, certificates={"hub": credentials.certificate("perturber")})
+        else:
+            fake = credentials  # its hub certificate names 10.9.9.9, the robot connects to 127.0.0.1
+        async with ZenohBus(keys, hub_settings(fake, [endpoint])):
+            with pytest.raises(BusError):
+                async with ZenohBus(keys, member_settings(credentials, "robot", [endpoint], join_timeout_s=1.0)):
                     pass
