@@ -570,6 +570,12 @@ def forgery(open_run: bool, tls: bool = False, daemon_netns: str | None = None, 
             continue
         for what, where, _message in _forged_samples():
             n = forged_in_recording(where, who)
+            if tls and who.startswith("robot-cert") and where.startswith("sim/"):
+                # Over TLS a session is the identity of its certificate, whatever it claims: this is the robot.
+                print(
+                    f"{who:<25} {what:<40} {'delivered: its own key (the robot, by certificate)' if n else 'dropped'}"
+                )
+                continue
             accepted += n > 0
             print(f"{who:<25} {what:<40} {'ACCEPTED (recorded)' if n else 'dropped (never delivered)'}")
         for what, _where, _message in _forged_queries():
