@@ -11,6 +11,7 @@ import contextlib
 import json
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -254,3 +255,58 @@ def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHost
     assert len(seen) > 200_000, len(seen)
     for plain in (b'"sim_time"', b'"schema_version"', b'"l2"', b'"l5"', b"at-goal", b"arcus/remote"):
         assert plain not in seen, plain
+
+
+def _wait_for(path: Path, text: str, within_s: float) -> bool:
+    """Whether ``text`` shows up in the log file ``path`` within ``within_s`` (a condition, polled)."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        if text in path.read_text(errors="replace"):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_a_dropped_link_ends_the_mission_on_both_sides(hosts: TwoHosts, tmp_path: Path) -> None:
+    """The cable goes (the robot's end of the link set down) once the mission runs, free timing: the daemon ends the
+    mission with a reason once Zenoh's lease runs out, and the robot, cut off, notices the daemon is gone."""
+    endpoint = f"tls/{hosts.address_a}:{PORT}"
+    credentials = tmp_path / "drop.credentials"
+    daemon = robot = run = None
+    logs = contextlib.ExitStack()
+    log = {name: logs.enter_context((tmp_path / f"{name}.log").open("w")) for name in ("daemon", "robot")}
+    try:
+        daemon = subprocess.Popen(
+            hosts.run("a", [*ARCUS, "daemon", "--run", RUN, "--listen", endpoint, "--credentials", str(credentials)]),
+            stdout=subprocess.PIPE,
+            stderr=log["daemon"],
+            text=True,
+        )
+        assert daemon.stdout is not None
+        assert "mutual TLS" in daemon.stdout.readline()
+        bundle = str(credentials / "robot.credentials")
+        robot = subprocess.Popen(  # at 5x real time, so the mission is still on when the link goes
+            hosts.run("b", [*ARCUS, "sim", "--run", RUN, "--connect", endpoint, "--credentials", bundle, "--rtf", "5"]),
+            stdout=subprocess.DEVNULL,
+            stderr=log["robot"],
+            text=True,
+        )
+        harness = str(credentials / "harness.credentials")
+        run = subprocess.Popen(  # the harness beside the daemon: it is the robot that goes off the network
+            hosts.run("a", [*ARCUS, "run", "--attach", RUN, "--connect", endpoint, "--credentials", harness, "--json"]),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=tmp_path,
+        )
+        assert _wait_for(tmp_path / "daemon.log", "mission_started", 60)
+        subprocess.run(["ip", "-n", hosts.b, "link", "set", hosts.iface_b, "down"], check=True, timeout=10)
+        stdout, stderr = run.communicate(timeout=60)
+        assert _wait_for(tmp_path / "robot.log", "daemon_lost", 30)
+    finally:
+        _stop(run, robot, daemon)
+        logs.close()
+    summary = json.loads(stdout)
+    assert summary["outcome"] == "other-outcome", stderr[-2000:]
+    assert "the robot process went away" in summary["reason"]
+    assert sum(t["reached_at"] is not None for t in summary["tasks"]) < 5
