@@ -385,6 +385,17 @@ def _daemon(args: argparse.Namespace) -> int:
 
         structlog.get_logger(component="daemon").warning("daemon_open", run=keys.run_id, hint=_OPEN_HINT)
 
+    refusals = None
+    if network.tls:  # a TLS link the hub refuses (no certificate, another run's) is logged, rate-limited
+        import structlog
+
+        from runtime.ratelimit import RejectionLog
+        from runtime.zenoh_bus import relay_link_refusals
+
+        refusals = RejectionLog(structlog.get_logger(component="hub"), "link_refused")
+        where = ",".join(network.listen)
+        relay_link_refusals(lambda reason: refusals.rejected(where, reason, reason))
+
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
             live = await _start_live(bus, args.live) if args.live is not None else None
@@ -402,6 +413,8 @@ def _daemon(args: argparse.Namespace) -> int:
     try:
         _main_task(main())
     finally:
+        if refusals is not None:
+            refusals.flush()  # the counts of refused links not yet logged
         if files:  # the run's passwords die with its hub: leave none behind
             from runtime.security import remove_member_files
 

@@ -22,8 +22,11 @@ import base64
 import contextlib
 import json
 import os
+import re
 import socket
+import sys
 import tempfile
+import threading
 import time
 from collections.abc import AsyncIterator, Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -46,6 +49,7 @@ __all__ = [
     "hub_settings",
     "is_tls",
     "member_settings",
+    "relay_link_refusals",
 ]
 
 _CLOSE_TIMEOUT_S = 5.0
@@ -268,6 +272,42 @@ def _tls(config: Any, credentials: RunCredentials, identity: str) -> None:
     config.insert_json5("transport/link/tls/verify_name_on_connect", "true")
     if identity == "hub":
         config.insert_json5("access_control", json.dumps(access_control(credentials, tls=True)))
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_TLS_WARNING = re.compile(r"\bWARN\b.*?zenoh_link_tls[\w:]*: (?P<reason>.*?)(?:\. Hint:.*)?$")
+_relaying = threading.Lock()
+
+
+def relay_link_refusals(on_refused: Callable[[str], None]) -> bool:
+    """Hand the reason of every TLS link Zenoh refuses (no certificate, another authority's) to ``on_refused``, on a
+    thread of its own; once per process (False when already done).
+
+    Zenoh logs only through Rust's ``tracing``, to this process's stdout, and only once asked. So fd 1 becomes a pipe
+    read here while ``sys.stdout`` keeps the real stdout, and only ``zenoh_link_tls`` warnings are asked for: one
+    line per refused handshake, nothing per message (its access control logs a dropped message only at trace level,
+    with a line for every message it lets through too, which the hot path cannot afford).
+    """
+    if not _relaying.acquire(blocking=False):
+        return False
+    sys.stdout.flush()
+    read_end, write_end = os.pipe()
+    real = os.dup(1)
+    os.dup2(write_end, 1)
+    os.close(write_end)
+    sys.stdout = open(real, "w", buffering=1, encoding="utf-8", closefd=True)  # noqa: SIM115 - this process's stdout
+
+    def relay() -> None:
+        with open(read_end, encoding="utf-8", errors="replace") as lines:
+            for line in lines:
+                found = _TLS_WARNING.search(_ANSI.sub("", line.rstrip()))
+                if found is not None:
+                    with contextlib.suppress(Exception):
+                        on_refused(found["reason"])
+
+    threading.Thread(target=relay, name="zenoh-log", daemon=True).start()
+    zenoh.init_log_from_env_or("zenoh_link_tls=warn")
+    return True
 
 
 @dataclass

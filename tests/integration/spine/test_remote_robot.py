@@ -129,7 +129,8 @@ def _stop(*processes: subprocess.Popen[str] | None) -> None:
 def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHosts, tmp_path: Path) -> None:
     """Daemon on host a, robot and harness on host b (lockstep): the default mission ends at-goal; a capture on the
     daemon's side of the link finds none of the mission's plaintext; sessions without a certificate or with another
-    run's CA cannot open, and the perturber's forged sim/* and gauge/ops are never delivered."""
+    run's CA cannot open (the daemon logs each refused link), and the perturber's forged sim/* and gauge/ops are never
+    delivered."""
     endpoint = f"tls/{hosts.address_a}:{PORT}"
     credentials = tmp_path / "remote.credentials"
     frames = tmp_path / "link.frames"
@@ -246,6 +247,13 @@ def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHost
     assert result["forged effect/run_graph answered"] == 0
     from recordings.mcap_recorder import read_recording
 
+    refused = [
+        json.loads(line)
+        for line in (tmp_path / "daemon.log").read_text().splitlines()
+        if '"link_refused"' in line or '"links_refused"' in line
+    ]  # the hub says each link it refused, and why
+    assert "peer sent no certificates" in {r["source"] for r in refused}
+    assert len({r["source"] for r in refused}) >= 2, refused  # the other run's CA's too
     recorded = read_recording(summary["recording"]).messages
     assert len(recorded) > 1000
     assert not [m.topic for m in recorded if json.loads(m.data).get("source") == "forger"]
