@@ -379,7 +379,10 @@ def _daemon(args: argparse.Namespace) -> int:
         if network.tls and until is not None:
             first += f", mutual TLS (this run's authority, certificates valid until {until:%Y-%m-%d %H:%M} UTC)"
     else:
-        who = "any process on this host" if not network.allow_remote else "anyone who reaches it (--insecure)"
+        from runtime.zenoh_bus import on_loopback
+
+        local = all(on_loopback(e) for e in network.listen)
+        who = "any process on this host" if local else "anyone who reaches it (--insecure)"
         first += f": OPEN, {who} can drive the robot ({_OPEN_HINT})"
         import structlog
 

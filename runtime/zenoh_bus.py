@@ -49,6 +49,7 @@ __all__ = [
     "hub_settings",
     "is_tls",
     "member_settings",
+    "on_loopback",
     "relay_link_refusals",
 ]
 
@@ -62,6 +63,10 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
+_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
+_WILDCARD = ("0.0.0.0", "[::]")
+
+
 def is_tls(endpoint: str) -> bool:
     """Whether ``endpoint`` is a TLS one (``tls/HOST:PORT``)."""
     return endpoint.split("/", 1)[0] == "tls"
@@ -71,8 +76,9 @@ def _host(endpoint: str) -> str:
     return endpoint.split("#", 1)[0].split("?", 1)[0].split("/", 1)[-1].rsplit(":", 1)[0]
 
 
-_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
-_WILDCARD = ("0.0.0.0", "[::]")
+def on_loopback(endpoint: str) -> bool:
+    """Whether ``endpoint``'s host is this machine's loopback."""
+    return _host(endpoint) in _LOOPBACK
 
 
 @dataclass(frozen=True)
@@ -147,7 +153,7 @@ class ZenohSettings:
                 "(--credentials, tls/ endpoints) or say --insecure",
             )
         for kind, endpoint in endpoints:
-            if _host(endpoint) in _LOOPBACK:
+            if on_loopback(endpoint):
                 continue
             if self.credentials is not None:
                 raise InputError(

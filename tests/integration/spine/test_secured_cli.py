@@ -234,7 +234,8 @@ class TestBeyondLoopback:
         """zenoh.allow_remote on an open daemon: refused; with --insecure it starts, and its first line says it is
         open to anyone who reaches it."""
         config = tmp_path / "arcus.toml"
-        config.write_text(f'[zenoh]\nallow_remote = true\nlisten = ["{free_endpoint()}"]\n')
+        port = free_endpoint().rsplit(":", 1)[1]  # 127.0.0.2: beyond the loopback Arcus accepts, yet on lo
+        config.write_text(f'[zenoh]\nallow_remote = true\nlisten = ["tcp/127.0.0.2:{port}"]\n')
         done = self._daemon("--config", str(config))
         assert done.returncode == 2
         assert done.stderr.strip().splitlines() == [
