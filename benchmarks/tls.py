@@ -3,7 +3,9 @@
 
     python benchmarks/tls.py [--repeats N] [--timing lockstep|free] [--netns]
 
-Each mission's sim/wall (the summary's sim seconds over its mission wall seconds) and wall; the median per link.
+Each mission's sim/wall (the summary's sim seconds over its mission wall seconds), its wall, and the CPU seconds its
+three processes spent (daemon, robot, harness: user + system, what a loaded machine changes least); the median per
+link.
 ``--netns`` (root, ``ip``) adds TLS between two network namespaces joined by a veth pair: the daemon on one, the
 robot and the harness on the other (``runtime/netns.py``). Exit 0 when every mission ended at-goal.
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import statistics
 import subprocess
 import sys
@@ -96,12 +99,13 @@ def main() -> int:
             print(f"--netns: {why}", file=sys.stderr)
             return 2
         links.append(("mutual TLS, two namespaces (veth)", "tls", True))
-    rows: dict[str, list[tuple[float, float, str]]] = {name: [] for name, _, _ in links}
+    rows: dict[str, list[tuple[float, float, float]]] = {name: [] for name, _, _ in links}
     ok = True
     print(f"CP1's default mission, {args.timing}, {args.repeats} per link, interleaved (recordings in {folder})")
     for i in range(args.repeats):
         for name, protocol, across in links:
             run = f"tls-bench-{protocol}{'-ns' if across else ''}-{i}"
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             if across:
                 with two_hosts("arcus-b") as hosts:
                     endpoint = f"tls/{hosts.address_a}:7447"
@@ -109,21 +113,29 @@ def main() -> int:
             else:
                 endpoint = free_endpoint().replace("tcp/", f"{protocol}/")
                 summary = _mission(endpoint, args.timing, folder, run, None)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)  # the three processes, all waited for
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
             sim, wall = float(summary["sim_seconds"]), float(summary["wall_seconds"])  # type: ignore[arg-type]
             tasks = summary["tasks"]
             assert isinstance(tasks, list)
             reached = sum(1 for t in tasks if t["reached_at"] is not None)
             outcome = f"{summary['outcome']} {reached}/{len(tasks)}"
             ok &= outcome == f"at-goal {len(tasks)}/{len(tasks)}"
-            rows[name].append((sim / wall, wall, outcome))
-            print(f"  {name:<36} {i + 1}: sim/wall {sim / wall:6.1f}  wall {wall:5.2f} s  {outcome}", flush=True)
-    print("\n| link | sim/wall (median) | mission wall (median) | runs |\n|---|---|---|---|")
+            rows[name].append((sim / wall, wall, cpu))
+            print(
+                f"  {name:<36} {i + 1}: sim/wall {sim / wall:6.1f}  wall {wall:5.2f} s  CPU {cpu:5.1f} s  {outcome}",
+                flush=True,
+            )
+    print("\n| link | sim/wall (median, range) | mission wall (median) | CPU s, 3 processes (median, range) | runs |")
+    print("|---|---|---|---|---|")
     for name, _, _ in links:
         ratios = [r for r, _, _ in rows[name]]
         walls = [w for _, w, _ in rows[name]]
+        cpus = [c for _, _, c in rows[name]]
         print(
             f"| {name} | {statistics.median(ratios):.1f} ({min(ratios):.1f} to {max(ratios):.1f}) "
-            f"| {statistics.median(walls):.2f} s | {len(ratios)} |"
+            f"| {statistics.median(walls):.2f} s | {statistics.median(cpus):.1f} ({min(cpus):.1f} to {max(cpus):.1f}) "
+            f"| {len(ratios)} |"
         )
     return 0 if ok else 1
 
