@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 
 import structlog
@@ -11,6 +10,7 @@ from analyzers.base import Analyzer
 from runtime.flow import Emit
 from runtime.messages import ModelChange, ModelOp
 from runtime.model.knowledge import Knowledge
+from runtime.ports import Clock
 
 __all__ = ["COMPONENT", "AnalysisComponent"]
 
@@ -23,8 +23,9 @@ class AnalysisComponent:
 
     name = COMPONENT
 
-    def __init__(self, analyzers: Sequence[Analyzer]) -> None:
+    def __init__(self, analyzers: Sequence[Analyzer], clock: Clock) -> None:
         self._analyzers = tuple(analyzers)
+        self._clock = clock  # stamps when a problem was seen (``seen_wall_ns``), which nothing decides on
 
     def on_change(self, model: Knowledge, change: ModelChange) -> list[Emit]:
         """Return what the analyzers find in ``model`` after ``change``: operations first, then the problem."""
@@ -34,7 +35,7 @@ class AnalysisComponent:
                 for operation in finding.operations:
                     op = ModelOp(sim_time=change.sim_time, operation=operation)
                     out.append(Emit("analysis/ops", op, analyzer.name))
-                problem = finding.problem(model, change.sim_time, seen_wall_ns=time.time_ns())
+                problem = finding.problem(model, change.sim_time, seen_wall_ns=self._clock.wall_ns())
                 log.info("symptom_detected", analyzer=analyzer.name, kind=finding.kind, detail=finding.detail)
                 out.append(Emit("analysis/problems", problem, analyzer.name))
         return out

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from runtime.clock import SystemClock
 from runtime.domain.cp1 import default_map
 from runtime.domain.envmap import load_map
 from runtime.planning.native import plan_native
@@ -88,7 +89,7 @@ def time_native(
     plan = None
     for _ in range(repeat):
         started = time.perf_counter()
-        plan = plan_native(problem, time_limit_s=limit)
+        plan = plan_native(problem, time_limit_s=limit, clock=SystemClock())
         runs.append(time.perf_counter() - started)
     assert plan is not None
     return statistics.median(runs), plan.time_s, plan.stats
@@ -100,7 +101,7 @@ def storm_worker(n: int, k: int, quantum: float) -> None:
 
     problem = paper_problem(n, k, quantum)
     started = time.perf_counter()
-    plan = plan_storm(problem)
+    plan = plan_storm(problem, clock=SystemClock())
     total = time.perf_counter() - started
     print(json.dumps({"seconds": total, "value": plan.stats.get("storm_value"), "states": plan.stats.get("states"),
                       "build_s": plan.stats.get("build_s"), "check_s": plan.stats.get("check_s")}))  # fmt: skip

@@ -367,6 +367,7 @@ def fuzz(n: int, seed: int) -> bool:
 
 def _fuzz_loop(drawn: dict[str, list[bytes]], telemetry: list[Any], n: int, seed: int) -> int:
     """The telemetry again, signed as the robot's, into a mission under way in the loop (in process)."""
+    from runtime.clock import ManualClock
     from runtime.flow import Offload, Query, run_flow
     from runtime.fuzzing import draw, payloads
     from runtime.loop import build_loop
@@ -379,7 +380,7 @@ def _fuzz_loop(drawn: dict[str, list[bytes]], telemetry: list[Any], n: int, seed
     _header("past the edge, signed as the robot's, into a mission under way (in process)")
     crashes = 0
     for inbound in telemetry:
-        loop = build_loop(cp1.default_map(), ArcusSettings())
+        loop = build_loop(cp1.default_map(), ArcusSettings(), ManualClock())
         run_flow(loop.start(MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())), answer)
         counts: Counter[str] = Counter()
         for payload in draw(payloads(inbound, source="robot_sim"), n, seed + 1):

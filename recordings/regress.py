@@ -1,10 +1,10 @@
 """Replay through the loop, and the diff of two runs' decisions.
 
-``regress`` is the loop's second driver: no bus and no clock. It builds the loop with the daemon's own
-:func:`runtime.loop.build_loop`, feeds it the recorded robot messages in the robot's order (its ``seq``, one count
-across keys), the recorded loop inputs (mission start, robot lost) at the place they were consumed, and answers
-every query of the robot with the reply recorded on ``tactic/effects``. Everything the loop publishes is compared,
-field by field, with what the daemon published in the run.
+``regress`` is the loop's second driver: no bus, and a wall clock that stands still. It builds the loop with the
+daemon's own :func:`runtime.loop.build_loop`, feeds it the recorded robot messages in the robot's order (its
+``seq``, one count across keys), the recorded loop inputs (mission start, robot lost) at the place they were
+consumed, and answers every query of the robot with the reply recorded on ``tactic/effects``. Everything the loop
+publishes is compared, field by field, with what the daemon published in the run.
 
 ``diff`` compares two streams of decisions (the recorded one and the regenerated one, or two recordings of the same
 run for ``arcus rerun``): per source in ``seq`` order, every field except those wall-clock by nature, whose names
@@ -23,6 +23,7 @@ from pydantic import ValidationError
 
 from recordings.mcap_recorder import Recording
 from robot_sim import COMPONENT as ROBOT
+from runtime.clock import ManualClock
 from runtime.domain.envmap import EnvMap
 from runtime.errors import DamagedRecording, InputError
 from runtime.flow import Offload, Publish, Query, run_flow
@@ -276,7 +277,7 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
         (m for k, m in messages if k == "tactic/effects" and isinstance(m, EffectExchange)), key=lambda m: m.seq
     )
     robot = robot[: consumed_upto(messages, robot)]
-    loop = build_loop(env, settings)
+    loop = build_loop(env, settings, ManualClock())  # wall-clock fields are not compared: a clock that stands still
     regenerated: list[Emitted] = []
     versions: dict[tuple[str, int], int] = {}
     answers = iter(effects)

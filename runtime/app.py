@@ -32,6 +32,7 @@ import structlog
 from recordings.mcap_recorder import Attachment, McapRecorder, RecordObserver
 from recordings.record import record_run
 from robot_sim import COMPONENT as ROBOT
+from runtime.clock import SystemClock
 from runtime.domain.envmap import EnvMap
 from runtime.domain.options import DEFAULT_CONFIG
 from runtime.domain.spec import MissionSpec
@@ -462,7 +463,7 @@ async def run_mission(
                     private = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="arcus-")))  # 0700
                     robot_credentials = credentials.only("robot").write(private / "robot.credentials")
                     loop_ready = asyncio.Event()
-                    loop_task = asyncio.create_task(run_loop(daemon, env, settings, loop_ready))
+                    loop_task = asyncio.create_task(run_loop(daemon, env, settings, loop_ready, clock=SystemClock()))
                     if robot == "in-process":
                         in_process = start_in_process(daemon, env, settings)
                     else:

@@ -337,6 +337,7 @@ def _observers(args: argparse.Namespace) -> list[Any]:
 def _daemon(args: argparse.Namespace) -> int:
     import asyncio
 
+    from runtime.clock import SystemClock
     from runtime.logs import bind_log_context, configure_logging
     from runtime.loop import run_loop
     from runtime.zenoh_bus import ZenohBus
@@ -367,7 +368,7 @@ def _daemon(args: argparse.Namespace) -> int:
             live = await _start_live(bus, args.live) if args.live is not None else None
             try:
                 ready = asyncio.Event()
-                task = asyncio.create_task(run_loop(bus, env, settings, ready))
+                task = asyncio.create_task(run_loop(bus, env, settings, ready, clock=SystemClock()))
                 await ready.wait()
                 print(first, flush=True)
                 await task

@@ -36,6 +36,7 @@ from probes.ig import InstructionProbe
 from probes.location import LocationProbe
 from probes.scan import ScanProbe
 from robot_sim import COMPONENT as ROBOT
+from runtime import ports
 from runtime.domain.envmap import EnvMap
 from runtime.errors import BusError, InputError
 from runtime.flow import Emit, Flow, Offload, Publish, Query
@@ -109,7 +110,7 @@ def build_stages(env: EnvMap) -> list[Stage]:
 class Loop:
     """The MAPE-K loop over one robot: feed it inputs, run the flows it returns, publish what they yield."""
 
-    def __init__(self, env: EnvMap, settings: ArcusSettings) -> None:
+    def __init__(self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
         self.settings = settings
         self.stages = [StageRunner(stage) for stage in build_stages(env)]
         self._consumers: dict[str, list[StageRunner]] = {}
@@ -118,12 +119,13 @@ class Loop:
         planner = settings.planner
         self.manager = ModelManager()
         self.analysis = AnalysisComponent(
-            [MissionAnalyzer(), EnergyPredictor(env, planner.floor_mwh, planner.energy_margin), DriftAnalyzer()]
+            [MissionAnalyzer(), EnergyPredictor(env, planner.floor_mwh, planner.energy_margin), DriftAnalyzer()],
+            clock,
         )
         self.planner = PlannerComponent(
-            Replanner(env, planner, settings.sim.capacity_mwh, settings.sim.charge_rate_mwh_per_s)
+            Replanner(env, planner, settings.sim.capacity_mwh, settings.sim.charge_rate_mwh_per_s), clock
         )
-        self.executor = MissionExecutor(env, settings.mission, planner, settings.sim.capacity_mwh)
+        self.executor = MissionExecutor(env, settings.mission, planner, settings.sim.capacity_mwh, clock)
         self.consumed = 0  # robot messages fed so far
         self.sim_time = 0.0
         self._seq: dict[str, int] = {}
@@ -158,7 +160,6 @@ class Loop:
             return
         self.consumed += 1
         self.sim_time = max(self.sim_time, message.sim_time)
-        self.executor.clock = self.sim_time
         if isinstance(message, IgEvent):
             self._driving = message.status not in ("graph-done", "graph-failed", "graph-cancelled")
         yield from self._release_held()
@@ -188,12 +189,12 @@ class Loop:
         # A mission starts on a robot just reset (its clock back to 0): the loop's time goes back with it, or the
         # last mission's end would stamp this one's operations (never forward: a start claims no time of its own).
         before = self.sim_time
-        self.sim_time = self.executor.clock = min(self.sim_time, request.sim_time)
+        self.sim_time = min(self.sim_time, request.sim_time)
         queue: deque[tuple[str, Message]] = deque()
-        reply: EffectReply = yield from self._drive(self.executor.start(request), queue)
+        reply: EffectReply = yield from self._drive(self.executor.start(request, self.sim_time), queue)
         yield from self._run(queue)
         if not reply.ok:  # the mission under way, if any, goes on at its time
-            self.sim_time = self.executor.clock = max(self.sim_time, before)
+            self.sim_time = max(self.sim_time, before)
             why = f"{reply.cause}: {reply.message}"
             self.refused_starts.rejected(START_KEY, request.source, why, now=self.sim_time)
         return reply
@@ -203,8 +204,13 @@ class Loop:
         record = LoopInput(sim_time=self.sim_time, kind="robot-lost", after=self.consumed)
         yield self._publish("loop/inputs", record, DAEMON)
         queue: deque[tuple[str, Message]] = deque()
-        yield from self._drive(self.executor.robot_lost(), queue)
+        yield from self._drive(self.executor.robot_lost(self.sim_time), queue)
         yield from self._run(queue)
+
+    def stop(self) -> Flow[None]:
+        """The loop is stopping: a graph of ours still running on the robot is cancelled."""
+        if self.executor.running_graph:
+            yield from self.executor.cancel_robot(self.sim_time)
 
     # --- routing -------------------------------------------------------------------------------------
 
@@ -263,7 +269,7 @@ class Loop:
             model = self._models.pop(message.version)
             yield from self._emit_all(self.analysis.on_change(model, message), queue)
             self.planner.track(model)
-            yield from self._drive(self.executor.on_change(model, message), queue)
+            yield from self._drive(self.executor.on_change(model, message, self.sim_time), queue)
         elif key == "analysis/problems" and isinstance(message, Problem):
             plan = yield from self._drive(self.planner.on_problem(message), queue)
             if plan is not None:
@@ -272,7 +278,7 @@ class Loop:
             if self._driving and message.sim_time + self._decision_s(message) > self.sim_time + 1e-9:
                 self._held.append(message)  # the stated planning time has not passed yet (the robot drives on)
             else:
-                yield from self._drive(self.executor.on_plan(message), queue)
+                yield from self._drive(self.executor.on_plan(message, self.sim_time), queue)
 
     def _decision_s(self, plan: PlanMessage) -> float:
         """The stated sim time a plan takes to decide (timing settings): fixed, plus per expansion."""
@@ -287,13 +293,13 @@ class Loop:
         self._held = [p for p in self._held if p not in due]
         queue: deque[tuple[str, Message]] = deque()
         for plan in due:
-            yield from self._drive(self.executor.on_plan(plan), queue)
+            yield from self._drive(self.executor.on_plan(plan, self.sim_time), queue)
         yield from self._run(queue)
 
 
-def build_loop(env: EnvMap, settings: ArcusSettings) -> Loop:
-    """The loop of the daemon and of the replay: one function builds both."""
-    return Loop(env, settings)
+def build_loop(env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> Loop:
+    """The loop of the daemon and of the replay: one function builds both (``clock``: the driver's wall clock)."""
+    return Loop(env, settings, clock)
 
 
 # --- the live driver --------------------------------------------------------------------------------------
@@ -333,14 +339,18 @@ class _LiveDriver:
             return EffectReply(sim_time=request.request.sim_time, ok=False, cause=NO_ANSWER, message=str(exc))
 
 
-async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asyncio.Event | None = None) -> None:
+async def run_loop(
+    bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asyncio.Event | None = None, *, clock: ports.Clock
+) -> None:
     """Run the loop on ``bus`` until cancelled: robot telemetry in, decisions out, one input at a time.
+
+    ``clock`` is the wall clock the composition root hands in (only ``*_wall_*`` fields and planning time read it).
 
     ``ready`` is set once it subscribes and serves ``mission/start`` and ``model/snapshot``. An input that fails
     (it does not parse, or a component faults on it) is logged with its key and source and dropped; the loop goes
     on. On the way out, a graph of ours still running on the robot is cancelled.
     """
-    loop = build_loop(env, settings)
+    loop = build_loop(env, settings, clock)
     driver = _LiveDriver(bus, loop)
     keys = bus.keys
     inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]] = asyncio.Queue()
@@ -393,7 +403,7 @@ async def run_loop(bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asynci
             if loop.executor.running_graph:
                 with contextlib.suppress(TimeoutError, asyncio.CancelledError, BusError):
                     async with asyncio.timeout(3.0):
-                        await driver.execute(loop.executor.cancel_robot())
+                        await driver.execute(loop.stop())
 
 
 class TelemetryOrder:

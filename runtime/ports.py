@@ -2,7 +2,7 @@
 
 Each adapter implements one of these and is the only module that imports its library: ``ZenohBus``
 (``runtime/zenoh_bus.py``), ``MemoryBus`` (``runtime/memory_bus.py``, unit tests only), ``McapRecorder``
-(``recordings/mcap_recorder.py``).
+(``recordings/mcap_recorder.py``), ``SystemClock`` and ``ManualClock`` (``runtime/clock.py``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Protocol, TypeVar
 
 from runtime.messages import Keys, Message
 
-__all__ = ["Bus", "LivelinessChange", "QueryHandler", "Sample", "Subscription"]
+__all__ = ["Bus", "Clock", "LivelinessChange", "QueryHandler", "Sample", "Subscription"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,4 +107,20 @@ class Bus(Protocol):
 
     def watch_alive(self, key_expr: str) -> AbstractAsyncContextManager[Subscription[LivelinessChange]]:
         """Receive liveliness tokens appearing and going under ``key_expr`` (present ones first)."""
+        ...
+
+
+class Clock(Protocol):
+    """Wall time, for what the loop reports about itself and never decides on (``*_wall_*`` fields, planning time).
+
+    The driver injects it: the composition root a ``SystemClock``, regress and the tests a ``ManualClock``. No
+    component reads the machine's clock itself, so a replay is the same code with another clock.
+    """
+
+    def wall_ns(self) -> int:
+        """Nanoseconds since the epoch, now."""
+        ...
+
+    def monotonic_s(self) -> float:
+        """Seconds on a clock that never goes back, to measure how long something took."""
         ...

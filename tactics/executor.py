@@ -16,7 +16,6 @@ runs it the same way live and in replay (where the robot's replies come from the
 from __future__ import annotations
 
 import itertools
-import time
 from typing import Literal
 
 import structlog
@@ -51,6 +50,7 @@ from runtime.messages import (
 from runtime.model.knowledge import Knowledge
 from runtime.planning.instructions import Instruction, format_graph
 from runtime.planning.reactive import nearest_station
+from runtime.ports import Clock
 from runtime.settings import MissionSettings, PlannerSettings
 from tactics.base import Outcome
 from tactics.mission import ADAPTIVE_LEVELS, MissionTracker, plan_steps, route_instructions, route_path
@@ -66,11 +66,18 @@ log = structlog.get_logger(component=COMPONENT)
 
 
 class MissionExecutor:
-    """One mission at a time: ``start``, then ``on_change`` / ``on_plan`` / ``robot_lost`` as the loop says."""
+    """One mission at a time: ``start``, then ``on_change`` / ``on_plan`` / ``robot_lost`` as the loop says.
+
+    Every handler is told ``now``, the loop's sim time (the newest robot message's, which the model may lag); the
+    executor acts at that time or the model's, whichever is later. ``clock`` is the wall clock, for the reaction
+    time it reports (``reaction_wall_s``) and never decides on.
+    """
 
     name = COMPONENT
 
-    def __init__(self, env: EnvMap, settings: MissionSettings, planner: PlannerSettings, capacity_mwh: float) -> None:
+    def __init__(
+        self, env: EnvMap, settings: MissionSettings, planner: PlannerSettings, capacity_mwh: float, clock: Clock
+    ) -> None:
         self._env = env
         self._settings = settings
         self._planner = planner
@@ -80,11 +87,11 @@ class MissionExecutor:
         self._graphs = itertools.count(1)
         self.running_graph = False
         self._adaptations: list[TacticOutcome] = []
-        self.clock = 0.0  # the loop's sim time: the newest robot message's, which the model may lag
+        self._clock = clock
 
-    def _now(self) -> float:
-        """When the executor acts: the loop's sim time (never behind the model's)."""
-        return max(self._replica.sim_time, self.clock)
+    def _at(self, now: float) -> float:
+        """When the executor acts: the loop's sim time ``now``, never behind the model's."""
+        return max(self._replica.sim_time, now)
 
     @staticmethod
     def _emit(sim_time: float, operation: Operation) -> Emit:
@@ -92,13 +99,13 @@ class MissionExecutor:
 
     # --- starting ----------------------------------------------------------------------------------------
 
-    def start(self, request: MissionStart) -> Flow[EffectReply]:
+    def start(self, request: MissionStart, now: float) -> Flow[EffectReply]:
         """``mission/start``: check the spec, record the mission, send the first graph (levels a, b)."""
         try:
             spec = parse_spec(request.spec, "mission/start")
             spec.check_against(self._env, "mission/start")
         except InputError as exc:  # logged by the loop, rate-limited (Loop.refused_starts)
-            return EffectReply(sim_time=self._now(), ok=False, cause="bad-spec", message=str(exc))
+            return EffectReply(sim_time=self._at(now), ok=False, cause="bad-spec", message=str(exc))
         if spec.level in ADAPTIVE_LEVELS and not request.front:
             return EffectReply(sim_time=0.0, ok=False, cause="bad-spec", message=f"level {spec.level} needs a front")
         path = route_path(self._env, spec.start, list(spec.targets))
@@ -159,6 +166,7 @@ class MissionExecutor:
         origin: str,
         trigger: str,
         *,
+        now: float,
         problem_sim: float,
         problem_wall_ns: int,
         planning_wall_s: float | None,
@@ -166,7 +174,7 @@ class MissionExecutor:
         rescue: Rescue | None = None,
     ) -> Flow[None]:
         """Replace the robot's graph: record the plan in the model, send it, report the tactic's outcome."""
-        t = self._now()
+        t = self._at(now)
         yield self._emit(
             t,
             OpPlan(graph_id=graph_id, steps=steps, origin=origin, trigger=trigger, front=front or [], rescue=rescue),
@@ -183,7 +191,7 @@ class MissionExecutor:
             reason=why,
             trigger=trigger,
             reaction_sim_s=max(0.0, t - problem_sim),
-            reaction_wall_s=(time.time_ns() - problem_wall_ns) / 1e9 if problem_wall_ns else None,
+            reaction_wall_s=(self._clock.wall_ns() - problem_wall_ns) / 1e9 if problem_wall_ns else None,
             planning_wall_s=planning_wall_s,
             configs_used=configs,
             reconfigurations=reconfigurations,
@@ -195,7 +203,7 @@ class MissionExecutor:
         if outcome is not Outcome.DONE:
             yield self._emit(t, OpOutcome(outcome="other-outcome", reason=f"the robot did not take the plan: {why}"))
 
-    def on_plan(self, plan: PlanMessage) -> Flow[None]:
+    def on_plan(self, plan: PlanMessage, now: float) -> Flow[None]:
         """Enact a plan for the running graph (drop one for another; an unreadable graph ends the mission)."""
         mission = self._replica.mission
         if mission.outcome or plan.for_graph != mission.graph_id:
@@ -205,10 +213,10 @@ class MissionExecutor:
             log.info("plan_unchanged", graph=plan.graph_id, for_graph=plan.for_graph)
             if plan.front:
                 # The plan stays, but what was re-learned is knowledge: later checks use the new front.
-                yield self._emit(self._now(), OpFront(trigger=plan.trigger, front=plan.front))
+                yield self._emit(self._at(now), OpFront(trigger=plan.trigger, front=plan.front))
             return
         if plan.status == "infeasible":
-            yield self._emit(self._now(), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}"))
+            yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}"))
             return
         instructions = [Instruction(i.op, tuple(i.args)) for i in plan.instructions]
         try:
@@ -222,6 +230,7 @@ class MissionExecutor:
             plan.steps,
             plan.origin,
             plan.trigger,
+            now=now,
             problem_sim=plan.problem_sim_time,
             problem_wall_ns=plan.problem_seen_wall_ns,
             planning_wall_s=plan.planning_wall_s,
@@ -251,7 +260,7 @@ class MissionExecutor:
 
     # --- following ---------------------------------------------------------------------------------------
 
-    def on_change(self, model: Knowledge, change: ModelChange) -> Flow[None]:
+    def on_change(self, model: Knowledge, change: ModelChange, now: float) -> Flow[None]:
         """Follow the model: report tasks, charge reactively (levels a, b), end the mission, ask the tracker."""
         self._replica = model
         mission = model.mission
@@ -268,13 +277,14 @@ class MissionExecutor:
                     steps,
                     here,
                     "reactive-charge",
+                    now=now,
                     problem_sim=change.sim_time,
                     problem_wall_ns=0,
                     planning_wall_s=None,
                 )
         if isinstance(change.operation, OpOutcome) and mission.outcome:
             if self.running_graph:
-                yield from self.cancel_robot()
+                yield from self.cancel_robot(now)
             done = MissionDone(
                 sim_time=change.sim_time,
                 outcome=mission.outcome,  # type: ignore[arg-type]
@@ -290,9 +300,9 @@ class MissionExecutor:
             for operation in self._tracker.on_change(model, change.operation):
                 yield self._emit(change.sim_time, operation)
 
-    def cancel_robot(self) -> Flow[None]:
+    def cancel_robot(self, now: float) -> Flow[None]:
         """Stop the robot's graph (whatever the answer: the graph is no longer ours)."""
-        yield Query("effect/cancel", Cancel(sim_time=self._now()), 2.0)
+        yield Query("effect/cancel", Cancel(sim_time=self._at(now)), 2.0)
         self.running_graph = False
 
     def _tasks(self) -> list[TaskResult]:
@@ -302,11 +312,11 @@ class MissionExecutor:
             for i, t in enumerate(mission.targets)
         ]
 
-    def robot_lost(self) -> Flow[None]:
+    def robot_lost(self, now: float) -> Flow[None]:
         """The robot's liveliness token went: a running mission ends ``other-outcome``."""
         mission = self._replica.mission
         if mission.targets and not mission.outcome:
             self.running_graph = False
             reason = "the robot process went away (its liveliness token was dropped)"
             log.warning("robot_lost", reason=reason)
-            yield self._emit(self._now(), OpOutcome(outcome="other-outcome", reason=reason))
+            yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=reason))

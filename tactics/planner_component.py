@@ -9,7 +9,6 @@ it is offloaded (a worker thread live, inline in replay), and the loop waits for
 from __future__ import annotations
 
 import itertools
-import time
 from collections import deque
 from collections.abc import Callable, Iterator, MutableSet
 
@@ -20,6 +19,7 @@ from runtime.messages import GraphInstruction, PlanMessage, Problem
 from runtime.model.knowledge import Knowledge
 from runtime.model.progress import progress
 from runtime.planning.instructions import format_graph
+from runtime.ports import Clock
 from tactics.planner import Replanner
 
 __all__ = ["COMPONENT", "PlannerComponent", "decide"]
@@ -61,8 +61,9 @@ class PlannerComponent:
 
     name = COMPONENT
 
-    def __init__(self, replanner: Replanner) -> None:
+    def __init__(self, replanner: Replanner, clock: Clock) -> None:
         self._replanner = replanner
+        self._clock = clock  # measures planning time (``planning_wall_s``), which nothing decides on
         self._model = Knowledge()
         self._history: deque[Knowledge] = deque(maxlen=_HISTORY)
         self._answered = RecentIds(_ANSWERED)
@@ -82,7 +83,7 @@ class PlannerComponent:
 
     def on_problem(self, problem: Problem) -> Flow[PlanMessage | None]:
         """Plan for ``problem``; return the plan to publish, or None when the problem is merged."""
-        started = time.perf_counter()
+        started = self._clock.monotonic_s()
         model = self.at(problem.version)
 
         def work() -> PlanMessage | None:
@@ -92,7 +93,7 @@ class PlannerComponent:
         if answer is None:
             log.info("problem_merged", kind=problem.kind, graph=problem.graph_id)
             return None
-        planning = time.perf_counter() - started
+        planning = self._clock.monotonic_s() - started
         log.info(
             "plan_made",
             graph=answer.graph_id,

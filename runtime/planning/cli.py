@@ -79,6 +79,7 @@ def _edges(text: str) -> tuple[tuple[str, str], ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Handle ``arcus plan``; return the exit code (0 also when the mission is infeasible)."""
+    from runtime.clock import SystemClock
     from runtime.domain.cp1 import default_map
     from runtime.domain.envmap import load_map
     from runtime.errors import InputError
@@ -121,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise InputError(args.emit_prism, "", f"cannot write: {exc.strerror}") from exc
         print(f"wrote {args.emit_prism} (battery quantum {quantum:g} mWh)", file=sys.stderr)
+    clock = SystemClock()  # planning time, for the person reading the plan
     if args.backend == "storm":
         import importlib.util
 
@@ -128,11 +130,11 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--backend", "storm", "needs stormpy, which is optional: pip install 'arcus[storm]'")
         from runtime.planning.storm_backend import plan_storm
 
-        plan = plan_storm(problem)
+        plan = plan_storm(problem, clock=clock)
     elif args.backend == "reactive":
-        plan = plan_reactive(problem)
+        plan = plan_reactive(problem, clock)
     else:
-        plan = plan_native(problem, max_expansions=args.max_expansions, time_limit_s=args.time_limit)
+        plan = plan_native(problem, max_expansions=args.max_expansions, time_limit_s=args.time_limit, clock=clock)
     data = plan_to_json(problem, plan)
     if args.json:
         print(json.dumps(data, indent=2, allow_nan=False, default=str))

@@ -28,16 +28,16 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-import time
 from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
 
 from runtime.planning.bounds import Bounds
-from runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, evaluate, infeasible
+from runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
 from runtime.planning.problem import PlanningProblem
 from runtime.planning.tables import Tables, compile_problem
+from runtime.ports import Clock
 
 __all__ = ["plan_greedy", "plan_native", "unreachable_reason"]
 
@@ -104,25 +104,29 @@ def plan_native(
     max_expansions: int | None = None,
     time_limit_s: float | None = None,
     fallback: Callable[[PlanningProblem], Plan] | None = None,
+    clock: Clock | None = None,
 ) -> Plan:
     """Return the time-optimal plan, or ``infeasible`` with the reason.
 
     Args:
         problem: the aggregated problem.
         max_expansions: bound on expanded labels (deterministic; use it where replay matters).
-        time_limit_s: bound on wall-clock planning time (for interactive use).
+        time_limit_s: bound on wall-clock planning time (for interactive use; needs ``clock``).
         fallback: planner used when a bound is hit before any plan is found (the reactive planner by default).
+        clock: measures ``planning_time_s`` and the time limit; without one, planning time is not measured (0).
 
     When a bound is hit the answer is flagged ``bounded``: the best plan found so far
     (``fallback="best_so_far"``, not proven optimal) or the fallback's (``fallback="reactive"``).
     """
-    started = time.perf_counter()
-    deadline = None if time_limit_s is None else started + time_limit_s
+    if time_limit_s is not None and clock is None:
+        raise ValueError("a time limit needs a clock to measure it")
+    started = 0.0 if clock is None else clock.monotonic_s()
+    deadline = None if clock is None or time_limit_s is None else started + time_limit_s
     tables = compile_problem(problem)
     stats: dict[str, float] = {"expansions": 0, "labels": 0}
 
     def finish(plan: Plan) -> Plan:
-        return replace(plan, planning_time_s=time.perf_counter() - started, stats=stats)
+        return replace(plan, planning_time_s=elapsed_s(clock, started), stats=stats)
 
     reason = unreachable_reason(problem, tables)
     if reason:
@@ -234,7 +238,7 @@ def plan_native(
         expansions += 1
         stats["expansions"] = expansions
         if (max_expansions is not None and expansions > max_expansions) or (
-            deadline is not None and expansions % 256 == 0 and time.perf_counter() > deadline
+            clock is not None and deadline is not None and expansions % 256 == 0 and clock.monotonic_s() > deadline
         ):
             hit_bound = True
             break

@@ -20,6 +20,7 @@ from typing import Any, Literal
 
 from runtime.planning.instructions import Instruction, format_graph
 from runtime.planning.problem import PlanningProblem
+from runtime.ports import Clock
 
 __all__ = [
     "Action",
@@ -30,6 +31,7 @@ __all__ = [
     "Plan",
     "Reconfigure",
     "StepRecord",
+    "elapsed_s",
     "evaluate",
     "infeasible",
     "plan_instructions",
@@ -124,6 +126,11 @@ class Plan:
     fallback: str = ""
     planning_time_s: float = 0.0
     stats: dict[str, float] = field(default_factory=dict)
+
+
+def elapsed_s(clock: Clock | None, started: float) -> float:
+    """Seconds since ``started`` on ``clock``: a planner's planning time (0 when it is not measured)."""
+    return 0.0 if clock is None else clock.monotonic_s() - started
 
 
 def infeasible(reason: str, backend: str, **extra: Any) -> Plan:

@@ -9,13 +9,13 @@ then comes back ``infeasible`` saying where, and still carries its actions (base
 from __future__ import annotations
 
 import itertools
-import time
 from collections import deque
 from dataclasses import replace
 
 from runtime.domain.envmap import EnvMap
-from runtime.planning.plan import Action, Charge, Move, Plan, evaluate, infeasible
+from runtime.planning.plan import Action, Charge, Move, Plan, elapsed_s, evaluate, infeasible
 from runtime.planning.problem import PlanningProblem
+from runtime.ports import Clock
 
 __all__ = ["LOW_BATTERY_FRACTION", "nearest_station", "plan_reactive"]
 
@@ -50,9 +50,12 @@ def nearest_station(env: EnvMap, here: str) -> list[str] | None:
     return min(hops.values(), key=lambda p: (len(p), env.path_length(p), p[-1]))
 
 
-def plan_reactive(problem: PlanningProblem) -> Plan:
-    """Return the reactive plan, evaluated on the problem's cost model (``infeasible`` below the floor)."""
-    started = time.perf_counter()
+def plan_reactive(problem: PlanningProblem, clock: Clock | None = None) -> Plan:
+    """Return the reactive plan, evaluated on the problem's cost model (``infeasible`` below the floor).
+
+    ``clock`` measures ``planning_time_s``; without one it is not measured (0).
+    """
+    started = 0.0 if clock is None else clock.monotonic_s()
     env = problem.map
     config = problem.configs[problem.config]
     here, heading, charge = problem.start, problem.heading, problem.charge
@@ -82,4 +85,4 @@ def plan_reactive(problem: PlanningProblem) -> Plan:
     plan = evaluate(problem, actions, "reactive")
     if plan.status != "ok":
         plan = replace(plan, actions=tuple(actions))
-    return replace(plan, planning_time_s=time.perf_counter() - started)
+    return replace(plan, planning_time_s=elapsed_s(clock, started))

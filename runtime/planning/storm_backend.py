@@ -8,25 +8,26 @@ from __future__ import annotations
 
 import math
 import tempfile
-import time
 from dataclasses import replace
 from pathlib import Path
 
 from runtime.errors import InputError
 from runtime.planning.native import unreachable_reason
-from runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, evaluate, infeasible
+from runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
 from runtime.planning.prism import PROPERTY, emit_prism
 from runtime.planning.problem import PlanningProblem
+from runtime.ports import Clock
 
 __all__ = ["plan_storm"]
 
 
-def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9) -> Plan:
+def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9, clock: Clock | None = None) -> Plan:
     """Return Storm's optimal plan for ``problem`` on its battery quantum, or ``infeasible``.
 
     Args:
         problem: a problem with a battery quantum > 0.
         precision: the relative precision asked of Storm's sound value iteration.
+        clock: measures ``planning_time_s`` and the build and check times; without one they are not measured (0).
 
     Raises:
         InputError: when the problem has no battery quantum.
@@ -34,14 +35,14 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9) -> Plan:
     import stormpy
     import stormpy.environments
 
-    started = time.perf_counter()
+    started = 0.0 if clock is None else clock.monotonic_s()
     if problem.quantum <= 0:
         raise InputError("problem", "quantum", "the Storm backend needs a battery quantum > 0 mWh")
     model = emit_prism(problem)
     tables = model.tables
     reason = unreachable_reason(problem, tables)
     if reason:
-        return replace(infeasible(reason, "storm"), planning_time_s=time.perf_counter() - started)
+        return replace(infeasible(reason, "storm"), planning_time_s=elapsed_s(clock, started))
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "plan.prism"
         path.write_text(model.text)
@@ -50,14 +51,14 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9) -> Plan:
     options = stormpy.BuilderOptions(props)
     options.set_build_state_valuations()
     options.set_build_choice_labels()
-    built = time.perf_counter()
+    built = 0.0 if clock is None else clock.monotonic_s()
     mdp = stormpy.build_model(program, options=options)
-    build_s = time.perf_counter() - built
+    build_s = elapsed_s(clock, built)
     env = stormpy.environments.sound()
     env.solver().min_max().precision = stormpy.Rational(precision)
-    checked = time.perf_counter()
+    checked = 0.0 if clock is None else clock.monotonic_s()
     result = stormpy.model_checking(mdp, props[0], only_initial_states=False, extract_scheduler=True, environment=env)
-    check_s = time.perf_counter() - checked
+    check_s = elapsed_s(clock, checked)
     init = mdp.initial_states[0]
     value = float(result.get_value(init))
     stats: dict[str, float] = {
@@ -74,7 +75,7 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9) -> Plan:
             f"{problem.floor:g} mWh (on a {model.unit:g} mWh grid)",
             "storm",
         )
-        return replace(plan, planning_time_s=time.perf_counter() - started, stats=stats)
+        return replace(plan, planning_time_s=elapsed_s(clock, started), stats=stats)
     scheduler = result.get_scheduler()
     valuations = mdp.state_valuations
     variables = {v.name: v for v in valuations.get_all_variables()}
@@ -107,4 +108,4 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9) -> Plan:
             actions.append(Move(tables.nodes[int(a)], tables.nodes[int(b)]))
         state = nxt
     plan = evaluate(problem, actions, "storm")
-    return replace(plan, optimal=plan.status == "ok", planning_time_s=time.perf_counter() - started, stats=stats)
+    return replace(plan, optimal=plan.status == "ok", planning_time_s=elapsed_s(clock, started), stats=stats)

@@ -7,6 +7,7 @@ import json
 
 from structlog.testing import capture_logs
 
+from runtime.clock import SystemClock
 from runtime.domain import cp1
 from runtime.errors import BusError
 from runtime.loop import run_loop
@@ -46,7 +47,9 @@ class TestRefusedStarts:
                 ZenohBus(keys, ZenohSettings(connect=[endpoint])) as client,
             ):
                 ready = asyncio.Event()
-                loop = asyncio.create_task(run_loop(daemon_bus, cp1.default_map(), ArcusSettings(), ready))
+                loop = asyncio.create_task(
+                    run_loop(daemon_bus, cp1.default_map(), ArcusSettings(), ready, clock=SystemClock())
+                )
                 await ready.wait()
                 await _until_answered(client, start_key)
                 causes = []

@@ -135,6 +135,7 @@ class TestMalformedOnTheWire:
 class TestLoopLiveliness:
     async def test_every_component_holds_a_token(self) -> None:
         """With the loop running, each probe, gauge, the model manager and the executor hold a liveliness token."""
+        from runtime.clock import SystemClock
         from runtime.domain import cp1
         from runtime.loop import run_loop
         from runtime.settings import ArcusSettings
@@ -142,7 +143,7 @@ class TestLoopLiveliness:
         a, b = await _pair("tokens")
         try:
             ready = asyncio.Event()
-            task = asyncio.create_task(run_loop(b, cp1.default_map(), ArcusSettings(), ready))
+            task = asyncio.create_task(run_loop(b, cp1.default_map(), ArcusSettings(), ready, clock=SystemClock()))
             await ready.wait()
             seen: set[str] = set()
             async with a.watch_alive(a.keys.alive("*")) as changes:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from runtime.clock import ManualClock
 from runtime.domain import cp1
 from runtime.flow import Emit, Publish, Query, run_flow
 from runtime.loop import TelemetryOrder, build_loop
@@ -66,7 +67,7 @@ class TestLoop:
 
     def test_a_tick_is_answered_with_the_model_version_and_outputs_are_numbered_per_source(self) -> None:
         """A battery report flows probe -> gauge -> model; the marker after it names the version reached."""
-        loop = build_loop(cp1.default_map(), ArcusSettings())
+        loop = build_loop(cp1.default_map(), ArcusSettings(), ManualClock())
         battery = Battery(
             sim_time=1.0,
             charge_mwh=30000,
@@ -92,7 +93,7 @@ class TestLoop:
 
     def test_a_mission_start_is_recorded_as_a_loop_input(self) -> None:
         """The start goes on loop/inputs with how many robot messages came before it, then the executor acts."""
-        loop = build_loop(cp1.default_map(), ArcusSettings())
+        loop = build_loop(cp1.default_map(), ArcusSettings(), ManualClock())
         start = MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())
         out = self._published(loop.start(start), loop)
         inputs = [m for k, m in out if k == "loop/inputs"]
@@ -106,7 +107,7 @@ class TestLoop:
         the model kept 150 s, and every later mission on the daemon ended at once, "mission timeout")."""
         settings = ArcusSettings()
         settings = settings.model_copy(update={"mission": settings.mission.model_copy(update={"timeout_s": 100.0})})
-        loop = build_loop(cp1.default_map(), settings)
+        loop = build_loop(cp1.default_map(), settings, ManualClock())
         start = MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())
 
         def battery(t: float, seq: int) -> Battery:

@@ -14,6 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from runtime.clock import ManualClock
 from runtime.domain import cp1
 from runtime.errors import InputError
 from runtime.flow import Offload, Publish, Query, run_flow
@@ -36,7 +37,7 @@ def _answer(request: Any) -> Any:
 
 
 def _mission() -> Loop:
-    loop = build_loop(cp1.default_map(), ArcusSettings())
+    loop = build_loop(cp1.default_map(), ArcusSettings(), ManualClock())
     reply = run_flow(loop.start(MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())), _answer)
     assert reply.ok
     return loop
