@@ -26,7 +26,7 @@ from robot_sim import COMPONENT as ROBOT
 from runtime.clock import ManualClock
 from runtime.domain.envmap import EnvMap
 from runtime.errors import DamagedRecording, InputError
-from runtime.flow import Offload, Publish, Query, run_flow
+from runtime.flow import Driver, Publish, Query, inline, run_flow
 from runtime.loop import DAEMON, TELEMETRY, build_loop
 from runtime.messages import SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, Tick, schema_class
 from runtime.settings import ArcusSettings
@@ -282,20 +282,18 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
     versions: dict[tuple[str, int], int] = {}
     answers = iter(effects)
 
-    def answer(request: Any) -> Any:
-        if isinstance(request, Publish):
-            out = emitted(request.key, request.message)
-            regenerated.append(out)
-            versions[(out.source, out.seq)] = loop.model.version
-            return None
-        if isinstance(request, Query):
-            recorded = next(answers, None)
-            if recorded is None:
-                return EffectReply(sim_time=request.request.sim_time, ok=False, cause="not-recorded")
-            return recorded.reply
-        if isinstance(request, Offload):
-            return request.work()
-        raise TypeError(f"unknown request {request!r}")
+    def publish(request: Publish) -> None:
+        out = emitted(request.key, request.message)
+        regenerated.append(out)
+        versions[(out.source, out.seq)] = loop.model.version
+
+    def query(request: Query) -> EffectReply:
+        recorded = next(answers, None)
+        if recorded is None:
+            return EffectReply(sim_time=request.request.sim_time, ok=False, cause="not-recorded")
+        return recorded.reply
+
+    answer: Driver[Any] = Driver(publish=publish, query=query, offload=inline)
 
     pending = list(inputs)
 

@@ -5,19 +5,40 @@ and does no I/O itself. The loop (``runtime/loop.py``) turns :class:`Emit` into 
 it to the components that consume its key, and passes :class:`Query` and :class:`Offload` out to its driver: the
 live driver asks the robot over the bus and runs slow work in a thread; the replay driver answers from the
 recording and runs the work inline. So the same code decides live and in replay.
+
+The trampoline (start the generator, send each result back, catch its return) is written once, in :func:`step`.
+:func:`drive` runs a flow inside another (the loop handles its components' emits and passes the rest out);
+:func:`run_flow` and :func:`run_flow_async` run one at the edge, with a :class:`Driver` (or any function) answering
+each request: the live loop's asynchronously over the bus, regress's and the tests' synchronously.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Generator
+from collections.abc import Awaitable, Callable, Generator
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 from runtime.messages import Message
 
-__all__ = ["Emit", "Flow", "Offload", "Publish", "Query", "Request", "run_flow"]
+__all__ = [
+    "Done",
+    "Driver",
+    "Emit",
+    "Flow",
+    "Offload",
+    "Publish",
+    "Query",
+    "Request",
+    "drive",
+    "inline",
+    "passed_out",
+    "run_flow",
+    "run_flow_async",
+    "step",
+]
 
 T = TypeVar("T")
+R = TypeVar("R")
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,11 +83,88 @@ Request = Emit | Publish | Query | Offload
 Flow = Generator[Any, Any, T]
 
 
+@dataclass(frozen=True, slots=True)
+class Done(Generic[T]):
+    """A flow that has finished, with its return value."""
+
+    value: T
+
+
+def step(flow: Flow[T], result: Any = None) -> Any:
+    """Resume ``flow`` with ``result`` (None to start it); return its next request, or :class:`Done` at its end.
+
+    The one place a flow is advanced: every driver below loops over it.
+    """
+    try:
+        return flow.send(result)
+    except StopIteration as stop:
+        return Done(stop.value)
+
+
+def drive(flow: Flow[T], handle: Callable[[Any], Flow[Any]]) -> Flow[T]:
+    """Run ``flow`` inside a flow: each request is handled by the flow ``handle(request)``, whose value is its result.
+
+    What the handler yields goes out to whoever runs this flow (the loop numbers a component's emits this way and
+    passes its queries on).
+    """
+    result: Any = None
+    while not isinstance(request := step(flow, result), Done):
+        result = yield from handle(request)
+    return request.value  # type: ignore[no-any-return]
+
+
+def passed_out(request: Any) -> Flow[Any]:
+    """The handler that passes ``request`` out unchanged and gives back what it is answered."""
+    return (yield request)
+
+
+def inline(request: Offload) -> Any:
+    """Do offloaded work here and now (replay and the tests; live it goes to a thread)."""
+    return request.work()
+
+
+def _answered(value: Any) -> Flow[Any]:
+    return value
+    yield  # a generator that yields nothing: the answer is already there
+
+
 def run_flow(flow: Flow[T], answer: Callable[[Any], Any]) -> T:
     """Run ``flow`` to its end synchronously, ``answer(request)`` giving each request's result."""
-    try:
-        request = next(flow)
-        while True:
-            request = flow.send(answer(request))
-    except StopIteration as stop:
-        return stop.value  # type: ignore[no-any-return]
+    end = step(drive(flow, lambda request: _answered(answer(request))))
+    assert isinstance(end, Done)  # every request was answered inside
+    return end.value  # type: ignore[no-any-return]
+
+
+async def run_flow_async(flow: Flow[T], answer: Callable[[Any], Awaitable[Any]]) -> T:
+    """Run ``flow`` to its end, awaiting ``answer(request)`` for each request's result (the live loop's driver)."""
+    result: Any = None
+    while not isinstance(request := step(flow, result), Done):
+        result = await answer(request)
+    return request.value  # type: ignore[no-any-return]
+
+
+@dataclass(frozen=True, slots=True)
+class Driver(Generic[R]):
+    """How one driver answers the requests that leave the loop, by kind; call it with a request.
+
+    Live, each answer is awaitable (publish on the bus, ask the robot, work in a thread); in replay and the tests it
+    is the value itself (record it, the recorded reply, the work done inline).
+    """
+
+    publish: Callable[[Publish], R]
+    query: Callable[[Query], R]
+    offload: Callable[[Offload], R]
+
+    def __call__(self, request: Any) -> R:
+        """The answer to ``request``.
+
+        Raises:
+            TypeError: for anything but a Publish, a Query or an Offload (an Emit never leaves the loop).
+        """
+        if isinstance(request, Publish):
+            return self.publish(request)
+        if isinstance(request, Query):
+            return self.query(request)
+        if isinstance(request, Offload):
+            return self.offload(request)
+        raise TypeError(f"a driver is asked only Publish, Query and Offload, not {request!r}")

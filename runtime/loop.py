@@ -18,7 +18,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Awaitable, Iterable
 from typing import Any
 
 import structlog
@@ -39,7 +39,7 @@ from robot_sim import COMPONENT as ROBOT
 from runtime import ports
 from runtime.domain.envmap import EnvMap
 from runtime.errors import BusError, InputError
-from runtime.flow import Emit, Flow, Offload, Publish, Query
+from runtime.flow import Driver, Emit, Flow, Publish, Query, drive, run_flow_async
 from runtime.messages import (
     Battery,
     Clock,
@@ -59,6 +59,7 @@ from runtime.messages import (
     Tick,
     decode,
 )
+from runtime.model.adaptation import OpenProblem
 from runtime.model.knowledge import Knowledge
 from runtime.model.manager import ModelManager
 from runtime.ports import Bus, Sample
@@ -131,7 +132,7 @@ class Loop:
         self._seq: dict[str, int] = {}
         self._models: dict[int, Knowledge] = {}  # model after each change not yet routed
         self._held: list[PlanMessage] = []  # plans waiting out the stated decision time
-        self._problem_for = ""  # the plan the last problem was about, until a plan answers it
+        self._open = OpenProblem()  # the plan the last problem was about, until a plan answers it
         self._driving = False  # a graph runs on the robot, so sim time passes
         self.rejections = RejectionLog(log, "telemetry_rejected")  # robot messages too far ahead in sim time
         self.refused_starts = RejectionLog(log, "mission_refused")  # mission/start requests refused, per source
@@ -173,8 +174,8 @@ class Loop:
                 tick=message.tick,
                 round=message.round,
                 version=self.model.version,
-                adapting=bool(self._held)  # a plan made and not yet enacted (a stated planning time)
-                or (bool(self._problem_for) and self._problem_for == self.model.mission.graph_id),
+                # a plan made and not yet enacted (a stated planning time), or a problem about the plan running
+                adapting=bool(self._held) or self._open.adapting(self.model),
             )
             yield self._publish("lockstep/consumed", marker, DAEMON)
 
@@ -221,33 +222,30 @@ class Loop:
 
     def _drive(self, flow: Flow[Any], queue: deque[tuple[str, Message]]) -> Flow[Any]:
         """Run a component's flow: number and queue what it emits; pass queries and offloads out, record queries."""
-        try:
-            request = next(flow)
-            while True:
-                result: Any = None
-                if isinstance(request, Emit):
-                    yield from self._emit_all([request], queue)
-                else:
-                    result = yield request
-                    if isinstance(request, Query):
-                        exchange = EffectExchange(
-                            sim_time=request.request.sim_time,
-                            effect=request.key,
-                            request=request.request.model_dump(exclude={"seq", "source", "schema_version"}),
-                            reply=result,
-                        )
-                        yield self._publish("tactic/effects", exchange, self.executor.name)
-                request = flow.send(result)
-        except StopIteration as stop:
-            return stop.value
+        return drive(flow, lambda request: self._handle(request, queue))
+
+    def _handle(self, request: Any, queue: deque[tuple[str, Message]]) -> Flow[Any]:
+        if isinstance(request, Emit):
+            yield from self._emit_all([request], queue)
+            return None
+        result = yield request
+        if isinstance(request, Query):
+            exchange = EffectExchange(
+                sim_time=request.request.sim_time,
+                effect=request.key,
+                request=request.request.model_dump(exclude={"seq", "source", "schema_version"}),
+                reply=result,
+            )
+            yield self._publish("tactic/effects", exchange, self.executor.name)
+        return result
 
     def _emit_all(self, emits: Iterable[Emit], queue: deque[tuple[str, Message]]) -> Flow[None]:
         """Number, publish and queue each output for its consumers (the one way anything leaves a component)."""
         for emit in emits:
             if isinstance(emit.message, Problem):
-                self._problem_for = emit.message.graph_id or "<first>"
-            elif isinstance(emit.message, PlanMessage) and emit.message.for_graph == self._problem_for:
-                self._problem_for = ""
+                self._open.raised(emit.message)
+            elif isinstance(emit.message, PlanMessage):
+                self._open.answered(emit.message)
             out = self._publish(emit.key, emit.message, emit.source)
             yield out
             queue.append((out.key, out.message))
@@ -311,24 +309,15 @@ class _LiveDriver:
     def __init__(self, bus: Bus, loop: Loop) -> None:
         self.bus = bus
         self.loop = loop
+        self._answer: Driver[Awaitable[Any]] = Driver(
+            publish=self._publish, query=self._query, offload=lambda request: asyncio.to_thread(request.work)
+        )
 
     async def execute(self, flow: Flow[Any]) -> Any:
-        keys = self.bus.keys
-        try:
-            request = next(flow)
-            while True:
-                result: Any = None
-                if isinstance(request, Publish):
-                    await self.bus.publish(
-                        keys.key(*request.key.split("/", 1)), request.message, request.message.source
-                    )
-                elif isinstance(request, Query):
-                    result = await self._query(request)
-                elif isinstance(request, Offload):
-                    result = await asyncio.to_thread(request.work)
-                request = flow.send(result)
-        except StopIteration as stop:
-            return stop.value
+        return await run_flow_async(flow, self._answer)
+
+    async def _publish(self, request: Publish) -> None:
+        await self.bus.publish(self.bus.keys.key(*request.key.split("/", 1)), request.message, request.message.source)
 
     async def _query(self, request: Query) -> EffectReply:
         keys = self.bus.keys

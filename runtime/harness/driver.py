@@ -52,6 +52,7 @@ from runtime.messages import (
     Tick,
     decode,
 )
+from runtime.model.adaptation import OpenProblem
 from runtime.model.knowledge import Knowledge
 from runtime.ports import Bus
 
@@ -120,23 +121,22 @@ class PerturbationDriver(RunFollower):
         self._in_leg = 0
         self._fired_in_leg = 0
         self._waiting: dict[Perturbation, str] = {}  # due, held back: the last reason
-        self._problem_for = ""
+        self._open = OpenProblem()
         self._obstacle = ""  # the obstacle standing now: RoboTest keeps one at a time
         self._obstacle_leg = -1
 
     async def on_change(self, model: Knowledge, change: ModelChange) -> None:
         """Free timing: decide on every change (lockstep decides once per marker, on the model it names)."""
         if not self._lockstep:
-            await self._consider(model, adapting=self._problem_for == model.mission.graph_id)
+            await self._consider(model, adapting=self._open.adapting(model))
 
     async def on_problem(self, model: Knowledge, problem: Problem) -> None:
         """The running plan is being adapted until a plan answers this problem."""
-        self._problem_for = problem.graph_id or "<first>"
+        self._open.raised(problem)
 
     async def on_plan(self, model: Knowledge, plan: PlanMessage) -> None:
         """A plan answering the problem ends the adaptation, whether or not it replaced the running plan."""
-        if plan.for_graph == self._problem_for:
-            self._problem_for = ""
+        self._open.answered(plan)
 
     async def at_marker(self, marker: Tick, model: Knowledge) -> None:
         """Lockstep: decide on the model the marker names."""

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import pytest
+
 from runtime.clock import ManualClock
 from runtime.domain import cp1
-from runtime.flow import Emit, Publish, Query, run_flow
+from runtime.flow import Driver, Emit, Publish, Query, drive, inline, run_flow
 from runtime.loop import TelemetryOrder, build_loop
 from runtime.messages import Battery, Clock, EffectReply, Message, MissionStart, Tick
 from runtime.settings import ArcusSettings
@@ -50,6 +52,36 @@ class TestFlows:
 
         assert run_flow(flow(), answer) is True
         assert [type(r).__name__ for r in asked] == ["Query", "Emit"]
+
+    def test_drive_handles_what_it_can_and_passes_the_rest_out_to_the_driver(self) -> None:
+        """Inside a flow, the handler keeps each Emit and passes the Query out: the driver sees only the Query, the
+        inner flow gets the driver's reply and its value comes back through both."""
+        kept: list[str] = []
+
+        def inner():  # type: ignore[no-untyped-def]
+            yield Emit("tactic/outcome", Clock(sim_time=1, running=False), "executor")
+            reply = yield Query("effect/cancel", Clock(sim_time=0, running=False))
+            return reply.cause
+
+        def handle(request: object):  # type: ignore[no-untyped-def]
+            if isinstance(request, Emit):
+                kept.append(request.key)
+                return None
+            return (yield request)
+
+        driver = Driver(
+            publish=lambda r: None,
+            query=lambda r: EffectReply(sim_time=0, ok=False, cause="no-answer"),
+            offload=inline,
+        )
+        assert run_flow(drive(inner(), handle), driver) == "no-answer"
+        assert kept == ["tactic/outcome"]
+
+    def test_a_driver_refuses_a_request_that_must_not_leave_the_loop(self) -> None:
+        """An Emit reaching the edge is a bug in the loop, said at once."""
+        driver = Driver(publish=lambda r: None, query=lambda r: None, offload=inline)
+        with pytest.raises(TypeError, match="Emit"):
+            driver(Emit("tactic/outcome", Clock(sim_time=1, running=False), "executor"))
 
 
 class TestLoop:
