@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
@@ -29,10 +30,11 @@ __all__ = [
     "EffectExchange",
     "EffectReply",
     "FrontEntry",
-    "GraphInstruction",
     "Heartbeat",
     "IgEvent",
     "IgReport",
+    "Instruction",
+    "InstructionOp",
     "Keys",
     "LearningState",
     "LocationReport",
@@ -564,13 +566,25 @@ class FrontEntry(BaseModel):
     speed: float = Field(gt=0.0, allow_inf_nan=False)
 
 
-class GraphInstruction(BaseModel):
-    """One instruction of a plan's graph, typed: ``MoveAbsH`` (x, y, speed, theta), ``SetConfig`` (id) or
-    ``Charge`` (until mWh). CP1's text form is written from these at the robot's edge."""
+InstructionOp = Literal["MoveAbsH", "SetConfig", "Charge"]
+
+
+class Instruction(BaseModel):
+    """One instruction of a graph: ``MoveAbsH`` (x, y, speed, theta), ``SetConfig`` (id) or ``Charge`` (until mWh).
+
+    The one form an instruction takes from the planner to the robot's edge, where CP1's text form is written from
+    it (``runtime/planning/instructions.py``) and parsed back to it in the robot. Built positionally, as the planners
+    do: ``Instruction("Charge", (32560.0,))``.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    op: Literal["MoveAbsH", "SetConfig", "Charge"]
-    args: list[float]
+    op: InstructionOp
+    args: tuple[float, ...]
+
+    def __init__(self, op: InstructionOp | None = None, args: Sequence[float] | None = None, **data: Any) -> None:
+        # Pydantic calls this when it decodes a plan, too: what is missing or extra stays its ValidationError.
+        given = {name: value for name, value in (("op", op), ("args", args)) if value is not None}
+        super().__init__(**given, **data)
 
 
 class PlanStep(BaseModel):
@@ -764,7 +778,7 @@ class PlanMessage(Message):
         description="unchanged: the new plan is the one running; nothing is sent to the robot"
     )
     reason: str = ""
-    instructions: list[GraphInstruction] = Field(
+    instructions: list[Instruction] = Field(
         default_factory=list, description="the graph to run, typed (the executor sends these)"
     )
     graph: str = Field(default="", description="the same graph in CP1's text form, for people to read")

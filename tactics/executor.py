@@ -161,7 +161,7 @@ class MissionExecutor:
     def _enact(
         self,
         graph_id: str,
-        instructions: list[Instruction],
+        graph: str,
         steps: list[PlanStep],
         origin: str,
         trigger: str,
@@ -179,7 +179,7 @@ class MissionExecutor:
             t,
             OpPlan(graph_id=graph_id, steps=steps, origin=origin, trigger=trigger, front=front or [], rescue=rescue),
         )
-        request = RunGraph(sim_time=t, graph_id=graph_id, graph=format_graph(instructions))
+        request = RunGraph(sim_time=t, graph_id=graph_id, graph=graph)
         outcome, why = yield from self._run_graph(request)
         configs = sorted({s.config for s in steps})
         reconfigurations = sum(1 for s in steps if s.kind == "config")
@@ -218,15 +218,9 @@ class MissionExecutor:
         if plan.status == "infeasible":
             yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}"))
             return
-        instructions = [Instruction(i.op, tuple(i.args)) for i in plan.instructions]
-        try:
-            format_graph(instructions)  # the text the robot will get: refuse a plan it could not be written as
-        except InputError as exc:
-            log.warning("plan_refused", graph=plan.graph_id, error=str(exc))
-            return
         yield from self._enact(
             plan.graph_id,
-            instructions,
+            plan.graph if plan.instructions else format_graph([]),  # the planner wrote the text (no graph: "")
             plan.steps,
             plan.origin,
             plan.trigger,
@@ -273,7 +267,7 @@ class MissionExecutor:
                 steps = plan_steps(self._env, instructions, here, model.robot.config)
                 yield from self._enact(
                     graph_id,
-                    instructions,
+                    format_graph(instructions),
                     steps,
                     here,
                     "reactive-charge",

@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator, MutableSet
 import structlog
 
 from runtime.flow import Flow, Offload
-from runtime.messages import GraphInstruction, PlanMessage, Problem
+from runtime.messages import PlanMessage, Problem
 from runtime.model.knowledge import Knowledge
 from runtime.model.progress import progress
 from runtime.planning.instructions import format_graph
@@ -135,8 +135,8 @@ def decide(
         graph_id=next_id(),
         status=status,  # type: ignore[arg-type]
         reason=replan.reason or problem.detail,
-        instructions=[GraphInstruction(op=i.op, args=list(i.args)) for i in sent],  # type: ignore[arg-type]
-        graph=format_graph(sent) if sent else "",
+        instructions=sent,
+        graph=format_graph(sent) if sent else "",  # the one time a plan's text is written: the robot gets it
         steps=list(replan.steps),
         origin=replan.origin,
         time_s=replan.time_s,

@@ -25,22 +25,14 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from runtime.errors import InputError
+from runtime.messages import Instruction
 
 __all__ = ["ARITY", "Instruction", "format_graph", "parse_graph"]
 
 #: The operations Arcus's robot executes and how many arguments each takes.
 ARITY: dict[str, int] = {"MoveAbsH": 4, "SetConfig": 1, "Charge": 1}
-
-
-@dataclass(frozen=True)
-class Instruction:
-    """One vertex's work: an operation name and its numeric arguments (see the module docstring)."""
-
-    op: str
-    args: tuple[float, ...]
 
 
 def _number(value: float, decimals: int) -> str:
@@ -171,7 +163,7 @@ class _Parser:
         self.expect("name", "then")
         following = self.integer()
         self.expect("punct", ")")
-        return number, start, Instruction(op, tuple(args)), following
+        return number, start, Instruction(op, args), following  # type: ignore[arg-type]  # op checked above
 
     def graph(self) -> list[Instruction]:
         self.expect("name", "P")

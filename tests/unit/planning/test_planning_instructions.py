@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pydantic import ValidationError
 
 from runtime.errors import InputError
 from runtime.planning.instructions import Instruction, format_graph, parse_graph
@@ -51,16 +52,26 @@ class TestFormat:
     @pytest.mark.parametrize(
         "bad",
         [
-            Instruction("Fly", (1.0,)),
             Instruction("Charge", (1.0, 2.0)),
             Instruction("SetConfig", (1.5,)),
             Instruction("MoveAbsH", (math.nan, 0.0, 0.0, 0.0)),
         ],
     )
     def test_rejects_bad_instruction(self, bad: Instruction) -> None:
-        """An unknown operation, wrong arity, fractional id or non-finite number is an InputError."""
+        """A wrong arity, fractional id or non-finite number is an InputError."""
         with pytest.raises(InputError):
             format_graph([bad])
+
+    def test_an_instruction_of_an_unknown_operation_cannot_be_made(self) -> None:
+        """The one instruction type names the robot's three operations: anything else is refused as it is built."""
+        with pytest.raises(ValidationError, match="MoveAbsH"):
+            Instruction("Fly", (1.0,))  # type: ignore[arg-type]
+
+    def test_an_instruction_travels_as_op_and_args(self) -> None:
+        """On the wire (a plan's ``instructions``) an instruction is its operation and a list of numbers."""
+        ins = Instruction("MoveAbsH", (1, 2.5, 0.68, 3.1416))
+        assert ins.model_dump(mode="json") == {"op": "MoveAbsH", "args": [1.0, 2.5, 0.68, 3.1416]}
+        assert Instruction.model_validate({"op": "MoveAbsH", "args": [1.0, 2.5, 0.68, 3.1416]}) == ins
 
 
 class TestParse:
