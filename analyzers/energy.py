@@ -13,11 +13,11 @@ import math
 
 from analyzers.base import Finding
 from runtime.domain.envmap import EnvMap
+from runtime.domain.levels import ADAPTIVE_LEVELS
 from runtime.messages import ModelChange, OpPlan, OpSetCharge
 from runtime.model.knowledge import Knowledge
 from runtime.model.progress import progress
 from runtime.planning.problem import MWH_PER_JOULE as MWH_PER_WATT_SECOND
-from tactics.mission import ADAPTIVE_LEVELS
 
 __all__ = ["EnergyPredictor", "charge_stop_ahead", "energy_needed", "rescue_ahead"]
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from analyzers.base import Finding
+from runtime.domain.levels import ADAPTABLE, ADAPTIVE_LEVELS
 from runtime.messages import ModelChange, OpBlockEdge, OpInstruction
 from runtime.model.knowledge import Knowledge
 from runtime.model.progress import progress
-from tactics.mission import ADAPTABLE, ADAPTIVE_LEVELS
 
 __all__ = ["MissionAnalyzer"]
 

@@ -62,14 +62,15 @@ from runtime.messages import (
 from runtime.model.adaptation import OpenProblem
 from runtime.model.knowledge import Knowledge
 from runtime.model.manager import ModelManager
+from runtime.planning.component import PlannerComponent
+from runtime.planning.replanner import Replanner
 from runtime.ports import Bus, Sample
 from runtime.ratelimit import RejectionLog
 from runtime.receive import sample_source
 from runtime.settings import ArcusSettings
 from runtime.stage import Stage, StageRunner
-from tactics.executor import NO_ANSWER, MissionExecutor
-from tactics.planner import Replanner
-from tactics.planner_component import PlannerComponent
+from tactics.base import NO_ANSWER
+from tactics.executor import MissionExecutor
 
 __all__ = ["DAEMON", "TELEMETRY", "Loop", "TelemetryOrder", "build_loop", "build_stages", "run_loop"]
 
@@ -210,8 +211,7 @@ class Loop:
 
     def stop(self) -> Flow[None]:
         """The loop is stopping: a graph of ours still running on the robot is cancelled."""
-        if self.executor.running_graph:
-            yield from self.executor.cancel_robot(self.sim_time)
+        yield from self.executor.cancel_robot(self.sim_time)
 
     # --- routing -------------------------------------------------------------------------------------
 

@@ -9,6 +9,10 @@ time, each replacing the robot's graph, each reported on ``tactic/outcome`` with
 It is given every model change by the loop and lets the :class:`MissionTracker` decide tasks and the outcome; if
 the robot's liveliness token goes (the loop's driver tells it), the mission ends ``other-outcome``.
 
+It sequences the CP1 tactics (``tactics/``): a :class:`RunGraphTactic` per graph (a :class:`ChargeTactic` for a
+reactive charge stop), one at a time, each replacing the last; the one the robot holds follows the model
+(``update``) and is terminated (the robot's graph cancelled) when the mission ends or the loop stops.
+
 Every handler is a :mod:`runtime.flow` generator: it emits messages and queries the robot by yielding, so the loop
 runs it the same way live and in replay (where the robot's replies come from the recording).
 """
@@ -16,17 +20,18 @@ runs it the same way live and in replay (where the robot's replies come from the
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass, field
 from typing import Literal
 
 import structlog
 
 from runtime.domain.envmap import EnvMap
+from runtime.domain.levels import ADAPTIVE_LEVELS
 from runtime.domain.options import DEFAULT_CONFIG
 from runtime.domain.spec import parse_spec
 from runtime.errors import InputError
-from runtime.flow import Emit, Flow, Query
+from runtime.flow import Emit, Flow
 from runtime.messages import (
-    Cancel,
     EffectReply,
     FrontEntry,
     MissionDone,
@@ -43,26 +48,37 @@ from runtime.messages import (
     PlanMessage,
     PlanStep,
     Rescue,
-    RunGraph,
     TacticOutcome,
     TaskResult,
 )
 from runtime.model.knowledge import Knowledge
-from runtime.planning.instructions import Instruction, format_graph
-from runtime.planning.reactive import nearest_station
+from runtime.planning.instructions import format_graph
+from runtime.planning.steps import plan_steps
 from runtime.ports import Clock
 from runtime.settings import MissionSettings, PlannerSettings
-from tactics.base import Outcome
-from tactics.mission import ADAPTIVE_LEVELS, MissionTracker, plan_steps, route_instructions, route_path
+from tactics.base import EXECUTOR, Outcome
+from tactics.charge import ChargeTactic, charge_stop
+from tactics.mission import MissionTracker, route_instructions, route_path
+from tactics.run_graph import RunGraphTactic
 
-__all__ = ["COMPONENT", "NO_ANSWER", "MissionExecutor"]
+__all__ = ["COMPONENT", "Enactment", "MissionExecutor"]
 
-COMPONENT = "executor"
-
-_EFFECT_TIMEOUT_S = 10.0
-#: The cause the loop's driver gives a query nobody answered (the tactic timed out).
-NO_ANSWER = "no-answer"
+COMPONENT = EXECUTOR
 log = structlog.get_logger(component=COMPONENT)
+
+
+@dataclass(frozen=True)
+class Enactment:
+    """Why a graph is being run, for the model (``OpPlan``) and the report (``tactic/outcome``)."""
+
+    steps: list[PlanStep]
+    origin: str
+    trigger: str
+    problem_sim: float  # when the problem it answers was raised (sim time)
+    problem_wall_ns: int = 0  # and seen (wall clock; 0: not measured)
+    planning_wall_s: float | None = None
+    front: list[FrontEntry] = field(default_factory=list)
+    rescue: Rescue | None = None
 
 
 class MissionExecutor:
@@ -85,9 +101,14 @@ class MissionExecutor:
         self._replica = Knowledge()
         self._tracker: MissionTracker | None = None
         self._graphs = itertools.count(1)
-        self.running_graph = False
+        self._holding: RunGraphTactic | None = None  # the last graph the robot took and still holds, ours to cancel
         self._adaptations: list[TacticOutcome] = []
         self._clock = clock
+
+    @property
+    def running_graph(self) -> bool:
+        """Whether the robot holds a graph of ours (taken, and not cancelled since)."""
+        return self._holding is not None
 
     def _at(self, now: float) -> float:
         """When the executor acts: the loop's sim time ``now``, never behind the model's."""
@@ -115,96 +136,75 @@ class MissionExecutor:
         self._adaptations = []
         t = request.sim_time
         level: Literal["a", "b", "c", "d"] = spec.level  # type: ignore[assignment]  # parse_spec checked it
+        targets = list(spec.targets)
         if level in ADAPTIVE_LEVELS:  # the planner makes the first plan (the mission analyzer asks for it)
             mission = OpMission(
-                start=spec.start,
-                targets=list(spec.targets),
-                level=level,
-                front=request.front,
-                learning=request.learning,
+                start=spec.start, targets=targets, level=level, front=request.front, learning=request.learning
             )
             yield self._emit(t, mission)
             log.info("mission_started", level=level, targets=list(spec.targets), front=len(request.front))
             return EffectReply(sim_time=t, ok=True, message="waiting for the first plan")
         moves = route_instructions(self._env, path, self._settings.speed_mps)
-        graph_id = f"g{next(self._graphs)}"
+        tactic = RunGraphTactic(f"g{next(self._graphs)}", format_graph(moves))
         steps = plan_steps(self._env, moves, spec.start, DEFAULT_CONFIG)
-        yield self._emit(
-            t,
-            OpMission(
-                start=spec.start,
-                targets=list(spec.targets),
-                level=level,
-                graph_id=graph_id,
-                steps=steps,
-                origin=spec.start,
-            ),
+        mission = OpMission(
+            start=spec.start, targets=targets, level=level, graph_id=tactic.graph_id, steps=steps, origin=spec.start
         )
-        outcome, why = yield from self._run_graph(RunGraph(sim_time=t, graph_id=graph_id, graph=format_graph(moves)))
-        log.info("mission_started", level=level, graph=graph_id, targets=list(spec.targets), tactic=outcome.value)
+        yield self._emit(t, mission)
+        outcome = yield from self._run(tactic, t)
+        log.info(
+            "mission_started", level=level, graph=tactic.graph_id, targets=list(spec.targets), tactic=outcome.value
+        )
         if outcome is not Outcome.DONE:
-            yield self._emit(t, OpOutcome(outcome="other-outcome", reason=f"robot refused: {why}"))
-            return EffectReply(sim_time=t, ok=False, cause="robot-refused", message=why)
-        return EffectReply(sim_time=t, ok=True, message=graph_id)
+            yield self._emit(t, OpOutcome(outcome="other-outcome", reason=f"robot refused: {tactic.reason}"))
+            return EffectReply(sim_time=t, ok=False, cause="robot-refused", message=tactic.reason)
+        return EffectReply(sim_time=t, ok=True, message=tactic.graph_id)
 
-    # --- tactics -----------------------------------------------------------------------------------------
+    # --- sequencing tactics ------------------------------------------------------------------------------
 
-    def _run_graph(self, request: RunGraph) -> Flow[tuple[Outcome, str]]:
-        """The run-graph tactic; the graph sent is published on ``tactic/graph`` so recordings hold it."""
-        yield Emit("tactic/graph", request, COMPONENT)
-        reply: EffectReply = yield Query("effect/run_graph", request, _EFFECT_TIMEOUT_S)
-        if reply.cause == NO_ANSWER:
-            return Outcome.TIMED_OUT, reply.message
-        self.running_graph = reply.ok
-        return (Outcome.DONE, "") if reply.ok else (Outcome.FAILED, f"{reply.cause}: {reply.message}")
+    def _run(self, tactic: RunGraphTactic, t: float) -> Flow[Outcome]:
+        """Start ``tactic``; the robot holds it once taken, and still holds the last one when it did not answer."""
+        outcome = yield from tactic.start(t)
+        if outcome is not Outcome.TIMED_OUT:
+            self._holding = tactic if outcome is Outcome.DONE else None
+        return outcome
 
-    def _enact(
-        self,
-        graph_id: str,
-        graph: str,
-        steps: list[PlanStep],
-        origin: str,
-        trigger: str,
-        *,
-        now: float,
-        problem_sim: float,
-        problem_wall_ns: int,
-        planning_wall_s: float | None,
-        front: list[FrontEntry] | None = None,
-        rescue: Rescue | None = None,
-    ) -> Flow[None]:
-        """Replace the robot's graph: record the plan in the model, send it, report the tactic's outcome."""
+    def _enact(self, tactic: RunGraphTactic, why: Enactment, now: float) -> Flow[None]:
+        """Replace the robot's graph: record the plan in the model, run it, report the tactic's outcome."""
         t = self._at(now)
-        yield self._emit(
-            t,
-            OpPlan(graph_id=graph_id, steps=steps, origin=origin, trigger=trigger, front=front or [], rescue=rescue),
+        plan = OpPlan(
+            graph_id=tactic.graph_id,
+            steps=why.steps,
+            origin=why.origin,
+            trigger=why.trigger,
+            front=why.front,
+            rescue=why.rescue,
         )
-        request = RunGraph(sim_time=t, graph_id=graph_id, graph=graph)
-        outcome, why = yield from self._run_graph(request)
-        configs = sorted({s.config for s in steps})
-        reconfigurations = sum(1 for s in steps if s.kind == "config")
+        yield self._emit(t, plan)
+        outcome = yield from self._run(tactic, t)
         report = TacticOutcome(
             sim_time=t,
-            tactic="run-graph",
-            graph_id=graph_id,
+            tactic=tactic.name,
+            graph_id=tactic.graph_id,
             outcome=outcome.value,
-            reason=why,
-            trigger=trigger,
-            reaction_sim_s=max(0.0, t - problem_sim),
-            reaction_wall_s=(self._clock.wall_ns() - problem_wall_ns) / 1e9 if problem_wall_ns else None,
-            planning_wall_s=planning_wall_s,
-            configs_used=configs,
-            reconfigurations=reconfigurations,
-            rescue=rescue,
+            reason=tactic.reason,
+            trigger=why.trigger,
+            reaction_sim_s=max(0.0, t - why.problem_sim),
+            reaction_wall_s=(self._clock.wall_ns() - why.problem_wall_ns) / 1e9 if why.problem_wall_ns else None,
+            planning_wall_s=why.planning_wall_s,
+            configs_used=sorted({s.config for s in why.steps}),
+            reconfigurations=sum(1 for s in why.steps if s.kind == "config"),
+            rescue=why.rescue,
         )
         self._adaptations.append(report)
-        log.info("tactic_enacted", graph=graph_id, trigger=trigger, outcome=outcome.value)
+        log.info("tactic_enacted", graph=tactic.graph_id, trigger=why.trigger, outcome=outcome.value)
         yield Emit("tactic/outcome", report, COMPONENT)
         if outcome is not Outcome.DONE:
-            yield self._emit(t, OpOutcome(outcome="other-outcome", reason=f"the robot did not take the plan: {why}"))
+            reason = f"the robot did not take the plan: {tactic.reason}"
+            yield self._emit(t, OpOutcome(outcome="other-outcome", reason=reason))
 
     def on_plan(self, plan: PlanMessage, now: float) -> Flow[None]:
-        """Enact a plan for the running graph (drop one for another; an unreadable graph ends the mission)."""
+        """Enact a plan for the running graph (drop one for another; an infeasible one ends the mission)."""
         mission = self._replica.mission
         if mission.outcome or plan.for_graph != mission.graph_id:
             log.info("plan_dropped", graph=plan.graph_id, for_graph=plan.for_graph, current=mission.graph_id)
@@ -218,39 +218,35 @@ class MissionExecutor:
         if plan.status == "infeasible":
             yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=f"no plan: {plan.reason}"))
             return
-        yield from self._enact(
-            plan.graph_id,
-            plan.graph if plan.instructions else format_graph([]),  # the planner wrote the text (no graph: "")
-            plan.steps,
-            plan.origin,
-            plan.trigger,
-            now=now,
+        graph = plan.graph if plan.instructions else format_graph([])  # the planner wrote the text (no graph: "")
+        why = Enactment(
+            steps=plan.steps,
+            origin=plan.origin,
+            trigger=plan.trigger,
             problem_sim=plan.problem_sim_time,
             problem_wall_ns=plan.problem_seen_wall_ns,
             planning_wall_s=plan.planning_wall_s,
             front=plan.front,
             rescue=plan.rescue,
         )
+        yield from self._enact(RunGraphTactic(plan.graph_id, graph), why, now)
 
-    def _reactive_charge(self, model: Knowledge) -> tuple[list[Instruction], str] | None:
-        """Levels a/b: after a task, below the threshold, go to the nearest station, charge fully, go on."""
-        mission = model.mission
-        remaining = list(mission.targets[mission.next_task :])
-        if not remaining or model.robot.charge_mwh >= self._planner.reactive_threshold * self._capacity:
-            return None
-        here = mission.targets[mission.next_task - 1]
-        to_station = nearest_station(self._env, here)
-        if to_station is None:
-            return None
-        station = to_station[-1]
-        onward = route_path(self._env.without_edges(mission.blocked), station, remaining)
-        if onward is None:
-            return None
-        speed = self._settings.speed_mps
-        instructions = route_instructions(self._env, to_station, speed) if len(to_station) > 1 else []
-        instructions.append(Instruction("Charge", (self._capacity,)))
-        instructions += route_instructions(self._env, onward, speed)
-        return instructions, here
+    def _charge_stop(self, model: Knowledge, change: ModelChange, now: float) -> Flow[None]:
+        """Levels a/b, after a task: a charge stop when the battery is below the reactive threshold."""
+        stop = charge_stop(
+            self._env,
+            model,
+            threshold_mwh=self._planner.reactive_threshold * self._capacity,
+            capacity_mwh=self._capacity,
+            speed=self._settings.speed_mps,
+        )
+        if stop is None:
+            return
+        instructions, here = stop
+        tactic = ChargeTactic(f"g{next(self._graphs)}", instructions, here)
+        steps = plan_steps(self._env, instructions, here, model.robot.config)
+        why = Enactment(steps=steps, origin=here, trigger="reactive-charge", problem_sim=change.sim_time)
+        yield from self._enact(tactic, why, now)
 
     # --- following ---------------------------------------------------------------------------------------
 
@@ -258,27 +254,15 @@ class MissionExecutor:
         """Follow the model: report tasks, charge reactively (levels a, b), end the mission, ask the tracker."""
         self._replica = model
         mission = model.mission
+        if self._holding is not None:
+            self._holding.update(model, change)
         if isinstance(change.operation, OpTask):
             status = MissionStatus(sim_time=change.sim_time, tasks=self._tasks(), charge_mwh=model.robot.charge_mwh)
             yield Emit("mission/status", status, COMPONENT)
-            if mission.level not in ADAPTIVE_LEVELS and (reactive := self._reactive_charge(model)):
-                instructions, here = reactive
-                graph_id = f"g{next(self._graphs)}"
-                steps = plan_steps(self._env, instructions, here, model.robot.config)
-                yield from self._enact(
-                    graph_id,
-                    format_graph(instructions),
-                    steps,
-                    here,
-                    "reactive-charge",
-                    now=now,
-                    problem_sim=change.sim_time,
-                    problem_wall_ns=0,
-                    planning_wall_s=None,
-                )
+            if mission.level not in ADAPTIVE_LEVELS:
+                yield from self._charge_stop(model, change, now)
         if isinstance(change.operation, OpOutcome) and mission.outcome:
-            if self.running_graph:
-                yield from self.cancel_robot(now)
+            yield from self.cancel_robot(now)
             done = MissionDone(
                 sim_time=change.sim_time,
                 outcome=mission.outcome,  # type: ignore[arg-type]
@@ -295,9 +279,10 @@ class MissionExecutor:
                 yield self._emit(change.sim_time, operation)
 
     def cancel_robot(self, now: float) -> Flow[None]:
-        """Stop the robot's graph (whatever the answer: the graph is no longer ours)."""
-        yield Query("effect/cancel", Cancel(sim_time=self._at(now)), 2.0)
-        self.running_graph = False
+        """Terminate the graph the robot holds, if any: it is cancelled whatever the answer (no longer ours)."""
+        if self._holding is not None:
+            yield from self._holding.terminate(self._at(now))
+            self._holding = None
 
     def _tasks(self) -> list[TaskResult]:
         mission = self._replica.mission
@@ -310,7 +295,7 @@ class MissionExecutor:
         """The robot's liveliness token went: a running mission ends ``other-outcome``."""
         mission = self._replica.mission
         if mission.targets and not mission.outcome:
-            self.running_graph = False
+            self._holding = None  # nothing left to cancel
             reason = "the robot process went away (its liveliness token was dropped)"
             log.warning("robot_lost", reason=reason)
             yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=reason))

@@ -6,11 +6,11 @@ import itertools
 import math
 
 from runtime.domain.envmap import EnvMap
-from runtime.messages import Operation, OpInstruction, OpOutcome, OpTask, PlanStep
+from runtime.domain.levels import ADAPTABLE, ADAPTIVE_LEVELS
+from runtime.messages import Instruction, Operation, OpInstruction, OpOutcome, OpTask
 from runtime.model.knowledge import Knowledge
-from runtime.planning.instructions import Instruction
 
-__all__ = ["ADAPTABLE", "ADAPTIVE_LEVELS", "MissionTracker", "plan_steps", "route_instructions", "route_path"]
+__all__ = ["MissionTracker", "route_instructions", "route_path"]
 
 
 def route_path(env: EnvMap, start: str, targets: list[str]) -> list[str] | None:
@@ -28,28 +28,6 @@ def route_instructions(env: EnvMap, path: list[str], speed: float) -> list[Instr
         wb = env.waypoints[b]
         moves.append(Instruction("MoveAbsH", (wb.x, wb.y, speed, round(env.heading(a, b), 4))))
     return moves
-
-
-def plan_steps(env: EnvMap, instructions: list[Instruction], origin: str, config: int) -> list[PlanStep]:
-    """Return what each instruction does: where it ends (the waypoint a MoveAbsH drives to) and in which config."""
-    steps = []
-    here = origin
-    for ins in instructions:
-        if ins.op == "MoveAbsH":
-            here = env.nearest_waypoint(ins.args[0], ins.args[1])[0]
-            steps.append(PlanStep(kind="move", to=here, config=config))
-        elif ins.op == "SetConfig":
-            config = int(ins.args[0])
-            steps.append(PlanStep(kind="config", to=here, config=config))
-        else:
-            steps.append(PlanStep(kind="charge", to=here, config=config))
-    return steps
-
-
-#: Levels in which the loop adapts (analyzers and planner run).
-ADAPTIVE_LEVELS = ("c", "d")
-#: Failures the loop adapts to in those levels; anywhere else they end the mission.
-ADAPTABLE = ("obstacle-ahead", "no-progress")
 
 
 class MissionTracker:

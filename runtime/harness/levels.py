@@ -14,7 +14,7 @@ from runtime.domain.power import PolynomialModel
 from runtime.domain.spec import MissionSpec
 from runtime.errors import InputError
 from runtime.messages import FrontEntry, LearningState
-from tactics.planner import front_entries
+from runtime.planning.replanner import front_entries
 
 __all__ = [
     "LevelInputs",

@@ -18,9 +18,9 @@ from runtime.messages import FrontEntry, OpInstruction, OpMission, OpSetCharge, 
 from runtime.model.knowledge import Knowledge, apply
 from runtime.planning.native import plan_native
 from runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
+from runtime.planning.replanner import Replan, Replanner
 from runtime.planning.storm_backend import plan_storm
 from runtime.settings import PlannerSettings
-from tactics.planner import Replan, Replanner
 
 pytestmark = pytest.mark.integration
 

@@ -19,7 +19,7 @@ from runtime.messages import (
     PlanStep,
 )
 from runtime.model.knowledge import Knowledge, apply
-from tactics.planner import relearn
+from runtime.planning.replanner import relearn
 
 #: 30 W base, +20 W with localization (o0), +10 W with kinect (o1), +15 W more with both.
 TRUTH = PolynomialModel(CP1_OPTIONS, 30.0, (Term((0,), 20.0), Term((1,), 10.0), Term((0, 1), 15.0)))

@@ -28,8 +28,8 @@ from runtime.messages import (
     Problem,
 )
 from runtime.model.knowledge import Knowledge, apply
+from runtime.planning.replanner import Replanner
 from runtime.settings import PlannerSettings
-from tactics.planner import Replanner
 
 FRONT = [FrontEntry(config=3, power_w=20.0, speed=0.5), FrontEntry(config=7, power_w=40.0, speed=0.9)]
 #: A front too hungry to reach any station on what is left: 11.4 m to l9 takes 4,180 mWh at 600 W (x1.1), 0.5 m/s.

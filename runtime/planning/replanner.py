@@ -50,8 +50,8 @@ from runtime.planning.problem import (
     build_problem,
 )
 from runtime.planning.reactive import plan_reactive
+from runtime.planning.steps import plan_steps
 from runtime.settings import PlannerSettings
-from tactics.mission import plan_steps
 
 __all__ = ["Replan", "Replanner", "front_entries", "relearn"]
 

@@ -19,8 +19,8 @@ from runtime.messages import PlanMessage, Problem
 from runtime.model.knowledge import Knowledge
 from runtime.model.progress import progress
 from runtime.planning.instructions import format_graph
+from runtime.planning.replanner import Replanner
 from runtime.ports import Clock
-from tactics.planner import Replanner
 
 __all__ = ["COMPONENT", "PlannerComponent", "decide"]
 
