@@ -1,0 +1,172 @@
+"""The wire contract: every message on the bus, its schema name, and the key it travels on.
+
+Keys are ``arcus/<run>/<robot>/<layer>/<name>``. Payloads are the JSON of these frozen pydantic models
+(``extra="forbid"``), encoding ``application/json`` with the schema name (``arcus.Battery``, or a Foxglove
+well-known name such as ``foxglove.PoseInFrame`` where one fits, so recordings open in Foxglove).
+
+Every message carries what orders it: ``sim_time`` (seconds of simulated time it is about), ``seq`` (a
+per-publisher sequence number, set by the bus) and ``source`` (the publishing component).
+
+The types live in modules by what they carry, all re-exported here (``from runtime.messages import X``):
+:mod:`~runtime.messages.base` (``Frozen``, ``Message``), :mod:`~runtime.messages.foxglove`,
+:mod:`~runtime.messages.telemetry`, :mod:`~runtime.messages.effects`, :mod:`~runtime.messages.plans`,
+:mod:`~runtime.messages.model`, :mod:`~runtime.messages.mission`, :mod:`~runtime.messages.records`,
+:mod:`~runtime.messages.keys` and :mod:`~runtime.messages.codec` (the registry and ``decode``). A module imports
+only the ones before it in that list.
+"""
+
+from __future__ import annotations
+
+from runtime.messages.base import MAX_SIM_TIME_S, SCHEMA_VERSION, Frozen, Message
+from runtime.messages.codec import _ALL as _ALL  # the registry, for tests
+from runtime.messages.codec import _maybe_not_finite as _maybe_not_finite  # for tests
+from runtime.messages.codec import decode, schema_class
+from runtime.messages.effects import (
+    Cancel,
+    EffectReply,
+    Perturbed,
+    PerturbReport,
+    PlaceObstacle,
+    RemoveObstacle,
+    Reset,
+    RunGraph,
+    SetBattery,
+    SetConfig,
+)
+from runtime.messages.foxglove import (
+    Color,
+    CubePrimitive,
+    CylinderPrimitive,
+    Duration,
+    FrameTransform,
+    PoseTrack,
+    PoseValue,
+    Quaternion,
+    SceneEntity,
+    TextPrimitive,
+    Time,
+    Vector3,
+)
+from runtime.messages.keys import MAX_ID_CHARS, Keys
+from runtime.messages.mission import MissionDone, MissionStart, MissionStatus, TaskResult
+from runtime.messages.model import (
+    ModelChange,
+    ModelOp,
+    OpBlockEdge,
+    Operation,
+    OpFront,
+    OpInstruction,
+    OpMission,
+    OpObstacleSeen,
+    OpOutcome,
+    OpPlan,
+    OpSetCharge,
+    OpSetPose,
+    OpTask,
+    Problem,
+    Snapshot,
+    SnapshotRequest,
+)
+from runtime.messages.plans import (
+    FrontEntry,
+    Instruction,
+    InstructionOp,
+    LearningState,
+    PlanMessage,
+    PlanStep,
+    ProblemKind,
+    Rescue,
+    TacticOutcome,
+)
+from runtime.messages.records import EffectExchange, Heartbeat, LogRecord, LoopInput, Tick
+from runtime.messages.telemetry import (
+    Battery,
+    BatteryReport,
+    Clock,
+    IgEvent,
+    IgReport,
+    IgStatus,
+    LocationReport,
+    ObstacleReport,
+    Pose,
+    Scan,
+    Scene,
+)
+
+__all__ = [
+    "MAX_ID_CHARS",
+    "MAX_SIM_TIME_S",
+    "SCHEMA_VERSION",
+    "Battery",
+    "BatteryReport",
+    "Cancel",
+    "Clock",
+    "Color",
+    "CubePrimitive",
+    "CylinderPrimitive",
+    "Duration",
+    "EffectExchange",
+    "EffectReply",
+    "FrameTransform",
+    "FrontEntry",
+    "Frozen",
+    "Heartbeat",
+    "IgEvent",
+    "IgReport",
+    "IgStatus",
+    "Instruction",
+    "InstructionOp",
+    "Keys",
+    "LearningState",
+    "LocationReport",
+    "LogRecord",
+    "LoopInput",
+    "Message",
+    "MissionDone",
+    "MissionStart",
+    "MissionStatus",
+    "ModelChange",
+    "ModelOp",
+    "ObstacleReport",
+    "OpBlockEdge",
+    "OpFront",
+    "OpInstruction",
+    "OpMission",
+    "OpObstacleSeen",
+    "OpOutcome",
+    "OpPlan",
+    "OpSetCharge",
+    "OpSetPose",
+    "OpTask",
+    "Operation",
+    "PerturbReport",
+    "Perturbed",
+    "PlaceObstacle",
+    "PlanMessage",
+    "PlanStep",
+    "Pose",
+    "PoseTrack",
+    "PoseValue",
+    "Problem",
+    "ProblemKind",
+    "Quaternion",
+    "RemoveObstacle",
+    "Rescue",
+    "Reset",
+    "RunGraph",
+    "Scan",
+    "Scene",
+    "SceneEntity",
+    "SetBattery",
+    "SetConfig",
+    "Snapshot",
+    "SnapshotRequest",
+    "TacticOutcome",
+    "TaskResult",
+    "TextPrimitive",
+    "Tick",
+    "Time",
+    "Vector3",
+    "decode",
+    "schema_class",
+]
