@@ -22,13 +22,12 @@ from typing import Any
 from pydantic import ValidationError
 
 from recordings.mcap_recorder import Recording
-from robot_sim import COMPONENT as ROBOT
 from runtime.clock import ManualClock
 from runtime.domain.envmap import EnvMap
 from runtime.errors import DamagedRecording, InputError
 from runtime.flow import Driver, Publish, Query, inline, run_flow
 from runtime.loop import DAEMON, TELEMETRY, build_loop
-from runtime.messages import SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, Tick, schema_class
+from runtime.messages import ROBOT, SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, Tick, schema_class
 from runtime.settings import ArcusSettings
 
 __all__ = [

@@ -35,12 +35,12 @@ from probes.battery import BatteryProbe
 from probes.ig import InstructionProbe
 from probes.location import LocationProbe
 from probes.scan import ScanProbe
-from robot_sim import COMPONENT as ROBOT
 from runtime import ports
 from runtime.domain.envmap import EnvMap
 from runtime.errors import BusError, InputError
 from runtime.flow import Driver, Emit, Flow, Publish, Query, drive, run_flow_async
 from runtime.messages import (
+    ROBOT,
     Battery,
     Clock,
     EffectExchange,

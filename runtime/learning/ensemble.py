@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from runtime.learning.features import bits, config_ids, pairwise_terms, to_polynomial
+from runtime.learning.lasso import fit_lasso
 from runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, NetworkModel, SumModel
 from runtime.learning.threads import single_threaded
 
@@ -157,8 +158,6 @@ class _Poly:
     """The polynomial family on 0/1 rows: the relaxed lasso over every option and pair."""
 
     def __init__(self, x: npt.NDArray[np.float64], z: npt.NDArray[np.float64], seed: int) -> None:
-        from runtime.learning.learners import fit_lasso
-
         options = tuple(f"o{i}" for i in range(x.shape[1]))
         self.model = fit_lasso(config_ids(x), z, options, seed)
 

@@ -25,7 +25,6 @@ evaluates over all 2^20 configurations in milliseconds, and the truths are sums 
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -36,6 +35,7 @@ import numpy.typing as npt
 from runtime.domain.power import PolynomialModel
 from runtime.errors import InputError
 from runtime.learning.features import TINY, bits, pairwise_terms, to_polynomial
+from runtime.learning.lasso import FOLDS, fit_lasso, relaxed_lasso_cv
 from runtime.learning.predictor import CartModel, Predictor
 
 __all__ = [
@@ -59,7 +59,6 @@ FitCoef = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64], int], tupl
 
 DEFAULT_LEARNER = "shrunk"
 DEFAULT_TABLE_LEARNER = "ensemble"
-FOLDS = 5
 #: Cross-validated error (relative to the variance) below which a fit counts as exact.
 EXACT_CV = 1e-12
 #: Rounds of reweighting in the non-negative basis pursuit.
@@ -185,45 +184,6 @@ def _signed_pursuit(
     return float(solution[0]), np.asarray(solution[1:], dtype=np.float64)
 
 
-def _relaxed_lasso_cv(
-    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int
-) -> tuple[float, float, npt.NDArray[np.float64]]:
-    """A lasso with alpha chosen by cross-validation, then least squares on the terms it keeps.
-
-    Returns the cross-validated mean squared error at the chosen alpha (the folds of :func:`_cv_error`), the
-    intercept and the coefficients.
-    """
-    from sklearn.exceptions import ConvergenceWarning
-    from sklearn.linear_model import LassoCV, LinearRegression
-    from sklearn.model_selection import KFold
-
-    n = x.shape[0]
-    folds = min(FOLDS, n)
-    if n < 4 or float(np.ptp(y)) == 0.0:
-        return float(np.var(y)), float(np.mean(y)), np.zeros(x.shape[1])
-    with warnings.catch_warnings():
-        # A path point that stops short of tol still ranks alphas correctly; the refit below is exact.
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        lasso = LassoCV(alphas=30, cv=KFold(folds, shuffle=True, random_state=seed)).fit(x, y)
-    cv = float(np.min(np.mean(lasso.mse_path_, axis=1)))
-    coef = np.asarray(lasso.coef_, dtype=np.float64)
-    support = np.flatnonzero(np.abs(coef) > TINY * max(float(np.abs(coef).max(initial=0.0)), 1e-300))
-    if 0 < support.size <= n - 2:
-        refit = LinearRegression().fit(x[:, support], y)
-        coef = np.zeros(x.shape[1])
-        coef[support] = refit.coef_
-        return cv, float(refit.intercept_), coef
-    return cv, float(lasso.intercept_), coef
-
-
-def _relaxed_lasso(
-    x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int
-) -> tuple[float, npt.NDArray[np.float64]]:
-    """The relaxed lasso's intercept and coefficients (see :func:`_relaxed_lasso_cv`)."""
-    _, intercept, coef = _relaxed_lasso_cv(x, y, seed)
-    return intercept, coef
-
-
 def kfold(n: int, folds: int, seed: int) -> list[tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]]:
     """The (train, test) index pairs of scikit-learn's ``KFold(folds, shuffle=True, random_state=seed)``.
 
@@ -313,7 +273,7 @@ def _sparse_cv(
     else:
         if not lasso_if_nonneg:
             intercept, coef = _nnls(x, y, seed)
-        lasso_cv, lasso_intercept, lasso_coef = _relaxed_lasso_cv(x, y, seed)
+        lasso_cv, lasso_intercept, lasso_coef = relaxed_lasso_cv(x, y, seed)
     if not np.any(lasso_coef):
         # A lasso that keeps no term predicts the mean: it says nothing about any option, so it never wins (with
         # ten samples of CP1's 210 candidates its folds often prefer the mean to any term).
@@ -433,15 +393,6 @@ def _shrunk(
 
     del seed
     return shrunk_coefficients(x, y, mains, nonneg=nonneg)
-
-
-def fit_lasso(
-    configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
-) -> PolynomialModel:
-    """Fit the signed relaxed lasso over every option and pair."""
-    candidates = pairwise_terms(len(options))
-    intercept, coef = _relaxed_lasso(candidates.matrix(configs), np.asarray(y, dtype=np.float64), seed)
-    return to_polynomial(options, candidates, intercept, coef)
 
 
 def fit_cart(

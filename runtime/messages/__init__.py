@@ -47,7 +47,7 @@ from runtime.messages.foxglove import (
     Time,
     Vector3,
 )
-from runtime.messages.keys import MAX_ID_CHARS, Keys
+from runtime.messages.keys import MAX_ID_CHARS, ROBOT, Keys
 from runtime.messages.mission import MissionDone, MissionStart, MissionStatus, TaskResult
 from runtime.messages.model import (
     ModelChange,
@@ -96,6 +96,7 @@ from runtime.messages.telemetry import (
 __all__ = [
     "MAX_ID_CHARS",
     "MAX_SIM_TIME_S",
+    "ROBOT",
     "SCHEMA_VERSION",
     "Battery",
     "BatteryReport",

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from runtime.errors import InputError
 
-__all__ = ["MAX_ID_CHARS", "Keys"]
+__all__ = ["MAX_ID_CHARS", "ROBOT", "Keys"]
 
 
 #: The longest run or robot id: a run id names the run's files (``<run>.robot.log``, a rerun's ``<run>-rerun-...``),
 #: and a file name has at most 255 bytes.
 MAX_ID_CHARS = 128
+#: The robot process's component name: the source its telemetry is signed with and its liveliness token's name
+#: (``robot_sim.COMPONENT`` is the same; the loop and the recordings read it here, not from the simulator).
+ROBOT = "robot_sim"
 
 
 class Keys:

@@ -59,3 +59,11 @@ class TestKeys:
         """A run id that would break the key space is refused."""
         with pytest.raises(InputError, match="run id"):
             Keys(run)
+
+
+def test_the_robots_name_on_the_wire_is_the_simulators_own() -> None:
+    """The loop and the recordings read the robot's component name from the wire contract; the simulator signs its
+    telemetry with the same name, or the loop would refuse every message as not the robot's."""
+    import robot_sim
+
+    assert robot_sim.COMPONENT == messages.ROBOT
