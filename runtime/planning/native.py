@@ -131,49 +131,114 @@ def plan_native(
     reason = unreachable_reason(problem, tables)
     if reason:
         return finish(infeasible(reason, "native"))
-    configs = problem.configs
-    speed = [c.speed for c in configs]
-    drain = [c.drain for c in configs]
-    drain_np = np.array(drain)
-    floor, cap, r, t_r = problem.floor, problem.capacity, problem.charge_rate, problem.reconf_time
-    quantum = problem.quantum
-    energy = problem.energy
-    bounds = Bounds(problem, tables)
-    n_targets = len(tables.targets)
-    out, turn, station = tables.out, tables.turn, tables.station
+    root = _root(problem, tables)
+    if isinstance(root, str):
+        return finish(infeasible(root, "native"))
+    greedy = plan_greedy(problem)
+    search = _Search(problem, tables, stats, best_t=greedy.time_s if greedy is not None else math.inf)
+    if root.tidx == len(tables.targets):
+        return finish(_reconstruct(problem, root, "native", optimal=True))
+    goal = search.run(root, max_expansions, _deadline_check(clock, deadline))
+    if goal is not None:
+        return finish(_reconstruct(problem, goal, "native", optimal=True))
+    if search.hit_bound:
+        return finish(_bounded(problem, search.incumbent, greedy, fallback, stats))
+    if greedy is not None:  # the search proved nothing beats the greedy plan
+        return finish(replace(greedy, optimal=True))
+    return finish(
+        infeasible(
+            f"no plan keeps the charge at or above the floor {problem.floor:.1f} mWh (start charge "
+            f"{problem.charge:.1f} mWh, {len(problem.map.stations)} charging station(s), "
+            f"at most {problem.reconfs} reconfiguration(s))",
+            "native",
+        )
+    )
 
+
+def _deadline_check(clock: Clock | None, deadline: float | None) -> Callable[[], bool] | None:
+    """A check that the wall-clock time limit has passed (None: there is none)."""
+    if clock is None or deadline is None:
+        return None
+    return lambda: clock.monotonic_s() > deadline
+
+
+def _root(problem: PlanningProblem, tables: Tables) -> _Label | str:
+    """The label the search starts from (charged up to the floor first at a station), or why there is none."""
+    floor, cap, r = problem.floor, problem.capacity, problem.charge_rate
     q0, s0, t0, draw0 = problem.charge, 0.0, 0.0, 0.0
-    at_station = station[tables.start]
+    at_station = tables.station[tables.start]
     if at_station:
         s0 = cap - q0
     if q0 < floor - _EPS:
         if not at_station:
-            return finish(
-                infeasible(
-                    f"the start charge {q0:.1f} mWh is below the floor {floor:.1f} mWh and "
-                    f"{problem.start} is not a charging station",
-                    "native",
-                )
+            return (
+                f"the start charge {q0:.1f} mWh is below the floor {floor:.1f} mWh and "
+                f"{problem.start} is not a charging station"
             )
         draw0 = floor - q0
         q0, s0, t0 = floor, s0 - draw0, draw0 / r
-    root = _Label(
+    return _Label(
         t0, q0, s0, tables.start, tables.start_heading, problem.config, problem.reconfs,
         tables.advance(0, tables.start), None, -1, False, draw0, at_station,
     )  # fmt: skip
 
-    settled: dict[tuple[int, int, int, int], list[tuple[float, float, float, int]]] = {}
-    heap: list[tuple[float, float, int, _Label | None, tuple[_Label, list[int], list[float]] | None]]
-    heap = []
-    seq = 0
-    incumbent: _Label | None = None
-    greedy = plan_greedy(problem)
-    best_t = greedy.time_s if greedy is not None else math.inf  # the best complete plan's time so far
 
-    def dominated(lab: _Label) -> bool:
-        entries = settled.get((lab.node, lab.h, lab.cfg, lab.tidx))
+def _bounded(
+    problem: PlanningProblem,
+    incumbent: _Label | None,
+    greedy: Plan | None,
+    fallback: Callable[[PlanningProblem], Plan] | None,
+    stats: dict[str, float],
+) -> Plan:
+    """The answer when a bound cut the search short: the best plan so far, else the fallback planner's."""
+    stats["bounded"] = 1
+    if incumbent is not None:
+        plan = _reconstruct(problem, incumbent, "native", optimal=False)
+        return replace(plan, bounded=True, fallback="best_so_far")
+    if greedy is not None:
+        return replace(greedy, bounded=True, fallback="best_so_far")
+    if fallback is None:
+        from runtime.planning.reactive import plan_reactive
+
+        fallback = plan_reactive
+    plan = fallback(problem)
+    if plan.status != "ok":
+        plan = replace(
+            plan,
+            reason=f"planning bound hit before a plan was found; the reactive fallback: {plan.reason}",
+        )
+    return replace(plan, backend="native", bounded=True, fallback="reactive", optimal=False)
+
+
+#: A heap entry: (f, -t, seq, a label to expand, or a parent's pending reconfigurations (parent, order, f values)).
+_Entry = tuple[float, float, int, "_Label | None", "tuple[_Label, list[int], list[float]] | None"]
+
+
+class _Search:
+    """The A* label-setting search: the heap, the settled labels per state, and the best complete plan so far."""
+
+    def __init__(self, problem: PlanningProblem, tables: Tables, stats: dict[str, float], *, best_t: float) -> None:
+        self.problem = problem
+        self.tables = tables
+        self.stats = stats
+        self.bounds = Bounds(problem, tables)
+        self.index = self.bounds.index
+        self.speed = [c.speed for c in problem.configs]
+        self.drain = [c.drain for c in problem.configs]
+        self.drain_np = np.array(self.drain)
+        self.n_targets = len(tables.targets)
+        self.settled: dict[tuple[int, int, int, int], list[tuple[float, float, float, int]]] = {}
+        self.heap: list[_Entry] = []
+        self.seq = 0
+        self.incumbent: _Label | None = None
+        self.best_t = best_t  # the best complete plan's time so far (the greedy plan's to begin with)
+        self.hit_bound = False
+
+    def dominated(self, lab: _Label) -> bool:
+        entries = self.settled.get((lab.node, lab.h, lab.cfg, lab.tidx))
         if not entries:
             return False
+        r = self.problem.charge_rate
         t, q, s, k = lab.t, lab.q, lab.s, lab.k
         pot = t - q / r
         total = q + s
@@ -182,71 +247,79 @@ def plan_native(
                 return True
         return False
 
-    def push(lab: _Label, f: float) -> None:
-        nonlocal seq, incumbent, best_t
-        if f >= best_t - _EPS:
+    def push(self, lab: _Label, f: float) -> None:
+        if f >= self.best_t - _EPS:
             return
-        if dominated(lab):
+        if self.dominated(lab):
             return
-        if lab.tidx == n_targets:
-            incumbent, best_t = lab, lab.t
-        seq += 1
-        stats["labels"] += 1
-        heapq.heappush(heap, (f, -lab.t, seq, lab, None))
+        if lab.tidx == self.n_targets:
+            self.incumbent, self.best_t = lab, lab.t
+        self.seq += 1
+        self.stats["labels"] += 1
+        heapq.heappush(self.heap, (f, -lab.t, self.seq, lab, None))
 
-    if root.tidx == n_targets:
-        return finish(_reconstruct(problem, root, "native", optimal=True))
-    index = bounds.index
-    push(root, root.t + bounds.bound(index[(root.node, root.h, root.tidx)], root.cfg, root.k, root.q - floor, root.s))
-    hit_bound = False
-    expansions = 0
-    while heap:
-        f, _, _, lab, gen = heapq.heappop(heap)
-        if gen is not None:
-            parent, order, fvals = gen
-            cfg = j = order.pop()
-            e = energy(drain[cfg] * t_r)
-            q1 = parent.q - e
-            draw = 0.0
-            if q1 < floor - _EPS:
-                draw = floor - q1
-                q1 = floor
-            s1 = cap - q1 if station[parent.node] else parent.s - draw
-            child = _Label(
-                parent.t + t_r + draw / r, q1, s1, parent.node, parent.h, cfg, parent.k - 1, parent.tidx,
-                parent, -1, True, draw, station[parent.node],
-            )  # fmt: skip
-            child.rough = quantum > 0
-            if order:
-                seq += 1
-                heapq.heappush(heap, (fvals[order[-1]], -parent.t, seq, None, gen))
-            push(child, fvals[j])
-            continue
-        assert lab is not None
-        if lab.rough:
-            lab.rough = False
-            tight = lab.t + bounds.bound(index[(lab.node, lab.h, lab.tidx)], lab.cfg, lab.k, lab.q - floor, lab.s)
-            if tight > f + _EPS:
-                if tight < best_t - _EPS:
-                    seq += 1
-                    heapq.heappush(heap, (tight, -lab.t, seq, lab, None))
+    def bound(self, lab: _Label) -> float:
+        """The label's f: its time plus the admissible bound on the rest."""
+        floor = self.problem.floor
+        return lab.t + self.bounds.bound(self.index[(lab.node, lab.h, lab.tidx)], lab.cfg, lab.k, lab.q - floor, lab.s)
+
+    def run(self, root: _Label, max_expansions: int | None, past_deadline: Callable[[], bool] | None) -> _Label | None:
+        """Search from ``root``; return the first finished label taken (optimal), or None (see :attr:`hit_bound`)."""
+        self.push(root, self.bound(root))
+        heap = self.heap
+        expansions = 0
+        while heap:
+            f, _, _, lab, gen = heapq.heappop(heap)
+            if gen is not None:
+                self._next_reconfiguration(gen)
                 continue
-        if lab.tidx == n_targets:
-            return finish(_reconstruct(problem, lab, "native", optimal=True))
-        if dominated(lab):
-            continue
-        expansions += 1
-        stats["expansions"] = expansions
-        if (max_expansions is not None and expansions > max_expansions) or (
-            clock is not None and deadline is not None and expansions % 256 == 0 and clock.monotonic_s() > deadline
-        ):
-            hit_bound = True
-            break
-        settled.setdefault((lab.node, lab.h, lab.cfg, lab.tidx), []).append((lab.t, lab.q, lab.s, lab.k))
+            assert lab is not None
+            if lab.rough:
+                lab.rough = False
+                tight = self.bound(lab)
+                if tight > f + _EPS:
+                    if tight < self.best_t - _EPS:
+                        self.seq += 1
+                        heapq.heappush(heap, (tight, -lab.t, self.seq, lab, None))
+                    continue
+            if lab.tidx == self.n_targets:
+                return lab
+            if self.dominated(lab):
+                continue
+            expansions += 1
+            self.stats["expansions"] = expansions
+            if (max_expansions is not None and expansions > max_expansions) or (
+                past_deadline is not None and expansions % 256 == 0 and past_deadline()
+            ):
+                self.hit_bound = True
+                return None
+            self.settled.setdefault((lab.node, lab.h, lab.cfg, lab.tidx), []).append((lab.t, lab.q, lab.s, lab.k))
+            self._expand_moves(lab)
+            if lab.k > 0 and not lab.reconf and len(self.problem.configs) > 1:
+                self._expand_reconfigurations(lab)
+        return None
+
+    def _expand_moves(self, lab: _Label) -> None:
+        """Push a label per edge out of the label's waypoint (charging lazily what the move needs)."""
+        problem, tables = self.problem, self.tables
+        floor, cap, r, quantum, energy = (
+            problem.floor,
+            problem.capacity,
+            problem.charge_rate,
+            problem.quantum,
+            problem.energy,
+        )
+        station, targets, n_targets, index, bounds = (
+            tables.station,
+            tables.targets,
+            self.n_targets,
+            self.index,
+            self.bounds,
+        )
         t, q, s, cfg, k, tidx, h = lab.t, lab.q, lab.s, lab.cfg, lab.k, lab.tidx, lab.h
-        v, p = speed[cfg], drain[cfg]
-        turns = turn[h]
-        for to, length, g in out[lab.node]:
+        v, p = self.speed[cfg], self.drain[cfg]
+        turns = tables.turn[h]
+        for to, length, g in tables.out[lab.node]:
             dt = turns[g] + length / v
             e = p * dt
             if quantum > 0:
@@ -261,58 +334,66 @@ def plan_native(
             t1 = t + dt + draw / r
             s1 = cap - q1 if station[to] else s - draw
             tidx1 = tidx
-            while tidx1 < n_targets and tables.targets[tidx1] == to:
+            while tidx1 < n_targets and targets[tidx1] == to:
                 tidx1 += 1
             child = _Label(t1, q1, s1, to, g, cfg, k, tidx1, lab, to, False, draw, station[to])
-            push(child, t1 + bounds.bound(index[(to, g, tidx1)], cfg, k, q1 - floor, s1))
-        if k > 0 and not lab.reconf and len(configs) > 1:
-            es = drain_np * t_r
-            if quantum > 0:
-                es = np.ceil(es / quantum - 1e-9) * quantum
-            q1s = q - es
-            draws = np.maximum(floor - q1s, 0.0)
-            ok = draws <= s + _EPS
-            ok[cfg] = False
-            q1s = np.maximum(q1s, floor)
-            s1s = np.full(len(configs), cap) - q1s if station[lab.node] else s - draws
-            t1s = t + t_r + draws / r
-            fs = t1s + bounds.bound_all(index[(lab.node, h, tidx)], k - 1, q1s - floor, s1s)
-            fs = np.where(ok, fs, np.inf)
-            fs = np.where(fs < best_t - _EPS, fs, np.inf)
-            finite = np.flatnonzero(np.isfinite(fs))
-            if finite.size:
-                order = finite[np.argsort(-fs[finite], kind="stable")].tolist()
-                fvals = fs.tolist()
-                seq += 1
-                heapq.heappush(heap, (fvals[order[-1]], -t, seq, None, (lab, order, fvals)))
-    if hit_bound:
-        stats["bounded"] = 1
-        if incumbent is not None:
-            plan = _reconstruct(problem, incumbent, "native", optimal=False)
-            return finish(replace(plan, bounded=True, fallback="best_so_far"))
-        if greedy is not None:
-            return finish(replace(greedy, bounded=True, fallback="best_so_far"))
-        if fallback is None:
-            from runtime.planning.reactive import plan_reactive
+            self.push(child, t1 + bounds.bound(index[(to, g, tidx1)], cfg, k, q1 - floor, s1))
 
-            fallback = plan_reactive
-        plan = fallback(problem)
-        if plan.status != "ok":
-            plan = replace(
-                plan,
-                reason=f"planning bound hit before a plan was found; the reactive fallback: {plan.reason}",
-            )
-        return finish(replace(plan, backend="native", bounded=True, fallback="reactive", optimal=False))
-    if greedy is not None:  # the search proved nothing beats the greedy plan
-        return finish(replace(greedy, optimal=True))
-    return finish(
-        infeasible(
-            f"no plan keeps the charge at or above the floor {floor:.1f} mWh (start charge "
-            f"{problem.charge:.1f} mWh, {len(problem.map.stations)} charging station(s), "
-            f"at most {problem.reconfs} reconfiguration(s))",
-            "native",
+    def _expand_reconfigurations(self, lab: _Label) -> None:
+        """Queue the label's reconfigurations, generated lazily in order of their bound (one heap entry for all)."""
+        problem = self.problem
+        floor, cap, r, t_r, quantum = (
+            problem.floor,
+            problem.capacity,
+            problem.charge_rate,
+            problem.reconf_time,
+            problem.quantum,
         )
-    )
+        t, q, s, cfg, k, h = lab.t, lab.q, lab.s, lab.cfg, lab.k, lab.h
+        n_configs = len(problem.configs)
+        es = self.drain_np * t_r
+        if quantum > 0:
+            es = np.ceil(es / quantum - 1e-9) * quantum
+        q1s = q - es
+        draws = np.maximum(floor - q1s, 0.0)
+        ok = draws <= s + _EPS
+        ok[cfg] = False
+        q1s = np.maximum(q1s, floor)
+        s1s = np.full(n_configs, cap) - q1s if self.tables.station[lab.node] else s - draws
+        t1s = t + t_r + draws / r
+        fs = t1s + self.bounds.bound_all(self.index[(lab.node, h, lab.tidx)], k - 1, q1s - floor, s1s)
+        fs = np.where(ok, fs, np.inf)
+        fs = np.where(fs < self.best_t - _EPS, fs, np.inf)
+        finite = np.flatnonzero(np.isfinite(fs))
+        if finite.size:
+            order = finite[np.argsort(-fs[finite], kind="stable")].tolist()
+            fvals = fs.tolist()
+            self.seq += 1
+            heapq.heappush(self.heap, (fvals[order[-1]], -t, self.seq, None, (lab, order, fvals)))
+
+    def _next_reconfiguration(self, gen: tuple[_Label, list[int], list[float]]) -> None:
+        """Take the best pending reconfiguration of a parent: push its label, and the parent's next one back."""
+        problem = self.problem
+        floor, cap, r, t_r = problem.floor, problem.capacity, problem.charge_rate, problem.reconf_time
+        station = self.tables.station
+        parent, order, fvals = gen
+        cfg = j = order.pop()
+        e = problem.energy(self.drain[cfg] * t_r)
+        q1 = parent.q - e
+        draw = 0.0
+        if q1 < floor - _EPS:
+            draw = floor - q1
+            q1 = floor
+        s1 = cap - q1 if station[parent.node] else parent.s - draw
+        child = _Label(
+            parent.t + t_r + draw / r, q1, s1, parent.node, parent.h, cfg, parent.k - 1, parent.tidx,
+            parent, -1, True, draw, station[parent.node],
+        )  # fmt: skip
+        child.rough = problem.quantum > 0
+        if order:
+            self.seq += 1
+            heapq.heappush(self.heap, (fvals[order[-1]], -parent.t, self.seq, None, gen))
+        self.push(child, fvals[j])
 
 
 def plan_greedy(problem: PlanningProblem) -> Plan | None:
