@@ -144,121 +144,126 @@ def _advance(targets: Sequence[str], index: int, node: str) -> int:
     return index
 
 
+@dataclass
+class _At:
+    """Where a replay of actions is: waypoint, heading, charge, configuration, reconfigurations left."""
+
+    here: str
+    heading: float
+    charge: float
+    config: int
+    reconfs_left: int
+
+
+_Kind = Literal["move", "reconfigure", "charge"]
+
+
+def _take(problem: PlanningProblem, at: _At, action: Action) -> tuple[_Kind, float, float] | str:
+    """Take ``action`` from ``at`` (which it moves on): its kind, duration and energy, or why it cannot be taken."""
+    env, configs = problem.map, problem.configs
+    if isinstance(action, Move):
+        if action.frm != at.here:
+            return f"the robot is at {at.here}, not {action.frm}"
+        if (min(action.frm, action.to), max(action.frm, action.to)) not in env.edges:
+            return f"there is no usable edge {action.frm}-{action.to}"
+        c = configs[at.config]
+        to_heading = env.heading(action.frm, action.to)
+        duration = problem.turn_time(at.heading, to_heading) + env.length(action.frm, action.to) / c.speed
+        at.here, at.heading = action.to, to_heading
+        return "move", duration, problem.energy(c.drain * duration)
+    if isinstance(action, Reconfigure):
+        if at.reconfs_left <= 0:
+            return f"no reconfigurations left (K={problem.reconfs})"
+        if not 0 <= action.config < len(configs):
+            return f"no configuration at index {action.config}"
+        at.reconfs_left -= 1
+        at.config = action.config
+        duration = problem.reconf_time
+        return "reconfigure", duration, problem.energy(configs[at.config].drain * duration)
+    if at.here not in problem.is_station:
+        return f"{at.here} is not a charging station"
+    if action.until > problem.capacity + _EPS or action.until < at.charge - _EPS:
+        return f"cannot charge from {at.charge:.1f} to {action.until:.1f} mWh (capacity {problem.capacity:.1f})"
+    duration = (action.until - at.charge) / problem.charge_rate
+    at.charge = action.until
+    return "charge", duration, 0.0
+
+
+def _leg(problem: PlanningProblem, target: str, part: Sequence[StepRecord], here: str, config: int) -> Leg:
+    """The leg to ``target`` made of the steps ``part`` (none: the robot stands at it, ``here``, in ``config``)."""
+    path = [part[0].at] if part else [here]
+    path += [s.to for s in part if s.kind == "move"]
+    used: list[int] = []
+    for s in part:
+        if not used or used[-1] != s.config:
+            used.append(s.config)
+    charges = tuple(
+        ChargeStop(s.at, s.charge_after - s.duration_s * problem.charge_rate, s.charge_after, s.duration_s)
+        for s in part
+        if s.kind == "charge"
+    )
+    return Leg(
+        target,
+        tuple(path),
+        tuple(used) or (problem.configs[config].id,),
+        charges,
+        sum(s.duration_s for s in part),
+        sum(s.energy_mwh for s in part),
+    )
+
+
 def evaluate(problem: PlanningProblem, actions: Sequence[Action], backend: str = "") -> Plan:
     """Replay ``actions`` on the problem's cost model and return the plan, or ``infeasible`` with the reason.
 
     A plan is feasible when every action is allowed where it is taken, the charge never falls below the floor,
     no more than ``reconfs`` reconfigurations are made and every target is visited in order.
     """
-    env, configs = problem.map, problem.configs
-    here, heading, charge, config = problem.start, problem.heading, problem.charge, problem.config
-    reconfs_left = problem.reconfs
+    at = _At(problem.start, problem.heading, problem.charge, problem.config, problem.reconfs)
+    targets = problem.targets
     clock = 0.0
     drained = 0.0
-    progress = _advance(problem.targets, 0, here)
+    progress = _advance(targets, 0, at.here)
     steps: list[StepRecord] = []
     legs: list[Leg] = []
     leg_start = 0
-    stations = problem.is_station
-    if charge < problem.floor - _EPS and not (actions and isinstance(actions[0], Charge)):
-        return infeasible(f"the start charge {charge:.1f} mWh is below the floor {problem.floor:.1f} mWh", backend)
+    if at.charge < problem.floor - _EPS and not (actions and isinstance(actions[0], Charge)):
+        return infeasible(f"the start charge {at.charge:.1f} mWh is below the floor {problem.floor:.1f} mWh", backend)
 
     def close_leg(upto: int) -> None:
         nonlocal leg_start
-        part = steps[leg_start:upto]
-        path = [part[0].at] if part else [here]
-        path += [s.to for s in part if s.kind == "move"]
-        used: list[int] = []
-        for s in part:
-            if not used or used[-1] != s.config:
-                used.append(s.config)
-        charges = tuple(
-            ChargeStop(s.at, s.charge_after - s.duration_s * problem.charge_rate, s.charge_after, s.duration_s)
-            for s in part
-            if s.kind == "charge"
-        )
-        legs.append(
-            Leg(
-                problem.targets[len(legs)],
-                tuple(path),
-                tuple(used) or (configs[config].id,),
-                charges,
-                sum(s.duration_s for s in part),
-                sum(s.energy_mwh for s in part),
-            )
-        )
+        legs.append(_leg(problem, targets[len(legs)], steps[leg_start:upto], at.here, at.config))
         leg_start = upto
 
     for _ in range(progress):
         close_leg(0)
     for k, action in enumerate(actions):
         where = f"action {k} ({action})"
-        if progress == len(problem.targets):
+        if progress == len(targets):
             return infeasible(f"{where}: the mission was already complete", backend)
-        if isinstance(action, Move):
-            if action.frm != here:
-                return infeasible(f"{where}: the robot is at {here}, not {action.frm}", backend)
-            if (min(action.frm, action.to), max(action.frm, action.to)) not in env.edges:
-                return infeasible(f"{where}: there is no usable edge {action.frm}-{action.to}", backend)
-            c = configs[config]
-            to_heading = env.heading(action.frm, action.to)
-            duration = problem.turn_time(heading, to_heading) + env.length(action.frm, action.to) / c.speed
-            energy = problem.energy(c.drain * duration)
-            kind: Literal["move", "reconfigure", "charge"] = "move"
-            here, heading = action.to, to_heading
-        elif isinstance(action, Reconfigure):
-            if reconfs_left <= 0:
-                return infeasible(f"{where}: no reconfigurations left (K={problem.reconfs})", backend)
-            if not 0 <= action.config < len(configs):
-                return infeasible(f"{where}: no configuration at index {action.config}", backend)
-            reconfs_left -= 1
-            config = action.config
-            duration = problem.reconf_time
-            energy = problem.energy(configs[config].drain * duration)
-            kind = "reconfigure"
-        else:
-            if here not in stations:
-                return infeasible(f"{where}: {here} is not a charging station", backend)
-            if action.until > problem.capacity + _EPS or action.until < charge - _EPS:
-                return infeasible(
-                    f"{where}: cannot charge from {charge:.1f} to {action.until:.1f} mWh "
-                    f"(capacity {problem.capacity:.1f})",
-                    backend,
-                )
-            duration = (action.until - charge) / problem.charge_rate
-            energy = 0.0
-            charge = action.until
-            kind = "charge"
-        charge -= energy
-        if charge < problem.floor - _EPS:
+        taken = _take(problem, at, action)
+        if isinstance(taken, str):
+            return infeasible(f"{where}: {taken}", backend)
+        kind, duration, energy = taken
+        at.charge -= energy
+        if at.charge < problem.floor - _EPS:
             return infeasible(
-                f"{where}: the charge would fall to {charge:.1f} mWh, below the floor {problem.floor:.1f} mWh",
+                f"{where}: the charge would fall to {at.charge:.1f} mWh, below the floor {problem.floor:.1f} mWh",
                 backend,
             )
-        steps.append(
-            StepRecord(
-                kind,
-                steps[-1].to if steps else problem.start,
-                here,
-                configs[config].id,
-                clock,
-                duration,
-                energy,
-                charge,
-                heading,
-            )
-        )
+        at_from = steps[-1].to if steps else problem.start
+        config_id = problem.configs[at.config].id
+        steps.append(StepRecord(kind, at_from, at.here, config_id, clock, duration, energy, at.charge, at.heading))
         clock += duration
         drained += energy
         before = progress
         if kind == "move":
-            progress = _advance(problem.targets, progress, here)
+            progress = _advance(targets, progress, at.here)
         for _ in range(progress - before):
             close_leg(len(steps))
-    if progress < len(problem.targets):
+    if progress < len(targets):
         return infeasible(
-            f"the plan ends at {here} with {len(problem.targets) - progress} target(s) not visited "
-            f"(next {problem.targets[progress]})",
+            f"the plan ends at {at.here} with {len(targets) - progress} target(s) not visited "
+            f"(next {targets[progress]})",
             backend,
         )
     return Plan("ok", clock, drained, tuple(actions), tuple(steps), tuple(legs), backend=backend)
