@@ -14,8 +14,12 @@ from typing import TYPE_CHECKING, Any
 from runtime.argtypes import finite_float
 
 if TYPE_CHECKING:
+    from concurrent.futures import Future, ThreadPoolExecutor
+
     from runtime.domain.power import PolynomialModel
+    from runtime.learning.oracle import ModelOracle, TableOracle
     from runtime.learning.predictor import Predictor
+    from runtime.learning.runner import LearnResult
 
 __all__ = ["register"]
 
@@ -159,108 +163,39 @@ def _judged_truth(power: PolynomialModel, speed: PolynomialModel) -> tuple[dict[
 def _learn(args: argparse.Namespace) -> int:
     from concurrent.futures import ThreadPoolExecutor
 
-    import numpy as np
-
-    from runtime.domain.cp1 import power_model
-    from runtime.errors import InputError
     from runtime.learning.learners import default_learner
-    from runtime.learning.metrics import Accuracy, front_quality, mape, mre, spearman
-    from runtime.learning.oracle import ModelOracle, TableOracle, load_table
-    from runtime.learning.pareto import pareto_front
-    from runtime.learning.predictor import write_bundle
+    from runtime.learning.oracle import TableOracle
+    from runtime.learning.predictor import predictor_to_json, write_bundle
     from runtime.learning.runner import learn
-    from runtime.learning.space import space_values
     from runtime.progress import stage
 
     shown = not getattr(args, "quiet", 0)  # -q: no progress lines either
     learner_name = args.learner or default_learner(table=bool(args.data))
     meta: dict[str, object] = {"learner": learner_name, "budget": args.budget, "seed": args.seed}
-    if args.data:
-        if args.speed_model:
-            raise InputError("learn", "--speed-model", "a table has one measured target; drop --speed-model")
-        table = load_table(args.data)
-        oracle: ModelOracle | TableOracle = TableOracle(table, args.budget, args.noise, args.seed)
-        meta["truth"] = {"data": args.data}
-    else:
-        power = power_model(args.power_model)
-        speed_ref = args.speed_model or (args.power_model if args.power_model.isdigit() else None)
-        if speed_ref is None:
-            raise InputError("learn", "--speed-model", "give a speed model (a file, or a shipped number 0-99)")
-        speed = _speed_ref(speed_ref)
-        oracle = ModelOracle(power, speed, args.budget, args.noise, args.seed)
-        meta["truth"] = {"power_model": args.power_model, "speed_model": speed_ref}
-    truth_job = None
-    if not isinstance(oracle, TableOracle) and len(power.options) <= 20:
+    oracle, meta["truth"], truths = _oracle(args)
+    pool = truth_job = None
+    if truths is not None and len(truths[0].options) <= 20:
         # The truth's side of the accuracy report (its values over the whole space, their ranks, its front) does
         # not depend on what is learned: a second thread computes it while the first learns. Its sorts and
         # array passes release the GIL, the learner's linear programs hold it.
         pool = ThreadPoolExecutor(2)
-        truth_job = pool.submit(_judged_truth, power, speed)
+        truth_job = pool.submit(_judged_truth, *truths)
     with stage(f"arcus learn: measuring {oracle.remaining} configurations, fitting {learner_name}", enabled=shown):
         result = learn(oracle, learner_name, args.sampler, args.seed)
     meta.update({"sampler": result.sampler, "noise": args.noise, "queries": oracle.used})
-    text: list[str] = []
-    from runtime.learning.predictor import predictor_to_json
-
     report: dict[str, Any] = {**meta, "models": {n: predictor_to_json(m) for n, m in result.models.items()}}
-    text.append(
+    text = [
         f"learned {', '.join(result.models)} with {result.learner} from {oracle.used} measurements "
         f"({result.sampler} sample, seed {args.seed})"
-    )
+    ]
     for name, model in result.models.items():
         text.extend(_describe(name, model))
     if isinstance(oracle, TableOracle):
-        rest = np.setdiff1d(oracle.table.configs, result.configs)
-        model = result.models["perf"]
-        if rest.size:
-            truth = oracle.table.values[np.searchsorted(oracle.table.configs, rest)]
-            with stage(f"arcus learn: predicting the {rest.size} unmeasured rows", enabled=shown):
-                pred = model.predict(rest)
-            error, rho = mre(truth, pred), spearman(truth, pred)
-            report["accuracy"] = {"rows": int(rest.size), "mre": error, "spearman": rho}
-            text.append(f"accuracy on the {rest.size} unmeasured rows: MRE {error:.2f} %, spearman {rho:.4f}")
+        _judge_table(oracle, result, report, text, shown=shown)
     else:
-        parts = []
+        assert truths is not None
         with stage("arcus learn: judging the models and their front", enabled=shown):
-            truths = {"power": power, "speed": speed}
-            if truth_job is not None:
-                # Each learned model's value on the whole space once, for the accuracy and the front; the two
-                # rankings (sorts of 2^20 values, which release the GIL) side by side.
-                truth_values, ranked, true_front = truth_job.result()
-                learned_values = {n: space_values(result.models[n]) for n in truths}
-                rhos = dict(zip(truths, pool.map(lambda n: ranked[n].spearman(learned_values[n]), truths), strict=True))
-                pool.shutdown()
-            for name, truth_model in truths.items():
-                if truth_job is not None:
-                    acc = Accuracy(rhos[name], mape(truth_values[name], learned_values[name]))
-                else:
-                    from runtime.learning.metrics import evaluation_configs
-
-                    acc = Accuracy.of(
-                        truth_model, result.models[name], evaluation_configs(len(power.options), args.seed)
-                    )
-                parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
-                report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
-            if truth_job is not None:
-                exact = all(np.array_equal(learned_values[n], truth_values[n]) for n in truths)
-                # Models equal to their truths on every configuration (most at budget 100) have its front.
-                front = (
-                    true_front
-                    if exact
-                    else pareto_front(
-                        result.models["power"],
-                        result.models["speed"],
-                        values=(learned_values["power"], learned_values["speed"]),
-                    )
-                )
-                quality = front_quality(power, speed, front, true_front)
-            else:
-                front = pareto_front(result.models["power"], result.models["speed"])
-                quality = front_quality(power, speed, front)
-            parts.append(
-                f"front recall {quality.recall:.2f} ({quality.learned_size} learned, {quality.true_size} true)"
-            )
-            report["front"] = {"recall": quality.recall, "learned": quality.learned_size, "true": quality.true_size}
+            parts = _judge_models(truths, result, args.seed, report, pool=pool, truth_job=truth_job)
         text.append("accuracy: " + "; ".join(parts))
     if args.output:
         write_bundle(args.output, result.models, meta)
@@ -268,6 +203,105 @@ def _learn(args: argparse.Namespace) -> int:
         report["output"] = args.output
     print(json.dumps(report, indent=2, default=float) if args.json else "\n".join(text))
     return 0
+
+
+def _oracle(
+    args: argparse.Namespace,
+) -> tuple[ModelOracle | TableOracle, dict[str, Any], tuple[PolynomialModel, PolynomialModel] | None]:
+    """What ``arcus learn`` measures: a table's rows or the true models, what to say of it, and the true models."""
+    from runtime.domain.cp1 import power_model
+    from runtime.errors import InputError
+    from runtime.learning.oracle import ModelOracle, TableOracle, load_table
+
+    if args.data:
+        if args.speed_model:
+            raise InputError("learn", "--speed-model", "a table has one measured target; drop --speed-model")
+        table = load_table(args.data)
+        return TableOracle(table, args.budget, args.noise, args.seed), {"data": args.data}, None
+    power = power_model(args.power_model)
+    speed_ref = args.speed_model or (args.power_model if args.power_model.isdigit() else None)
+    if speed_ref is None:
+        raise InputError("learn", "--speed-model", "give a speed model (a file, or a shipped number 0-99)")
+    speed = _speed_ref(speed_ref)
+    oracle = ModelOracle(power, speed, args.budget, args.noise, args.seed)
+    return oracle, {"power_model": args.power_model, "speed_model": speed_ref}, (power, speed)
+
+
+def _judge_table(
+    oracle: TableOracle, result: LearnResult, report: dict[str, Any], text: list[str], *, shown: bool
+) -> None:
+    """A table's model judged on the rows it did not measure (MRE and rank correlation)."""
+    import numpy as np
+
+    from runtime.learning.metrics import mre, spearman
+    from runtime.progress import stage
+
+    rest = np.setdiff1d(oracle.table.configs, result.configs)
+    model = result.models["perf"]
+    if rest.size:
+        truth = oracle.table.values[np.searchsorted(oracle.table.configs, rest)]
+        with stage(f"arcus learn: predicting the {rest.size} unmeasured rows", enabled=shown):
+            pred = model.predict(rest)
+        error, rho = mre(truth, pred), spearman(truth, pred)
+        report["accuracy"] = {"rows": int(rest.size), "mre": error, "spearman": rho}
+        text.append(f"accuracy on the {rest.size} unmeasured rows: MRE {error:.2f} %, spearman {rho:.4f}")
+
+
+def _judge_models(
+    truths: tuple[PolynomialModel, PolynomialModel],
+    result: LearnResult,
+    seed: int,
+    report: dict[str, Any],
+    *,
+    pool: ThreadPoolExecutor | None,
+    truth_job: Future[tuple[dict[str, Any], dict[str, Any], Any]] | None,
+) -> list[str]:
+    """The learned power and speed models judged against the true ones, and their front; the report's parts."""
+    import numpy as np
+
+    from runtime.learning.metrics import Accuracy, front_quality, mape
+    from runtime.learning.pareto import pareto_front
+    from runtime.learning.space import space_values
+
+    power, speed = truths
+    parts = []
+    by_name = {"power": power, "speed": speed}
+    if truth_job is not None:
+        assert pool is not None
+        # Each learned model's value on the whole space once, for the accuracy and the front; the two
+        # rankings (sorts of 2^20 values, which release the GIL) side by side.
+        truth_values, ranked, true_front = truth_job.result()
+        learned_values = {n: space_values(result.models[n]) for n in by_name}
+        rhos = dict(zip(by_name, pool.map(lambda n: ranked[n].spearman(learned_values[n]), by_name), strict=True))
+        pool.shutdown()
+    for name, truth_model in by_name.items():
+        if truth_job is not None:
+            acc = Accuracy(rhos[name], mape(truth_values[name], learned_values[name]))
+        else:
+            from runtime.learning.metrics import evaluation_configs
+
+            acc = Accuracy.of(truth_model, result.models[name], evaluation_configs(len(power.options), seed))
+        parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
+        report.setdefault("accuracy", {})[name] = {"spearman": acc.spearman, "mape": acc.mape}
+    if truth_job is not None:
+        exact = all(np.array_equal(learned_values[n], truth_values[n]) for n in by_name)
+        # Models equal to their truths on every configuration (most at budget 100) have its front.
+        front = (
+            true_front
+            if exact
+            else pareto_front(
+                result.models["power"],
+                result.models["speed"],
+                values=(learned_values["power"], learned_values["speed"]),
+            )
+        )
+        quality = front_quality(power, speed, front, true_front)
+    else:
+        front = pareto_front(result.models["power"], result.models["speed"])
+        quality = front_quality(power, speed, front)
+    parts.append(f"front recall {quality.recall:.2f} ({quality.learned_size} learned, {quality.true_size} true)")
+    report["front"] = {"recall": quality.recall, "learned": quality.learned_size, "true": quality.true_size}
+    return parts
 
 
 def _pareto(args: argparse.Namespace) -> int:
