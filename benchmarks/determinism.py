@@ -71,7 +71,7 @@ def determinism(names: list[str], repeats: int, robot: RobotPlacement = "process
         for path, level in pairs:
             raw = json.loads(path.read_text())
             runs = [
-                run_spec(raw, level, out, f"det-{path.stem}-{level}-{k}", ArcusSettings(), robot)
+                run_spec(raw, level, out, f"det-{path.stem}-{level}-{k}", ArcusSettings(), robot=robot)
                 for k in range(repeats)
             ]
             streams = [decisions(messages_of(read_recording(r.recording))) for r in runs]
