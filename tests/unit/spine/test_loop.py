@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import pytest
+
+from runtime.clock import ManualClock
 from runtime.domain import cp1
-from runtime.flow import Emit, Publish, Query, run_flow
+from runtime.flow import Driver, Emit, Publish, Query, drive, inline, run_flow
 from runtime.loop import TelemetryOrder, build_loop
 from runtime.messages import Battery, Clock, EffectReply, Message, MissionStart, Tick
 from runtime.settings import ArcusSettings
@@ -50,6 +53,36 @@ class TestFlows:
         assert run_flow(flow(), answer) is True
         assert [type(r).__name__ for r in asked] == ["Query", "Emit"]
 
+    def test_drive_handles_what_it_can_and_passes_the_rest_out_to_the_driver(self) -> None:
+        """Inside a flow, the handler keeps each Emit and passes the Query out: the driver sees only the Query, the
+        inner flow gets the driver's reply and its value comes back through both."""
+        kept: list[str] = []
+
+        def inner():  # type: ignore[no-untyped-def]
+            yield Emit("tactic/outcome", Clock(sim_time=1, running=False), "executor")
+            reply = yield Query("effect/cancel", Clock(sim_time=0, running=False))
+            return reply.cause
+
+        def handle(request: object):  # type: ignore[no-untyped-def]
+            if isinstance(request, Emit):
+                kept.append(request.key)
+                return None
+            return (yield request)
+
+        driver = Driver(
+            publish=lambda r: None,
+            query=lambda r: EffectReply(sim_time=0, ok=False, cause="no-answer"),
+            offload=inline,
+        )
+        assert run_flow(drive(inner(), handle), driver) == "no-answer"
+        assert kept == ["tactic/outcome"]
+
+    def test_a_driver_refuses_a_request_that_must_not_leave_the_loop(self) -> None:
+        """An Emit reaching the edge is a bug in the loop, said at once."""
+        driver = Driver(publish=lambda r: None, query=lambda r: None, offload=inline)
+        with pytest.raises(TypeError, match="Emit"):
+            driver(Emit("tactic/outcome", Clock(sim_time=1, running=False), "executor"))
+
 
 class TestLoop:
     def _published(self, loop_flow: object, loop: object) -> list[tuple[str, Message]]:
@@ -66,7 +99,7 @@ class TestLoop:
 
     def test_a_tick_is_answered_with_the_model_version_and_outputs_are_numbered_per_source(self) -> None:
         """A battery report flows probe -> gauge -> model; the marker after it names the version reached."""
-        loop = build_loop(cp1.default_map(), ArcusSettings())
+        loop = build_loop(cp1.default_map(), ArcusSettings(), ManualClock())
         battery = Battery(
             sim_time=1.0,
             charge_mwh=30000,
@@ -92,7 +125,7 @@ class TestLoop:
 
     def test_a_mission_start_is_recorded_as_a_loop_input(self) -> None:
         """The start goes on loop/inputs with how many robot messages came before it, then the executor acts."""
-        loop = build_loop(cp1.default_map(), ArcusSettings())
+        loop = build_loop(cp1.default_map(), ArcusSettings(), ManualClock())
         start = MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())
         out = self._published(loop.start(start), loop)
         inputs = [m for k, m in out if k == "loop/inputs"]
@@ -106,7 +139,7 @@ class TestLoop:
         the model kept 150 s, and every later mission on the daemon ended at once, "mission timeout")."""
         settings = ArcusSettings()
         settings = settings.model_copy(update={"mission": settings.mission.model_copy(update={"timeout_s": 100.0})})
-        loop = build_loop(cp1.default_map(), settings)
+        loop = build_loop(cp1.default_map(), settings, ManualClock())
         start = MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json())
 
         def battery(t: float, seq: int) -> Battery:
