@@ -64,6 +64,48 @@ def physics_limit(seconds: float = 1.5) -> float:
         world.close()
 
 
+def engine_alone(recording: str) -> float:
+    """Sim seconds per wall second of the robot's engine alone on the default mission's first graph (as
+    ``recording`` holds it), placed as the harness places it: PyBullet, the controller and its telemetry, no bus, no
+    loop (the ceiling of any lockstep run of that graph)."""
+    from recordings.mcap_recorder import read_recording
+    from recordings.regress import messages_of
+    from robot_sim.engine import SimEngine
+    from robot_sim.pybullet_world import PyBulletWorld
+    from runtime.domain import cp1
+    from runtime.domain.options import DEFAULT_CONFIG
+    from runtime.harness.levels import truth_of
+    from runtime.messages import Reset, RunGraph
+    from runtime.settings import ArcusSettings
+
+    settings = ArcusSettings().sim
+    graph = next(m for _, m in messages_of(read_recording(recording)) if isinstance(m, RunGraph))
+    spec, env = cp1.default_spec(), cp1.default_map()
+    truth = truth_of(spec)
+    first_leg = env.shortest_path(spec.start, spec.targets[0]) or [spec.start, spec.targets[0]]
+    start = env.waypoints[spec.start]
+    reset = Reset(
+        sim_time=0.0,
+        x=start.x,
+        y=start.y,
+        yaw=env.heading(first_leg[0], first_leg[1]),
+        config=DEFAULT_CONFIG,
+        power_model=truth.power.to_json(),
+        speed_model=truth.speed.to_json(),
+    )
+    world = PyBulletWorld(env, settings.time_step_s, walls=settings.walls)
+    try:
+        engine = SimEngine(world, env, settings)
+        engine.reset(reset)
+        engine.run_graph(graph)
+        began = time.perf_counter()
+        while engine.running:
+            engine.step()
+        return engine.sim_time / (time.perf_counter() - began)
+    finally:
+        world.close()
+
+
 def _cpu() -> tuple[float, float]:
     me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     return me.ru_utime + me.ru_stime, children.ru_utime + children.ru_stime
@@ -106,6 +148,7 @@ def missions(repeats: int, robots: list[str]) -> list[dict[str, Any]]:
                     "cpu_runtime_s": cpu1[0] - cpu0[0],
                     "cpu_robot_s": cpu1[1] - cpu0[1],
                     "messages": summary.messages_recorded,
+                    "engine": engine_alone(summary.recording),
                 }
             )
     return rows
@@ -115,14 +158,15 @@ def print_missions(rows: list[dict[str, Any]]) -> None:
     print("\n## Default mission (level a, lockstep)\n")
     print(
         "| run | robot | outcome | sim s | sim/wall | physics limit | of limit | start-up s | mission s | finish s "
-        "| CPU runtime s | CPU robot s | msgs/sim s |"
+        "| CPU runtime s | CPU robot s | msgs/sim s | engine alone | of engine |"
     )
-    print("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for n, r in enumerate(rows, 1):
         print(
             f"| {n} | {r['robot']} | {r['outcome']} | {r['sim_s']:.1f} | {r['ratio']:.0f}x | {r['limit']:.0f}x "
             f"| {r['ratio'] / r['limit']:.0%} | {r['startup_s']:.2f} | {r['mission_s']:.2f} | {r['finish_s']:.2f} "
-            f"| {r['cpu_runtime_s']:.2f} | {r['cpu_robot_s']:.2f} | {r['messages'] / r['sim_s']:.1f} |"
+            f"| {r['cpu_runtime_s']:.2f} | {r['cpu_robot_s']:.2f} | {r['messages'] / r['sim_s']:.1f} "
+            f"| {r['engine']:.0f}x | {r['ratio'] / r['engine']:.0%} |"
         )
     print("\n(CPU runtime includes the robot's when it runs in the run's process)")
     for robot in dict.fromkeys(r["robot"] for r in rows):
