@@ -16,8 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from runtime.messages import ModelChange, Operation, Problem, ProblemKind
-from runtime.model.knowledge import Knowledge
+from arcus.runtime.messages import ModelChange, Operation, Problem, ProblemKind
+from arcus.runtime.model.knowledge import Knowledge
 
 __all__ = ["Analyzer", "Finding"]
 

@@ -6,11 +6,11 @@ from collections.abc import Sequence
 
 import structlog
 
-from analyzers.base import Analyzer
-from runtime.flow import Emit
-from runtime.messages import ModelChange, ModelOp
-from runtime.model.knowledge import Knowledge
-from runtime.ports import Clock
+from arcus.analyzers.base import Analyzer
+from arcus.runtime.flow import Emit
+from arcus.runtime.messages import ModelChange, ModelOp
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.ports import Clock
 
 __all__ = ["COMPONENT", "AnalysisComponent"]
 

@@ -7,9 +7,9 @@ re-learns the power model from the offline measurements plus everything observed
 
 from __future__ import annotations
 
-from analyzers.base import Finding
-from runtime.messages import ModelChange, OpSetCharge
-from runtime.model.knowledge import Knowledge
+from arcus.analyzers.base import Finding
+from arcus.runtime.messages import ModelChange, OpSetCharge
+from arcus.runtime.model.knowledge import Knowledge
 
 __all__ = ["DriftAnalyzer"]
 

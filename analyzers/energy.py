@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import math
 
-from analyzers.base import Finding
-from runtime.domain.envmap import EnvMap
-from runtime.domain.levels import ADAPTIVE_LEVELS
-from runtime.messages import ModelChange, OpPlan, OpSetCharge
-from runtime.model.knowledge import Knowledge
-from runtime.model.progress import progress
-from runtime.planning.problem import MWH_PER_JOULE as MWH_PER_WATT_SECOND
+from arcus.analyzers.base import Finding
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.levels import ADAPTIVE_LEVELS
+from arcus.runtime.messages import ModelChange, OpPlan, OpSetCharge
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.progress import progress
+from arcus.runtime.planning.problem import MWH_PER_JOULE as MWH_PER_WATT_SECOND
 
 __all__ = ["EnergyPredictor", "charge_stop_ahead", "energy_needed", "rescue_ahead"]
 

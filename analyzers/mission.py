@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from analyzers.base import Finding
-from runtime.domain.levels import ADAPTABLE, ADAPTIVE_LEVELS
-from runtime.messages import ModelChange, OpBlockEdge, OpInstruction
-from runtime.model.knowledge import Knowledge
-from runtime.model.progress import progress
+from arcus.analyzers.base import Finding
+from arcus.runtime.domain.levels import ADAPTABLE, ADAPTIVE_LEVELS
+from arcus.runtime.messages import ModelChange, OpBlockEdge, OpInstruction
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.progress import progress
 
 __all__ = ["MissionAnalyzer"]
 

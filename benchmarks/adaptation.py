@@ -26,17 +26,17 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from recordings.mcap_recorder import read_recording
-from runtime.app import RunSummary, run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import MissionSpec, parse_spec
-from runtime.errors import BusError
-from runtime.harness.levels import learned_front, truth_of
-from runtime.logs import configure_logging
-from runtime.messages import EffectReply, Keys, PlaceObstacle, SetBattery, decode
-from runtime.progress import stage, track
-from runtime.settings import ArcusSettings
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import MissionSpec, parse_spec
+from arcus.runtime.errors import BusError
+from arcus.runtime.harness.levels import learned_front, truth_of
+from arcus.runtime.logs import configure_logging
+from arcus.runtime.messages import EffectReply, Keys, PlaceObstacle, SetBattery, decode
+from arcus.runtime.progress import stage, track
+from arcus.runtime.settings import ArcusSettings
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 WAYPOINTS = [f"l{i}" for i in range(1, 13)]
 SETTINGS = ArcusSettings()
@@ -145,7 +145,7 @@ async def _flood(endpoint: str, run: str, rate: int, seconds: float) -> tuple[in
 
 
 def part2(rate: int, seconds: float, out: Path) -> None:
-    arcus = [sys.executable, "-m", "runtime.cli"]
+    arcus = [sys.executable, "-m", "arcus"]
     endpoint = free_endpoint()
     run = "flood"
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}

@@ -16,15 +16,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from recordings.mcap_recorder import McapRecorder, read_recording
-from recordings.record import record_run
-from runtime.messages import Keys
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+from arcus.recordings.mcap_recorder import McapRecorder, read_recording
+from arcus.recordings.record import record_run
+from arcus.runtime.messages import Keys
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 PUBLISHER = """
 import asyncio, sys
-from runtime.messages import Clock, Keys
-from runtime.zenoh_bus import ZenohBus, ZenohSettings
+from arcus.runtime.messages import Clock, Keys
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings
 async def main(endpoint, run, n):
     keys = Keys(run)
     async with ZenohBus(keys, ZenohSettings(connect=[endpoint])) as bus:

@@ -24,15 +24,15 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from recordings.mcap_recorder import read_recording
-from recordings.regress import decisions, diff, messages_of
-from runtime.app import RobotPlacement, RunSummary, run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import parse_spec
-from runtime.harness.levels import level_inputs, truth_of
-from runtime.logs import configure_logging
-from runtime.progress import progress
-from runtime.settings import ArcusSettings
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.regress import decisions, diff, messages_of
+from arcus.runtime.app import RobotPlacement, RunSummary, run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import parse_spec
+from arcus.runtime.harness.levels import level_inputs, truth_of
+from arcus.runtime.logs import configure_logging
+from arcus.runtime.progress import progress
+from arcus.runtime.settings import ArcusSettings
 
 SPECS = Path(__file__).parent / "specs"
 SEED = 0

@@ -22,14 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.domain.cp1 import power_model
-from runtime.learning.generate import shipped_speed_model
-from runtime.learning.metrics import RankedTruth, front_quality, mape
-from runtime.learning.oracle import ModelOracle
-from runtime.learning.pareto import pareto_front
-from runtime.learning.runner import learn
-from runtime.learning.space import space_values
-from runtime.progress import progress
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.learning.generate import shipped_speed_model
+from arcus.runtime.learning.metrics import RankedTruth, front_quality, mape
+from arcus.runtime.learning.oracle import ModelOracle
+from arcus.runtime.learning.pareto import pareto_front
+from arcus.runtime.learning.runner import learn
+from arcus.runtime.learning.space import space_values
+from arcus.runtime.progress import progress
 
 OUT = Path(__file__).resolve().parent / "out"
 REFERENCE = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "cp1"

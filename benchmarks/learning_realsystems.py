@@ -26,12 +26,12 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from runtime.learning.learners import learner
-from runtime.learning.metrics import mre
-from runtime.learning.oracle import PerfTable, load_table
-from runtime.learning.sampling import sample
-from runtime.learning.threads import single_threaded
-from runtime.progress import track
+from arcus.runtime.learning.learners import learner
+from arcus.runtime.learning.metrics import mre
+from arcus.runtime.learning.oracle import PerfTable, load_table
+from arcus.runtime.learning.sampling import sample
+from arcus.runtime.learning.threads import single_threaded
+from arcus.runtime.progress import track
 
 OUT = Path(__file__).resolve().parent / "out"
 PERF = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference" / "perf_datasets"

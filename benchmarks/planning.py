@@ -27,11 +27,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from runtime.clock import SystemClock
-from runtime.domain.cp1 import default_map
-from runtime.domain.envmap import load_map
-from runtime.planning.native import plan_native
-from runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
+from arcus.runtime.clock import SystemClock
+from arcus.runtime.domain.cp1 import default_map
+from arcus.runtime.domain.envmap import load_map
+from arcus.runtime.planning.native import plan_native
+from arcus.runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "out"
@@ -97,7 +97,7 @@ def time_native(
 
 def storm_worker(n: int, k: int, quantum: float) -> None:
     """Solve one grid point with Storm and print a JSON line (run in a subprocess)."""
-    from runtime.planning.storm_backend import plan_storm
+    from arcus.runtime.planning.storm_backend import plan_storm
 
     problem = paper_problem(n, k, quantum)
     started = time.perf_counter()

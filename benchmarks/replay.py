@@ -18,12 +18,12 @@ from pathlib import Path
 
 from determinism import run_spec  # the script folder is on sys.path
 
-from recordings.mcap_recorder import read_recording
-from recordings.regress import regress
-from runtime.domain import cp1
-from runtime.logs import configure_logging
-from runtime.progress import stage, track
-from runtime.settings import ArcusSettings
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.regress import regress
+from arcus.runtime.domain import cp1
+from arcus.runtime.logs import configure_logging
+from arcus.runtime.progress import stage, track
+from arcus.runtime.settings import ArcusSettings
 
 SPEC = Path(__file__).parent / "specs" / "robo8_mixed.json"
 

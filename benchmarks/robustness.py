@@ -51,13 +51,13 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from recordings.mcap_recorder import read_recording
-from runtime.app import RunSummary, run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import parse_spec
-from runtime.errors import BusError, InputError, RecordingError
-from runtime.harness.levels import truth_of
-from runtime.messages import (
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import parse_spec
+from arcus.runtime.errors import BusError, InputError, RecordingError
+from arcus.runtime.harness.levels import truth_of
+from arcus.runtime.messages import (
     Clock,
     EffectReply,
     IgEvent,
@@ -71,11 +71,11 @@ from runtime.messages import (
     SetBattery,
     decode,
 )
-from runtime.security import RunCredentials
-from runtime.settings import ArcusSettings
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
+from arcus.runtime.security import RunCredentials
+from arcus.runtime.settings import ArcusSettings
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 RUN = "forgery"
 FORGER = "forger"
 
@@ -266,7 +266,7 @@ async def _ask(bus: ZenohBus, key: str, payload: bytes, schema: str) -> str:
 
 def fuzz(n: int, seed: int) -> bool:
     """The fuzz part; True when crashes and hangs are 0 and every mission ended at-goal."""
-    from runtime.fuzzing import INBOUND, draw, payloads
+    from arcus.runtime.fuzzing import INBOUND, draw, payloads
 
     print(f"\n== fuzz: {n} generated inputs per inbound type (seed {seed})")
     started = time.monotonic()
@@ -371,10 +371,10 @@ def fuzz(n: int, seed: int) -> bool:
 
 def _fuzz_loop(drawn: dict[str, list[bytes]], telemetry: list[Any], n: int, seed: int) -> int:
     """The telemetry again, signed as the robot's, into a mission under way in the loop (in process)."""
-    from runtime.clock import ManualClock
-    from runtime.flow import Offload, Query, run_flow
-    from runtime.fuzzing import draw, payloads
-    from runtime.loop import build_loop
+    from arcus.runtime.clock import ManualClock
+    from arcus.runtime.flow import Offload, Query, run_flow
+    from arcus.runtime.fuzzing import draw, payloads
+    from arcus.runtime.loop import build_loop
 
     def answer(request: Any) -> Any:
         if isinstance(request, Query):
@@ -989,7 +989,7 @@ def bitflip(flips: int, seed: int, golden: Path) -> bool:
     called a decision difference without a note."""
     import io
 
-    from runtime.cli import main as arcus
+    from arcus.runtime.cli import main as arcus
 
     print(f"\n== bitflip: {flips:,} single-bit flips of {golden.name}, each through info and regress")
     original = golden.read_bytes()
@@ -1084,7 +1084,7 @@ def main() -> int:
     parser.add_argument("--daemon-host", default="", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.netns:
-        from runtime.netns import two_hosts, unavailable
+        from arcus.runtime.netns import two_hosts, unavailable
 
         why = unavailable()
         if why is not None:
@@ -1092,7 +1092,7 @@ def main() -> int:
         with two_hosts("arcus-f") as hosts:  # this script again, on host b, its daemon on host a
             again = [sys.executable, __file__, "--parts", "forgery", "--tls", "--daemon-netns", hosts.a]
             return subprocess.run([*hosts.run("b", again), "--daemon-host", hosts.address_a], check=False).returncode
-    from runtime.logs import configure_logging
+    from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)  # this process's own warnings (refused inputs in the loop part) stay off the table
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]

@@ -12,12 +12,12 @@ import argparse
 import asyncio
 import tempfile
 
-from runtime.app import run_mission
-from runtime.domain import cp1
-from runtime.harness.levels import truth_of
-from runtime.logs import configure_logging
-from runtime.progress import track
-from runtime.settings import ArcusSettings
+from arcus.runtime.app import run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.harness.levels import truth_of
+from arcus.runtime.logs import configure_logging
+from arcus.runtime.progress import track
+from arcus.runtime.settings import ArcusSettings
 
 
 def main() -> None:

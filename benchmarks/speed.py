@@ -40,9 +40,9 @@ ROBOTEST_RUNS = 945 * 4
 
 def physics_limit(seconds: float = 1.5) -> float:
     """Sim seconds per wall second of PyBullet stepping the Husky alone (wheels set every fifth step)."""
-    from robot_sim.pybullet_world import PyBulletWorld
-    from runtime.domain import cp1
-    from runtime.settings import ArcusSettings
+    from arcus.robot_sim.pybullet_world import PyBulletWorld
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.settings import ArcusSettings
 
     settings = ArcusSettings().sim
     env = cp1.default_map()
@@ -71,10 +71,10 @@ def _cpu() -> tuple[float, float]:
 
 def missions(repeats: int, robots: list[str]) -> list[dict[str, Any]]:
     """Run the default mission ``repeats`` times with the robot in each of ``robots`` in turn; a dict per run."""
-    from runtime.app import run_mission
-    from runtime.domain import cp1
-    from runtime.harness.levels import truth_of
-    from runtime.settings import ArcusSettings
+    from arcus.runtime.app import run_mission
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.harness.levels import truth_of
+    from arcus.runtime.settings import ArcusSettings
 
     spec, env = cp1.default_spec(), cp1.default_map()
     rows = []
@@ -138,9 +138,9 @@ def print_missions(rows: list[dict[str, Any]]) -> None:
 def campaign(count: int, seed: int, levels: list[str], jobs: int, out: Path, *, robot: str) -> dict[str, Any]:
     """Generate ``count`` specs and run them at ``levels`` on ``jobs`` workers into ``out``, each run's robot where
     ``robot`` says; return the figures."""
-    from runtime.harness.campaign import run_campaign
-    from runtime.harness.generate import generate, write_specs
-    from runtime.harness.results import read_rows
+    from arcus.runtime.harness.campaign import run_campaign
+    from arcus.runtime.harness.generate import generate, write_specs
+    from arcus.runtime.harness.results import read_rows
 
     specs = out / "specs"
     if not specs.exists():
@@ -222,7 +222,7 @@ def main() -> int:
     p.add_argument("--out", type=Path, help="keep the campaigns here (default: a temporary directory)")
     args = p.parse_args()
 
-    from runtime.logs import configure_logging
+    from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
     levels = [x.strip() for x in args.levels.split(",") if x.strip()]

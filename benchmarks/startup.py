@@ -47,7 +47,7 @@ COMMANDS = [
 
 PROBE = """
 import os, sys
-from runtime import cli
+from arcus.runtime import cli
 argv = sys.argv[1:]
 parser = cli.build_parser(argv)
 args, extra = parser.parse_known_args(argv)
@@ -92,7 +92,7 @@ def time_learn(repeats: int, root: Path | None) -> tuple[float, float]:
     for _ in range(repeats):
         start = time.perf_counter()
         subprocess.run(
-            [sys.executable, "-m", "runtime.cli", "learn", "--power-model", "57", "--budget", "100", "-q"],
+            [sys.executable, "-m", "arcus", "learn", "--power-model", "57", "--budget", "100", "-q"],
             env=_env(root),
             cwd=root or REPO,
             capture_output=True,

@@ -21,10 +21,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-from runtime.netns import TwoHosts, two_hosts, unavailable
-from runtime.zenoh_bus import free_endpoint
+from arcus.runtime.netns import TwoHosts, two_hosts, unavailable
+from arcus.runtime.zenoh_bus import free_endpoint
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def _mission(endpoint: str, timing: str, folder: Path, run: str, hosts: TwoHosts | None) -> dict[str, object]:

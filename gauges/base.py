@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from runtime.errors import InputError
-from runtime.messages import Message, ModelOp, Operation
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Message, ModelOp, Operation
 
 __all__ = ["EVENT_AHEAD_S", "OPS_KEY", "PERIODIC_AHEAD_S", "SimTimeGuard", "op", "require", "require_finite"]
 

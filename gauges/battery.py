@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from gauges.base import PERIODIC_AHEAD_S, SimTimeGuard, op, require, require_finite
-from runtime.messages import BatteryReport, Message, OpSetCharge
+from arcus.gauges.base import PERIODIC_AHEAD_S, SimTimeGuard, op, require, require_finite
+from arcus.runtime.messages import BatteryReport, Message, OpSetCharge
 
 __all__ = ["BatteryGauge"]
 

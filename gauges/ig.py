@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from gauges.base import EVENT_AHEAD_S, SimTimeGuard, op, require
-from runtime.messages import IgReport, Message, OpInstruction
+from arcus.gauges.base import EVENT_AHEAD_S, SimTimeGuard, op, require
+from arcus.runtime.messages import IgReport, Message, OpInstruction
 
 __all__ = ["InstructionGauge"]
 

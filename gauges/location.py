@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from gauges.base import PERIODIC_AHEAD_S, SimTimeGuard, op, require_finite
-from runtime.messages import LocationReport, Message, OpSetPose
+from arcus.gauges.base import PERIODIC_AHEAD_S, SimTimeGuard, op, require_finite
+from arcus.runtime.messages import LocationReport, Message, OpSetPose
 
 __all__ = ["LocationGauge"]
 

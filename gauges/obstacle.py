@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from gauges.base import EVENT_AHEAD_S, SimTimeGuard, op, require, require_finite
-from runtime.messages import Message, ObstacleReport, OpObstacleSeen
+from arcus.gauges.base import EVENT_AHEAD_S, SimTimeGuard, op, require, require_finite
+from arcus.runtime.messages import Message, ObstacleReport, OpObstacleSeen
 
 __all__ = ["ObstacleGauge"]
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from probes.base import PeriodicReporter
-from runtime.messages import Battery, BatteryReport, Message
+from arcus.probes.base import PeriodicReporter
+from arcus.runtime.messages import Battery, BatteryReport, Message
 
 __all__ = ["BatteryProbe"]
 

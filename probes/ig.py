@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from runtime.messages import IgEvent, IgReport, Message
+from arcus.runtime.messages import IgEvent, IgReport, Message
 
 __all__ = ["InstructionProbe"]
 

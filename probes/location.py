@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from probes.base import PeriodicReporter
-from runtime.domain.envmap import EnvMap
-from runtime.messages import LocationReport, Message, Pose
+from arcus.probes.base import PeriodicReporter
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.messages import LocationReport, Message, Pose
 
 __all__ = ["LocationProbe"]
 

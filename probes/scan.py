@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from probes.base import PeriodicReporter
-from runtime.messages import Message, ObstacleReport, Scan
+from arcus.probes.base import PeriodicReporter
+from arcus.runtime.messages import Message, ObstacleReport, Scan
 
 __all__ = ["ScanProbe"]
 

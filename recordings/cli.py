@@ -1,9 +1,9 @@
 """The inspecting subcommands: ``info`` (what a recording holds, from its summary), ``cat`` (its messages as JSON
 lines) and ``layout`` (the Foxglove layout that fits every recording and the live view).
 
-They import only the mcap reader (``recordings.mcap_inspect``) and the standard library, so each answers in about a
-tenth of a second; ``info`` reads a damaged file the slow way (``recordings.mcap_recorder``), which says how far it
-goes.
+They import only the mcap reader (``arcus.recordings.mcap_inspect``) and the standard library, so each answers in
+about a tenth of a second; ``info`` reads a damaged file the slow way (``arcus.recordings.mcap_recorder``), which says
+how far it goes.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import json
 import sys
 from typing import Any
 
-from runtime.errors import InputError
+from arcus.runtime.errors import InputError
 
 __all__ = ["LAYOUT_NAME", "register"]
 
@@ -52,8 +52,8 @@ def register(sub: Any) -> None:
 
 
 def _info(args: argparse.Namespace) -> int:
-    from recordings.mcap_inspect import Unreadable, summarize
-    from runtime.errors import RecordingError
+    from arcus.recordings.mcap_inspect import Unreadable, summarize
+    from arcus.runtime.errors import RecordingError
 
     try:
         info = summarize(args.recording)
@@ -107,8 +107,8 @@ def _size(n: int) -> str:
 
 def _info_of_damaged(args: argparse.Namespace) -> int:
     """A file cut short or damaged: read what is readable (every message) and say where it stops."""
-    from recordings.info import describe
-    from runtime.commands import _cut_note, _read_arcus
+    from arcus.recordings.info import describe
+    from arcus.runtime.commands import _cut_note, _read_arcus
 
     recording = _read_arcus(args.recording)
     info = describe(recording)
@@ -136,8 +136,8 @@ def _info_of_damaged(args: argparse.Namespace) -> int:
 
 
 def _cat(args: argparse.Namespace) -> int:
-    from recordings.mcap_inspect import cat
-    from runtime.errors import RecordingError
+    from arcus.recordings.mcap_inspect import cat
+    from arcus.runtime.errors import RecordingError
 
     if args.until is not None and args.until < args.start:
         raise InputError("arguments", "--until", f"{args.until} is before --start {args.start}")
@@ -164,8 +164,8 @@ def _cat(args: argparse.Namespace) -> int:
 def _refuse_unmatched(recording: str, globs: list[str]) -> None:
     """A ``--topics`` glob that matches no channel of a finished file is bad input, as it is for ``arcus replay``,
     not a silent empty stream (a file with no summary, cut short, is streamed as far as it reads)."""
-    from recordings.mcap_inspect import Unreadable, matching_topics, summarize
-    from runtime.errors import RecordingError
+    from arcus.recordings.mcap_inspect import Unreadable, matching_topics, summarize
+    from arcus.runtime.errors import RecordingError
 
     try:
         topics = [c.topic for c in summarize(recording).channels]
@@ -182,7 +182,7 @@ def _refuse_unmatched(recording: str, globs: list[str]) -> None:
 def _layout(args: argparse.Namespace) -> int:
     from importlib import resources
 
-    text = resources.files("runtime").joinpath("data", LAYOUT_NAME).read_text(encoding="utf-8")
+    text = resources.files("arcus.runtime").joinpath("data", LAYOUT_NAME).read_text(encoding="utf-8")
     if args.output is None:
         sys.stdout.write(text)
         return 0

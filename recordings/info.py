@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from recordings.mcap_recorder import Recording
+from arcus.recordings.mcap_recorder import Recording
 
 __all__ = ["describe"]
 

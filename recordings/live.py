@@ -26,13 +26,13 @@ import time
 from collections import deque
 from typing import Any
 
-from recordings.mcap_recorder import derive_safely, log, topic_of
-from recordings.schemas import channel_schema
-from recordings.view import ViewDeriver, log_sample, sim_time_ns
-from runtime.errors import InputError, RecordingError
-from runtime.logs import LogEvent, tap_logs
-from runtime.ports import Bus, Sample
-from runtime.ratelimit import RejectionLog
+from arcus.recordings.mcap_recorder import derive_safely, log, topic_of
+from arcus.recordings.schemas import channel_schema
+from arcus.recordings.view import ViewDeriver, log_sample, sim_time_ns
+from arcus.runtime.errors import InputError, RecordingError
+from arcus.runtime.logs import LogEvent, tap_logs
+from arcus.runtime.ports import Bus, Sample
+from arcus.runtime.ratelimit import RejectionLog
 
 __all__ = ["DEFAULT_PORT", "LOG_BACKLOG", "MARKER_SCHEMA", "RUN_CHANNELS", "FoxgloveLiveView", "feed_live"]
 
@@ -163,7 +163,7 @@ class FoxgloveLiveView:
         except Exception as exc:  # foxglove raises its own error types for a port in use
             raise RecordingError(f"cannot serve the live view on 127.0.0.1:{self._requested_port}: {exc}") from exc
         self.port = int(self._server.port)
-        from recordings.schemas import channel_schema
+        from arcus.recordings.schemas import channel_schema
 
         with self._lock:
             for topic, schema in self._advertise.items():
@@ -214,8 +214,8 @@ class FoxgloveLiveView:
 
 
 async def feed_live(bus: Bus, live: FoxgloveLiveView, ready: asyncio.Event | None = None) -> None:
-    """Serve every sample of ``bus.keys.all()``, what it derives (``recordings.view``) and this process's log lines
-    on ``live`` until cancelled: what a recording of the run would hold, for a process that records nothing
+    """Serve every sample of ``bus.keys.all()``, what it derives (``arcus.recordings.view``) and this process's log
+    lines on ``live`` until cancelled: what a recording of the run would hold, for a process that records nothing
     (``arcus daemon --live``). Opens and closes ``live``."""
     view = ViewDeriver()
     view_failures = RejectionLog(log, "view_failed")

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from runtime.errors import RecordingError
+from arcus.runtime.errors import RecordingError
 
 __all__ = ["CatLine", "ChannelInfo", "FileInfo", "Unreadable", "cat", "matching_topics", "summarize"]
 
@@ -319,7 +319,7 @@ def cat(
                 elif isinstance(record, Channel):
                     wanted = bool(matching_topics([record.topic], globs))
                     channels[record.id] = (record.topic, schemas.get(record.schema_id, ""), wanted)
-        except damaged as exc:  # what a cut or damaged file raises (as recordings.mcap_recorder reads it)
+        except damaged as exc:  # what a cut or damaged file raises (as arcus.recordings.mcap_recorder reads it)
             if cut is None:
                 raise RecordingError(f"{path}: {exc}") from exc
             cut.append(True)

@@ -1,13 +1,13 @@
 """McapRecorder: every sample of a run into one MCAP file. The only module that imports mcap.
 
-One channel per key, JSON messages with JSON Schema schemas (``recordings.schemas``: Foxglove's own
+One channel per key, JSON messages with JSON Schema schemas (``arcus.recordings.schemas``: Foxglove's own
 documents for its well-known names, self-contained flattened ones for Arcus's), log time = the message's sim time in
 ns, publish time = wall time of arrival, metadata and attachments. Beside the samples it records what viewers need
-and nothing on the bus carries (``recordings.view``: the robot's transform and track), and the process's log lines
+and nothing on the bus carries (``arcus.recordings.view``: the robot's transform and track), and the process's log lines
 handed to :meth:`McapRecorder.log` as ``foxglove.Log`` messages. Observers see everything it writes, as written:
-the live view (``recordings.live``), the terminal's status line (``recordings.status``). Chunks are finished and
-flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at
-most about a second of the run) is readable.
+the live view (``arcus.recordings.live``), the terminal's status line (``arcus.recordings.status``). Chunks are finished
+and flushed to the OS at least once a wall second, so after a SIGKILL everything up to the last complete chunk (at most
+about a second of the run) is readable.
 
 Nothing derived may cost the recording: a sample the view's code raises on is still recorded, its derived output
 dropped and logged (``view_failed``, with key and source; rate-limited, ``runtime/ratelimit.py``), and the next
@@ -46,12 +46,12 @@ from mcap.records import Schema as McapSchema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from recordings.schemas import channel_schema
-from recordings.view import ViewDeriver, log_sample, sim_time_ns
-from runtime.errors import RecordingError
-from runtime.ports import Sample
-from runtime.ratelimit import RejectionLog
-from runtime.receive import sample_source
+from arcus.recordings.schemas import channel_schema
+from arcus.recordings.view import ViewDeriver, log_sample, sim_time_ns
+from arcus.runtime.errors import RecordingError
+from arcus.runtime.ports import Sample
+from arcus.runtime.ratelimit import RejectionLog
+from arcus.runtime.receive import sample_source
 
 __all__ = [
     "Attachment",

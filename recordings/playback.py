@@ -20,9 +20,9 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from runtime.errors import InputError
-from runtime.messages import Message, decode
-from runtime.ports import Sample
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Message, decode
+from arcus.runtime.ports import Sample
 
 __all__ = [
     "CONTROL_KEY",

@@ -1,8 +1,8 @@
 """The recorder component: every sample under the run's keys into an McapRecorder, until cancelled.
 
-While it records, the process's log lines (and those it relays from the robot process, ``runtime.logs.relay_logs``)
-also go to ``<recording>.log`` (JSON lines, every level) and onto the recording's ``log/daemon`` channel
-(``foxglove.Log``, topic ``/log/daemon``), each bound to the run id and robot.
+While it records, the process's log lines (and those it relays from the robot process,
+``arcus.runtime.logs.relay_logs``) also go to ``<recording>.log`` (JSON lines, every level) and onto the recording's
+``log/daemon`` channel (``foxglove.Log``, topic ``/log/daemon``), each bound to the run id and robot.
 """
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 
-from recordings.mcap_recorder import McapRecorder
-from runtime.logs import LogEvent, bind_log_context, log_to_file, tap_logs
-from runtime.ports import Bus
+from arcus.recordings.mcap_recorder import McapRecorder
+from arcus.runtime.logs import LogEvent, bind_log_context, log_to_file, tap_logs
+from arcus.runtime.ports import Bus
 
 __all__ = ["record_run"]
 

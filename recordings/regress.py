@@ -1,7 +1,7 @@
 """Replay through the loop, and the diff of two runs' decisions.
 
 ``regress`` is the loop's second driver: no bus, and a wall clock that stands still. It builds the loop with the
-daemon's own :func:`runtime.loop.build_loop`, feeds it the recorded robot messages in the robot's order (its
+daemon's own :func:`arcus.runtime.loop.build_loop`, feeds it the recorded robot messages in the robot's order (its
 ``seq``, one count across keys), the recorded loop inputs (mission start, robot lost) at the place they were
 consumed, and answers every query of the robot with the reply recorded on ``tactic/effects``. Everything the loop
 publishes is compared, field by field, with what the daemon published in the run.
@@ -21,14 +21,23 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from recordings.mcap_recorder import Recording
-from runtime.clock import ManualClock
-from runtime.domain.envmap import EnvMap
-from runtime.errors import DamagedRecording, InputError
-from runtime.flow import Driver, Publish, Query, inline, run_flow
-from runtime.loop import DAEMON, TELEMETRY, build_loop
-from runtime.messages import ROBOT, SCHEMA_VERSION, EffectExchange, EffectReply, LoopInput, Message, Tick, schema_class
-from runtime.settings import ArcusSettings
+from arcus.recordings.mcap_recorder import Recording
+from arcus.runtime.clock import ManualClock
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.errors import DamagedRecording, InputError
+from arcus.runtime.flow import Driver, Publish, Query, inline, run_flow
+from arcus.runtime.loop import DAEMON, TELEMETRY, build_loop
+from arcus.runtime.messages import (
+    ROBOT,
+    SCHEMA_VERSION,
+    EffectExchange,
+    EffectReply,
+    LoopInput,
+    Message,
+    Tick,
+    schema_class,
+)
+from arcus.runtime.settings import ArcusSettings
 
 __all__ = [
     "DECISION_SOURCES",

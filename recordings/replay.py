@@ -1,7 +1,7 @@
 """Replay onto the bus: re-publish a recording's samples at recorded sim timing scaled by a rate.
 
 Controls as rosbag's: ``rate`` (0 = as fast as possible), ``start``/``until`` (sim seconds), topic globs (a message
-goes if any matches), ``loop``; while it plays, a :class:`recordings.playback.PlaybackControl` pauses, resumes,
+goes if any matches), ``loop``; while it plays, a :class:`arcus.recordings.playback.PlaybackControl` pauses, resumes,
 steps and changes the rate (from the keyboard or the bus). Samples go out under a new run id unless ``same_run``.
 """
 
@@ -12,10 +12,10 @@ import fnmatch
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from recordings.mcap_recorder import RecordedMessage, Recording
-from recordings.playback import PlaybackControl
-from runtime.errors import InputError
-from runtime.messages import Keys
+from arcus.recordings.mcap_recorder import RecordedMessage, Recording
+from arcus.recordings.playback import PlaybackControl
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Keys
 
 __all__ = ["ReplayOptions", "check_plan", "plan_replay", "replay"]
 

@@ -29,8 +29,8 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from runtime.errors import RecordingError
-from runtime.messages import schema_class
+from arcus.runtime.errors import RecordingError
+from arcus.runtime.messages import schema_class
 
 __all__ = ["FOXGLOVE_SCHEMAS", "channel_schema", "flatten", "foxglove_schema"]
 
@@ -66,7 +66,7 @@ def _foxglove_text(name: str) -> str:
     if name not in FOXGLOVE_SCHEMAS:
         raise RecordingError(f"no Foxglove schema document for {name!r}")
     short = name.removeprefix("foxglove.")
-    return resources.files("runtime").joinpath("data", "foxglove", f"{short}.json").read_text(encoding="utf-8")
+    return resources.files("arcus.runtime").joinpath("data", "foxglove", f"{short}.json").read_text(encoding="utf-8")
 
 
 @cache

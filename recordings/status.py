@@ -15,7 +15,7 @@ import sys
 import time
 from typing import Any, TextIO
 
-from runtime.verbosity import console_kwargs
+from arcus.runtime.verbosity import console_kwargs
 
 __all__ = ["RunStatusLine"]
 

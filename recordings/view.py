@@ -23,9 +23,19 @@ import json
 import math
 from dataclasses import dataclass, field
 
-from runtime.errors import InputError
-from runtime.messages import FrameTransform, LogRecord, Pose, PoseTrack, PoseValue, Quaternion, Time, Vector3, decode
-from runtime.ports import Sample
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import (
+    FrameTransform,
+    LogRecord,
+    Pose,
+    PoseTrack,
+    PoseValue,
+    Quaternion,
+    Time,
+    Vector3,
+    decode,
+)
+from arcus.runtime.ports import Sample
 
 __all__ = ["SOURCE", "ViewDeriver", "log_sample", "sim_time_ns"]
 

@@ -1,6 +1,6 @@
 """The robot process: PyBullet world, instruction-graph engine, battery."""
 
-from runtime.messages import (
+from arcus.runtime.messages import (
     Cancel,
     Message,
     PlaceObstacle,
@@ -14,7 +14,7 @@ from runtime.messages import (
 #: The robot process's component name: its liveliness token is ``alive/robot_sim``.
 COMPONENT = "robot_sim"
 
-#: The daemon's liveliness token the robot watches (``alive/daemon``; ``runtime.loop.DAEMON``): when it goes, the
+#: The daemon's liveliness token the robot watches (``alive/daemon``; ``arcus.runtime.loop.DAEMON``): when it goes, the
 #: robot cancels its graph rather than drive on unsupervised.
 DAEMON = "daemon"
 
@@ -22,7 +22,8 @@ DAEMON = "daemon"
 #: count across ``sim/*`` the daemon orders by.
 REPORTER = "robot_sim.perturb"
 
-#: (layer, name, request type) of every queryable the robot serves (``robot_sim.process``; the fuzzer covers each).
+#: (layer, name, request type) of every queryable the robot serves (``arcus.robot_sim.process``; the fuzzer covers
+#: each).
 QUERYABLES: tuple[tuple[str, str, type[Message]], ...] = (
     ("effect", "reset", Reset),
     ("effect", "run_graph", RunGraph),

@@ -1,7 +1,7 @@
-"""``python -m robot_sim``: the robot process (``arcus sim`` is the same).
+"""``python -m arcus.robot_sim``: the robot process (``arcus sim`` is the same).
 
-``python -m robot_sim --args-from-stdin`` is a spare (``runtime/robot_process.py``): it imports what a robot needs,
-then waits for one line on its stdin, the JSON list of its arguments, and runs as ``arcus sim`` with them; at the
+``python -m arcus.robot_sim --args-from-stdin`` is a spare (``runtime/robot_process.py``): it imports what a robot
+needs, then waits for one line on its stdin, the JSON list of its arguments, and runs as ``arcus sim`` with them; at the
 end of its stdin without a line it exits.
 """
 
@@ -10,16 +10,16 @@ from __future__ import annotations
 import json
 import sys
 
-from runtime.cli import main
+from arcus.runtime.cli import main
 
 
 def _spare() -> int:
     # What a robot imports, imported before its run is known: what makes the spare warm.
-    import robot_sim.process  # noqa: F401
-    import runtime.app
-    import runtime.commands
-    import runtime.logs
-    import runtime.zenoh_bus  # noqa: F401
+    import arcus.robot_sim.process
+    import arcus.runtime.app
+    import arcus.runtime.commands
+    import arcus.runtime.logs
+    import arcus.runtime.zenoh_bus  # noqa: F401
 
     line = sys.stdin.readline()
     if not line:

@@ -10,15 +10,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from robot_sim.battery import BatteryState
-from robot_sim.scene import scene_of
-from robot_sim.settings import SimSettings
-from robot_sim.world import World
-from runtime.domain.envmap import EnvMap, Waypoint
-from runtime.domain.options import DEFAULT_CONFIG
-from runtime.domain.power import PolynomialModel
-from runtime.errors import InputError
-from runtime.messages import (
+from arcus.robot_sim.battery import BatteryState
+from arcus.robot_sim.scene import scene_of
+from arcus.robot_sim.settings import SimSettings
+from arcus.robot_sim.world import World
+from arcus.runtime.domain.envmap import EnvMap, Waypoint
+from arcus.runtime.domain.options import DEFAULT_CONFIG
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import (
     Battery,
     Cancel,
     Clock,
@@ -38,7 +38,7 @@ from runtime.messages import (
     Time,
     Vector3,
 )
-from runtime.planning.instructions import Instruction, format_graph, parse_graph
+from arcus.runtime.planning.instructions import Instruction, format_graph, parse_graph
 
 __all__ = ["Output", "SimEngine"]
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from robot_sim.world import RobotPose
+from arcus.robot_sim.world import RobotPose
 
 __all__ = ["ROBOT_RADIUS_M", "KinematicWorld"]
 

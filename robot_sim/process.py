@@ -17,7 +17,7 @@ effect and perturbation queryables and the liveliness tokens.
 The robot watches the daemon's liveliness token (``alive/daemon``): once seen, if it goes (the daemon stopped,
 crashed or was killed), the robot cancels its graph and stops (reason ``daemon-lost``) rather than drive on
 unsupervised; it stays up and obeys the next daemon. Every perturbation request it answers is reported on
-``perturb/report`` with who asked (``runtime.security.requester_of``: the key it was asked on names the requester,
+``perturb/report`` with who asked (``arcus.runtime.security.requester_of``: the key it was asked on names the requester,
 and on a secured run the hub has checked it).
 """
 
@@ -34,13 +34,13 @@ from typing import Any
 
 import structlog
 
-from robot_sim import COMPONENT, DAEMON, QUERYABLES, REPORTER
-from robot_sim.engine import Output, SimEngine
-from robot_sim.pybullet_world import PyBulletWorld
-from robot_sim.settings import SimSettings
-from runtime.domain.envmap import EnvMap
-from runtime.errors import InputError
-from runtime.messages import (
+from arcus.robot_sim import COMPONENT, DAEMON, QUERYABLES, REPORTER
+from arcus.robot_sim.engine import Output, SimEngine
+from arcus.robot_sim.pybullet_world import PyBulletWorld
+from arcus.robot_sim.settings import SimSettings
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import (
     Cancel,
     EffectReply,
     Message,
@@ -51,11 +51,11 @@ from runtime.messages import (
     Tick,
     decode,
 )
-from runtime.ports import Bus, Sample
-from runtime.ratelimit import RejectionLog
-from runtime.receive import sample_source
-from runtime.security import requester_of
-from runtime.settings import TimingSettings
+from arcus.runtime.ports import Bus, Sample
+from arcus.runtime.ratelimit import RejectionLog
+from arcus.runtime.receive import sample_source
+from arcus.runtime.security import requester_of
+from arcus.runtime.settings import TimingSettings
 
 __all__ = ["COMPONENT", "serve_robot"]
 

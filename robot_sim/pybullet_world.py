@@ -16,9 +16,9 @@ from collections.abc import Iterator, Sequence
 import pybullet
 import pybullet_data
 
-from robot_sim.world import RobotPose
-from runtime.domain.envmap import EnvMap
-from runtime.errors import SimulatorError
+from arcus.robot_sim.world import RobotPose
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.errors import SimulatorError
 
 __all__ = ["PyBulletWorld"]
 

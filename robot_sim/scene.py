@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from runtime.domain.envmap import EnvMap
-from runtime.messages import (
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.messages import (
     Color,
     CubePrimitive,
     CylinderPrimitive,

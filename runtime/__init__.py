@@ -1,3 +1,1 @@
-"""Arcus: a Rainbow-style MAPE-K self-adaptation runtime for simulated robots."""
-
-__version__ = "0.1.0"
+"""The runtime: the loop and its drivers, the bus and its adapters, knowledge, planning, learning, the command line."""

@@ -29,19 +29,19 @@ from typing import Any, Literal, Protocol
 
 import structlog
 
-from recordings.mcap_recorder import Attachment, McapRecorder, RecordObserver
-from recordings.record import record_run
-from robot_sim import COMPONENT as ROBOT
-from runtime.clock import SystemClock
-from runtime.domain.envmap import EnvMap
-from runtime.domain.options import DEFAULT_CONFIG
-from runtime.domain.spec import MissionSpec
-from runtime.errors import BusError, InputError, SimulatorError
-from runtime.harness.driver import PerturbationDriver, schedule_of
-from runtime.harness.levels import Truth
-from runtime.logs import relay_logs
-from runtime.loop import DAEMON, run_loop
-from runtime.messages import (
+from arcus.recordings.mcap_recorder import Attachment, McapRecorder, RecordObserver
+from arcus.recordings.record import record_run
+from arcus.robot_sim import COMPONENT as ROBOT
+from arcus.runtime.clock import SystemClock
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.options import DEFAULT_CONFIG
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.errors import BusError, InputError, SimulatorError
+from arcus.runtime.harness.driver import PerturbationDriver, schedule_of
+from arcus.runtime.harness.levels import Truth
+from arcus.runtime.logs import relay_logs
+from arcus.runtime.loop import DAEMON, run_loop
+from arcus.runtime.messages import (
     SCHEMA_VERSION,
     Battery,
     EffectReply,
@@ -57,11 +57,11 @@ from runtime.messages import (
     TaskResult,
     decode,
 )
-from runtime.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
-from runtime.security import RunCredentials
-from runtime.settings import ArcusSettings
-from runtime.startup import ChildExited, failure_of, wait_up
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
+from arcus.runtime.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
+from arcus.runtime.security import RunCredentials
+from arcus.runtime.settings import ArcusSettings
+from arcus.runtime.startup import ChildExited, failure_of, wait_up
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 
 __all__ = ["Harness", "HarnessFactory", "RobotPlacement", "RunSummary", "new_run_id", "run_mission"]
 
@@ -191,7 +191,7 @@ def _versions() -> dict[str, str]:
 def robot_args(
     settings: ArcusSettings, run_id: str, endpoint: str, env: EnvMap, credentials: Path | None = None
 ) -> list[str]:
-    """Return the arguments of ``python -m robot_sim`` (``arcus sim``) for this run, in this run's world.
+    """Return the arguments of ``python -m arcus.robot_sim`` (``arcus sim``) for this run, in this run's world.
 
     ``credentials`` is the path of the robot's own credentials file (never the password itself: arguments can be
     seen by other users).

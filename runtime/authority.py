@@ -24,9 +24,9 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from runtime.errors import InputError
-from runtime.messages import Keys
-from runtime.security import HUB
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Keys
+from arcus.runtime.security import HUB
 
 __all__ = ["authority_name", "check", "issue", "valid_until"]
 

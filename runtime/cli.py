@@ -15,7 +15,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from runtime.errors import ArcusError, DamagedRecording, InputError
+from arcus.runtime.errors import ArcusError, DamagedRecording, InputError
 
 __all__ = ["EXIT_CUT_SHORT", "EXIT_DIFFERENT", "EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_OK", "main"]
 
@@ -40,26 +40,26 @@ Run `arcus COMMAND --help` for a command's arguments."""
 #: Modules that add subcommands. Each has ``register(subparsers)`` and keeps heavy imports inside its handlers,
 #: so ``arcus --help`` stays fast.
 COMMAND_MODULES = (
-    "runtime.commands",
-    "recordings.cli",
-    "runtime.cp1ta.cli",
-    "runtime.harness.cli",
-    "runtime.harness.commands",
-    "runtime.learning.cli",
-    "runtime.planning.cli",
+    "arcus.runtime.commands",
+    "arcus.recordings.cli",
+    "arcus.runtime.cp1ta.cli",
+    "arcus.runtime.harness.cli",
+    "arcus.runtime.harness.commands",
+    "arcus.runtime.learning.cli",
+    "arcus.runtime.planning.cli",
 )
 
 #: The module that adds each subcommand: ``arcus COMMAND`` imports and registers only that one (``arcus learn``
 #: does not pay for the harness's result models), ``arcus`` alone, ``--help`` or an unknown command all of them.
 #: ``tests/unit/spine/test_cli.py`` checks this against what the modules register.
 COMMANDS = {
-    **dict.fromkeys(("run", "daemon", "sim", "regress", "rerun", "replay"), "runtime.commands"),
-    **dict.fromkeys(("info", "cat", "layout"), "recordings.cli"),
-    "serve-cp1": "runtime.cp1ta.cli",
-    "perturb": "runtime.harness.cli",
-    "harness": "runtime.harness.commands",
-    **dict.fromkeys(("learn", "pareto", "predict", "models"), "runtime.learning.cli"),
-    "plan": "runtime.planning.cli",
+    **dict.fromkeys(("run", "daemon", "sim", "regress", "rerun", "replay"), "arcus.runtime.commands"),
+    **dict.fromkeys(("info", "cat", "layout"), "arcus.recordings.cli"),
+    "serve-cp1": "arcus.runtime.cp1ta.cli",
+    "perturb": "arcus.runtime.harness.cli",
+    "harness": "arcus.runtime.harness.commands",
+    **dict.fromkeys(("learn", "pareto", "predict", "models"), "arcus.runtime.learning.cli"),
+    "plan": "arcus.runtime.planning.cli",
 }
 
 Handler = Callable[[argparse.Namespace], int]
@@ -182,7 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     if extra:  # argparse blames the top-level parser; the user needs the subcommand's usage
         _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
-    from runtime.verbosity import set_color, set_verbosity
+    from arcus.runtime.verbosity import set_color, set_verbosity
 
     set_verbosity(args.verbose - args.quiet)
     set_color(args.color)

@@ -1,4 +1,4 @@
-"""The clocks behind the :class:`runtime.ports.Clock` port: the system's for a live run, a manual one for the rest.
+"""The clocks behind :class:`arcus.runtime.ports.Clock`: the system's for a live run, a manual one for the rest.
 
 Wall time never decides anything in the loop; it only fills the fields whose names say so (``*_wall_s``,
 ``*_wall_ns``) and measures planning time. The composition root hands a :class:`SystemClock` to the live loop;

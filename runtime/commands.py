@@ -1,5 +1,5 @@
 """The spine's subcommands: ``run``, ``daemon``, ``sim``, ``regress``, ``rerun``, ``replay`` (``info``, ``cat`` and
-``layout`` are in ``recordings.cli``)."""
+``layout`` are in ``arcus.recordings.cli``)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from runtime.argtypes import finite_float, tcp_port
-from runtime.errors import InputError
+from arcus.runtime.argtypes import finite_float, tcp_port
+from arcus.runtime.errors import InputError
 
 if TYPE_CHECKING:
     import asyncio
@@ -177,13 +177,13 @@ def _network_args(p: argparse.ArgumentParser, *, run_help: str = "") -> None:
 
 def _credentials_path(args: argparse.Namespace) -> str | None:
     """The credentials file named by ``--credentials`` or ``$ARCUS_CREDENTIALS``, if any."""
-    from runtime.security import CREDENTIALS_ENV
+    from arcus.runtime.security import CREDENTIALS_ENV
 
     return getattr(args, "credentials", None) or os.environ.get(CREDENTIALS_ENV) or None
 
 
 def _settings(args: argparse.Namespace) -> Any:
-    from runtime.settings import ArcusSettings, load_settings
+    from arcus.runtime.settings import ArcusSettings, load_settings
 
     if getattr(args, "settings_json", None):
         from pydantic import ValidationError
@@ -204,16 +204,16 @@ def _settings(args: argparse.Namespace) -> Any:
 
 
 def _map(path: str | None) -> Any:
-    from runtime.domain import cp1
-    from runtime.domain.envmap import load_map
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.envmap import load_map
 
     return load_map(Path(path)) if path else cp1.default_map()
 
 
 def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "") -> Any:
     """The session's settings; with ``identity`` and a credentials file, a member of a secured run."""
-    from runtime.security import RunCredentials
-    from runtime.zenoh_bus import ZenohSettings, member_settings
+    from arcus.runtime.security import RunCredentials
+    from arcus.runtime.zenoh_bus import ZenohSettings, member_settings
 
     listen = args.listen if args.listen is not None else ([] if client else settings.zenoh.listen)
     connect = (
@@ -229,8 +229,8 @@ def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: s
 
 
 def _keys(args: argparse.Namespace, settings: Any, *, required: bool) -> Any:
-    from runtime.app import new_run_id
-    from runtime.messages import Keys
+    from arcus.runtime.app import new_run_id
+    from arcus.runtime.messages import Keys
 
     if required and not args.run:
         raise InputError("arguments", "--run", "give the run id of the daemon to join")
@@ -262,10 +262,10 @@ def _main_task(coro: Any) -> Any:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from runtime.domain import cp1
-    from runtime.domain.spec import load_spec
-    from runtime.harness.driver import schedule_of
-    from runtime.harness.levels import level_inputs
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.spec import load_spec
+    from arcus.runtime.harness.driver import schedule_of
+    from arcus.runtime.harness.levels import level_inputs
 
     if args.live is not None and args.rtf is None:
         args.rtf = 1.0  # a run watched live goes at the robot's own pace, not over before a viewer is open
@@ -279,19 +279,19 @@ def _run(args: argparse.Namespace) -> int:
     schedule_of(spec, source)  # refuse a malformed perturbation list before starting anything
     given = level_inputs(spec, args.seed, source)
     # Only now, with the input known good, load the adapters (PyBullet, Zenoh, MCAP) and start anything.
-    from runtime.app import run_mission
-    from runtime.logs import configure_logging
+    from arcus.runtime.app import run_mission
+    from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
     attach = None
     if args.attach:
-        from runtime.zenoh_bus import ZenohSettings
+        from arcus.runtime.zenoh_bus import ZenohSettings
 
         connect = args.connect or settings.zenoh.listen
         credentials = _credentials_path(args)
         if credentials:  # a secured daemon (arcus daemon --credentials): join as the harness
-            from runtime.security import RunCredentials
-            from runtime.zenoh_bus import member_settings
+            from arcus.runtime.security import RunCredentials
+            from arcus.runtime.zenoh_bus import member_settings
 
             attach = member_settings(RunCredentials.read(credentials), "harness", connect)
         else:
@@ -329,11 +329,11 @@ def _observers(args: argparse.Namespace) -> list[Any]:
     """What watches the run besides the recording: the live view (--live), a status line on a terminal."""
     observers: list[Any] = []
     if args.live is not None:
-        from runtime.endpoints import check_port_free
+        from arcus.runtime.endpoints import check_port_free
 
         check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
-        from recordings.live import FoxgloveLiveView
-        from runtime.errors import RecordingError
+        from arcus.recordings.live import FoxgloveLiveView
+        from arcus.runtime.errors import RecordingError
 
         live = FoxgloveLiveView(args.live)
         try:
@@ -347,7 +347,7 @@ def _observers(args: argparse.Namespace) -> list[Any]:
             file=sys.stderr,
         )
     if sys.stderr.isatty():
-        from recordings.status import RunStatusLine
+        from arcus.recordings.status import RunStatusLine
 
         observers.append(RunStatusLine(sys.stderr))
     return observers
@@ -356,10 +356,10 @@ def _observers(args: argparse.Namespace) -> list[Any]:
 def _daemon(args: argparse.Namespace) -> int:
     import asyncio
 
-    from runtime.clock import SystemClock
-    from runtime.logs import bind_log_context, configure_logging
-    from runtime.loop import run_loop
-    from runtime.zenoh_bus import ZenohBus
+    from arcus.runtime.clock import SystemClock
+    from arcus.runtime.logs import bind_log_context, configure_logging
+    from arcus.runtime.loop import run_loop
+    from arcus.runtime.zenoh_bus import ZenohBus
 
     settings = _settings(args)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": args.timing})})
@@ -368,7 +368,7 @@ def _daemon(args: argparse.Namespace) -> int:
     keys = _keys(args, settings, required=False)
     bind_log_context(run=keys.run_id, robot=keys.robot)
     if args.live is not None:
-        from runtime.endpoints import check_port_free
+        from arcus.runtime.endpoints import check_port_free
 
         check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
     network, files = _daemon_network(args, settings, keys)
@@ -380,7 +380,7 @@ def _daemon(args: argparse.Namespace) -> int:
         if network.tls and until is not None:
             first += f", mutual TLS (this run's authority, certificates valid until {until:%Y-%m-%d %H:%M} UTC)"
     else:
-        from runtime.zenoh_bus import on_loopback
+        from arcus.runtime.zenoh_bus import on_loopback
 
         local = all(on_loopback(e) for e in network.listen)
         who = "any process on this host" if local else "anyone who reaches it (--insecure)"
@@ -393,8 +393,8 @@ def _daemon(args: argparse.Namespace) -> int:
     if network.tls:  # a TLS link the hub refuses (no certificate, another run's) is logged, rate-limited
         import structlog
 
-        from runtime.ratelimit import RejectionLog
-        from runtime.zenoh_bus import relay_link_refusals
+        from arcus.runtime.ratelimit import RejectionLog
+        from arcus.runtime.zenoh_bus import relay_link_refusals
 
         refusals = RejectionLog(structlog.get_logger(component="hub"), "link_refused")
         where = ",".join(network.listen)
@@ -420,7 +420,7 @@ def _daemon(args: argparse.Namespace) -> int:
         if refusals is not None:
             refusals.flush()  # the counts of refused links not yet logged
         if files:  # the run's passwords die with its hub: leave none behind
-            from runtime.security import remove_member_files
+            from arcus.runtime.security import remove_member_files
 
             remove_member_files(Path(args.credentials))
     return 0
@@ -434,7 +434,7 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
 
     Everything is checked before a file is written: the endpoints (a port beyond 65535, one already taken: exit 2).
     """
-    from runtime.endpoints import check_endpoint, check_port_free
+    from arcus.runtime.endpoints import check_endpoint, check_port_free
 
     network = _zenoh(args, settings, client=False)
     if args.credentials:  # the hub's checks (TLS needs credentials, loopback otherwise) come once they are made
@@ -445,8 +445,8 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
     check_port_free(network.listen, "--listen")
     if not args.credentials:
         return network, []
-    from runtime.security import COMMAND_OF, RunCredentials
-    from runtime.zenoh_bus import hub_settings, is_tls
+    from arcus.runtime.security import COMMAND_OF, RunCredentials
+    from arcus.runtime.zenoh_bus import hub_settings, is_tls
 
     # The daemon is the hub: every password stays in this process, and the run's authority (its CA's key dropped
     # once the certificates are issued) names the hosts the hub listens on, which members check.
@@ -463,7 +463,7 @@ async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
     """The daemon's live view, in its own task so the loop never waits on a viewer."""
     import asyncio
 
-    from recordings.live import FoxgloveLiveView, feed_live
+    from arcus.recordings.live import FoxgloveLiveView, feed_live
 
     ready = asyncio.Event()
     task = asyncio.create_task(feed_live(bus, FoxgloveLiveView(port), ready))
@@ -471,7 +471,7 @@ async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
     await asyncio.wait({task, waiting}, return_when=asyncio.FIRST_COMPLETED)
     waiting.cancel()
     if task.done():
-        from runtime.errors import RecordingError
+        from arcus.runtime.errors import RecordingError
 
         try:
             task.result()  # it failed before serving (the port is taken): raise that
@@ -484,14 +484,14 @@ async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:
 def _sim(args: argparse.Namespace) -> int:
     import asyncio
 
-    from robot_sim.process import serve_robot
-    from runtime.logs import bind_log_context, configure_logging
-    from runtime.zenoh_bus import ZenohBus
+    from arcus.robot_sim.process import serve_robot
+    from arcus.runtime.logs import bind_log_context, configure_logging
+    from arcus.runtime.zenoh_bus import ZenohBus
 
     settings = _settings(args)
-    configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events (runtime.logs)
+    configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events (arcus.runtime.logs)
     if args.map_json:
-        from runtime.domain.envmap import parse_map
+        from arcus.runtime.domain.envmap import parse_map
 
         env = parse_map(json.loads(args.map_json), "--map-json")
     else:
@@ -534,9 +534,9 @@ def _read_arcus(path: str) -> Any:
     Raises:
         InputError: not MCAP, or no arcus metadata (exit 2, one line).
     """
-    from recordings.mcap_recorder import read_recording
-    from recordings.regress import arcus_metadata
-    from runtime.errors import RecordingError
+    from arcus.recordings.mcap_recorder import read_recording
+    from arcus.recordings.regress import arcus_metadata
+    from arcus.runtime.errors import RecordingError
 
     try:
         recording = read_recording(path)
@@ -550,7 +550,7 @@ def _read_arcus(path: str) -> Any:
 @contextlib.contextmanager
 def _damage_explains(recording: Any, path: str) -> Any:
     """Within: a recording that is damaged and fails a check is damaged (exit 4), not bad input (exit 2)."""
-    from runtime.errors import DamagedRecording
+    from arcus.runtime.errors import DamagedRecording
 
     try:
         yield
@@ -582,9 +582,9 @@ def _open_run(path: str) -> tuple[Any, Any, Any]:
     Raises:
         InputError: not MCAP, no arcus metadata, another schema version, no map (exit 2, one line).
     """
-    from recordings.regress import check_version
-    from runtime.domain.envmap import parse_map
-    from runtime.settings import ArcusSettings
+    from arcus.recordings.regress import check_version
+    from arcus.runtime.domain.envmap import parse_map
+    from arcus.runtime.settings import ArcusSettings
 
     recording = _read_arcus(path)
     with _damage_explains(recording, path):
@@ -613,11 +613,11 @@ def _cut_note(recording: Any, path: str) -> str:
 
 
 def _regress(args: argparse.Namespace) -> int:
-    from recordings.regress import regress
+    from arcus.recordings.regress import regress
 
     if args.tolerance < 0:
         raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
-    from runtime.logs import configure_logging
+    from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
     recording, env, settings = _open_run(args.recording)
@@ -643,8 +643,8 @@ def _regress(args: argparse.Namespace) -> int:
 
 
 def _rerun(args: argparse.Namespace) -> int:
-    from runtime.logs import configure_logging
-    from runtime.rerun import rerun
+    from arcus.runtime.logs import configure_logging
+    from arcus.runtime.rerun import rerun
 
     if args.tolerance < 0:
         raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
@@ -686,10 +686,10 @@ _NOBODY = (
 def _replay(args: argparse.Namespace) -> int:
     import asyncio
 
-    from recordings.playback import CONTROL_KEY, KeyboardControls, PlaybackControl, control_handler
-    from recordings.replay import ReplayOptions, check_plan, plan_replay, replay
-    from runtime.messages import Keys
-    from runtime.zenoh_bus import ZenohBus
+    from arcus.recordings.playback import CONTROL_KEY, KeyboardControls, PlaybackControl, control_handler
+    from arcus.recordings.replay import ReplayOptions, check_plan, plan_replay, replay
+    from arcus.runtime.messages import Keys
+    from arcus.runtime.zenoh_bus import ZenohBus
 
     if args.rate < 0:
         raise InputError("arguments", "--rate", "must be 0 (flat out) or more")

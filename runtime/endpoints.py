@@ -9,7 +9,7 @@ from __future__ import annotations
 import socket
 from collections.abc import Iterable
 
-from runtime.errors import InputError
+from arcus.runtime.errors import InputError
 
 __all__ = ["check_endpoint", "check_port", "check_port_free"]
 

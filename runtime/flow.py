@@ -18,7 +18,7 @@ from collections.abc import Awaitable, Callable, Generator
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-from runtime.messages import Message
+from arcus.runtime.messages import Message
 
 __all__ = [
     "Done",

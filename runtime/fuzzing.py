@@ -27,11 +27,11 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from robot_sim import QUERYABLES
-from runtime.domain import cp1
-from runtime.domain.options import DEFAULT_CONFIG
-from runtime.loop import TELEMETRY
-from runtime.messages import (
+from arcus.robot_sim import QUERYABLES
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.options import DEFAULT_CONFIG
+from arcus.runtime.loop import TELEMETRY
+from arcus.runtime.messages import (
     Battery,
     Cancel,
     Clock,
@@ -83,7 +83,7 @@ def _seeds() -> list[Inbound]:
     env = cp1.default_map()
     wp = env.waypoints["l1"]
     pose = PoseValue(position=Vector3(x=wp.x, y=wp.y), orientation=Quaternion.yaw(0.3))
-    from robot_sim.scene import scene_of  # pure: the scene message the robot sends
+    from arcus.robot_sim.scene import scene_of  # pure: the scene message the robot sends
 
     reset = Reset(
         sim_time=0.0,

@@ -30,7 +30,7 @@ from typing import Any, BinaryIO, TextIO
 
 import structlog
 
-from runtime.verbosity import set_verbosity, use_color, verbosity
+from arcus.runtime.verbosity import set_verbosity, use_color, verbosity
 
 __all__ = [
     "FOXGLOVE_LEVELS",

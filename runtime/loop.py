@@ -4,7 +4,7 @@
 the components that consume its key, in one fixed order (first in, first out; the consumers of a key in the order
 below), numbers it (``seq``, one count per source), and hands it out to be published. Its inputs are the robot's
 telemetry (``feed``), a mission start (``start``) and the robot going away (``robot_lost``); queries of the robot
-and slow work go out as :mod:`runtime.flow` requests. Two drivers run it: :func:`run_loop` live over a Bus, and
+and slow work go out as :mod:`arcus.runtime.flow` requests. Two drivers run it: :func:`run_loop` live over a Bus, and
 ``recordings/regress.py`` from a recording. Both build it with :func:`build_loop`, so the daemon and the replay are
 the same code.
 
@@ -23,23 +23,23 @@ from typing import Any
 
 import structlog
 
-from analyzers.component import AnalysisComponent
-from analyzers.drift import DriftAnalyzer
-from analyzers.energy import EnergyPredictor
-from analyzers.mission import MissionAnalyzer
-from gauges.battery import BatteryGauge
-from gauges.ig import InstructionGauge
-from gauges.location import LocationGauge
-from gauges.obstacle import ObstacleGauge
-from probes.battery import BatteryProbe
-from probes.ig import InstructionProbe
-from probes.location import LocationProbe
-from probes.scan import ScanProbe
-from runtime import ports
-from runtime.domain.envmap import EnvMap
-from runtime.errors import BusError, InputError
-from runtime.flow import Driver, Emit, Flow, Publish, Query, drive, run_flow_async
-from runtime.messages import (
+from arcus.analyzers.component import AnalysisComponent
+from arcus.analyzers.drift import DriftAnalyzer
+from arcus.analyzers.energy import EnergyPredictor
+from arcus.analyzers.mission import MissionAnalyzer
+from arcus.gauges.battery import BatteryGauge
+from arcus.gauges.ig import InstructionGauge
+from arcus.gauges.location import LocationGauge
+from arcus.gauges.obstacle import ObstacleGauge
+from arcus.probes.battery import BatteryProbe
+from arcus.probes.ig import InstructionProbe
+from arcus.probes.location import LocationProbe
+from arcus.probes.scan import ScanProbe
+from arcus.runtime import ports
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.errors import BusError, InputError
+from arcus.runtime.flow import Driver, Emit, Flow, Publish, Query, drive, run_flow_async
+from arcus.runtime.messages import (
     ROBOT,
     Battery,
     Clock,
@@ -59,18 +59,18 @@ from runtime.messages import (
     Tick,
     decode,
 )
-from runtime.model.adaptation import OpenProblem
-from runtime.model.knowledge import Knowledge
-from runtime.model.manager import ModelManager
-from runtime.planning.component import PlannerComponent
-from runtime.planning.replanner import Replanner
-from runtime.ports import Bus, Sample
-from runtime.ratelimit import RejectionLog
-from runtime.receive import sample_source
-from runtime.settings import ArcusSettings
-from runtime.stage import Stage, StageRunner
-from tactics.base import NO_ANSWER
-from tactics.executor import MissionExecutor
+from arcus.runtime.model.adaptation import OpenProblem
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.manager import ModelManager
+from arcus.runtime.planning.component import PlannerComponent
+from arcus.runtime.planning.replanner import Replanner
+from arcus.runtime.ports import Bus, Sample
+from arcus.runtime.ratelimit import RejectionLog
+from arcus.runtime.receive import sample_source
+from arcus.runtime.settings import ArcusSettings
+from arcus.runtime.stage import Stage, StageRunner
+from arcus.tactics.base import NO_ANSWER
+from arcus.tactics.executor import MissionExecutor
 
 __all__ = ["DAEMON", "TELEMETRY", "Loop", "TelemetryOrder", "build_loop", "build_stages", "run_loop"]
 

@@ -9,10 +9,10 @@ import time
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
-from runtime.errors import BusError
-from runtime.inbox import Inbox
-from runtime.messages import Keys, Message
-from runtime.ports import LivelinessChange, QueryHandler, Sample
+from arcus.runtime.errors import BusError
+from arcus.runtime.inbox import Inbox
+from arcus.runtime.messages import Keys, Message
+from arcus.runtime.ports import LivelinessChange, QueryHandler, Sample
 
 __all__ = ["MemoryBus", "key_matches"]
 

@@ -12,7 +12,7 @@ from contextlib import AbstractAsyncContextManager
 from dataclasses import dataclass
 from typing import Protocol, TypeVar
 
-from runtime.messages import Keys, Message
+from arcus.runtime.messages import Keys, Message
 
 __all__ = ["Bus", "Clock", "LivelinessChange", "QueryHandler", "Sample", "Subscription"]
 

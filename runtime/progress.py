@@ -160,7 +160,7 @@ def _rich_display(stream: TextIO, *, counted: bool) -> Iterator[Any]:
         TimeRemainingColumn,
     )
 
-    from runtime.verbosity import console_kwargs
+    from arcus.runtime.verbosity import console_kwargs
 
     columns: list[Any] = [SpinnerColumn(finished_text="[green]✓"), TextColumn("{task.description}")]
     if counted:

@@ -3,7 +3,7 @@ or in this process, on the run's hub session (a campaign's runs).
 
 A robot process spends about a second before it can join a run, importing Arcus, pydantic's models, Zenoh and
 PyBullet. A campaign worker runs mission after mission, so each run that asks (``keep_spare``) leaves a spare behind:
-a ``python -m robot_sim --args-from-stdin`` that imports everything and then waits on its stdin for the next run's
+a ``python -m arcus.robot_sim --args-from-stdin`` that imports everything and then waits on its stdin for the next run's
 arguments. That run takes it and only then does it build its world, open its session and join, exactly as a
 process started for it would: the same code from the same arguments, so the same decisions, recording and row (a
 fresh world per run; nothing of a previous mission is kept). Every robot process is started this way, warm or not,
@@ -33,9 +33,9 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from runtime.domain.envmap import EnvMap
-    from runtime.ports import Bus
-    from runtime.settings import ArcusSettings
+    from arcus.runtime.domain.envmap import EnvMap
+    from arcus.runtime.ports import Bus
+    from arcus.runtime.settings import ArcusSettings
 
 __all__ = ["RobotInProcess", "RobotProcess", "start_in_process", "start_robot"]
 
@@ -83,7 +83,7 @@ class RobotProcess:
 
 def _spawn() -> subprocess.Popen[bytes]:
     return subprocess.Popen(
-        [sys.executable, "-m", "robot_sim", "--args-from-stdin"],
+        [sys.executable, "-m", "arcus.robot_sim", "--args-from-stdin"],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,  # one stream: the log relay writes it all beside the recording
@@ -124,7 +124,7 @@ atexit.register(_drop_spare)
 
 
 async def start_robot(args: Sequence[str], *, keep_spare: bool = False) -> RobotProcess:
-    """Start a robot process with ``args`` (those of ``python -m robot_sim``), from the spare if one waits.
+    """Start a robot process with ``args`` (those of ``python -m arcus.robot_sim``), from the spare if one waits.
 
     With ``keep_spare`` a new spare is started for the next run of this process.
     """
@@ -182,6 +182,6 @@ class RobotInProcess:
 
 def start_in_process(bus: Bus, env: EnvMap, settings: ArcusSettings) -> RobotInProcess:
     """Serve the robot on ``bus`` (the run's hub session) in this process, in ``settings``' timing."""
-    from robot_sim.process import serve_robot
+    from arcus.robot_sim.process import serve_robot
 
     return RobotInProcess(asyncio.create_task(serve_robot(bus, env, settings.sim, timing=settings.timing)))

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from runtime.errors import InputError
-from runtime.messages import Keys
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Keys
 
 __all__ = [
     "ACTIONS",
@@ -204,7 +204,7 @@ class RunCredentials:
         """Return these credentials with a new certificate authority for the run and a certificate for each of their
         identities and for the hub (named for ``hub_hosts``), valid ``lifetime_s`` from ``now`` (the wall clock:
         certificates are about hosts' time, not the mission's)."""
-        from runtime.authority import issue
+        from arcus.runtime.authority import issue
 
         when = now or datetime.datetime.now(datetime.UTC)
         ca, issued = issue(self.keys, self.passwords, lifetime_s=lifetime_s, hub_hosts=hub_hosts, now=when)
@@ -233,7 +233,7 @@ class RunCredentials:
         """When the certificates end (None without an authority)."""
         if not self.authority:
             return None
-        from runtime.authority import valid_until
+        from arcus.runtime.authority import valid_until
 
         return valid_until(self.authority)
 
@@ -322,7 +322,7 @@ class RunCredentials:
             raise InputError(str(path), "certificates", "expected the run's authority and {identity: certificate}")
         certificates: dict[str, Certificate] = {}
         if authority:
-            from runtime.authority import check
+            from arcus.runtime.authority import check
 
             now = datetime.datetime.now(datetime.UTC)
             for identity, held in raw.items():

@@ -18,8 +18,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from robot_sim.settings import SimSettings
-from runtime.errors import InputError
+from arcus.robot_sim.settings import SimSettings
+from arcus.runtime.errors import InputError
 
 __all__ = [
     "ArcusSettings",

@@ -12,10 +12,10 @@ from typing import Protocol
 
 import structlog
 
-from runtime.errors import InputError
-from runtime.messages import Heartbeat, Message, decode
-from runtime.ports import Bus
-from runtime.ratelimit import RejectionLog
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Heartbeat, Message, decode
+from arcus.runtime.ports import Bus
+from arcus.runtime.ratelimit import RejectionLog
 
 __all__ = ["HEARTBEAT_PERIOD_S", "Stage", "StageRunner", "run_stage"]
 

@@ -1,7 +1,7 @@
 """The terminal's verbosity (``-v`` and ``-q``) and colour (``--color``/``--no-color``, ``NO_COLOR``), apart from
-:mod:`runtime.logs` so that setting them imports nothing.
+:mod:`arcus.runtime.logs` so that setting them imports nothing.
 
-``arcus`` sets them before a command runs; :func:`runtime.logs.configure_logging` and every rich console read them
+``arcus`` sets them before a command runs; :func:`arcus.runtime.logs.configure_logging` and every rich console read them
 when they are made. Commands that never log (``arcus learn``, ``pareto``, ``predict``) so never import structlog
 and rich.
 """

@@ -34,12 +34,12 @@ from typing import Any
 
 import zenoh
 
-from runtime.endpoints import check_endpoint
-from runtime.errors import BusError, InputError
-from runtime.inbox import Inbox
-from runtime.messages import Keys, Message
-from runtime.ports import LivelinessChange, QueryHandler, Sample
-from runtime.security import HUB, IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
+from arcus.runtime.endpoints import check_endpoint
+from arcus.runtime.errors import BusError, InputError
+from arcus.runtime.inbox import Inbox
+from arcus.runtime.messages import Keys, Message
+from arcus.runtime.ports import LivelinessChange, QueryHandler, Sample
+from arcus.runtime.security import HUB, IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
 
 __all__ = [
     "ZenohBus",
@@ -88,7 +88,7 @@ class ZenohSettings:
 
     Without ``credentials`` the session is an open peer (tests, replays, benchmarks). With them it is the run's hub
     (``identity`` ``"hub"``: a router holding every password) or a member (``identity`` one of
-    ``runtime.security.IDENTITIES``: a client holding its own, which keeps trying to reach the hub for
+    ``arcus.runtime.security.IDENTITIES``: a client holding its own, which keeps trying to reach the hub for
     ``join_timeout_s``, so the hub may start second, and is refused after that, also on a wrong password). Build
     these with :func:`hub_settings` and :func:`member_settings`.
     """

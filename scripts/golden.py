@@ -15,12 +15,12 @@ import sys
 import tempfile
 from pathlib import Path
 
-from runtime.app import run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import parse_spec
-from runtime.harness.levels import level_inputs
-from runtime.logs import configure_logging
-from runtime.settings import ArcusSettings
+from arcus.runtime.app import run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import parse_spec
+from arcus.runtime.harness.levels import level_inputs
+from arcus.runtime.logs import configure_logging
+from arcus.runtime.settings import ArcusSettings
 
 GOLDEN = Path(__file__).resolve().parent.parent / "tests" / "golden"
 SEED = 0

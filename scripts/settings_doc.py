@@ -10,7 +10,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from runtime.settings import ArcusSettings
+from arcus.runtime.settings import ArcusSettings
 
 HEAD = """# Settings
 

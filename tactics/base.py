@@ -3,7 +3,7 @@
 A tactic is one change the executor makes to the robot (run a graph, set a configuration, cancel, charge):
 
 - ``__init__``: what to do, as values (the graph, the configuration); no bus, no query.
-- :meth:`Tactic.start`: a :mod:`runtime.flow` generator that asks the robot's effect queryable and returns the
+- :meth:`Tactic.start`: a :mod:`arcus.runtime.flow` generator that asks the robot's effect queryable and returns the
   :class:`Outcome` of the asking (accepted, refused, no answer). ``status`` is then ``RUNNING`` (the robot took it)
   or ``FAILURE``.
 - :meth:`Tactic.update`: per model change, fast and pure; it follows the robot's reports of the tactic and returns
@@ -20,9 +20,9 @@ from __future__ import annotations
 from enum import Enum
 from typing import ClassVar
 
-from runtime.flow import Flow, Query
-from runtime.messages import EffectReply, Message, ModelChange
-from runtime.model.knowledge import Knowledge
+from arcus.runtime.flow import Flow, Query
+from arcus.runtime.messages import EffectReply, Message, ModelChange
+from arcus.runtime.model.knowledge import Knowledge
 
 __all__ = ["EXECUTOR", "NO_ANSWER", "Outcome", "Status", "Tactic"]
 

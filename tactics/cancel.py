@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from runtime.flow import Flow
-from runtime.messages import Cancel
-from tactics.base import Outcome, Tactic
+from arcus.runtime.flow import Flow
+from arcus.runtime.messages import Cancel
+from arcus.tactics.base import Outcome, Tactic
 
 __all__ = ["CancelTactic"]
 

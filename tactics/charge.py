@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from runtime.domain.envmap import EnvMap
-from runtime.messages import Instruction
-from runtime.model.knowledge import Knowledge
-from runtime.planning.instructions import format_graph
-from runtime.planning.reactive import nearest_station
-from tactics.mission import route_instructions, route_path
-from tactics.run_graph import RunGraphTactic
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.messages import Instruction
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.planning.instructions import format_graph
+from arcus.runtime.planning.reactive import nearest_station
+from arcus.tactics.mission import route_instructions, route_path
+from arcus.tactics.run_graph import RunGraphTactic
 
 __all__ = ["ChargeTactic", "charge_stop"]
 

@@ -13,7 +13,7 @@ It sequences the CP1 tactics (``tactics/``): a :class:`RunGraphTactic` per graph
 reactive charge stop), one at a time, each replacing the last; the one the robot holds follows the model
 (``update``) and is terminated (the robot's graph cancelled) when the mission ends or the loop stops.
 
-Every handler is a :mod:`runtime.flow` generator: it emits messages and queries the robot by yielding, so the loop
+Every handler is a :mod:`arcus.runtime.flow` generator: it emits messages and queries the robot by yielding, so the loop
 runs it the same way live and in replay (where the robot's replies come from the recording).
 """
 
@@ -25,13 +25,13 @@ from typing import Literal
 
 import structlog
 
-from runtime.domain.envmap import EnvMap
-from runtime.domain.levels import ADAPTIVE_LEVELS
-from runtime.domain.options import DEFAULT_CONFIG
-from runtime.domain.spec import parse_spec
-from runtime.errors import InputError
-from runtime.flow import Emit, Flow
-from runtime.messages import (
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.levels import ADAPTIVE_LEVELS
+from arcus.runtime.domain.options import DEFAULT_CONFIG
+from arcus.runtime.domain.spec import parse_spec
+from arcus.runtime.errors import InputError
+from arcus.runtime.flow import Emit, Flow
+from arcus.runtime.messages import (
     EffectReply,
     FrontEntry,
     MissionDone,
@@ -51,15 +51,15 @@ from runtime.messages import (
     TacticOutcome,
     TaskResult,
 )
-from runtime.model.knowledge import Knowledge
-from runtime.planning.instructions import format_graph
-from runtime.planning.steps import plan_steps
-from runtime.ports import Clock
-from runtime.settings import MissionSettings, PlannerSettings
-from tactics.base import EXECUTOR, Outcome
-from tactics.charge import ChargeTactic, charge_stop
-from tactics.mission import MissionTracker, route_instructions, route_path
-from tactics.run_graph import RunGraphTactic
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.planning.instructions import format_graph
+from arcus.runtime.planning.steps import plan_steps
+from arcus.runtime.ports import Clock
+from arcus.runtime.settings import MissionSettings, PlannerSettings
+from arcus.tactics.base import EXECUTOR, Outcome
+from arcus.tactics.charge import ChargeTactic, charge_stop
+from arcus.tactics.mission import MissionTracker, route_instructions, route_path
+from arcus.tactics.run_graph import RunGraphTactic
 
 __all__ = ["COMPONENT", "Enactment", "MissionExecutor"]
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import itertools
 import math
 
-from runtime.domain.envmap import EnvMap
-from runtime.domain.levels import ADAPTABLE, ADAPTIVE_LEVELS
-from runtime.messages import Instruction, Operation, OpInstruction, OpOutcome, OpTask
-from runtime.model.knowledge import Knowledge
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.levels import ADAPTABLE, ADAPTIVE_LEVELS
+from arcus.runtime.messages import Instruction, Operation, OpInstruction, OpOutcome, OpTask
+from arcus.runtime.model.knowledge import Knowledge
 
 __all__ = ["MissionTracker", "route_instructions", "route_path"]
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from runtime.flow import Emit, Flow
-from runtime.messages import ModelChange, OpInstruction, RunGraph
-from runtime.model.knowledge import Knowledge
-from tactics.base import EXECUTOR, Outcome, Status, Tactic
-from tactics.cancel import CancelTactic
+from arcus.runtime.flow import Emit, Flow
+from arcus.runtime.messages import ModelChange, OpInstruction, RunGraph
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.tactics.base import EXECUTOR, Outcome, Status, Tactic
+from arcus.tactics.cancel import CancelTactic
 
 __all__ = ["EFFECT_TIMEOUT_S", "RunGraphTactic"]
 

@@ -6,9 +6,9 @@ need no tactic of their own; this one is the robot's direct effect, for a switch
 
 from __future__ import annotations
 
-from runtime.flow import Flow
-from runtime.messages import SetConfig
-from tactics.base import Outcome, Status, Tactic
+from arcus.runtime.flow import Flow
+from arcus.runtime.messages import SetConfig
+from arcus.tactics.base import Outcome, Status, Tactic
 
 __all__ = ["SetConfigTactic"]
 

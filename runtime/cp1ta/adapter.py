@@ -16,7 +16,7 @@ from typing import Literal
 
 import structlog
 
-from runtime.cp1ta.contract import (
+from arcus.runtime.cp1ta.contract import (
     BatteryReply,
     DoneParams,
     Observation,
@@ -24,13 +24,13 @@ from runtime.cp1ta.contract import (
     RemoveReply,
     StatusParams,
 )
-from runtime.cp1ta.gate import MissionOver, Request, RestGate
-from runtime.cp1ta.statuses import StatusTracker, charge_int, plan_to_target, where
-from runtime.domain.envmap import EnvMap
-from runtime.domain.spec import MissionSpec
-from runtime.messages import ModelChange, Perturbed, PlanMessage, Problem
-from runtime.model.knowledge import Knowledge
-from runtime.ports import Bus
+from arcus.runtime.cp1ta.gate import MissionOver, Request, RestGate
+from arcus.runtime.cp1ta.statuses import StatusTracker, charge_int, plan_to_target, where
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.messages import ModelChange, Perturbed, PlanMessage, Problem
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.ports import Bus
 
 __all__ = ["CLAMP_SHARE", "PERTURB_TIMEOUT_S", "Refused", "TestAdapter", "done_outcome"]
 

@@ -7,8 +7,8 @@ import sys
 from typing import Any
 from urllib.parse import urlsplit
 
-from runtime.argtypes import finite_float
-from runtime.errors import InputError
+from arcus.runtime.argtypes import finite_float
+from arcus.runtime.errors import InputError
 
 __all__ = ["register"]
 
@@ -79,8 +79,8 @@ def _check_url(url: str) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from runtime.commands import _main_task, _map
-    from runtime.settings import load_settings
+    from arcus.runtime.commands import _main_task, _map
+    from arcus.runtime.settings import load_settings
 
     _check_url(args.th)
     if not 0 <= args.port <= 65535:
@@ -104,10 +104,10 @@ def _serve(args: argparse.Namespace) -> int:
     )
     env = _map(args.map)
 
-    from runtime.cp1ta.client import HarnessUnreachable
-    from runtime.cp1ta.guard import Limits
-    from runtime.cp1ta.serve import ServeOptions, serve_cp1
-    from runtime.logs import configure_logging
+    from arcus.runtime.cp1ta.client import HarnessUnreachable
+    from arcus.runtime.cp1ta.guard import Limits
+    from arcus.runtime.cp1ta.serve import ServeOptions, serve_cp1
+    from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
     options = ServeOptions(

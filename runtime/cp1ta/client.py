@@ -18,8 +18,8 @@ import httpx
 import structlog
 from pydantic import ValidationError
 
-from runtime.cp1ta.contract import DoneParams, ErrorParams, ReadyReply, StatusParams
-from runtime.errors import ArcusError, InputError
+from arcus.runtime.cp1ta.contract import DoneParams, ErrorParams, ReadyReply, StatusParams
+from arcus.runtime.errors import ArcusError, InputError
 
 __all__ = ["HarnessClient", "HarnessUnreachable"]
 

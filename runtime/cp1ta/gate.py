@@ -1,10 +1,11 @@
 """The harness's part of lockstep, with perturbations that come from outside the spec: REST requests, or a recording.
 
-Like :class:`runtime.harness.driver.PerturbationDriver`, a gate is a :class:`~runtime.harness.follower.RunFollower`:
-on each ``lockstep/consumed`` marker, once its replica holds the version the marker names, it applies what is due and
-only then publishes ``lockstep/release``. So a perturbation lands at the very tick (and
-round) at which it was applied, whatever the wall clock did; each one is published on ``perturb/applied`` and the
-release that follows it names that tick and round, which is what ``arcus rerun`` re-applies it at.
+Like :class:`arcus.runtime.harness.driver.PerturbationDriver`, a gate is a
+:class:`~arcus.runtime.harness.follower.RunFollower`: on each ``lockstep/consumed`` marker, once its replica holds the
+version the marker names, it applies what is due and only then publishes ``lockstep/release``. So a perturbation lands
+at the very tick (and round) at which it was applied, whatever the wall clock did; each one is published on
+``perturb/applied`` and the release that follows it names that tick and round, which is what ``arcus rerun`` re-applies
+it at.
 
 - :class:`RestGate`: what ``arcus serve-cp1`` runs. Perturbations the harness asked for over REST wait in a queue
   for the next marker; the request gets its reply once the robot answered.
@@ -23,9 +24,9 @@ from typing import Literal, Protocol
 
 import structlog
 
-from runtime.errors import BusError, InputError
-from runtime.harness.follower import COMPONENT, RunFollower
-from runtime.messages import (
+from arcus.runtime.errors import BusError, InputError
+from arcus.runtime.harness.follower import COMPONENT, RunFollower
+from arcus.runtime.messages import (
     EffectReply,
     Message,
     ModelChange,
@@ -38,8 +39,8 @@ from runtime.messages import (
     Tick,
     decode,
 )
-from runtime.model.knowledge import Knowledge
-from runtime.ports import Bus
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.ports import Bus
 
 __all__ = [
     "COMPONENT",

@@ -3,8 +3,8 @@
 The order, as CP1's harness expects it: serve the test-adapter API on ``--port``; post ``/ready`` to the harness
 (retried with backoff) and take the test configuration from the reply; at levels c and d learn the power model under
 its budget (``learning-started`` / ``learning-done``); start the robot process, the runtime and the recorder
-(``runtime.app.run_mission``, with this adapter as the harness); once the robot is placed post ``live`` and wait for
-``/start``; run the mission, reporting statuses as they arise; post ``/done`` (or ``/error``) and exit.
+(``arcus.runtime.app.run_mission``, with this adapter as the harness); once the robot is placed post ``live`` and wait
+for ``/start``; run the mission, reporting statuses as they arise; post ``/done`` (or ``/error``) and exit.
 """
 
 from __future__ import annotations
@@ -16,15 +16,15 @@ from dataclasses import dataclass, field
 
 import structlog
 
-from runtime.cp1ta.adapter import TestAdapter
-from runtime.cp1ta.client import HarnessClient
-from runtime.cp1ta.contract import ErrorParams, ReadyReply, StatusCode, StatusParams
-from runtime.cp1ta.guard import AcceptErrors, BodyLimit, Limits, deepen_queue, guarded_protocol, raise_fd_limit
-from runtime.cp1ta.statuses import where
-from runtime.domain.envmap import EnvMap
-from runtime.domain.spec import MissionSpec, parse_spec
-from runtime.errors import ArcusError, InputError
-from runtime.settings import ArcusSettings
+from arcus.runtime.cp1ta.adapter import TestAdapter
+from arcus.runtime.cp1ta.client import HarnessClient
+from arcus.runtime.cp1ta.contract import ErrorParams, ReadyReply, StatusCode, StatusParams
+from arcus.runtime.cp1ta.guard import AcceptErrors, BodyLimit, Limits, deepen_queue, guarded_protocol, raise_fd_limit
+from arcus.runtime.cp1ta.statuses import where
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.spec import MissionSpec, parse_spec
+from arcus.runtime.errors import ArcusError, InputError
+from arcus.runtime.settings import ArcusSettings
 
 __all__ = ["ServeOptions", "ServeResult", "bind", "serve_cp1", "spec_of"]
 
@@ -102,9 +102,9 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
 
     import uvicorn
 
-    from runtime.app import run_mission
-    from runtime.cp1ta.server import build_app
-    from runtime.harness.levels import level_inputs
+    from arcus.runtime.app import run_mission
+    from arcus.runtime.cp1ta.server import build_app
+    from arcus.runtime.harness.levels import level_inputs
 
     address = sock.getsockname()
     capacity = settings.sim.capacity_mwh
@@ -202,7 +202,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
 
 def _early(code: StatusCode, env: EnvMap, spec: MissionSpec, capacity: float) -> StatusParams:
     """A status before the robot exists: at the start waypoint, full, sim time 0."""
-    from runtime.model.knowledge import Knowledge
+    from arcus.runtime.model.knowledge import Knowledge
 
     x, y, charge, sim_time = where(Knowledge(), env, spec.start, capacity)
     return StatusParams(status=code, x=x, y=y, charge=charge, sim_time=sim_time)

@@ -17,8 +17,8 @@ from fastapi.openapi.utils import get_openapi
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from runtime.cp1ta.adapter import BAD_COORDINATES, Refused, TestAdapter
-from runtime.cp1ta.contract import (
+from arcus.runtime.cp1ta.adapter import BAD_COORDINATES, Refused, TestAdapter
+from arcus.runtime.cp1ta.contract import (
     BatteryError,
     BatteryParams,
     BatteryReply,

@@ -12,11 +12,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from runtime.cp1ta.contract import StatusCode, StatusParams, TaskFinished
-from runtime.domain.envmap import EnvMap
-from runtime.messages import ModelChange, OpMission, OpPlan, OpTask, PlanMessage, Problem
-from runtime.model.knowledge import Knowledge
-from runtime.model.progress import progress
+from arcus.runtime.cp1ta.contract import StatusCode, StatusParams, TaskFinished
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.messages import ModelChange, OpMission, OpPlan, OpTask, PlanMessage, Problem
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.progress import progress
 
 __all__ = ["StatusTracker", "charge_int", "plan_to_target", "where"]
 

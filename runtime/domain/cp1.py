@@ -9,10 +9,10 @@ import json
 from importlib import resources
 from pathlib import Path
 
-from runtime.domain.envmap import EnvMap, load_map
-from runtime.domain.power import PolynomialModel, load_model
-from runtime.domain.spec import MissionSpec, load_spec
-from runtime.errors import InputError
+from arcus.runtime.domain.envmap import EnvMap, load_map
+from arcus.runtime.domain.power import PolynomialModel, load_model
+from arcus.runtime.domain.spec import MissionSpec, load_spec
+from arcus.runtime.errors import InputError
 
 __all__ = [
     "N_POWER_MODELS",
@@ -29,7 +29,7 @@ N_POWER_MODELS = 100
 
 def data_dir() -> Path:
     """Return the folder holding the shipped CP1 data."""
-    return Path(str(resources.files("runtime") / "data" / "cp1"))
+    return Path(str(resources.files("arcus.runtime") / "data" / "cp1"))
 
 
 def default_map() -> EnvMap:

@@ -13,8 +13,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from runtime.domain.jsonfile import read_json
-from runtime.errors import InputError
+from arcus.runtime.domain.jsonfile import read_json
+from arcus.runtime.errors import InputError
 
 __all__ = ["EnvMap", "Wall", "Waypoint", "edge_key", "load_map", "parse_map"]
 

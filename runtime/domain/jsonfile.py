@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from runtime.errors import InputError
+from arcus.runtime.errors import InputError
 
 __all__ = ["read_json"]
 

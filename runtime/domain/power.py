@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.options import CP1_OPTIONS
-from runtime.errors import InputError
+from arcus.runtime.domain.options import CP1_OPTIONS
+from arcus.runtime.errors import InputError
 
 __all__ = ["PolynomialModel", "Term", "load_model", "parse_cp1_model"]
 

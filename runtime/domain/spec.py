@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from runtime.domain.envmap import EnvMap
-from runtime.domain.jsonfile import read_json
-from runtime.errors import InputError
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.jsonfile import read_json
+from arcus.runtime.errors import InputError
 
 __all__ = ["LEVELS", "MAX_BUDGET", "MAX_TARGETS", "MIN_LEARNING_BUDGET", "MissionSpec", "load_spec", "parse_spec"]
 

@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from runtime.argtypes import tcp_port
-from runtime.errors import InputError
-from runtime.harness.results import (
+from arcus.runtime.argtypes import tcp_port
+from arcus.runtime.errors import InputError
+from arcus.runtime.harness.results import (
     LEVELS,
     MANIFEST,
     CampaignManifest,
@@ -41,7 +41,7 @@ from runtime.harness.results import (
     append_row,
     resume_rows,
 )
-from runtime.progress import is_terminal
+from arcus.runtime.progress import is_terminal
 
 __all__ = ["BatteryMeter", "Pair", "discover", "plan_campaign", "register", "run_campaign", "run_pair"]
 
@@ -183,8 +183,8 @@ def open_results(out: Path, tests: Sequence[Test], seed: int, settings_json: str
     Raises:
         InputError: when ``out`` holds another campaign's results (other specs, seed, settings or format).
     """
-    from runtime.cli import _version
-    from runtime.settings import ArcusSettings
+    from arcus.runtime.cli import _version
+    from arcus.runtime.settings import ArcusSettings
 
     canonical = ArcusSettings.model_validate_json(settings_json).model_dump_json()  # defaults spelled out
     settings = hashlib.sha256(canonical.encode()).hexdigest()
@@ -284,7 +284,7 @@ def _kind_and_severity(perturbation: dict[str, Any]) -> tuple[str, str]:
 
 
 def _power_class(model: int | str) -> str:
-    from runtime.domain import cp1
+    from arcus.runtime.domain import cp1
 
     if not isinstance(model, int):
         return ""
@@ -300,12 +300,12 @@ class Learned:
     inputs of level d (the learned front and its measurements), or of level o (the true front)."""
 
     key: str
-    inputs: Any  # runtime.harness.levels.LevelInputs
+    inputs: Any  # arcus.runtime.harness.levels.LevelInputs
 
 
 def _pair_spec(pair: Pair) -> Any:
     """The pair's spec at the level it runs (o runs as c). Raises InputError as the run would."""
-    from runtime.domain.spec import parse_spec
+    from arcus.runtime.domain.spec import parse_spec
 
     try:
         data = json.loads(pair.spec_bytes)
@@ -316,9 +316,9 @@ def _pair_spec(pair: Pair) -> Any:
 
 
 def learning_key_of(pair: Pair, seed: int) -> str:
-    """The content key of what ``pair`` learns (``runtime.harness.levels.learning_key``), ``""`` when it learns
+    """The content key of what ``pair`` learns (``arcus.runtime.harness.levels.learning_key``), ``""`` when it learns
     nothing or its spec is bad (the run itself then says why, as an error row)."""
-    from runtime.harness.levels import learning_key
+    from arcus.runtime.harness.levels import learning_key
 
     try:
         return learning_key(_pair_spec(pair), seed, pair.spec_name, oracle=pair.level == "o")
@@ -331,7 +331,7 @@ def learn_for(pair: Pair, seed: int, key: str) -> Learned | None:
 
     None when it cannot (a bad budget, say): each run then learns itself, and its row says why, as without sharing.
     """
-    from runtime.harness.levels import level_inputs
+    from arcus.runtime.harness.levels import level_inputs
 
     try:
         spec = _pair_spec(pair)
@@ -353,10 +353,10 @@ def run_pair(
     or a broken run: those are error rows (the campaign goes on).
 
     ``learned`` is the campaign's shared learning for this pair's :func:`learning_key_of` (None: learn here).
-    ``robot`` is where the run's robot runs (``runtime.app.RobotPlacement``; a robot process of its own is started
+    ``robot`` is where the run's robot runs (``arcus.runtime.app.RobotPlacement``; a robot process of its own is started
     from a spare, the worker's next run's robot left waiting).
     """
-    from runtime.cli import _version
+    from arcus.runtime.cli import _version
 
     base: dict[str, Any] = {
         "test": pair.test,
@@ -390,10 +390,10 @@ def _run_pair(
     learned: Learned | None,
     robot: str,
 ) -> dict[str, Any]:
-    from runtime.domain import cp1
-    from runtime.harness.driver import schedule_of
-    from runtime.harness.levels import learning_key, level_inputs
-    from runtime.settings import ArcusSettings
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.harness.driver import schedule_of
+    from arcus.runtime.harness.levels import learning_key, level_inputs
+    from arcus.runtime.settings import ArcusSettings
 
     source = pair.spec_name
     oracle = pair.level == "o"
@@ -421,8 +421,8 @@ def _run_pair(
     settings = ArcusSettings.model_validate_json(settings_json)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
 
-    from runtime.app import run_mission
-    from runtime.logs import configure_logging
+    from arcus.runtime.app import run_mission
+    from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
     meter = BatteryMeter()
@@ -638,7 +638,7 @@ def _slots(client: Any) -> int:
 class CampaignProgress:
     """Shows a campaign as it runs: a live line on a terminal (rich), one plain line per finished pair otherwise.
 
-    Not :func:`runtime.progress.progress`: the total is known only once the campaign has read its specs, and off a
+    Not :func:`arcus.runtime.progress.progress`: the total is known only once the campaign has read its specs, and off a
     terminal every finished pair gets its line (with the running and failed counts), not one per tenth.
     """
 
@@ -659,7 +659,7 @@ class CampaignProgress:
                 TimeRemainingColumn,
             )
 
-            from runtime.verbosity import console_kwargs
+            from arcus.runtime.verbosity import console_kwargs
 
             self._live = Progress(
                 TextColumn("campaign"),
@@ -708,7 +708,7 @@ class CampaignProgress:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from runtime.commands import _settings
+    from arcus.runtime.commands import _settings
 
     levels = parse_levels(args.levels)
     if args.jobs < 1:

@@ -17,7 +17,7 @@ import os
 import re
 from typing import Any
 
-from runtime.errors import BusError, InputError
+from arcus.runtime.errors import BusError, InputError
 
 __all__ = ["COMPONENT", "register"]
 
@@ -83,10 +83,10 @@ def _xy(text: str) -> tuple[float, float]:
 
 
 def _perturb(args: argparse.Namespace) -> int:
-    from runtime.domain import cp1
-    from runtime.domain.envmap import load_map
-    from runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
-    from runtime.messages import (
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.envmap import load_map
+    from arcus.runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
+    from arcus.runtime.messages import (
         EffectReply,
         Keys,
         Message,
@@ -98,10 +98,10 @@ def _perturb(args: argparse.Namespace) -> int:
         SnapshotRequest,
         decode,
     )
-    from runtime.model.knowledge import knowledge_from_json
-    from runtime.security import CREDENTIALS_ENV, RunCredentials, perturb_key
-    from runtime.settings import load_settings
-    from runtime.zenoh_bus import ZenohBus, ZenohSettings, member_settings
+    from arcus.runtime.model.knowledge import knowledge_from_json
+    from arcus.runtime.security import CREDENTIALS_ENV, RunCredentials, perturb_key
+    from arcus.runtime.settings import load_settings
+    from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, member_settings
 
     at = _xy(args.at) if args.kind == "obstacle" and args.at is not None else None
     on_path = _number(args.on_path, "--on-path", 0.0, 1.0) if getattr(args, "on_path", None) is not None else None

@@ -27,11 +27,11 @@ from typing import Any
 
 import structlog
 
-from runtime.domain.envmap import EnvMap
-from runtime.domain.spec import MissionSpec
-from runtime.errors import BusError, InputError
-from runtime.harness.follower import COMPONENT, RunFollower
-from runtime.harness.perturbations import (
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.errors import BusError, InputError
+from arcus.runtime.harness.follower import COMPONENT, RunFollower
+from arcus.runtime.harness.perturbations import (
     BATTERY_FLOOR_MWH,
     MIN_PATH_LEFT_M,
     Point,
@@ -40,7 +40,7 @@ from runtime.harness.perturbations import (
     obstacle_on_path,
     remaining_legs,
 )
-from runtime.messages import (
+from arcus.runtime.messages import (
     EffectReply,
     ModelChange,
     Perturbed,
@@ -52,9 +52,9 @@ from runtime.messages import (
     Tick,
     decode,
 )
-from runtime.model.adaptation import OpenProblem
-from runtime.model.knowledge import Knowledge
-from runtime.ports import Bus
+from arcus.runtime.model.adaptation import OpenProblem
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.ports import Bus
 
 __all__ = ["COMPONENT", "Perturbation", "PerturbationDriver", "schedule_of"]
 

@@ -1,12 +1,12 @@
 """What every harness of a run shares: follow the daemon's model over one subscription, and hold lockstep markers.
 
-A harness (the spec's :class:`~runtime.harness.driver.PerturbationDriver`, ``serve-cp1``'s gates) keeps a replica of
-the model from ``model/changes``, hears the analyzers' problems and the planner's plans, and, in lockstep, takes each
+A harness (the spec's :class:`~arcus.runtime.harness.driver.PerturbationDriver`, ``serve-cp1``'s gates) keeps a replica
+of the model from ``model/changes``, hears the analyzers' problems and the planner's plans, and, in lockstep, takes each
 ``lockstep/consumed`` marker: once the replica holds the version the marker names, it applies what is due
 (:meth:`RunFollower.at_marker`) and only then publishes ``lockstep/release``. So a perturbation lands at the very tick
-(and round) at which it was applied, whatever the wall clock did. Zenoh keeps the order of one key's samples, not
-across keys: a marker may arrive before the last changes of its tick, so it waits for them (the next tick's changes
-cannot come before the release).
+(and round) at which it was applied, whatever the wall clock did. Zenoh keeps the order of one key's samples, not across
+keys: a marker may arrive before the last changes of its tick, so it waits for them (the next tick's changes cannot come
+before the release).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import asyncio
 
 import structlog
 
-from runtime.errors import InputError
-from runtime.messages import (
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import (
     Message,
     ModelChange,
     OpInstruction,
@@ -27,11 +27,11 @@ from runtime.messages import (
     Tick,
     decode,
 )
-from runtime.model.knowledge import Knowledge
-from runtime.model.replica import Replica
-from runtime.ports import Bus
-from runtime.ratelimit import RejectionLog
-from runtime.receive import sample_source
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.replica import Replica
+from arcus.runtime.ports import Bus
+from arcus.runtime.ratelimit import RejectionLog
+from arcus.runtime.receive import sample_source
 
 __all__ = ["COMPONENT", "RunFollower"]
 

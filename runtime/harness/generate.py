@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from runtime.domain.spec import MissionSpec
-from runtime.errors import InputError
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.errors import InputError
 
 __all__ = [
     "BUDGETS",
@@ -61,7 +61,7 @@ _TRIES = 200
 
 def power_classes() -> dict[str, tuple[int, ...]]:
     """RoboTest's classes of CP1's power models (``runtime/data/cp1/power_model_difficulty.json``), by class name."""
-    from runtime.domain import cp1
+    from arcus.runtime.domain import cp1
 
     return {name.capitalize(): tuple(ids) for name, ids in cp1.power_model_difficulty().items()}
 
@@ -160,7 +160,7 @@ def generate(count: int, seed: int, kinds: str = "mixed") -> list[GeneratedTest]
     Raises:
         InputError: a count below 1, an unknown kind, or more tests than distinct ids can be drawn.
     """
-    from runtime.domain import cp1
+    from arcus.runtime.domain import cp1
 
     if count < 1:
         raise InputError("arguments", "--count", f"expected 1 or more tests, got {count}")
@@ -206,9 +206,9 @@ def check_test(test: GeneratedTest, levels: tuple[str, ...] = SPEC_LEVELS) -> No
     Raises:
         InputError: when a generated spec would be refused (a bug here, not bad input).
     """
-    from runtime.domain import cp1
-    from runtime.domain.spec import parse_spec
-    from runtime.harness.driver import schedule_of
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.spec import parse_spec
+    from arcus.runtime.harness.driver import schedule_of
 
     env = cp1.default_map()
     for level in levels:

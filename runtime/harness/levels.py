@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from runtime.domain import cp1
-from runtime.domain.power import PolynomialModel
-from runtime.domain.spec import MissionSpec
-from runtime.errors import InputError
-from runtime.messages import FrontEntry, LearningState
-from runtime.planning.replanner import front_entries
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import FrontEntry, LearningState
+from arcus.runtime.planning.replanner import front_entries
 
 __all__ = [
     "LevelInputs",
@@ -41,7 +41,7 @@ class Truth:
 
 def truth_of(spec: MissionSpec, source: str = "spec") -> Truth:
     """Return the spec's true power model and the speed model that goes with it."""
-    from runtime.learning.generate import shipped_speed_model
+    from arcus.runtime.learning.generate import shipped_speed_model
 
     try:
         power = cp1.power_model(spec.power_model, source)
@@ -92,7 +92,7 @@ def learning_key(spec: MissionSpec, seed: int, source: str = "spec", *, oracle: 
     import hashlib
     import json
 
-    from runtime.learning import DEFAULT_LEARNER
+    from arcus.runtime.learning import DEFAULT_LEARNER
 
     if not oracle and spec.level not in ("c", "d"):
         return ""
@@ -112,7 +112,7 @@ def learned_front(truth: Truth, budget: int, seed: int) -> list[FrontEntry]:
 
 def true_front(truth: Truth) -> list[FrontEntry]:
     """Return the exact Pareto front of the true power and speed models."""
-    from runtime.learning import pareto_front
+    from arcus.runtime.learning import pareto_front
 
     front = pareto_front(truth.power, truth.speed)
     return list(front_entries(front.configs.tolist(), front.power.tolist(), front.speed.tolist()))
@@ -120,8 +120,8 @@ def true_front(truth: Truth) -> list[FrontEntry]:
 
 def learn_offline(truth: Truth, budget: int, seed: int) -> tuple[list[FrontEntry], LearningState]:
     """Learn as :func:`learned_front` does; also return what level d needs to re-learn online."""
-    from runtime.learning import DEFAULT_LEARNER, ModelOracle, learn, pareto_front
-    from runtime.learning.predictor import predictor_to_json
+    from arcus.runtime.learning import DEFAULT_LEARNER, ModelOracle, learn, pareto_front
+    from arcus.runtime.learning.predictor import predictor_to_json
 
     oracle = ModelOracle(truth.power, truth.speed, max(MIN_BUDGET, budget), seed=seed)
     result = learn(oracle, DEFAULT_LEARNER, seed=seed)

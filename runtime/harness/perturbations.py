@@ -12,10 +12,10 @@ import itertools
 import math
 from collections.abc import Sequence
 
-from runtime.domain.envmap import EnvMap
-from runtime.errors import InputError
-from runtime.model.knowledge import Knowledge
-from runtime.model.progress import progress
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.errors import InputError
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.progress import progress
 
 __all__ = [
     "BATTERY_FLOOR_MWH",

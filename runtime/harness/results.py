@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from runtime.errors import InputError
+from arcus.runtime.errors import InputError
 
 __all__ = [
     "LEVELS",
@@ -73,8 +73,8 @@ class ResultRow(BaseModel):
     power_class: str = ""  # easy, medium, hard (power_model_difficulty.json), "" when not one of CP1's
     perturbation_kind: str = ""  # obstacle, battery, mixed, none
     severity: str = ""  # the spec's perturbation class: easy, medium, hard ("" when none)
-    #: The content key of what the run learned (``runtime.harness.levels.learning_key``): a campaign learns each key
-    #: once and hands the result to every run of it. ``""`` for levels that learn nothing.
+    #: The content key of what the run learned (``arcus.runtime.harness.levels.learning_key``): a campaign learns each
+    #: key once and hands the result to every run of it. ``""`` for levels that learn nothing.
     learning_key: str = ""
     #: Wall seconds of the run's parts (learning, startup, mission, finish): a metric, like wall_seconds.
     phases_wall_s: dict[str, float] = Field(default_factory=dict)

@@ -10,11 +10,17 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from runtime.learning.learners import DEFAULT_LEARNER, DEFAULT_TABLE_LEARNER, LEARNERS, default_learner, learner
-    from runtime.learning.metrics import Accuracy, FrontQuality, front_quality, hypervolume, mape, mre, spearman
-    from runtime.learning.oracle import BudgetExhausted, ModelOracle, PerfTable, TableOracle, load_table
-    from runtime.learning.pareto import Front, front_records, nondominated, pareto_front
-    from runtime.learning.predictor import (
+    from arcus.runtime.learning.learners import (
+        DEFAULT_LEARNER,
+        DEFAULT_TABLE_LEARNER,
+        LEARNERS,
+        default_learner,
+        learner,
+    )
+    from arcus.runtime.learning.metrics import Accuracy, FrontQuality, front_quality, hypervolume, mape, mre, spearman
+    from arcus.runtime.learning.oracle import BudgetExhausted, ModelOracle, PerfTable, TableOracle, load_table
+    from arcus.runtime.learning.pareto import Front, front_records, nondominated, pareto_front
+    from arcus.runtime.learning.predictor import (
         CartModel,
         ExpModel,
         KernelModel,
@@ -25,10 +31,10 @@ if TYPE_CHECKING:
         load_predictor,
         write_bundle,
     )
-    from runtime.learning.runner import LearnResult, learn
-    from runtime.learning.sampling import SAMPLERS, sample
-    from runtime.learning.space import space_values
-    from runtime.learning.stepwise import fit_stepwise, stepwise_select
+    from arcus.runtime.learning.runner import LearnResult, learn
+    from arcus.runtime.learning.sampling import SAMPLERS, sample
+    from arcus.runtime.learning.space import space_values
+    from arcus.runtime.learning.stepwise import fit_stepwise, stepwise_select
 
 _HOME = {
     "runner": ("LearnResult", "learn"),
@@ -96,5 +102,5 @@ __all__ = [
 
 def __getattr__(name: str) -> object:
     if name not in _WHERE:
-        raise AttributeError(f"module 'runtime.learning' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"runtime.learning.{_WHERE[name]}"), name)
+        raise AttributeError(f"module 'arcus.runtime.learning' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"arcus.runtime.learning.{_WHERE[name]}"), name)

@@ -11,15 +11,15 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from runtime.argtypes import finite_float
+from arcus.runtime.argtypes import finite_float
 
 if TYPE_CHECKING:
     from concurrent.futures import Future, ThreadPoolExecutor
 
-    from runtime.domain.power import PolynomialModel
-    from runtime.learning.oracle import ModelOracle, TableOracle
-    from runtime.learning.predictor import Predictor
-    from runtime.learning.runner import LearnResult
+    from arcus.runtime.domain.power import PolynomialModel
+    from arcus.runtime.learning.oracle import ModelOracle, TableOracle
+    from arcus.runtime.learning.predictor import Predictor
+    from arcus.runtime.learning.runner import LearnResult
 
 __all__ = ["register"]
 
@@ -103,15 +103,15 @@ def register(sub: Any) -> None:
 
 
 def _speed_ref(ref: str) -> PolynomialModel:
-    from runtime.domain.power import load_model
-    from runtime.learning.generate import shipped_speed_model
+    from arcus.runtime.domain.power import load_model
+    from arcus.runtime.learning.generate import shipped_speed_model
 
     return shipped_speed_model(int(ref)) if ref.isdigit() else load_model(ref)
 
 
 def _describe(name: str, model: Predictor) -> list[str]:
-    from runtime.domain.power import PolynomialModel
-    from runtime.learning.predictor import CartModel, ExpModel, KernelModel, NetworkModel, SumModel
+    from arcus.runtime.domain.power import PolynomialModel
+    from arcus.runtime.learning.predictor import CartModel, ExpModel, KernelModel, NetworkModel, SumModel
 
     if isinstance(model, PolynomialModel):
         lines = [f"{name}: {len(model.terms)} terms, intercept {model.intercept:.4f}"]
@@ -151,9 +151,9 @@ def _describe(name: str, model: Predictor) -> list[str]:
 
 def _judged_truth(power: PolynomialModel, speed: PolynomialModel) -> tuple[dict[str, Any], dict[str, Any], Any]:
     """The truth's values on every configuration, their ranks and its front, by target."""
-    from runtime.learning.metrics import RankedTruth
-    from runtime.learning.pareto import pareto_front
-    from runtime.learning.space import space_values
+    from arcus.runtime.learning.metrics import RankedTruth
+    from arcus.runtime.learning.pareto import pareto_front
+    from arcus.runtime.learning.space import space_values
 
     values = {"power": space_values(power), "speed": space_values(speed)}
     ranked = {name: RankedTruth(v) for name, v in values.items()}
@@ -163,11 +163,11 @@ def _judged_truth(power: PolynomialModel, speed: PolynomialModel) -> tuple[dict[
 def _learn(args: argparse.Namespace) -> int:
     from concurrent.futures import ThreadPoolExecutor
 
-    from runtime.learning.learners import default_learner
-    from runtime.learning.oracle import TableOracle
-    from runtime.learning.predictor import predictor_to_json, write_bundle
-    from runtime.learning.runner import learn
-    from runtime.progress import stage
+    from arcus.runtime.learning.learners import default_learner
+    from arcus.runtime.learning.oracle import TableOracle
+    from arcus.runtime.learning.predictor import predictor_to_json, write_bundle
+    from arcus.runtime.learning.runner import learn
+    from arcus.runtime.progress import stage
 
     shown = not getattr(args, "quiet", 0)  # -q: no progress lines either
     learner_name = args.learner or default_learner(table=bool(args.data))
@@ -209,9 +209,9 @@ def _oracle(
     args: argparse.Namespace,
 ) -> tuple[ModelOracle | TableOracle, dict[str, Any], tuple[PolynomialModel, PolynomialModel] | None]:
     """What ``arcus learn`` measures: a table's rows or the true models, what to say of it, and the true models."""
-    from runtime.domain.cp1 import power_model
-    from runtime.errors import InputError
-    from runtime.learning.oracle import ModelOracle, TableOracle, load_table
+    from arcus.runtime.domain.cp1 import power_model
+    from arcus.runtime.errors import InputError
+    from arcus.runtime.learning.oracle import ModelOracle, TableOracle, load_table
 
     if args.data:
         if args.speed_model:
@@ -233,8 +233,8 @@ def _judge_table(
     """A table's model judged on the rows it did not measure (MRE and rank correlation)."""
     import numpy as np
 
-    from runtime.learning.metrics import mre, spearman
-    from runtime.progress import stage
+    from arcus.runtime.learning.metrics import mre, spearman
+    from arcus.runtime.progress import stage
 
     rest = np.setdiff1d(oracle.table.configs, result.configs)
     model = result.models["perf"]
@@ -259,9 +259,9 @@ def _judge_models(
     """The learned power and speed models judged against the true ones, and their front; the report's parts."""
     import numpy as np
 
-    from runtime.learning.metrics import Accuracy, front_quality, mape
-    from runtime.learning.pareto import pareto_front
-    from runtime.learning.space import space_values
+    from arcus.runtime.learning.metrics import Accuracy, front_quality, mape
+    from arcus.runtime.learning.pareto import pareto_front
+    from arcus.runtime.learning.space import space_values
 
     power, speed = truths
     parts = []
@@ -278,7 +278,7 @@ def _judge_models(
         if truth_job is not None:
             acc = Accuracy(rhos[name], mape(truth_values[name], learned_values[name]))
         else:
-            from runtime.learning.metrics import evaluation_configs
+            from arcus.runtime.learning.metrics import evaluation_configs
 
             acc = Accuracy.of(truth_model, result.models[name], evaluation_configs(len(power.options), seed))
         parts.append(f"{name} spearman {acc.spearman:.4f} MAPE {acc.mape:.2f} %")
@@ -307,10 +307,10 @@ def _judge_models(
 def _pareto(args: argparse.Namespace) -> int:
     import time
 
-    from runtime.domain.cp1 import power_model
-    from runtime.errors import InputError
-    from runtime.learning.pareto import front_records, pareto_front
-    from runtime.learning.predictor import load_bundle
+    from arcus.runtime.domain.cp1 import power_model
+    from arcus.runtime.errors import InputError
+    from arcus.runtime.learning.pareto import front_records, pareto_front
+    from arcus.runtime.learning.predictor import load_bundle
 
     if args.model:
         if args.power_model or args.speed_model:
@@ -361,8 +361,8 @@ def _print_front(objectives: str, front: Any, records: list[dict[str, object]], 
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from runtime.learning.predictor import load_bundle, load_predictor, predictor_options
-    from runtime.learning.tables import read_configs
+    from arcus.runtime.learning.predictor import load_bundle, load_predictor, predictor_options
+    from arcus.runtime.learning.tables import read_configs
 
     text = Path(args.model).read_text() if Path(args.model).is_file() else ""
     if args.target is None and '"arcus-learned"' in text:
@@ -386,7 +386,7 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from runtime.learning.generate import write_models
+    from arcus.runtime.learning.generate import write_models
 
     index = write_models(Path(args.output), args.count, args.seed, args.kind)
     counts = ", ".join(f"{len(v)} {k}" for k, v in index.items()) if args.kind != "speed" else "speed only"

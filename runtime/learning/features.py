@@ -8,7 +8,7 @@ from itertools import combinations
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.domain.power import PolynomialModel, Term
 
 __all__ = ["TermSet", "bits", "config_ids", "pairwise_terms", "to_polynomial"]
 

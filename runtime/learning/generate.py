@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.domain.options import CP1_OPTIONS
-from runtime.domain.power import PolynomialModel, Term, load_model
-from runtime.errors import InputError
+from arcus.runtime.domain.options import CP1_OPTIONS
+from arcus.runtime.domain.power import PolynomialModel, Term, load_model
+from arcus.runtime.errors import InputError
 
 __all__ = [
     "CLASSES",
@@ -107,7 +107,7 @@ def power_class(model: PolynomialModel) -> str:
 
 def speed_models_dir() -> Path:
     """Return the folder of shipped speed models."""
-    return Path(str(resources.files("runtime") / "data" / "speed_models"))
+    return Path(str(resources.files("arcus.runtime") / "data" / "speed_models"))
 
 
 def shipped_speed_model(number: int) -> PolynomialModel:

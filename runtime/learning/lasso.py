@@ -1,7 +1,7 @@
 """The relaxed lasso: a lasso with a cross-validated alpha, then least squares on the terms it keeps.
 
 Its own module because two learners use it: ``lasso`` (and ``shrunk``/``sparse``'s signed fit) in
-:mod:`runtime.learning.learners`, and the ensemble's polynomial member in :mod:`runtime.learning.ensemble`.
+:mod:`arcus.runtime.learning.learners`, and the ensemble's polynomial member in :mod:`arcus.runtime.learning.ensemble`.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import warnings
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.power import PolynomialModel
-from runtime.learning.features import TINY, pairwise_terms, to_polynomial
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.learning.features import TINY, pairwise_terms, to_polynomial
 
 __all__ = ["FOLDS", "fit_lasso", "relaxed_lasso", "relaxed_lasso_cv"]
 

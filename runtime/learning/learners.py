@@ -1,6 +1,6 @@
-"""The learners, by name: each turns measured configurations into a :class:`~runtime.learning.Predictor`.
+"""The learners, by name: each turns measured configurations into a :class:`~arcus.runtime.learning.Predictor`.
 
-- ``shrunk`` (the default): the shrunk polynomial (:mod:`runtime.learning.shrunk`: main effects as alike as the
+- ``shrunk`` (the default): the shrunk polynomial (:mod:`arcus.runtime.learning.shrunk`: main effects as alike as the
   samples allow, pairs likewise, every sample fitted), non-negative or signed, or ``sparse``'s fit, whichever
   cross-validates best on the samples (5 folds). Sampler ``pairwise``; part of the budget on the learned front.
 - ``sparse``: every option and pair as a candidate; two sparse fits — non-negative least squares
@@ -11,12 +11,12 @@
   fewer samples than candidates; speeds (options that slow the robot) are not, and then the lasso wins. The
   choice is the data's, per target.
 - ``lasso``: the signed relaxed lasso alone.
-- ``stepwise``: the paper's stepwise regression (:mod:`runtime.learning.stepwise`), sampler ``random`` (the
+- ``stepwise``: the paper's stepwise regression (:mod:`arcus.runtime.learning.stepwise`), sampler ``random`` (the
   paper's: uniformly at random, the extremes not forced in): a pair enters only once both its options have.
   ``stepwise-flat`` lets every pair compete from the first step (sampler ``uniform``, as before).
 - ``cart``: scikit-learn's ``DecisionTreeRegressor`` with its defaults (the paper's baseline), sampler ``random``.
 - ``ensemble`` (the default for measured tables): a cross-validated blend of polynomial, boosted-tree, forest and
-  Gaussian-process families (:mod:`runtime.learning.ensemble`), sampler ``uniform``.
+  Gaussian-process families (:mod:`arcus.runtime.learning.ensemble`), sampler ``uniform``.
 
 The default depends on what is learned: ``shrunk`` for a robot's power and speed models (polynomials the front
 evaluates over all 2^20 configurations in milliseconds, and the truths are sums of option contributions),
@@ -32,11 +32,11 @@ from functools import partial
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.power import PolynomialModel
-from runtime.errors import InputError
-from runtime.learning.features import TINY, bits, pairwise_terms, to_polynomial
-from runtime.learning.lasso import FOLDS, fit_lasso, relaxed_lasso_cv
-from runtime.learning.predictor import CartModel, Predictor
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.features import TINY, bits, pairwise_terms, to_polynomial
+from arcus.runtime.learning.lasso import FOLDS, fit_lasso, relaxed_lasso_cv
+from arcus.runtime.learning.predictor import CartModel, Predictor
 
 __all__ = [
     "DEFAULT_LEARNER",
@@ -81,7 +81,7 @@ class Learner:
     fit: FitFn
     sampler: str
     summary: str
-    #: Share of a model oracle's budget that :func:`~runtime.learning.learn` keeps for the first fit's front.
+    #: Share of a model oracle's budget that :func:`~arcus.runtime.learning.learn` keeps for the first fit's front.
     front_share: float = 0.0
 
 
@@ -102,7 +102,7 @@ Program = Callable[[npt.NDArray[np.float64]], tuple[float, npt.NDArray[np.float6
 def _min_l1(x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], *, signed: bool) -> Program:
     """The coefficients of least weighted sum that fit every sample exactly (a linear program), non-negative or
     ``signed`` (each coefficient split into its positive and negative parts, the weighted sum of magnitudes)."""
-    from runtime.learning.lp import EqualityProgram
+    from arcus.runtime.learning.lp import EqualityProgram
 
     n, p = x.shape
     scale = max(float(np.abs(y).max(initial=0.0)), 1e-300)
@@ -333,7 +333,7 @@ def fit_shrunk_or_sparse(
     (:data:`PURSUIT_MARGIN`: cross-validation undersells it near its recovery threshold). Below 4 samples the
     non-negative shrunk fit (or the signed one if no non-negative model fits) is kept: nothing to cross-validate.
     """
-    from runtime.learning.shrunk import shrunk_coefficients
+    from arcus.runtime.learning.shrunk import shrunk_coefficients
 
     candidates = pairwise_terms(len(options))
     x = candidates.matrix(configs)
@@ -389,7 +389,7 @@ def _overdetermined(x: npt.NDArray[np.float64], intercept: float, coef: npt.NDAr
 def _shrunk(
     x: npt.NDArray[np.float64], y: npt.NDArray[np.float64], seed: int, *, mains: int, nonneg: bool
 ) -> tuple[float, npt.NDArray[np.float64]]:
-    from runtime.learning.shrunk import shrunk_coefficients
+    from arcus.runtime.learning.shrunk import shrunk_coefficients
 
     del seed
     return shrunk_coefficients(x, y, mains, nonneg=nonneg)
@@ -414,7 +414,7 @@ def _fit_stepwise(
     hierarchical: bool = True,
 ) -> PolynomialModel:
     # Imported here: statsmodels takes a second or two to import, and only stepwise needs it.
-    from runtime.learning.stepwise import fit_stepwise
+    from arcus.runtime.learning.stepwise import fit_stepwise
 
     return fit_stepwise(configs, y, options, seed, hierarchical=hierarchical)
 
@@ -422,7 +422,7 @@ def _fit_stepwise(
 def _fit_ensemble(
     configs: npt.NDArray[np.int64], y: npt.NDArray[np.float64], options: tuple[str, ...], seed: int = 0
 ) -> Predictor:
-    from runtime.learning.ensemble import fit_ensemble
+    from arcus.runtime.learning.ensemble import fit_ensemble
 
     return fit_ensemble(configs, y, options, seed)
 

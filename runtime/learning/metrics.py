@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from runtime.learning.pareto import Front, nondominated, pareto_front
-from runtime.learning.predictor import Predictor
+from arcus.runtime.learning.pareto import Front, nondominated, pareto_front
+from arcus.runtime.learning.predictor import Predictor
 
 __all__ = [
     "Accuracy",

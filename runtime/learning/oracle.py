@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from runtime.errors import InputError
-from runtime.learning.predictor import Predictor, predictor_options
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.predictor import Predictor, predictor_options
 
 __all__ = ["BudgetExhausted", "ModelOracle", "PerfTable", "TableOracle", "check_budget", "load_table"]
 

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.options import CP1_OPTIONS
-from runtime.errors import InputError
-from runtime.learning.predictor import Predictor, predictor_options, used_options
-from runtime.learning.space import space_values
+from arcus.runtime.domain.options import CP1_OPTIONS
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.predictor import Predictor, predictor_options, used_options
+from arcus.runtime.learning.space import space_values
 
 __all__ = [
     "MAX_ENUMERATED_OPTIONS",
@@ -151,7 +151,7 @@ def pareto_front(
         speed: predicts metres per second.
         objectives: ``energy-time`` (minimise P/v and 1/v, the planner's) or ``power-speed`` (minimise P,
             maximise v).
-        values: both models' :func:`~runtime.learning.space.space_values`, when the caller has them already
+        values: both models' :func:`~arcus.runtime.learning.space.space_values`, when the caller has them already
             (spaces of up to 2^24 configurations), so they are not computed twice.
 
     Raises:

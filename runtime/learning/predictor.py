@@ -3,7 +3,7 @@
 The Pareto step, the evaluator and the planner use models only through :class:`Predictor`:
 ``predict(config_ids) -> np.ndarray``. Two forms implement it:
 
-- :class:`~runtime.domain.power.PolynomialModel`, Arcus's JSON model form (truths and polynomial learners), and
+- :class:`~arcus.runtime.domain.power.PolynomialModel`, Arcus's JSON model form (truths and polynomial learners), and
 - :class:`CartModel`, a regression tree (``{"kind": "cart", "options": [...], "tree": {...}}``),
 
 and two that combine models, so ensembles and fits on a log scale have a file form too:
@@ -32,8 +32,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.power import PolynomialModel, load_model
-from runtime.errors import InputError
+from arcus.runtime.domain.power import PolynomialModel, load_model
+from arcus.runtime.errors import InputError
 
 __all__ = [
     "BUNDLE_KIND",
@@ -265,7 +265,7 @@ class KernelModel:
 
     def predict(self, configs: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Return the posterior mean for each configuration id, in blocks."""
-        from runtime.learning.features import bits
+        from arcus.runtime.learning.features import bits
 
         ids = np.asarray(configs, dtype=np.int64)
         flat = ids.reshape(-1)
@@ -358,7 +358,7 @@ class NetworkModel:
 
     def predict(self, configs: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Return the network's output for each configuration id, in blocks."""
-        from runtime.learning.features import bits
+        from arcus.runtime.learning.features import bits
 
         ids = np.asarray(configs, dtype=np.int64)
         flat = ids.reshape(-1)

@@ -7,12 +7,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from runtime.learning.learners import DEFAULT_LEARNER, Learner, learner
-from runtime.learning.oracle import ModelOracle, TableOracle
-from runtime.learning.pareto import pareto_front
-from runtime.learning.predictor import Predictor
-from runtime.learning.sampling import sample
-from runtime.learning.threads import single_threaded
+from arcus.runtime.learning.learners import DEFAULT_LEARNER, Learner, learner
+from arcus.runtime.learning.oracle import ModelOracle, TableOracle
+from arcus.runtime.learning.pareto import pareto_front
+from arcus.runtime.learning.predictor import Predictor
+from arcus.runtime.learning.sampling import sample
+from arcus.runtime.learning.threads import single_threaded
 
 __all__ = ["FRONT_MIN_BUDGET", "IOPTIMAL_FROM", "LearnResult", "design_sampler", "front_schedule", "learn"]
 
@@ -50,7 +50,7 @@ def learn(
 
     Args:
         oracle: the hidden truth behind a budget.
-        learner_name: a name from :data:`~runtime.learning.learners.LEARNERS`.
+        learner_name: a name from :data:`~arcus.runtime.learning.learners.LEARNERS`.
         sampler: ``uniform``, ``random``, ``pairwise``, ``designed`` or ``ioptimal``; None for the default
             (:func:`design_sampler`).
         seed: seeds the sample and the learner; the same seed gives the same models.

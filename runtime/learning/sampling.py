@@ -20,8 +20,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from runtime.errors import InputError
-from runtime.learning.features import bits
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.features import bits
 
 __all__ = [
     "SAMPLERS",
@@ -238,7 +238,7 @@ def ioptimal_sample(
     ``candidates`` random unmeasured configurations; ties go to the first drawn. Runs on one BLAS thread: the
     matrices are small, and on a busy machine threads made it 15 times slower (the same sample either way).
     """
-    from runtime.learning.threads import single_threaded
+    from arcus.runtime.learning.threads import single_threaded
 
     with single_threaded():
         return _ioptimal(population, n_options, budget, rng, candidates)

@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.power import PolynomialModel
-from runtime.learning.features import pairwise_terms, to_polynomial
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.learning.features import pairwise_terms, to_polynomial
 
 __all__ = ["MAIN_WEIGHT", "fit_shrunk", "shrunk_coefficients"]
 

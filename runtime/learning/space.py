@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from runtime.domain.power import PolynomialModel
-from runtime.learning.predictor import CartModel, ExpModel, Predictor, SumModel, predictor_options
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.learning.predictor import CartModel, ExpModel, Predictor, SumModel, predictor_options
 
 __all__ = ["FAST_LIMIT", "space_values"]
 

@@ -28,9 +28,9 @@ import numpy as np
 import numpy.typing as npt
 import statsmodels.api as sm
 
-from runtime.domain.power import PolynomialModel
-from runtime.errors import InputError
-from runtime.learning.features import TermSet, pairwise_terms, to_polynomial
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.features import TermSet, pairwise_terms, to_polynomial
 
 __all__ = ["Step", "StepwiseResult", "fit_stepwise", "stepwise_select", "term_parents"]
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from runtime.errors import InputError
+from arcus.runtime.errors import InputError
 
 __all__ = ["read_configs"]
 

@@ -7,21 +7,21 @@ well-known name such as ``foxglove.PoseInFrame`` where one fits, so recordings o
 Every message carries what orders it: ``sim_time`` (seconds of simulated time it is about), ``seq`` (a
 per-publisher sequence number, set by the bus) and ``source`` (the publishing component).
 
-The types live in modules by what they carry, all re-exported here (``from runtime.messages import X``):
-:mod:`~runtime.messages.base` (``Frozen``, ``Message``), :mod:`~runtime.messages.foxglove`,
-:mod:`~runtime.messages.telemetry`, :mod:`~runtime.messages.effects`, :mod:`~runtime.messages.plans`,
-:mod:`~runtime.messages.model`, :mod:`~runtime.messages.mission`, :mod:`~runtime.messages.records`,
-:mod:`~runtime.messages.keys` and :mod:`~runtime.messages.codec` (the registry and ``decode``). A module imports
-only the ones before it in that list.
+The types live in modules by what they carry, all re-exported here (``from arcus.runtime.messages import X``):
+:mod:`~arcus.runtime.messages.base` (``Frozen``, ``Message``), :mod:`~arcus.runtime.messages.foxglove`,
+:mod:`~arcus.runtime.messages.telemetry`, :mod:`~arcus.runtime.messages.effects`, :mod:`~arcus.runtime.messages.plans`,
+:mod:`~arcus.runtime.messages.model`, :mod:`~arcus.runtime.messages.mission`, :mod:`~arcus.runtime.messages.records`,
+:mod:`~arcus.runtime.messages.keys` and :mod:`~arcus.runtime.messages.codec` (the registry and ``decode``). A module
+imports only the ones before it in that list.
 """
 
 from __future__ import annotations
 
-from runtime.messages.base import MAX_SIM_TIME_S, SCHEMA_VERSION, Frozen, Message
-from runtime.messages.codec import _ALL as _ALL  # the registry, for tests
-from runtime.messages.codec import _maybe_not_finite as _maybe_not_finite  # for tests
-from runtime.messages.codec import decode, schema_class
-from runtime.messages.effects import (
+from arcus.runtime.messages.base import MAX_SIM_TIME_S, SCHEMA_VERSION, Frozen, Message
+from arcus.runtime.messages.codec import _ALL as _ALL  # the registry, for tests
+from arcus.runtime.messages.codec import _maybe_not_finite as _maybe_not_finite  # for tests
+from arcus.runtime.messages.codec import decode, schema_class
+from arcus.runtime.messages.effects import (
     Cancel,
     EffectReply,
     Perturbed,
@@ -33,7 +33,7 @@ from runtime.messages.effects import (
     SetBattery,
     SetConfig,
 )
-from runtime.messages.foxglove import (
+from arcus.runtime.messages.foxglove import (
     Color,
     CubePrimitive,
     CylinderPrimitive,
@@ -47,9 +47,9 @@ from runtime.messages.foxglove import (
     Time,
     Vector3,
 )
-from runtime.messages.keys import MAX_ID_CHARS, ROBOT, Keys
-from runtime.messages.mission import MissionDone, MissionStart, MissionStatus, TaskResult
-from runtime.messages.model import (
+from arcus.runtime.messages.keys import MAX_ID_CHARS, ROBOT, Keys
+from arcus.runtime.messages.mission import MissionDone, MissionStart, MissionStatus, TaskResult
+from arcus.runtime.messages.model import (
     ModelChange,
     ModelOp,
     OpBlockEdge,
@@ -67,7 +67,7 @@ from runtime.messages.model import (
     Snapshot,
     SnapshotRequest,
 )
-from runtime.messages.plans import (
+from arcus.runtime.messages.plans import (
     FrontEntry,
     Instruction,
     InstructionOp,
@@ -78,8 +78,8 @@ from runtime.messages.plans import (
     Rescue,
     TacticOutcome,
 )
-from runtime.messages.records import EffectExchange, Heartbeat, LogRecord, LoopInput, Tick
-from runtime.messages.telemetry import (
+from arcus.runtime.messages.records import EffectExchange, Heartbeat, LogRecord, LoopInput, Tick
+from arcus.runtime.messages.telemetry import (
     Battery,
     BatteryReport,
     Clock,

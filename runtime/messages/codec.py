@@ -8,9 +8,9 @@ from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
-from runtime.errors import InputError
-from runtime.messages.base import Message
-from runtime.messages.effects import (
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages.base import Message
+from arcus.runtime.messages.effects import (
     Cancel,
     EffectReply,
     Perturbed,
@@ -22,12 +22,12 @@ from runtime.messages.effects import (
     SetBattery,
     SetConfig,
 )
-from runtime.messages.foxglove import FrameTransform, PoseTrack
-from runtime.messages.mission import MissionDone, MissionStart, MissionStatus
-from runtime.messages.model import ModelChange, ModelOp, Problem, Snapshot, SnapshotRequest
-from runtime.messages.plans import PlanMessage, TacticOutcome
-from runtime.messages.records import EffectExchange, Heartbeat, LogRecord, LoopInput, Tick
-from runtime.messages.telemetry import (
+from arcus.runtime.messages.foxglove import FrameTransform, PoseTrack
+from arcus.runtime.messages.mission import MissionDone, MissionStart, MissionStatus
+from arcus.runtime.messages.model import ModelChange, ModelOp, Problem, Snapshot, SnapshotRequest
+from arcus.runtime.messages.plans import PlanMessage, TacticOutcome
+from arcus.runtime.messages.records import EffectExchange, Heartbeat, LogRecord, LoopInput, Tick
+from arcus.runtime.messages.telemetry import (
     Battery,
     BatteryReport,
     Clock,

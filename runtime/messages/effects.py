@@ -6,7 +6,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from runtime.messages.base import Message
+from arcus.runtime.messages.base import Message
 
 __all__ = [
     "Cancel",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from runtime.errors import InputError
+from arcus.runtime.errors import InputError
 
 __all__ = ["MAX_ID_CHARS", "ROBOT", "Keys"]
 

@@ -6,8 +6,8 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from runtime.messages.base import Frozen, Message
-from runtime.messages.plans import FrontEntry, LearningState, TacticOutcome
+from arcus.runtime.messages.base import Frozen, Message
+from arcus.runtime.messages.plans import FrontEntry, LearningState, TacticOutcome
 
 __all__ = ["MissionDone", "MissionStart", "MissionStatus", "TaskResult"]
 

@@ -6,9 +6,9 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field
 
-from runtime.messages.base import Frozen, Message
-from runtime.messages.plans import FrontEntry, LearningState, PlanStep, ProblemKind, Rescue
-from runtime.messages.telemetry import IgStatus
+from arcus.runtime.messages.base import Frozen, Message
+from arcus.runtime.messages.plans import FrontEntry, LearningState, PlanStep, ProblemKind, Rescue
+from arcus.runtime.messages.telemetry import IgStatus
 
 __all__ = [
     "ModelChange",

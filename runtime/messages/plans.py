@@ -7,7 +7,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from runtime.messages.base import Frozen, Message
+from arcus.runtime.messages.base import Frozen, Message
 
 __all__ = [
     "FrontEntry",

@@ -6,10 +6,10 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from runtime.messages.base import Message
-from runtime.messages.effects import EffectReply
-from runtime.messages.foxglove import Time
-from runtime.messages.mission import MissionStart
+from arcus.runtime.messages.base import Message
+from arcus.runtime.messages.effects import EffectReply
+from arcus.runtime.messages.foxglove import Time
+from arcus.runtime.messages.mission import MissionStart
 
 __all__ = ["EffectExchange", "Heartbeat", "LogRecord", "LoopInput", "Tick"]
 

@@ -6,8 +6,8 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
-from runtime.messages.base import Message
-from runtime.messages.foxglove import PoseValue, Quaternion, SceneEntity, Time, Vector3
+from arcus.runtime.messages.base import Message
+from arcus.runtime.messages.foxglove import PoseValue, Quaternion, SceneEntity, Time, Vector3
 
 __all__ = [
     "Battery",

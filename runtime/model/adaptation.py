@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from runtime.messages import PlanMessage, Problem
-from runtime.model.knowledge import Knowledge
+from arcus.runtime.messages import PlanMessage, Problem
+from arcus.runtime.model.knowledge import Knowledge
 
 __all__ = ["FIRST_PLAN", "OpenProblem"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-from runtime.messages import (
+from arcus.runtime.messages import (
     FrontEntry,
     LearningState,
     OpBlockEdge,

@@ -7,8 +7,8 @@ is stamped with the model's time (never behind the last), and carries the operat
 
 from __future__ import annotations
 
-from runtime.messages import ModelChange, ModelOp, Snapshot
-from runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.messages import ModelChange, ModelOp, Snapshot
+from arcus.runtime.model.knowledge import Knowledge, apply
 
 __all__ = ["COMPONENT", "ModelManager"]
 

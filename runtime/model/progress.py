@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from runtime.model.knowledge import Knowledge
+from arcus.runtime.model.knowledge import Knowledge
 
 __all__ = ["Progress", "progress"]
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from runtime.messages import ModelChange
-from runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.messages import ModelChange
+from arcus.runtime.model.knowledge import Knowledge, apply
 
 __all__ = ["Replica"]
 

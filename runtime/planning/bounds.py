@@ -29,8 +29,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from runtime.planning.problem import PlanningProblem
-from runtime.planning.tables import Tables
+from arcus.runtime.planning.problem import PlanningProblem
+from arcus.runtime.planning.tables import Tables
 
 __all__ = ["Bounds"]
 

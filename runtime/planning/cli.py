@@ -66,7 +66,7 @@ def register(sub: Any) -> None:
 
 
 def _edges(text: str) -> tuple[tuple[str, str], ...]:
-    from runtime.errors import InputError
+    from arcus.runtime.errors import InputError
 
     out = []
     for part in filter(None, (x.strip() for x in text.split(","))):
@@ -79,14 +79,14 @@ def _edges(text: str) -> tuple[tuple[str, str], ...]:
 
 def run(args: argparse.Namespace) -> int:
     """Handle ``arcus plan``; return the exit code (0 also when the mission is infeasible)."""
-    from runtime.clock import SystemClock
-    from runtime.domain.cp1 import default_map
-    from runtime.domain.envmap import load_map
-    from runtime.errors import InputError
-    from runtime.planning.native import plan_native
-    from runtime.planning.plan import plan_to_json
-    from runtime.planning.problem import OperationsView, PowerView, build_problem, load_front
-    from runtime.planning.reactive import plan_reactive
+    from arcus.runtime.clock import SystemClock
+    from arcus.runtime.domain.cp1 import default_map
+    from arcus.runtime.domain.envmap import load_map
+    from arcus.runtime.errors import InputError
+    from arcus.runtime.planning.native import plan_native
+    from arcus.runtime.planning.plan import plan_to_json
+    from arcus.runtime.planning.problem import OperationsView, PowerView, build_problem, load_front
+    from arcus.runtime.planning.reactive import plan_reactive
 
     env = load_map(args.map) if args.map else default_map()
     front = load_front(args.configs)
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         power=PowerView(args.capacity, args.floor, quantum),
     )
     if args.emit_prism:
-        from runtime.planning.prism import emit_prism
+        from arcus.runtime.planning.prism import emit_prism
 
         try:
             Path(args.emit_prism).write_text(emit_prism(problem).text)
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
 
         if importlib.util.find_spec("stormpy") is None:
             raise InputError("--backend", "storm", "needs stormpy, which is optional: pip install 'arcus[storm]'")
-        from runtime.planning.storm_backend import plan_storm
+        from arcus.runtime.planning.storm_backend import plan_storm
 
         plan = plan_storm(problem, clock=clock)
     elif args.backend == "reactive":

@@ -14,13 +14,13 @@ from collections.abc import Callable, Iterator, MutableSet
 
 import structlog
 
-from runtime.flow import Flow, Offload
-from runtime.messages import PlanMessage, Problem
-from runtime.model.knowledge import Knowledge
-from runtime.model.progress import progress
-from runtime.planning.instructions import format_graph
-from runtime.planning.replanner import Replanner
-from runtime.ports import Clock
+from arcus.runtime.flow import Flow, Offload
+from arcus.runtime.messages import PlanMessage, Problem
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.progress import progress
+from arcus.runtime.planning.instructions import format_graph
+from arcus.runtime.planning.replanner import Replanner
+from arcus.runtime.ports import Clock
 
 __all__ = ["COMPONENT", "PlannerComponent", "decide"]
 

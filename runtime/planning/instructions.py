@@ -26,8 +26,8 @@ import math
 import re
 from collections.abc import Sequence
 
-from runtime.errors import InputError
-from runtime.messages import Instruction
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Instruction
 
 __all__ = ["ARITY", "Instruction", "format_graph", "parse_graph"]
 

@@ -11,7 +11,7 @@ continuous charge (and on the quantum's grid when the problem has one).
 Label A dominates label B at the same (waypoint, heading, configuration, next target) when A has at least as
 many reconfigurations left, ``t_A <= t_B``, ``t_A - q_A/r <= t_B - q_B/r`` and ``q_A + s_A >= q_B + s_B``: for
 every way B can continue, A can do the same at no later time. Labels are expanded in order of ``t + h`` with
-an admissible ``h`` (:mod:`runtime.planning.bounds`): a Lagrangian bound that prices energy beyond the free
+an admissible ``h`` (:mod:`arcus.runtime.planning.bounds`): a Lagrangian bound that prices energy beyond the free
 charge at up to ``1 / charge_rate`` s per mWh, over walks that do or do not reach a station (so detours to
 charge are seen), in the label's configuration or, after one reconfiguration, move by move in the best one.
 The first finished label taken is optimal.
@@ -33,11 +33,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from runtime.planning.bounds import Bounds
-from runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
-from runtime.planning.problem import PlanningProblem
-from runtime.planning.tables import Tables, compile_problem
-from runtime.ports import Clock
+from arcus.runtime.planning.bounds import Bounds
+from arcus.runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
+from arcus.runtime.planning.problem import PlanningProblem
+from arcus.runtime.planning.tables import Tables, compile_problem
+from arcus.runtime.ports import Clock
 
 __all__ = ["plan_greedy", "plan_native", "unreachable_reason"]
 
@@ -198,7 +198,7 @@ def _bounded(
     if greedy is not None:
         return replace(greedy, bounded=True, fallback="best_so_far")
     if fallback is None:
-        from runtime.planning.reactive import plan_reactive
+        from arcus.runtime.planning.reactive import plan_reactive
 
         fallback = plan_reactive
     plan = fallback(problem)

@@ -18,9 +18,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from runtime.planning.instructions import Instruction, format_graph
-from runtime.planning.problem import PlanningProblem
-from runtime.ports import Clock
+from arcus.runtime.planning.instructions import Instruction, format_graph
+from arcus.runtime.planning.problem import PlanningProblem
+from arcus.runtime.ports import Clock
 
 __all__ = [
     "Action",

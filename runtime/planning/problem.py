@@ -14,10 +14,10 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from runtime.domain.envmap import EnvMap
-from runtime.domain.jsonfile import read_json
-from runtime.domain.options import config_from_names
-from runtime.errors import InputError
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.jsonfile import read_json
+from arcus.runtime.domain.options import config_from_names
+from arcus.runtime.errors import InputError
 
 __all__ = [
     "MWH_PER_JOULE",

@@ -12,10 +12,10 @@ import itertools
 from collections import deque
 from dataclasses import replace
 
-from runtime.domain.envmap import EnvMap
-from runtime.planning.plan import Action, Charge, Move, Plan, elapsed_s, evaluate, infeasible
-from runtime.planning.problem import PlanningProblem
-from runtime.ports import Clock
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.planning.plan import Action, Charge, Move, Plan, elapsed_s, evaluate, infeasible
+from arcus.runtime.planning.problem import PlanningProblem
+from arcus.runtime.ports import Clock
 
 __all__ = ["LOW_BATTERY_FRACTION", "nearest_station", "plan_reactive"]
 

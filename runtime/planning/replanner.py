@@ -17,7 +17,8 @@ that ``SetConfig``.
 When no plan keeps the floor and the robot is not at a station, it plans a rescue (docs/adaptation.md, "The
 rescue"): the way to the station it can reach losing the least charge below the floor (down to empty at the most;
 turning back along the edge it is on counts), a charge there, and the rest of the mission with the floor. The plan
-says so (:class:`~runtime.messages.Rescue`); it gives up only when no station can be reached, and the reason says so.
+says so (:class:`~arcus.runtime.messages.Rescue`); it gives up only when no station can be reached, and the reason says
+so.
 
 Every power is planned times the energy margin, at the larger of its learned value and what the battery has shown
 that configuration draw: exactly what the energy predictor checks, so a fresh plan never trips it (the two cannot
@@ -32,16 +33,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from runtime.domain.envmap import EnvMap, Waypoint
-from runtime.domain.power import PolynomialModel
-from runtime.errors import InputError
-from runtime.messages import FrontEntry, LearningState, PlanStep, Problem, Rescue
-from runtime.model.knowledge import Knowledge, apply
-from runtime.model.progress import progress
-from runtime.planning.instructions import Instruction
-from runtime.planning.native import plan_native
-from runtime.planning.plan import Plan, plan_instructions
-from runtime.planning.problem import (
+from arcus.runtime.domain.envmap import EnvMap, Waypoint
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import FrontEntry, LearningState, PlanStep, Problem, Rescue
+from arcus.runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.model.progress import progress
+from arcus.runtime.planning.instructions import Instruction
+from arcus.runtime.planning.native import plan_native
+from arcus.runtime.planning.plan import Plan, plan_instructions
+from arcus.runtime.planning.problem import (
     MWH_PER_JOULE,
     FrontConfig,
     OperationsView,
@@ -49,9 +50,9 @@ from runtime.planning.problem import (
     PowerView,
     build_problem,
 )
-from runtime.planning.reactive import plan_reactive
-from runtime.planning.steps import plan_steps
-from runtime.settings import PlannerSettings
+from arcus.runtime.planning.reactive import plan_reactive
+from arcus.runtime.planning.steps import plan_steps
+from arcus.runtime.settings import PlannerSettings
 
 __all__ = ["Replan", "Replanner", "front_entries", "relearn"]
 
@@ -91,7 +92,7 @@ def relearn(learning: LearningState, observed: tuple[tuple[int, float], ...]) ->
     An observation is a measurement of the true model like any other (the latest per configuration replaces an
     offline one of the same configuration). The speed model is kept. Deterministic for the learning's seed.
     """
-    from runtime.learning import learner, pareto_front
+    from arcus.runtime.learning import learner, pareto_front
 
     points = dict(zip(learning.configs, learning.power_w, strict=True))
     points.update(dict(observed))

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from runtime.domain.envmap import EnvMap
-from runtime.messages import Instruction, PlanStep
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.messages import Instruction, PlanStep
 
 __all__ = ["plan_steps"]
 

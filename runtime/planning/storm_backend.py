@@ -11,12 +11,12 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
-from runtime.errors import InputError
-from runtime.planning.native import unreachable_reason
-from runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
-from runtime.planning.prism import PROPERTY, emit_prism
-from runtime.planning.problem import PlanningProblem
-from runtime.ports import Clock
+from arcus.runtime.errors import InputError
+from arcus.runtime.planning.native import unreachable_reason
+from arcus.runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
+from arcus.runtime.planning.prism import PROPERTY, emit_prism
+from arcus.runtime.planning.problem import PlanningProblem
+from arcus.runtime.ports import Clock
 
 __all__ = ["plan_storm"]
 

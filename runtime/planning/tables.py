@@ -10,7 +10,7 @@ import heapq
 import math
 from dataclasses import dataclass
 
-from runtime.planning.problem import PlanningProblem
+from arcus.runtime.planning.problem import PlanningProblem
 
 __all__ = ["Tables", "compile_problem"]
 

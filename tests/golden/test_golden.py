@@ -15,16 +15,16 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from recordings.regress import regress
-from runtime.domain import cp1
-from runtime.settings import ArcusSettings, PlannerSettings
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.regress import regress
+from arcus.runtime.domain import cp1
+from arcus.runtime.settings import ArcusSettings, PlannerSettings
 
 pytestmark = pytest.mark.integration
 
 GOLDEN = Path(__file__).parent
 RECORDINGS = sorted(GOLDEN.glob("*.mcap"))
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def _settings(path: Path) -> ArcusSettings:
@@ -55,7 +55,7 @@ def test_golden_recording_regresses_with_no_difference(path: Path) -> None:
 @pytest.mark.parametrize("path", RECORDINGS, ids=[p.stem for p in RECORDINGS])
 def test_every_channel_keeps_its_log_times_in_order_per_publisher(path: Path) -> None:
     """Per key and publisher, in seq order, sim times never go back (model changes carry the model's time)."""
-    from recordings.regress import messages_of
+    from arcus.recordings.regress import messages_of
 
     last: dict[tuple[str, str], float] = {}
     for key, message in sorted(messages_of(read_recording(path)), key=lambda km: (km[1].source, km[1].seq)):

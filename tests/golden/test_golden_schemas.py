@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from jsonschema import Draft202012Validator
 
-from recordings.mcap_recorder import read_recording
-from recordings.schemas import channel_schema
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.schemas import channel_schema
 
 GOLDEN = sorted(Path(__file__).parent.glob("*.mcap"))
 

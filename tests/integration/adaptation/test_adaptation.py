@@ -11,15 +11,15 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from recordings.regress import regress
-from runtime.app import RunSummary, run_mission
-from runtime.domain import cp1
-from runtime.domain.envmap import EnvMap, load_map
-from runtime.domain.spec import MissionSpec, parse_spec
-from runtime.harness.levels import learn_offline, learned_front, truth_of
-from runtime.messages import Battery, decode
-from runtime.settings import ArcusSettings
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.regress import regress
+from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.envmap import EnvMap, load_map
+from arcus.runtime.domain.spec import MissionSpec, parse_spec
+from arcus.runtime.harness.levels import learn_offline, learned_front, truth_of
+from arcus.runtime.messages import Battery, decode
+from arcus.runtime.settings import ArcusSettings
 
 pytestmark = pytest.mark.integration
 

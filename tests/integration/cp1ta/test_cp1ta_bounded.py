@@ -18,8 +18,7 @@ from typing import Any
 
 import httpx
 import pytest
-
-from tests.integration.cp1ta.conftest import ScriptedHarness, free_port
+from cp1_harness import ScriptedHarness, free_port
 
 pytestmark = pytest.mark.integration
 
@@ -54,7 +53,7 @@ def test_a_flood_of_idle_sockets_and_a_huge_body_do_not_cost_the_mission(
     harness = scripted_harness({"level": "a", "start-loc": "l1", "target-locs": ["l2"]})
     port = free_port()
     log = tmp_path / "serve.log"
-    command = [sys.executable, "-m", "runtime.cli", "serve-cp1", "--th", harness.url, "--port", str(port)]
+    command = [sys.executable, "-m", "arcus", "serve-cp1", "--th", harness.url, "--port", str(port)]
     command += ["--out", str(tmp_path / "runs"), "--rtf", "0", "--idle-timeout", "1", "--max-connections", "16"]
     with log.open("wb") as out:
         adapter = subprocess.Popen(

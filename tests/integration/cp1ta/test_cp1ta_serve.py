@@ -14,11 +14,11 @@ from typing import Any
 import httpx
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from recordings.regress import messages_of, regress
-from runtime.domain import cp1
-from runtime.messages import Perturbed
-from runtime.settings import ArcusSettings
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.regress import messages_of, regress
+from arcus.runtime.domain import cp1
+from arcus.runtime.messages import Perturbed
+from arcus.runtime.settings import ArcusSettings
 
 pytestmark = pytest.mark.integration
 

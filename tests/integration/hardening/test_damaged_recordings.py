@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import McapRecorder, read_recording
-from runtime.ports import Sample
+from arcus.recordings.mcap_recorder import McapRecorder, read_recording
+from arcus.runtime.ports import Sample
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 GOLDEN = Path(__file__).resolve().parents[2] / "golden"
 
 

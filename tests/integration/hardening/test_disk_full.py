@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
+from arcus.recordings.mcap_recorder import read_recording
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 _LIMIT_BYTES = 100_000  # the whole recording of this mission is about 240 kB; its first message is at 7 kB
 
 

@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pytest
 
-from runtime.messages import Keys
-from runtime.security import RunCredentials
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
+from arcus.runtime.messages import Keys
+from arcus.runtime.security import RunCredentials
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 GOLDEN = Path(__file__).resolve().parents[2] / "golden" / "a_default.mcap"
 
 

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from runtime.errors import InputError
+from arcus.runtime.errors import InputError
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 #: Far under the 60 s the run used to wait for a robot that had already died.
 _NOTICED_WITHIN_S = 30.0
 
@@ -57,12 +57,12 @@ class TestNonFiniteArgumentsAreRefused:
 def test_a_robot_that_dies_while_starting_is_noticed_at_once(tmp_path: Path) -> None:
     """Settings the robot process refuses (a NaN that reached it as JSON null): the run raises the robot's own
     refusal as bad input within seconds, not a TimeoutError after 60 s; the recording is still finished."""
-    from recordings.mcap_recorder import read_recording
-    from runtime.app import run_mission
-    from runtime.domain import cp1
-    from runtime.domain.spec import MissionSpec
-    from runtime.harness.levels import truth_of
-    from runtime.settings import ArcusSettings
+    from arcus.recordings.mcap_recorder import read_recording
+    from arcus.runtime.app import run_mission
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.spec import MissionSpec
+    from arcus.runtime.harness.levels import truth_of
+    from arcus.runtime.settings import ArcusSettings
 
     settings = ArcusSettings()
     broken = settings.model_copy(

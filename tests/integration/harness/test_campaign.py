@@ -16,15 +16,15 @@ from typing import Any
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from runtime.harness.results import read_rows
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.harness.results import read_rows
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(600)]
 
 
 def _arcus(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "runtime.cli", *args], capture_output=True, text=True, timeout=540, check=False
+        [sys.executable, "-m", "arcus", *args], capture_output=True, text=True, timeout=540, check=False
     )
 
 
@@ -197,7 +197,7 @@ def test_the_dashboard_is_served_while_the_campaign_runs(cp1_reference: Path, tm
     shutil.copy(cp1_reference / "test_specs" / "c_M71_B100_1T_EasyP.json", specs)
     argv = ["harness", "run", str(specs), "--levels", "a", "--jobs", "1", "--dashboard", str(port)]
     process = subprocess.Popen(
-        [sys.executable, "-m", "runtime.cli", *argv, "-o", str(tmp_path / "results")],
+        [sys.executable, "-m", "arcus", *argv, "-o", str(tmp_path / "results")],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,

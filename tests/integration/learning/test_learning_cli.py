@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.cli import EXIT_INPUT, main
-from runtime.domain.cp1 import power_model
-from runtime.domain.power import PolynomialModel, load_model
-from runtime.learning.generate import shipped_speed_model
-from runtime.learning.predictor import load_bundle
+from arcus.runtime.cli import EXIT_INPUT, main
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.domain.power import PolynomialModel, load_model
+from arcus.runtime.learning.generate import shipped_speed_model
+from arcus.runtime.learning.predictor import load_bundle
 
 PERF = Path(__file__).resolve().parents[3] / ".." / "shared" / "reference" / "perf_datasets"
 
@@ -146,7 +146,7 @@ class TestParetoAndPredict:
         ids = tmp_path / "ids.csv"
         ids.write_text("config\n" + "\n".join(str(i) for i in range(0, 2**20, 7)) + "\n")
         arcus = subprocess.Popen(
-            [sys.executable, "-m", "runtime.cli", "predict", str(learned), str(ids), "--target", "power"],
+            [sys.executable, "-m", "arcus", "predict", str(learned), str(ids), "--target", "power"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
         )
@@ -234,7 +234,7 @@ class TestBadInput:
 def test_help_is_fast_import() -> None:
     """``arcus --help`` lists the learning commands without importing numpy's heavy users."""
     code = (
-        "import sys; from runtime.cli import build_parser; build_parser();"
+        "import sys; from arcus.runtime.cli import build_parser; build_parser();"
         "print(','.join(m for m in ('statsmodels', 'sklearn', 'matplotlib') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -8,13 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from runtime.cli import main
-from runtime.domain.cp1 import default_map
-from runtime.domain.envmap import EnvMap, load_map
-from runtime.planning.native import plan_native
-from runtime.planning.plan import evaluate
-from runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
-from runtime.planning.storm_backend import plan_storm
+from arcus.runtime.cli import main
+from arcus.runtime.domain.cp1 import default_map
+from arcus.runtime.domain.envmap import EnvMap, load_map
+from arcus.runtime.planning.native import plan_native
+from arcus.runtime.planning.plan import evaluate
+from arcus.runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
+from arcus.runtime.planning.storm_backend import plan_storm
 
 pytestmark = pytest.mark.integration
 

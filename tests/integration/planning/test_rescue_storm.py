@@ -13,14 +13,14 @@ from __future__ import annotations
 
 import pytest
 
-from runtime.domain import cp1
-from runtime.messages import FrontEntry, OpInstruction, OpMission, OpSetCharge, OpSetPose, PlanStep, Problem
-from runtime.model.knowledge import Knowledge, apply
-from runtime.planning.native import plan_native
-from runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
-from runtime.planning.replanner import Replan, Replanner
-from runtime.planning.storm_backend import plan_storm
-from runtime.settings import PlannerSettings
+from arcus.runtime.domain import cp1
+from arcus.runtime.messages import FrontEntry, OpInstruction, OpMission, OpSetCharge, OpSetPose, PlanStep, Problem
+from arcus.runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.planning.native import plan_native
+from arcus.runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
+from arcus.runtime.planning.replanner import Replan, Replanner
+from arcus.runtime.planning.storm_backend import plan_storm
+from arcus.runtime.settings import PlannerSettings
 
 pytestmark = pytest.mark.integration
 

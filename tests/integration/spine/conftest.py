@@ -7,11 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from runtime.app import RunSummary, run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import MissionSpec
-from runtime.harness.levels import truth_of
-from runtime.settings import ArcusSettings
+from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.harness.levels import truth_of
+from arcus.runtime.settings import ArcusSettings
 
 
 @pytest.fixture(scope="session")

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from runtime.zenoh_bus import free_endpoint
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.zenoh_bus import free_endpoint
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def test_daemon_and_sim_run_a_mission_over_zenoh(tmp_path: Path) -> None:

@@ -16,10 +16,10 @@ import pytest
 from foxglove_viewer import ViewerError, forbidden_keywords, viewer_datatypes
 from jsonschema import Draft202012Validator
 
-from recordings.mcap_recorder import Recording, read_recording
-from recordings.schemas import FOXGLOVE_SCHEMAS, channel_schema, flatten, foxglove_schema
-from runtime.app import RunSummary
-from runtime.messages import _ALL, FrameTransform, Pose, PoseTrack, decode
+from arcus.recordings.mcap_recorder import Recording, read_recording
+from arcus.recordings.schemas import FOXGLOVE_SCHEMAS, channel_schema, flatten, foxglove_schema
+from arcus.runtime.app import RunSummary
+from arcus.runtime.messages import _ALL, FrameTransform, Pose, PoseTrack, decode
 
 pytestmark = pytest.mark.integration
 
@@ -37,13 +37,13 @@ def adaptive_recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
     """A level c run with an obstacle and a battery drop: problems, plans, perturbations, tactic outcomes recorded."""
     import asyncio
 
-    from runtime.app import run_mission
-    from runtime.domain import cp1
-    from runtime.domain.options import DEFAULT_CONFIG
-    from runtime.domain.spec import parse_spec
-    from runtime.harness.levels import truth_of
-    from runtime.messages import FrontEntry
-    from runtime.settings import ArcusSettings
+    from arcus.runtime.app import run_mission
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.options import DEFAULT_CONFIG
+    from arcus.runtime.domain.spec import parse_spec
+    from arcus.runtime.harness.levels import truth_of
+    from arcus.runtime.messages import FrontEntry
+    from arcus.runtime.settings import ArcusSettings
 
     raw = {
         "test_configuration": {"level": "c", "start-loc": "l1", "target-locs": ["l4"], "power-model": 0},
@@ -67,7 +67,7 @@ def adaptive_recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
 
 
 def _an_outcome() -> dict[str, Any]:
-    from runtime.messages import TacticOutcome
+    from arcus.runtime.messages import TacticOutcome
 
     return json.loads(TacticOutcome(sim_time=1.0, tactic="charge", graph_id="g1", outcome="done").model_dump_json())
 
@@ -89,7 +89,7 @@ class TestSchemaDocuments:
 
     def test_the_reader_refuses_what_pydantic_writes(self) -> None:
         """The reader is as strict as the viewers: pydantic's own document for a mission status is refused."""
-        from runtime.messages import MissionStatus
+        from arcus.runtime.messages import MissionStatus
 
         with pytest.raises(ViewerError, match="Unsupported type None for array item tasks"):
             viewer_datatypes(MissionStatus.model_json_schema(), "arcus.MissionStatus")
@@ -97,7 +97,7 @@ class TestSchemaDocuments:
     def test_optional_fields_are_json_schema_nulls_the_viewers_pass_by(self) -> None:
         """``float | None`` becomes ``["number", "null"]`` under its exact name in ``patternProperties`` (standard
         validators apply it, the viewers' reader skips it); a discriminated union one object with an enum tag."""
-        from runtime.messages import ModelChange, TacticOutcome
+        from arcus.runtime.messages import ModelChange, TacticOutcome
 
         outcome = flatten(TacticOutcome.model_json_schema(mode="serialization"))
         assert "reaction_sim_s" not in outcome["properties"]
@@ -113,7 +113,7 @@ class TestSchemaDocuments:
 
     def test_foxglove_documents_are_the_official_copies(self) -> None:
         """The shipped Foxglove documents hash as their provenance table says (README beside them)."""
-        folder = resources.files("runtime").joinpath("data", "foxglove")
+        folder = resources.files("arcus.runtime").joinpath("data", "foxglove")
         table = dict(re.findall(r"\| (\w+)\.json \| ([0-9a-f]{64}) \|", folder.joinpath("README.md").read_text()))
         assert sorted(f"foxglove.{name}" for name in table) == sorted(FOXGLOVE_SCHEMAS)
         for name, digest in table.items():
@@ -249,7 +249,7 @@ class TestRunLog:
 
 def decode_log(payload: dict[str, Any]) -> dict[str, Any]:
     """A foxglove.Log payload, checked against Arcus's LogRecord."""
-    from runtime.messages import LogRecord
+    from arcus.runtime.messages import LogRecord
 
     return decode(LogRecord, json.dumps(payload).encode()).model_dump()
 

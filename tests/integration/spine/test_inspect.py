@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_inspect import cat, summarize
-from recordings.mcap_recorder import read_recording
+from arcus.recordings.mcap_inspect import cat, summarize
+from arcus.recordings.mcap_recorder import read_recording
 
 pytestmark = pytest.mark.integration
 
 GOLDEN = sorted((Path(__file__).parents[2] / "golden").glob("*.mcap"))
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def _arcus(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -64,9 +64,9 @@ class TestInfo:
         """arcus info on a complete file loads neither the recorder's module nor pydantic nor structlog: it reads the
         summary and the chunks' record headers (why it answers in a tenth of a second)."""
         code = (
-            "import sys, runtime.cli\n"
-            f"runtime.cli.main(['info', {str(GOLDEN[0])!r}])\n"
-            "print(sorted(m for m in ('recordings.mcap_recorder', 'pydantic', 'structlog') if m in sys.modules))"
+            "import sys, arcus.runtime.cli\n"
+            f"arcus.runtime.cli.main(['info', {str(GOLDEN[0])!r}])\n"
+            "print(sorted(m for m in ('arcus.recordings.mcap_recorder', 'pydantic', 'structlog') if m in sys.modules))"
         )
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
         assert out.stdout.strip().splitlines()[-1] == "[]"
@@ -129,6 +129,6 @@ def test_layout_is_shipped_and_written(tmp_path: Path) -> None:
     result = _arcus("layout", "-o", str(tmp_path / "arcus.json"))
     assert result.returncode == 0, result.stderr
     written = json.loads((tmp_path / "arcus.json").read_text())
-    assert written == json.loads(resources.files("runtime").joinpath("data", "foxglove-layout.json").read_text())
+    assert written == json.loads(resources.files("arcus.runtime").joinpath("data", "foxglove-layout.json").read_text())
     assert "configById" in written
     assert "/sim/scene" in json.dumps(written)

@@ -15,12 +15,12 @@ from typing import Any
 import pytest
 import websockets
 
-from recordings.live import FoxgloveLiveView
-from runtime.app import run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import MissionSpec
-from runtime.harness.levels import truth_of
-from runtime.settings import ArcusSettings
+from arcus.recordings.live import FoxgloveLiveView
+from arcus.runtime.app import run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.harness.levels import truth_of
+from arcus.runtime.settings import ArcusSettings
 
 pytestmark = pytest.mark.integration
 
@@ -96,9 +96,9 @@ def test_live_view_delivers_poses(tmp_path: Path) -> None:
 
 def test_daemon_feed_serves_bus_samples_and_derived_channels() -> None:
     """feed_live (arcus daemon --live) serves a pose published on the bus, and advertises its transform beside it."""
-    from recordings.live import feed_live
-    from runtime.memory_bus import MemoryBus
-    from runtime.messages import Keys, Pose
+    from arcus.recordings.live import feed_live
+    from arcus.runtime.memory_bus import MemoryBus
+    from arcus.runtime.messages import Keys, Pose
 
     port = _free_port()
 
@@ -171,9 +171,9 @@ class _Viewer(threading.Thread):
 
 def _level_c_run() -> tuple[Any, Any, Any, Any]:
     """A level c mission with an obstacle and a battery drop, planned over a one-configuration front."""
-    from runtime.domain.options import DEFAULT_CONFIG
-    from runtime.domain.spec import parse_spec
-    from runtime.messages import FrontEntry
+    from arcus.runtime.domain.options import DEFAULT_CONFIG
+    from arcus.runtime.domain.spec import parse_spec
+    from arcus.runtime.messages import FrontEntry
 
     raw = {
         "test_configuration": {"level": "c", "start-loc": "l1", "target-locs": ["l2", "l4"], "power-model": 0},
@@ -197,8 +197,8 @@ def test_live_view_is_complete_from_the_first_message(tmp_path: Path) -> None:
     """A viewer connected before a level c run receives, per channel, as many messages as the recording holds
     (lockstep's markers aside); one that connects halfway (a task reached, a plan out) receives the scene, the
     mission's status and the current plan within a second of subscribing."""
-    from recordings.live import MARKER_SCHEMA, RUN_CHANNELS
-    from recordings.mcap_recorder import read_recording
+    from arcus.recordings.live import MARKER_SCHEMA, RUN_CHANNELS
+    from arcus.recordings.mcap_recorder import read_recording
 
     port = _free_port()
     subscribed: Counter[str] = Counter()
@@ -273,8 +273,8 @@ def test_live_view_is_complete_from_the_first_message(tmp_path: Path) -> None:
 def test_the_channels_advertised_up_front_are_every_golden_recordings() -> None:
     """Every channel of every golden recording (lockstep's markers aside) is in RUN_CHANNELS with its schema, so
     a viewer connected before a run of any level sees it advertised before its first message."""
-    from recordings.live import MARKER_SCHEMA, RUN_CHANNELS
-    from recordings.mcap_inspect import summarize
+    from arcus.recordings.live import MARKER_SCHEMA, RUN_CHANNELS
+    from arcus.recordings.mcap_inspect import summarize
 
     for path in sorted((Path(__file__).parents[2] / "golden").glob("*.mcap")):
         channels = {c.topic: c.schema for c in summarize(path).channels if c.schema != MARKER_SCHEMA}

@@ -20,14 +20,14 @@ from typing import Any
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from runtime.messages import Clock, Keys, decode
-from runtime.security import RunCredentials
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.messages import Clock, Keys, decode
+from arcus.runtime.security import RunCredentials
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 #: How long an attached run may take to end once its daemon is killed (it noticed within a second when measured).
 _ENDS_WITHIN_S = 20
 

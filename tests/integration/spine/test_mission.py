@@ -7,10 +7,10 @@ from collections import defaultdict
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from runtime.app import RunSummary
-from runtime.domain import cp1
-from runtime.messages import Battery, MissionDone, decode
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.app import RunSummary
+from arcus.runtime.domain import cp1
+from arcus.runtime.messages import Battery, MissionDone, decode
 
 pytestmark = pytest.mark.integration
 
@@ -106,10 +106,10 @@ class TestDeterminism:
         """The same mission run again gives the same sim times, charge and per-key message counts."""
         import asyncio
 
-        from runtime.app import run_mission
-        from runtime.domain.spec import MissionSpec
-        from runtime.harness.levels import truth_of
-        from runtime.settings import ArcusSettings
+        from arcus.runtime.app import run_mission
+        from arcus.runtime.domain.spec import MissionSpec
+        from arcus.runtime.harness.levels import truth_of
+        from arcus.runtime.settings import ArcusSettings
 
         again = asyncio.run(
             run_mission(

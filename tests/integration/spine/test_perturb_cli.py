@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from runtime.messages import Clock, Keys, decode
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.messages import Clock, Keys, decode
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def _perturb(endpoint: str, *args: str) -> tuple[int, dict[str, object]]:

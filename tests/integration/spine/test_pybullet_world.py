@@ -7,13 +7,13 @@ from collections.abc import Iterator
 
 import pytest
 
-from robot_sim.engine import SimEngine
-from robot_sim.pybullet_world import PyBulletWorld
-from robot_sim.settings import SimSettings
-from runtime.domain import cp1
-from runtime.domain.options import DEFAULT_CONFIG
-from runtime.messages import IgEvent, PlaceObstacle, Reset, RunGraph
-from runtime.planning.instructions import Instruction, format_graph
+from arcus.robot_sim.engine import SimEngine
+from arcus.robot_sim.pybullet_world import PyBulletWorld
+from arcus.robot_sim.settings import SimSettings
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.options import DEFAULT_CONFIG
+from arcus.runtime.messages import IgEvent, PlaceObstacle, Reset, RunGraph
+from arcus.runtime.planning.instructions import Instruction, format_graph
 
 pytestmark = pytest.mark.integration
 

@@ -11,19 +11,19 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import Attachment, McapRecorder, RecordedMessage, read_recording
-from recordings.regress import decisions, diff, messages_of, regress
-from runtime.app import RunSummary, run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import parse_spec
-from runtime.harness.levels import level_inputs
-from runtime.ports import Sample
-from runtime.settings import ArcusSettings
+from arcus.recordings.mcap_recorder import Attachment, McapRecorder, RecordedMessage, read_recording
+from arcus.recordings.regress import decisions, diff, messages_of, regress
+from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import parse_spec
+from arcus.runtime.harness.levels import level_inputs
+from arcus.runtime.ports import Sample
+from arcus.runtime.settings import ArcusSettings
 
 pytestmark = pytest.mark.integration
 
 GOLDEN = Path(__file__).parents[2] / "golden"
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def _arcus(*args: str) -> subprocess.CompletedProcess[str]:

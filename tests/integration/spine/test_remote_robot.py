@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime.netns import TwoHosts, two_hosts, unavailable
+from arcus.runtime.netns import TwoHosts, two_hosts, unavailable
 
 pytestmark = [
     pytest.mark.integration,
@@ -26,7 +26,7 @@ pytestmark = [
 ]
 
 PYTHON = sys.executable
-ARCUS = [PYTHON, "-m", "runtime.cli"]
+ARCUS = [PYTHON, "-m", "arcus"]
 RUN = "remote"
 PORT = 7447
 
@@ -34,10 +34,10 @@ PORT = 7447
 _FORGERS = r"""
 import asyncio, json, sys
 import zenoh
-from runtime.errors import BusError
-from runtime.messages import Clock, IgEvent, Keys, ModelOp, OpOutcome, RunGraph
-from runtime.security import RunCredentials
-from runtime.zenoh_bus import ZenohBus, member_settings
+from arcus.runtime.errors import BusError
+from arcus.runtime.messages import Clock, IgEvent, Keys, ModelOp, OpOutcome, RunGraph
+from arcus.runtime.security import RunCredentials
+from arcus.runtime.zenoh_bus import ZenohBus, member_settings
 
 endpoint, folder = sys.argv[1], sys.argv[2]
 keys = Keys("remote")
@@ -139,7 +139,7 @@ def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHost
     log = {name: logs.enter_context((tmp_path / f"{name}.log").open("w")) for name in ("daemon", "robot", "forgers")}
     try:
         capture = subprocess.Popen(
-            hosts.run("a", [PYTHON, "-m", "runtime.netns", "capture", hosts.iface_a, str(frames)]),
+            hosts.run("a", [PYTHON, "-m", "arcus.runtime.netns", "capture", hosts.iface_a, str(frames)]),
             stdout=subprocess.PIPE,
             text=True,
         )
@@ -245,7 +245,7 @@ def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHost
     assert result["perturber's certificate"] == "opened"
     assert result["forged samples sent"] > 30
     assert result["forged effect/run_graph answered"] == 0
-    from recordings.mcap_recorder import read_recording
+    from arcus.recordings.mcap_recorder import read_recording
 
     refused = [
         json.loads(line)

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from recordings.replay import ReplayOptions, plan_replay, replay
-from runtime.app import RunSummary
-from runtime.messages import Keys
-from runtime.settings import ArcusSettings
-from runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.replay import ReplayOptions, plan_replay, replay
+from arcus.runtime.app import RunSummary
+from arcus.runtime.messages import Keys
+from arcus.runtime.settings import ArcusSettings
+from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 pytestmark = pytest.mark.integration
 
@@ -87,7 +87,7 @@ class TestReplay:
             [
                 sys.executable,
                 "-m",
-                "runtime.cli",
+                "arcus.runtime.cli",
                 "replay",
                 short_mission.recording,
                 "--rate",
@@ -112,12 +112,12 @@ class TestPlaybackControls:
     async def test_pause_step_and_resume_from_the_bus(self) -> None:
         """arcus replay --paused publishes nothing until told; each step on replay/control publishes one message;
         a resume plays the rest; the state says paused, the rate and how many of how many were sent."""
-        from recordings.playback import PlaybackCommand, PlaybackState
-        from runtime.messages import decode
+        from arcus.recordings.playback import PlaybackCommand, PlaybackState
+        from arcus.runtime.messages import decode
 
         endpoint = free_endpoint()
         process = await asyncio.create_subprocess_exec(
-            *[sys.executable, "-m", "runtime.cli", "replay", str(GOLDEN_B), "--paused", "--rate", "0"],
+            *[sys.executable, "-m", "arcus", "replay", str(GOLDEN_B), "--paused", "--rate", "0"],
             *["--topics", "/sim/pose", "--topics", "/mission/*", "--run", "ctl", "--listen", endpoint],
             stdin=asyncio.subprocess.PIPE,  # open and silent: off a terminal, only the bus resumes it
             stdout=asyncio.subprocess.PIPE,
@@ -171,7 +171,7 @@ class TestPlaybackControls:
         }
         for extra, said in cases.items():
             result = subprocess.run(
-                [sys.executable, "-m", "runtime.cli", "replay", str(GOLDEN_B), *extra],
+                [sys.executable, "-m", "arcus", "replay", str(GOLDEN_B), *extra],
                 capture_output=True,
                 text=True,
                 timeout=60,
@@ -183,7 +183,7 @@ class TestPlaybackControls:
 
     def test_keys_drive_the_same_controls(self) -> None:
         """Space pauses and resumes, the right arrow steps while paused, the arrows change the rate by 10 %."""
-        from recordings.playback import KeyboardControls, PlaybackControl
+        from arcus.recordings.playback import KeyboardControls, PlaybackControl
 
         async def main() -> None:
             control = PlaybackControl(2.0)

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from runtime.zenoh_bus import free_endpoint
+from arcus.runtime.zenoh_bus import free_endpoint
 
 pytestmark = pytest.mark.integration
 
-ARCUS = [sys.executable, "-m", "runtime.cli"]
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def _perturb(endpoint: str, *args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
@@ -125,9 +125,9 @@ class TestSecretFilesAreWrittenSafely:
     def test_write_secret_creates_exclusively_without_following_links(self, tmp_path: Path) -> None:
         """A secret file is new, 0600 from creation; an existing file or a symlink (even to nothing) is refused, and
         the file or the link's target keeps what it had."""
-        from runtime.errors import InputError
-        from runtime.messages import Keys
-        from runtime.security import RunCredentials, write_secret
+        from arcus.runtime.errors import InputError
+        from arcus.runtime.messages import Keys
+        from arcus.runtime.security import RunCredentials, write_secret
 
         fresh = write_secret(tmp_path / "new", "s3cret")
         assert fresh.stat().st_mode & 0o777 == 0o600
@@ -154,13 +154,13 @@ def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
     (What `arcus run --attach --credentials FILE` is to do.)"""
     import asyncio
 
-    from runtime.app import run_mission
-    from runtime.domain import cp1
-    from runtime.domain.spec import MissionSpec
-    from runtime.harness.levels import truth_of
-    from runtime.security import RunCredentials
-    from runtime.settings import ArcusSettings
-    from runtime.zenoh_bus import member_settings
+    from arcus.runtime.app import run_mission
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.spec import MissionSpec
+    from arcus.runtime.harness.levels import truth_of
+    from arcus.runtime.security import RunCredentials
+    from arcus.runtime.settings import ArcusSettings
+    from arcus.runtime.zenoh_bus import member_settings
 
     endpoint = free_endpoint()
     credentials = tmp_path / "mission.credentials"

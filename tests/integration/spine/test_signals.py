@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
+from arcus.recordings.mcap_recorder import read_recording
 
 pytestmark = pytest.mark.integration
 
@@ -21,7 +21,7 @@ def _start(tmp_path: Path) -> tuple[subprocess.Popen[str], Path]:
     spec.write_text(json.dumps({"start-loc": "l1", "target-locs": ["l8", "l4", "l8"]}))
     out = tmp_path / "runs"
     process = subprocess.Popen(
-        [sys.executable, "-m", "runtime.cli", "run", str(spec), "--out", str(out), "--run-id", "sig"],
+        [sys.executable, "-m", "arcus", "run", str(spec), "--out", str(out), "--run-id", "sig"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

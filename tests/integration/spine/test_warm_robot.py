@@ -13,14 +13,14 @@ from typing import Any
 
 import pytest
 
-from recordings.mcap_recorder import read_recording
-from recordings.regress import messages_of
-from runtime import robot_process
-from runtime.app import RobotPlacement, RunSummary, run_mission
-from runtime.domain import cp1
-from runtime.domain.spec import parse_spec
-from runtime.harness.levels import truth_of
-from runtime.settings import ArcusSettings
+from arcus.recordings.mcap_recorder import read_recording
+from arcus.recordings.regress import messages_of
+from arcus.runtime import robot_process
+from arcus.runtime.app import RobotPlacement, RunSummary, run_mission
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import parse_spec
+from arcus.runtime.harness.levels import truth_of
+from arcus.runtime.settings import ArcusSettings
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(300)]
 

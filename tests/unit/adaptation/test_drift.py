@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analyzers.drift import DriftAnalyzer
-from runtime.domain.options import CP1_OPTIONS
-from runtime.domain.power import PolynomialModel, Term
-from runtime.messages import (
+from arcus.analyzers.drift import DriftAnalyzer
+from arcus.runtime.domain.options import CP1_OPTIONS
+from arcus.runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.messages import (
     FrontEntry,
     LearningState,
     ModelChange,
@@ -18,8 +18,8 @@ from runtime.messages import (
     OpSetCharge,
     PlanStep,
 )
-from runtime.model.knowledge import Knowledge, apply
-from runtime.planning.replanner import relearn
+from arcus.runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.planning.replanner import relearn
 
 #: 30 W base, +20 W with localization (o0), +10 W with kinect (o1), +15 W more with both.
 TRUTH = PolynomialModel(CP1_OPTIONS, 30.0, (Term((0,), 20.0), Term((1,), 10.0), Term((0, 1), 15.0)))

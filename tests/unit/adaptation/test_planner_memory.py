@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from runtime.planning.component import RecentIds
+from arcus.runtime.planning.component import RecentIds
 
 
 def test_keeps_the_last_ids_and_forgets_the_oldest() -> None:

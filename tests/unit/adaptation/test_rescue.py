@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import pytest
 
-from analyzers.energy import EnergyPredictor
-from runtime.domain import cp1
-from runtime.messages import (
+from arcus.analyzers.energy import EnergyPredictor
+from arcus.runtime.domain import cp1
+from arcus.runtime.messages import (
     FrontEntry,
     ModelChange,
     OpInstruction,
@@ -27,9 +27,9 @@ from runtime.messages import (
     PlanStep,
     Problem,
 )
-from runtime.model.knowledge import Knowledge, apply
-from runtime.planning.replanner import Replanner
-from runtime.settings import PlannerSettings
+from arcus.runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.planning.replanner import Replanner
+from arcus.runtime.settings import PlannerSettings
 
 FRONT = [FrontEntry(config=3, power_w=20.0, speed=0.5), FrontEntry(config=7, power_w=40.0, speed=0.9)]
 #: A front too hungry to reach any station on what is left: 11.4 m to l9 takes 4,180 mWh at 600 W (x1.1), 0.5 m/s.
@@ -114,8 +114,8 @@ def test_above_the_floor_the_plan_is_the_optimal_one() -> None:
 
 def test_the_energy_predictor_lets_a_rescue_spend_below_the_floor() -> None:
     """Under the floor, a plan whose next stop charges may use what is left; one that does not charge is flagged."""
-    from analyzers.energy import EnergyPredictor
-    from runtime.messages import ModelChange
+    from arcus.analyzers.energy import EnergyPredictor
+    from arcus.runtime.messages import ModelChange
 
     env = cp1.default_map()
     change = ModelChange(
@@ -162,8 +162,8 @@ class TestRescueAboveTheFloor:
 
     def test_the_native_planner_alone_finds_no_plan(self) -> None:
         """The premise: from l4 on 3,259.8 mWh no plan to l5 and l8 keeps the floor (the answer the issue saw)."""
-        from runtime.planning.native import plan_native
-        from runtime.planning.problem import FrontConfig, build_problem
+        from arcus.runtime.planning.native import plan_native
+        from arcus.runtime.planning.problem import FrontConfig, build_problem
 
         configs = [FrontConfig(i, 1.1 * e.power_w, e.speed, e.config) for i, e in enumerate(FRONT)]
         problem = build_problem(cp1.default_map(), configs, "l4", ["l5", "l8"], ISSUE_CHARGE, reconfs=6)

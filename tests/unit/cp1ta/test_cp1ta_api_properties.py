@@ -24,14 +24,14 @@ import uvicorn
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from runtime.cp1ta.adapter import TestAdapter
-from runtime.cp1ta.serve import bind
-from runtime.cp1ta.server import build_app
-from runtime.domain import cp1
-from runtime.domain.spec import MissionSpec
-from runtime.memory_bus import MemoryBus
-from runtime.messages import EffectReply, Keys, PlaceObstacle, RemoveObstacle, Tick, decode
-from runtime.ports import Sample
+from arcus.runtime.cp1ta.adapter import TestAdapter
+from arcus.runtime.cp1ta.serve import bind
+from arcus.runtime.cp1ta.server import build_app
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.memory_bus import MemoryBus
+from arcus.runtime.messages import EffectReply, Keys, PlaceObstacle, RemoveObstacle, Tick, decode
+from arcus.runtime.ports import Sample
 
 CAPACITY = 32560.0
 PATHS = ["/start", "/observe", "/perturb/place-obstacle", "/perturb/remove-obstacle", "/perturb/battery"]

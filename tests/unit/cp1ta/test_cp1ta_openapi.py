@@ -9,9 +9,9 @@ from typing import Any
 import pytest
 import yaml
 
-from runtime.cp1ta.adapter import TestAdapter
-from runtime.cp1ta.server import build_app
-from runtime.domain import cp1
+from arcus.runtime.cp1ta.adapter import TestAdapter
+from arcus.runtime.cp1ta.server import build_app
+from arcus.runtime.domain import cp1
 
 #: What Arcus's document has beyond the contract: (path, method, response code or "body") -> extra properties.
 EXTENSIONS = {

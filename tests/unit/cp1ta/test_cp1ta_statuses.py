@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from runtime.cp1ta.adapter import done_outcome
-from runtime.cp1ta.statuses import StatusTracker, charge_int, plan_to_target
-from runtime.domain import cp1
-from runtime.messages import (
+from arcus.runtime.cp1ta.adapter import done_outcome
+from arcus.runtime.cp1ta.statuses import StatusTracker, charge_int, plan_to_target
+from arcus.runtime.domain import cp1
+from arcus.runtime.messages import (
     ModelChange,
     OpInstruction,
     OpMission,
@@ -18,8 +18,8 @@ from runtime.messages import (
     PlanStep,
     Problem,
 )
-from runtime.model.knowledge import Knowledge
-from runtime.model.replica import Replica
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.replica import Replica
 
 ENV = cp1.default_map()
 

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from runtime.errors import InputError
-from runtime.harness.campaign import discover, open_results, plan_campaign, split_spec_name
-from runtime.harness.results import ResultRow, append_row, read_rows, resume_rows
+from arcus.runtime.errors import InputError
+from arcus.runtime.harness.campaign import discover, open_results, plan_campaign, split_spec_name
+from arcus.runtime.harness.results import ResultRow, append_row, read_rows, resume_rows
 
 
 def test_level_as_suffix_or_prefix() -> None:

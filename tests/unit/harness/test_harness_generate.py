@@ -11,11 +11,11 @@ from typing import Any
 
 import pytest
 
-from runtime.cli import main
-from runtime.domain import cp1
-from runtime.domain.spec import load_spec
-from runtime.harness.driver import schedule_of
-from runtime.harness.generate import (
+from arcus.runtime.cli import main
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.spec import load_spec
+from arcus.runtime.harness.driver import schedule_of
+from arcus.runtime.harness.generate import (
     BUDGETS,
     SEVERITIES,
     TARGET_CLASSES,

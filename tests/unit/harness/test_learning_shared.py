@@ -8,8 +8,8 @@ import json
 
 import pytest
 
-from runtime.harness.campaign import Pair, learn_for, learning_key_of
-from runtime.harness.levels import level_inputs
+from arcus.runtime.harness.campaign import Pair, learn_for, learning_key_of
+from arcus.runtime.harness.levels import level_inputs
 
 
 def _pair(level: str, *, model: int = 3, budget: int = 10, start: str = "l1") -> Pair:
@@ -63,7 +63,7 @@ class TestSharedLearning:
     @pytest.mark.parametrize("level", ["c", "d"])
     def test_the_shared_front_is_the_one_each_level_learns(self, level: str) -> None:
         """c's front and d's front and measurements, from one learning, equal level_inputs' own for that level."""
-        from runtime.domain.spec import parse_spec
+        from arcus.runtime.domain.spec import parse_spec
 
         pair = _pair(level)
         shared = learn_for(_pair("c"), 0, learning_key_of(pair, 0))
@@ -76,7 +76,7 @@ class TestSharedLearning:
 
     def test_o_shares_the_true_front(self) -> None:
         """Level o's shared result is the true front and no measurements."""
-        from runtime.domain.spec import parse_spec
+        from arcus.runtime.domain.spec import parse_spec
 
         pair = _pair("o")
         shared = learn_for(pair, 0, learning_key_of(pair, 0))

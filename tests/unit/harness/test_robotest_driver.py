@@ -7,11 +7,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from runtime.domain import cp1
-from runtime.harness.driver import Perturbation, PerturbationDriver
-from runtime.harness.perturbations import cut_edges
-from runtime.memory_bus import MemoryBus
-from runtime.messages import (
+from arcus.runtime.domain import cp1
+from arcus.runtime.harness.driver import Perturbation, PerturbationDriver
+from arcus.runtime.harness.perturbations import cut_edges
+from arcus.runtime.memory_bus import MemoryBus
+from arcus.runtime.messages import (
     EffectReply,
     Keys,
     OpInstruction,
@@ -23,7 +23,7 @@ from runtime.messages import (
     PlanStep,
     decode,
 )
-from runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.model.knowledge import Knowledge, apply
 
 ENV = cp1.default_map()
 

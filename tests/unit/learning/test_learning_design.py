@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.domain.cp1 import power_model
-from runtime.learning import DEFAULT_LEARNER, ModelOracle, learn, learner
-from runtime.learning.generate import shipped_speed_model
-from runtime.learning.oracle import TableOracle, load_table
-from runtime.learning.runner import IOPTIMAL_FROM, ONE_ROUND_FROM, design_sampler, front_schedule
-from runtime.learning.sampling import sample
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.learning import DEFAULT_LEARNER, ModelOracle, learn, learner
+from arcus.runtime.learning.generate import shipped_speed_model
+from arcus.runtime.learning.oracle import TableOracle, load_table
+from arcus.runtime.learning.runner import IOPTIMAL_FROM, ONE_ROUND_FROM, design_sampler, front_schedule
+from arcus.runtime.learning.sampling import sample
 
 
 def _oracle(budget: int, number: int = 5) -> ModelOracle:

@@ -9,15 +9,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from runtime.domain.power import PolynomialModel, Term
-from runtime.learning import ensemble
-from runtime.learning.ensemble import FAMILIES, _Gp, _to_model, fit_ensemble
-from runtime.learning.features import bits, config_ids
-from runtime.learning.learners import default_learner, learner
-from runtime.learning.metrics import mre
-from runtime.learning.oracle import load_table
-from runtime.learning.predictor import ExpModel, SumModel, predictor_from_json
-from runtime.learning.sampling import sample
+from arcus.runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.learning import ensemble
+from arcus.runtime.learning.ensemble import FAMILIES, _Gp, _to_model, fit_ensemble
+from arcus.runtime.learning.features import bits, config_ids
+from arcus.runtime.learning.learners import default_learner, learner
+from arcus.runtime.learning.metrics import mre
+from arcus.runtime.learning.oracle import load_table
+from arcus.runtime.learning.predictor import ExpModel, SumModel, predictor_from_json
+from arcus.runtime.learning.sampling import sample
 
 PERF = Path(__file__).resolve().parents[3] / ".." / "shared" / "reference" / "perf_datasets"
 
@@ -179,7 +179,7 @@ def test_gps_on_llvm_are_not_stuck_at_the_mean(seed: int) -> None:
 
 def test_line_plus_trees_is_described_as_a_sum() -> None:
     """``arcus learn`` shows the line's coefficients and then the trees, as two parts of a sum (not a blend)."""
-    from runtime.learning.cli import _describe
+    from arcus.runtime.learning.cli import _describe
 
     configs = _sample(30, 13)
     estimator = FAMILIES["linear-trees"](bits(configs, 6), LOG_TRUTH.predict(configs), 1)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from runtime.domain.power import PolynomialModel
-from runtime.errors import InputError
-from runtime.learning.generate import (
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.generate import (
     N_SPEED_MODELS,
     power_class,
     shipped_speed_model,
@@ -18,7 +18,7 @@ from runtime.learning.generate import (
     synthetic_speed_model,
     write_models,
 )
-from runtime.learning.space import space_values
+from arcus.runtime.learning.space import space_values
 
 #: ``write_models`` offsets the seed of speed models so power and speed streams differ.
 SPEED_SEED_OFFSET = 1_000_003

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.domain.cp1 import power_model
-from runtime.domain.options import CP1_OPTIONS
-from runtime.domain.power import PolynomialModel, Term
-from runtime.errors import InputError
-from runtime.learning import DEFAULT_LEARNER, LEARNERS, ModelOracle, learn, learner
-from runtime.learning.generate import shipped_speed_model
-from runtime.learning.metrics import mape, spearman
-from runtime.learning.sampling import sample
-from runtime.learning.space import space_values
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.domain.options import CP1_OPTIONS
+from arcus.runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning import DEFAULT_LEARNER, LEARNERS, ModelOracle, learn, learner
+from arcus.runtime.learning.generate import shipped_speed_model
+from arcus.runtime.learning.metrics import mape, spearman
+from arcus.runtime.learning.sampling import sample
+from arcus.runtime.learning.space import space_values
 
 
 def test_default_is_shrunk() -> None:
@@ -92,8 +92,8 @@ def test_sparse_exact_small_model() -> None:
 
 def test_pursuit_recovers_past_nnls() -> None:
     """CP1 medium model 57 at budget 100: NNLS misses it, the reweighted non-negative basis pursuit finds it."""
-    from runtime.learning.features import pairwise_terms, to_polynomial
-    from runtime.learning.learners import _nnls
+    from arcus.runtime.learning.features import pairwise_terms, to_polynomial
+    from arcus.runtime.learning.learners import _nnls
 
     truth = power_model(57)
     configs = sample("pairwise", 20, 100, seed=57)
@@ -106,7 +106,7 @@ def test_pursuit_recovers_past_nnls() -> None:
 
 def test_front_first_spends_the_budget_on_distinct_configs() -> None:
     """The default spends exactly the budget on distinct configurations, the learned front's among the last."""
-    from runtime.learning.pareto import pareto_front
+    from arcus.runtime.learning.pareto import pareto_front
 
     oracle = ModelOracle(power_model(70), shipped_speed_model(70), 100, seed=70)
     result = learn(oracle, DEFAULT_LEARNER, seed=70)
@@ -129,14 +129,14 @@ def test_front_first_spends_the_budget_on_distinct_configs() -> None:
 )
 def test_front_schedule(budget: int, share: float, expected: tuple[int, int]) -> None:
     """None below 8 or without a share; 30 % in rounds of 2 below 100; the learner's share in one round from 100."""
-    from runtime.learning.runner import front_schedule
+    from arcus.runtime.learning.runner import front_schedule
 
     assert front_schedule(budget, share) == expected
 
 
 def test_front_rounds_spend_the_budget_on_distinct_configs() -> None:
     """At small budgets the front share is spent in rounds: still exactly the budget, no configuration twice."""
-    from runtime.learning.runner import front_schedule
+    from arcus.runtime.learning.runner import front_schedule
 
     budget = 10
     reserve, per_round = front_schedule(budget, learner(DEFAULT_LEARNER).front_share)
@@ -209,7 +209,7 @@ class TestSignedPursuit:
 
     def test_fits_every_sample_when_underdetermined(self) -> None:
         """On fewer samples than terms the pursuit's model reproduces every measurement."""
-        from runtime.learning.learners import _signed_pursuit
+        from arcus.runtime.learning.learners import _signed_pursuit
 
         rng = np.random.default_rng(3)
         x = rng.integers(0, 2, size=(12, 30)).astype(np.float64)
@@ -222,7 +222,7 @@ def test_folds_are_scikit_learns() -> None:
     """The folds the learners cross-validate on are scikit-learn's shuffled KFold folds for the same seed."""
     from sklearn.model_selection import KFold
 
-    from runtime.learning.learners import kfold
+    from arcus.runtime.learning.learners import kfold
 
     for n, seed in ((7, 0), (50, 57), (90, 3)):
         ours = [(a.tolist(), b.tolist()) for a, b in kfold(n, 5, seed)]
@@ -235,8 +235,8 @@ class TestSpareEquations:
 
     def test_generic_samples_with_equations_to_spare(self) -> None:
         """Forty pairwise-design samples fitted exactly by 21 mains and 2 pairs: 16 equations to spare."""
-        from runtime.learning.features import pairwise_terms
-        from runtime.learning.learners import _overdetermined
+        from arcus.runtime.learning.features import pairwise_terms
+        from arcus.runtime.learning.learners import _overdetermined
 
         x = pairwise_terms(20).matrix(sample("pairwise", 20, 40, seed=1))
         coef = np.zeros(x.shape[1])
@@ -248,8 +248,8 @@ class TestSpareEquations:
     def test_one_option_samples_prove_nothing(self) -> None:
         """CP1 model 60 from the designed sample (each option alone first) at budget 25: the pursuit fits all 25
         samples with 22 terms, 3 to spare, yet that is no evidence, because the one-option rows force the fit."""
-        from runtime.learning.features import pairwise_terms
-        from runtime.learning.learners import _overdetermined, _sparse_cv
+        from arcus.runtime.learning.features import pairwise_terms
+        from arcus.runtime.learning.learners import _overdetermined, _sparse_cv
 
         oracle = ModelOracle(power_model(60), shipped_speed_model(60), 25, seed=60)
         result = learn(oracle, "shrunk", "designed", seed=60)
@@ -261,8 +261,8 @@ class TestSpareEquations:
 
     def test_a_recovered_model_is_taken(self) -> None:
         """CP1 hard model 24 from 100 pairwise samples: the pursuit's fit has equations to spare and is kept."""
-        from runtime.learning.features import pairwise_terms
-        from runtime.learning.learners import _overdetermined, _sparse_cv
+        from arcus.runtime.learning.features import pairwise_terms
+        from arcus.runtime.learning.learners import _overdetermined, _sparse_cv
 
         truth = power_model(24)
         configs = sample("pairwise", 20, 100, seed=24)

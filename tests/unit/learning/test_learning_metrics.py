@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.domain.cp1 import power_model
-from runtime.learning.generate import shipped_speed_model
-from runtime.learning.metrics import front_quality, hypervolume, mape, spearman
-from runtime.learning.pareto import pareto_front
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.learning.generate import shipped_speed_model
+from arcus.runtime.learning.metrics import front_quality, hypervolume, mape, spearman
+from arcus.runtime.learning.pareto import pareto_front
 
 
 class TestScalar:
@@ -53,7 +53,7 @@ class TestRanks:
 
     def test_ties_share_the_mean_position(self) -> None:
         """Equal values get the mean of the positions they span, from 1."""
-        from runtime.learning.metrics import ranks
+        from arcus.runtime.learning.metrics import ranks
 
         assert ranks([3.0, 1.0, 3.0, 2.0, 3.0]).tolist() == [4.0, 1.0, 4.0, 2.0, 4.0]
 
@@ -61,7 +61,7 @@ class TestRanks:
         """On rounded noisy data (many ties) the ranks and the correlation are scipy's."""
         from scipy.stats import rankdata, spearmanr
 
-        from runtime.learning.metrics import ranks, spearman
+        from arcus.runtime.learning.metrics import ranks, spearman
 
         rng = np.random.default_rng(4)
         a = np.round(rng.normal(size=500), 1)
@@ -81,6 +81,6 @@ class TestRanks:
     )
     def test_packed_ranks_are_the_rounded_ranks(self, values: np.ndarray) -> None:
         """Spearman's packed integer sort ranks exactly as ranking the values rounded to 9 decimals does."""
-        from runtime.learning.metrics import _rounded_ranks, ranks
+        from arcus.runtime.learning.metrics import _rounded_ranks, ranks
 
         assert _rounded_ranks(values).tolist() == ranks(np.round(values, 9)).tolist()

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.domain.cp1 import power_model
-from runtime.domain.power import PolynomialModel, Term
-from runtime.errors import InputError
-from runtime.learning.generate import shipped_speed_model
-from runtime.learning.oracle import BudgetExhausted, ModelOracle, TableOracle, load_table
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.generate import shipped_speed_model
+from arcus.runtime.learning.oracle import BudgetExhausted, ModelOracle, TableOracle, load_table
 
 PERF = Path(__file__).resolve().parents[3] / ".." / "shared" / "reference" / "perf_datasets"
 

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime.domain.power import PolynomialModel, Term
-from runtime.errors import InputError
-from runtime.learning.pareto import enumeration, front_records, nondominated, pareto_front
-from runtime.learning.space import space_values
+from arcus.runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.pareto import enumeration, front_records, nondominated, pareto_front
+from arcus.runtime.learning.space import space_values
 
 
 def _brute(a: list[float], b: list[float]) -> list[bool]:
@@ -133,7 +133,7 @@ class TestEnumeration:
 
 def test_subset_prefilter_keeps_the_exact_front(monkeypatch: pytest.MonkeyPatch) -> None:
     """Thinning 2^17 configurations by a subset's front leaves the same front, ties included."""
-    from runtime.learning import pareto
+    from arcus.runtime.learning import pareto
 
     options = tuple(f"o{i}" for i in range(17))
     power = PolynomialModel(options, 1.0, (*tuple(Term((i,), float(i % 4)) for i in range(17)), Term((0, 5), 2.0)))

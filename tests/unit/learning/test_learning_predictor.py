@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.domain.power import PolynomialModel, Term, load_model
-from runtime.errors import InputError
-from runtime.learning.learners import fit_cart
-from runtime.learning.predictor import (
+from arcus.runtime.domain.power import PolynomialModel, Term, load_model
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.learners import fit_cart
+from arcus.runtime.learning.predictor import (
     CartModel,
     ExpModel,
     KernelModel,
@@ -24,7 +24,7 @@ from runtime.learning.predictor import (
     used_options,
     write_bundle,
 )
-from runtime.learning.space import space_values
+from arcus.runtime.learning.space import space_values
 
 OPTIONS = ("a", "b", "c", "d")
 

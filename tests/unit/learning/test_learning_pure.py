@@ -8,9 +8,9 @@ from pathlib import Path
 
 
 def test_no_zenoh_pybullet_mcap() -> None:
-    """Importing runtime.learning and its CLI in a fresh interpreter loads neither zenoh, pybullet nor mcap."""
+    """Importing arcus.runtime.learning and its CLI in a fresh interpreter loads neither zenoh, pybullet nor mcap."""
     code = (
-        "import sys, runtime.learning, runtime.learning.cli, runtime.learning.learners;"
+        "import sys, arcus.runtime.learning, arcus.runtime.learning.cli, arcus.runtime.learning.learners;"
         "bad = [m for m in ('zenoh', 'pybullet', 'mcap') if m in sys.modules];"
         "print(','.join(bad))"
     )
@@ -23,9 +23,9 @@ def test_default_learner_needs_neither_scikit_learn_nor_statsmodels() -> None:
     large share of ``arcus learn``'s second at import)."""
     code = (
         "import sys\n"
-        "from runtime.domain.cp1 import power_model\n"
-        "from runtime.learning import DEFAULT_LEARNER, ModelOracle, learn\n"
-        "from runtime.learning.generate import shipped_speed_model\n"
+        "from arcus.runtime.domain.cp1 import power_model\n"
+        "from arcus.runtime.learning import DEFAULT_LEARNER, ModelOracle, learn\n"
+        "from arcus.runtime.learning.generate import shipped_speed_model\n"
         "learn(ModelOracle(power_model(5), shipped_speed_model(5), 40, seed=5), DEFAULT_LEARNER, seed=5)\n"
         "print(','.join(m for m in ('sklearn', 'statsmodels') if m in sys.modules))"
     )
@@ -45,9 +45,17 @@ def test_arcus_learn_of_a_recovered_model_imports_only_what_it_needs(tmp_path: P
     (0.6 s), numpy.ma, pydantic, structlog or the other commands' modules: what keeps it near a second."""
     code = (
         "import contextlib, io\n"
-        "from runtime.cli import main\n"
+        "from arcus.runtime.cli import main\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
         f"    assert main(['learn', '--power-model', '0', '--budget', '100', '-o', '{tmp_path}/m.json']) == 0\n"
     )
-    watched = ("scipy.optimize", "numpy.ma", "pydantic", "structlog", "rich", "asyncio", "runtime.harness.results")
+    watched = (
+        "scipy.optimize",
+        "numpy.ma",
+        "pydantic",
+        "structlog",
+        "rich",
+        "asyncio",
+        "arcus.runtime.harness.results",
+    )
     assert _loaded_after(code, watched) == []

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.errors import InputError
-from runtime.learning.features import bits
-from runtime.learning.sampling import sample
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.features import bits
+from arcus.runtime.learning.sampling import sample
 
 
 @pytest.mark.parametrize("name", ["uniform", "pairwise", "designed", "ioptimal"])
@@ -75,8 +75,8 @@ class TestDesigned:
 
     def test_one_option_samples_pin_main_effects(self) -> None:
         """From all-off and each option alone, every learner of a pairwise model reads each main effect exactly."""
-        from runtime.domain.cp1 import power_model
-        from runtime.learning.shrunk import fit_shrunk
+        from arcus.runtime.domain.cp1 import power_model
+        from arcus.runtime.learning.shrunk import fit_shrunk
 
         truth = power_model(40)
         ids = sample("designed", 20, 22, seed=0)
@@ -100,7 +100,7 @@ class TestIoptimal:
         Computed from scratch (posterior covariance by one solve, the average by sampling configurations with each
         option on with probability ``on``), not by the sampler's rank-one updates.
         """
-        from runtime.learning.sampling import COMMON_VARIANCE, _pair_features
+        from arcus.runtime.learning.sampling import COMMON_VARIANCE, _pair_features
 
         n = 20
         pairs = n * (n - 1) // 2

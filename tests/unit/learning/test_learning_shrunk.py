@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.domain.cp1 import power_model
-from runtime.domain.power import PolynomialModel
-from runtime.learning.features import pairwise_terms
-from runtime.learning.sampling import sample
-from runtime.learning.shrunk import fit_shrunk, shrunk_coefficients
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.learning.features import pairwise_terms
+from arcus.runtime.learning.sampling import sample
+from arcus.runtime.learning.shrunk import fit_shrunk, shrunk_coefficients
 
 
 class TestShrunkFit:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.domain.power import PolynomialModel, Term
-from runtime.errors import InputError
-from runtime.learning.stepwise import Step, fit_stepwise, stepwise_select
+from arcus.runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.errors import InputError
+from arcus.runtime.learning.stepwise import Step, fit_stepwise, stepwise_select
 
 # Hald's cement data (Draper and Smith), the textbook case for stepwise regression.
 HALD_X = np.array(
@@ -109,7 +109,7 @@ class TestRecovery:
 
 def _interaction_case() -> tuple[np.ndarray, np.ndarray]:
     """Four options, every configuration three times: ``10 * a * b + 3 * c`` plus seeded noise (sigma 0.3)."""
-    from runtime.learning.features import pairwise_terms
+    from arcus.runtime.learning.features import pairwise_terms
 
     configs = np.concatenate([np.arange(16, dtype=np.int64)] * 3)
     x = pairwise_terms(4).matrix(configs)
@@ -122,8 +122,8 @@ class TestHierarchy:
 
     def test_pair_enters_only_after_both_its_options(self) -> None:
         """With the hierarchy, a and b enter before a * b, though a * b alone explains most of the variance."""
-        from runtime.learning.features import pairwise_terms
-        from runtime.learning.stepwise import term_parents
+        from arcus.runtime.learning.features import pairwise_terms
+        from arcus.runtime.learning.stepwise import term_parents
 
         candidates = pairwise_terms(4)
         x, y = _interaction_case()
@@ -136,8 +136,8 @@ class TestHierarchy:
 
     def test_options_that_only_carried_the_pair_leave_again(self) -> None:
         """Once a * b is in, a and b no longer pass the exit test at 0.05 and are removed; a * b and c stay."""
-        from runtime.learning.features import pairwise_terms
-        from runtime.learning.stepwise import term_parents
+        from arcus.runtime.learning.features import pairwise_terms
+        from arcus.runtime.learning.stepwise import term_parents
 
         candidates = pairwise_terms(4)
         x, y = _interaction_case()
@@ -149,7 +149,7 @@ class TestHierarchy:
 
     def test_without_hierarchy_the_pair_enters_first(self) -> None:
         """``parents=None`` lets every pair compete from the first step: a * b, the strongest, enters first."""
-        from runtime.learning.features import pairwise_terms
+        from arcus.runtime.learning.features import pairwise_terms
 
         candidates = pairwise_terms(4)
         x, y = _interaction_case()
@@ -167,8 +167,8 @@ class TestHierarchy:
 
     def test_keep_parents_holds_the_options_of_a_pair(self) -> None:
         """With ``keep_parents``, a and b stay while a * b is in, though their own p-values exceed 0.05."""
-        from runtime.learning.features import pairwise_terms
-        from runtime.learning.stepwise import term_parents
+        from arcus.runtime.learning.features import pairwise_terms
+        from arcus.runtime.learning.stepwise import term_parents
 
         candidates = pairwise_terms(4)
         x, y = _interaction_case()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from runtime.learning.lp import EqualityProgram
+from arcus.runtime.learning.lp import EqualityProgram
 
 
 def _linprog(cost: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:

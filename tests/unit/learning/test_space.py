@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.domain.cp1 import power_model
-from runtime.domain.power import PolynomialModel, Term
-from runtime.learning.generate import shipped_speed_model
-from runtime.learning.space import space_values
+from arcus.runtime.domain.cp1 import power_model
+from arcus.runtime.domain.power import PolynomialModel, Term
+from arcus.runtime.learning.generate import shipped_speed_model
+from arcus.runtime.learning.space import space_values
 
 OPTIONS = tuple(f"o{i}" for i in range(9))
 

@@ -6,9 +6,9 @@ import random
 from collections.abc import Sequence
 from pathlib import Path
 
-from runtime.domain.cp1 import default_map
-from runtime.domain.envmap import EnvMap, load_map
-from runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
+from arcus.runtime.domain.cp1 import default_map
+from arcus.runtime.domain.envmap import EnvMap, load_map
+from arcus.runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
 
 DATA = Path(__file__).parent / "data"
 

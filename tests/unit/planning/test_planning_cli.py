@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from planning_fixtures import DATA
 
-from runtime.cli import main
-from runtime.planning.instructions import parse_graph
+from arcus.runtime.cli import main
+from arcus.runtime.planning.instructions import parse_graph
 
 PAPER = str(DATA / "paper_map.json")
 FRONT = str(DATA / "config_list.json")
@@ -121,7 +121,8 @@ class TestBadInput:
 def test_help_does_not_load_heavy_modules() -> None:
     """``arcus plan --help`` loads neither stormpy nor numpy."""
     code = (
-        "import sys\nfrom runtime.cli import main\ntry:\n    main(['plan', '--help'])\nexcept SystemExit:\n    pass\n"
+        "import sys\nfrom arcus.runtime.cli import main\n"
+        "try:\n    main(['plan', '--help'])\nexcept SystemExit:\n    pass\n"
         "print(sorted(m for m in ('stormpy', 'numpy') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -131,8 +132,9 @@ def test_help_does_not_load_heavy_modules() -> None:
 def test_planning_core_is_pure() -> None:
     """The planning modules (all but the Storm backend) load no zenoh, pybullet, mcap or stormpy."""
     code = (
-        "import sys\nimport runtime.planning.native, runtime.planning.prism, runtime.planning.reactive\n"
-        "import runtime.planning.cli, runtime.planning.instructions\n"
+        "import sys\nimport arcus.runtime.planning.native, arcus.runtime.planning.prism\n"
+        "import arcus.runtime.planning.reactive\n"
+        "import arcus.runtime.planning.cli, arcus.runtime.planning.instructions\n"
         "print([m for m in ('zenoh', 'pybullet', 'mcap', 'stormpy') if m in sys.modules])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

@@ -11,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from runtime.errors import InputError
-from runtime.planning.instructions import Instruction, format_graph, parse_graph
+from arcus.runtime.errors import InputError
+from arcus.runtime.planning.instructions import Instruction, format_graph, parse_graph
 
 CP1_INSTRUCTIONS = Path(__file__).parent / "data" / "instructions-all.json"
 

@@ -11,12 +11,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from planning_fixtures import cp1_map, paper_map, problem, synthetic_front
 
-from runtime.planning.bounds import Bounds
-from runtime.planning.native import plan_greedy, plan_native
-from runtime.planning.plan import Action, Charge, Move, Reconfigure, evaluate
-from runtime.planning.problem import FrontConfig, PlanningProblem
-from runtime.planning.reactive import plan_reactive
-from runtime.planning.tables import compile_problem
+from arcus.runtime.planning.bounds import Bounds
+from arcus.runtime.planning.native import plan_greedy, plan_native
+from arcus.runtime.planning.plan import Action, Charge, Move, Reconfigure, evaluate
+from arcus.runtime.planning.problem import FrontConfig, PlanningProblem
+from arcus.runtime.planning.reactive import plan_reactive
+from arcus.runtime.planning.tables import compile_problem
 
 SLOW_FAST = [FrontConfig(0, 20.0, 0.35, 1), FrontConfig(1, 60.0, 0.68, 2)]
 

@@ -7,10 +7,10 @@ from typing import Any
 import pytest
 from planning_fixtures import DATA, cp1_map, paper_map, problem, synthetic_front
 
-from runtime.errors import InputError
-from runtime.planning.native import plan_native
-from runtime.planning.plan import plan_instructions
-from runtime.planning.problem import MWH_PER_JOULE, load_front, parse_front
+from arcus.runtime.errors import InputError
+from arcus.runtime.planning.native import plan_native
+from arcus.runtime.planning.plan import plan_instructions
+from arcus.runtime.planning.problem import MWH_PER_JOULE, load_front, parse_front
 
 
 class TestFront:

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from runtime.cli import main
-from runtime.errors import InputError
-from runtime.messages import Clock, Scan, decode
+from arcus.runtime.cli import main
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Clock, Scan, decode
 
 
 def _refused(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
@@ -93,7 +93,7 @@ class TestPerturbArguments:
 
     def test_negative_x_is_a_coordinate_not_a_flag(self) -> None:
         """``--at -21.081,11.081`` parses as the pair it is."""
-        from runtime.cli import build_parser
+        from arcus.runtime.cli import build_parser
 
         args = build_parser().parse_args(["perturb", "--run", "r", "obstacle", "--at", "-21.081,11.081"])
         assert args.at == "-21.081,11.081"
@@ -133,8 +133,8 @@ class TestRecorder:
     def test_a_sample_with_an_absurd_sim_time_is_recorded_at_the_last_time(self, tmp_path: Path, sim_time: str) -> None:
         """A sample whose sim_time no log time can hold (it overflowed the recorder before) is kept at the last
         log time; the recording goes on."""
-        from recordings.mcap_recorder import McapRecorder, read_recording
-        from runtime.ports import Sample
+        from arcus.recordings.mcap_recorder import McapRecorder, read_recording
+        from arcus.runtime.ports import Sample
 
         path = tmp_path / "r.mcap"
         with McapRecorder(path, metadata={"run_id": "r"}) as recorder:
@@ -149,7 +149,7 @@ class TestFiniteEverywhere:
     @pytest.mark.parametrize("number", ["NaN", "Infinity", "-Infinity", "1e400"])
     def test_a_number_that_is_not_finite_is_refused_in_any_field(self, number: str) -> None:
         """Not only sim_time: a pose at x NaN (or an overflowing 1e400) is refused, naming the field."""
-        from runtime.messages import IgEvent
+        from arcus.runtime.messages import IgEvent
 
         fields = '"sim_time": 1, "graph_id": "g", "index": 0, "status": "started", "y": 0, "charge_mwh": 1'
         payload = "{" + fields + f', "x": {number}' + "}"
@@ -159,7 +159,7 @@ class TestFiniteEverywhere:
     def test_a_sim_time_beyond_a_billion_seconds_is_refused(self) -> None:
         """A finite but absurd sim time (1e300) is refused at the edge: timestamps derived from it overflowed the
         recorder's view of the robot's track (one forged pose ended the recording)."""
-        from runtime.messages import MAX_SIM_TIME_S
+        from arcus.runtime.messages import MAX_SIM_TIME_S
 
         with pytest.raises(InputError, match="sim_time"):
             decode(Clock, b'{"sim_time": 1e300, "running": true}', "arcus/r/bot/sim/clock")

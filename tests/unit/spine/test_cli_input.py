@@ -12,7 +12,7 @@ import pytest
 
 def _arcus(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "runtime.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=60, check=False
+        [sys.executable, "-m", "arcus", *args], capture_output=True, text=True, cwd=cwd, timeout=60, check=False
     )
 
 

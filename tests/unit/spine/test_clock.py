@@ -5,11 +5,11 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from analyzers.base import Finding
-from analyzers.component import AnalysisComponent
-from runtime.clock import ManualClock, SystemClock
-from runtime.messages import ModelChange, OpSetCharge
-from runtime.model.knowledge import Knowledge
+from arcus.analyzers.base import Finding
+from arcus.analyzers.component import AnalysisComponent
+from arcus.runtime.clock import ManualClock, SystemClock
+from arcus.runtime.messages import ModelChange, OpSetCharge
+from arcus.runtime.model.knowledge import Knowledge
 
 ROOT = Path(__file__).resolve().parents[3]
 #: Where no module may read the machine's clock: the MAPE components, the loop, the model and the planners.

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from runtime import messages
-from runtime.errors import InputError
-from runtime.messages import Message, decode
+from arcus.runtime import messages
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import Message, decode
 
 CLASSES = sorted(
     (c for c in vars(messages).values() if isinstance(c, type) and issubclass(c, Message) and c is not Message),

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from runtime.domain import cp1
-from runtime.domain.envmap import load_map, parse_map
-from runtime.domain.options import CP1_OPTIONS, DEFAULT_CONFIG, config_to_bits, option_names_on
-from runtime.domain.power import PolynomialModel, load_model, parse_cp1_model
-from runtime.domain.spec import load_spec, parse_spec
-from runtime.errors import InputError
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.envmap import load_map, parse_map
+from arcus.runtime.domain.options import CP1_OPTIONS, DEFAULT_CONFIG, config_to_bits, option_names_on
+from arcus.runtime.domain.power import PolynomialModel, load_model, parse_cp1_model
+from arcus.runtime.domain.spec import load_spec, parse_spec
+from arcus.runtime.errors import InputError
 
 
 class TestMap:

@@ -6,22 +6,22 @@ import subprocess
 import sys
 
 PURE = [
-    "runtime.domain.cp1",
-    "runtime.domain.power",
-    "runtime.messages",
-    "runtime.model.knowledge",
-    "runtime.planning.instructions",
-    "probes.battery",
-    "probes.location",
-    "probes.ig",
-    "gauges.battery",
-    "gauges.location",
-    "gauges.ig",
-    "tactics.mission",
-    "robot_sim.engine",
-    "robot_sim.kinematic_world",
-    "runtime.stage",
-    "runtime.loop",
+    "arcus.runtime.domain.cp1",
+    "arcus.runtime.domain.power",
+    "arcus.runtime.messages",
+    "arcus.runtime.model.knowledge",
+    "arcus.runtime.planning.instructions",
+    "arcus.probes.battery",
+    "arcus.probes.location",
+    "arcus.probes.ig",
+    "arcus.gauges.battery",
+    "arcus.gauges.location",
+    "arcus.gauges.ig",
+    "arcus.tactics.mission",
+    "arcus.robot_sim.engine",
+    "arcus.robot_sim.kinematic_world",
+    "arcus.runtime.stage",
+    "arcus.runtime.loop",
 ]
 
 

@@ -1,4 +1,4 @@
-"""runtime.logs: one chain of processors, then the terminal, log files and taps, each at its own level."""
+"""arcus.runtime.logs: one chain of processors, then the terminal, log files and taps, each at its own level."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import structlog
 
-from runtime import logs
-from runtime.logs import LogEvent, bind_log_context, configure_logging, log_to_file, set_verbosity, tap_logs
+from arcus.runtime import logs
+from arcus.runtime.logs import LogEvent, bind_log_context, configure_logging, log_to_file, set_verbosity, tap_logs
 
 
 @pytest.fixture(autouse=True)
@@ -127,7 +127,7 @@ class TestRelay:
         child = tmp_path / "child.py"
         child.write_text(
             "import structlog\n"
-            "from runtime.logs import bind_log_context, configure_logging\n"
+            "from arcus.runtime.logs import bind_log_context, configure_logging\n"
             "configure_logging(relay=True)\n"
             "bind_log_context(run='r1', robot='bot')\n"
             "print('pybullet build time: today', flush=True, file=__import__('sys').stderr)\n"

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from runtime.clock import ManualClock
-from runtime.domain import cp1
-from runtime.flow import Driver, Emit, Publish, Query, drive, inline, run_flow
-from runtime.loop import TelemetryOrder, build_loop
-from runtime.messages import Battery, Clock, EffectReply, Message, MissionStart, Tick
-from runtime.settings import ArcusSettings
+from arcus.runtime.clock import ManualClock
+from arcus.runtime.domain import cp1
+from arcus.runtime.flow import Driver, Emit, Publish, Query, drive, inline, run_flow
+from arcus.runtime.loop import TelemetryOrder, build_loop
+from arcus.runtime.messages import Battery, Clock, EffectReply, Message, MissionStart, Tick
+from arcus.runtime.settings import ArcusSettings
 
 
 def _clock(seq: int) -> Clock:

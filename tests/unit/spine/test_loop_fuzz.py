@@ -14,14 +14,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from runtime.clock import ManualClock
-from runtime.domain import cp1
-from runtime.errors import InputError
-from runtime.flow import Offload, Publish, Query, run_flow
-from runtime.fuzzing import INBOUND, Inbound, payloads
-from runtime.loop import Loop, build_loop
-from runtime.messages import EffectReply, MissionStart, decode
-from runtime.settings import ArcusSettings
+from arcus.runtime.clock import ManualClock
+from arcus.runtime.domain import cp1
+from arcus.runtime.errors import InputError
+from arcus.runtime.flow import Offload, Publish, Query, run_flow
+from arcus.runtime.fuzzing import INBOUND, Inbound, payloads
+from arcus.runtime.loop import Loop, build_loop
+from arcus.runtime.messages import EffectReply, MissionStart, decode
+from arcus.runtime.settings import ArcusSettings
 
 TELEMETRY = [i for i in INBOUND if i.kind == "telemetry"]
 

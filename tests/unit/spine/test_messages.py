@@ -7,9 +7,9 @@ import json
 import pytest
 from pydantic import ValidationError
 
-from runtime import messages
-from runtime.errors import InputError
-from runtime.messages import SCHEMA_VERSION, Battery, Keys, Pose, decode, schema_class
+from arcus.runtime import messages
+from arcus.runtime.errors import InputError
+from arcus.runtime.messages import SCHEMA_VERSION, Battery, Keys, Pose, decode, schema_class
 
 
 class TestMessages:
@@ -64,6 +64,6 @@ class TestKeys:
 def test_the_robots_name_on_the_wire_is_the_simulators_own() -> None:
     """The loop and the recordings read the robot's component name from the wire contract; the simulator signs its
     telemetry with the same name, or the loop would refuse every message as not the robot's."""
-    import robot_sim
+    from arcus import robot_sim
 
     assert robot_sim.COMPONENT == messages.ROBOT

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from runtime.domain import cp1
-from runtime.messages import OpInstruction, OpMission, OpOutcome, OpSetCharge, OpTask, PlanStep
-from runtime.model.knowledge import Knowledge, apply
-from tactics.mission import MissionTracker, route_instructions, route_path
+from arcus.runtime.domain import cp1
+from arcus.runtime.messages import OpInstruction, OpMission, OpOutcome, OpSetCharge, OpTask, PlanStep
+from arcus.runtime.model.knowledge import Knowledge, apply
+from arcus.tactics.mission import MissionTracker, route_instructions, route_path
 
 
 def _ig(status: str, x: float, y: float, reason: str = "", graph: str = "g1") -> OpInstruction:

@@ -6,11 +6,11 @@ import math
 
 import pytest
 
-from runtime.domain import cp1
-from runtime.errors import InputError
-from runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
-from runtime.messages import OpInstruction, OpMission, OpSetPose, PlanStep
-from runtime.model.knowledge import Knowledge, apply, knowledge_from_json
+from arcus.runtime.domain import cp1
+from arcus.runtime.errors import InputError
+from arcus.runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
+from arcus.runtime.messages import OpInstruction, OpMission, OpSetPose, PlanStep
+from arcus.runtime.model.knowledge import Knowledge, apply, knowledge_from_json
 
 
 def _model_at_l2_heading_to_l4() -> Knowledge:

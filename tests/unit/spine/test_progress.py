@@ -1,4 +1,4 @@
-"""runtime.progress: a rich display on a terminal, plain lines off one (CI logs stay readable)."""
+"""arcus.runtime.progress: a rich display on a terminal, plain lines off one (CI logs stay readable)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime.progress import progress, stage, track
+from arcus.runtime.progress import progress, stage, track
 
 _TIMES = re.compile(r"\d+\.\d s")
 
@@ -94,7 +94,7 @@ class TestArcusLearn:
     def test_learn_off_a_terminal_prints_plain_stage_lines(self) -> None:
         """``arcus learn --json`` with stderr a pipe: stage lines on stderr, no control codes; stdout is the JSON."""
         done = subprocess.run(
-            [sys.executable, "-m", "runtime.cli", "learn", "--power-model", "3", "--budget", "10", "--json"],
+            [sys.executable, "-m", "arcus", "learn", "--power-model", "3", "--budget", "10", "--json"],
             capture_output=True,
             text=True,
             timeout=120,
@@ -110,7 +110,7 @@ class TestArcusLearn:
     def test_quiet_learn_prints_no_progress(self) -> None:
         """``arcus learn -q``: nothing on stderr."""
         done = subprocess.run(
-            [sys.executable, "-m", "runtime.cli", "learn", "-q", "--power-model", "3", "--budget", "10"],
+            [sys.executable, "-m", "arcus", "learn", "-q", "--power-model", "3", "--budget", "10"],
             capture_output=True,
             text=True,
             timeout=120,

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from recordings.mcap_recorder import McapRecorder, read_recording
-from recordings.view import ViewDeriver
-from runtime.messages import Pose
-from runtime.ports import Sample
+from arcus.recordings.mcap_recorder import McapRecorder, read_recording
+from arcus.recordings.view import ViewDeriver
+from arcus.runtime.messages import Pose
+from arcus.runtime.ports import Sample
 
 KEY = "arcus/r/bot/sim/pose"
 
@@ -58,7 +58,7 @@ class TestObservers:
 class TestDerivation:
     def test_a_bus_that_carries_the_view_stops_the_deriving(self) -> None:
         """Once view/* samples come from the bus (a replay of a recording), poses derive no second copy of them."""
-        from recordings.view import ViewDeriver
+        from arcus.recordings.view import ViewDeriver
 
         view = ViewDeriver()
         assert [s.key for s in view.derive(_pose(0.5))] == ["arcus/r/bot/view/tf", "arcus/r/bot/view/track"]
@@ -97,7 +97,7 @@ class TestTopics:
             "/view/tf": 1,
             "/view/track": 1,
         }
-        from recordings.info import describe
+        from arcus.recordings.info import describe
 
         assert set(describe(recording)["channels"]) == set(recording.channels())  # arcus info shows file topics
 
@@ -159,7 +159,7 @@ class TestDerivedTime:
         transform says 2.5 s, what a viewer can show."""
         import json
 
-        from runtime.messages import Time
+        from arcus.runtime.messages import Time
 
         doc = json.loads(_pose(2.5).payload)
         doc["timestamp"] = {"sec": 10**30, "nsec": 0}
@@ -176,7 +176,7 @@ class TestWriteFailure:
         saw once): the failure is said once, later samples are counted and dropped, close still succeeds."""
         import errno
 
-        import recordings.mcap_recorder as module
+        import arcus.recordings.mcap_recorder as module
 
         recorder = McapRecorder(tmp_path / "r.mcap", metadata={})
         recorder.open()

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from robot_sim import DAEMON
-from runtime.loop import DAEMON as LOOP_DAEMON
-from runtime.security import GRANTS, perturb_key, requester_of
+from arcus.robot_sim import DAEMON
+from arcus.runtime.loop import DAEMON as LOOP_DAEMON
+from arcus.runtime.security import GRANTS, perturb_key, requester_of
 
 
 class TestRequesterOf:

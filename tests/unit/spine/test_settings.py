@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from runtime.errors import InputError
-from runtime.settings import ArcusSettings, load_settings
+from arcus.runtime.errors import InputError
+from arcus.runtime.settings import ArcusSettings, load_settings
 
 DOC = Path(__file__).resolve().parents[3] / "docs" / "settings.md"
 

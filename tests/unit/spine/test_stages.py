@@ -7,14 +7,14 @@ import math
 
 import pytest
 
-from gauges.battery import BatteryGauge
-from probes.battery import BatteryProbe
-from probes.location import LocationProbe
-from runtime.domain import cp1
-from runtime.errors import InputError
-from runtime.memory_bus import MemoryBus, key_matches
-from runtime.messages import Battery, BatteryReport, Keys, ModelOp, Pose, decode
-from runtime.stage import run_stage
+from arcus.gauges.battery import BatteryGauge
+from arcus.probes.battery import BatteryProbe
+from arcus.probes.location import LocationProbe
+from arcus.runtime.domain import cp1
+from arcus.runtime.errors import InputError
+from arcus.runtime.memory_bus import MemoryBus, key_matches
+from arcus.runtime.messages import Battery, BatteryReport, Keys, ModelOp, Pose, decode
+from arcus.runtime.stage import run_stage
 
 
 def _battery(t: float, charge: float = 1000.0, charging: bool = False) -> Battery:
@@ -103,8 +103,8 @@ class TestGaugeSimTime:
 
     def test_event_gauges_allow_a_long_leg_and_restart_from_the_model(self) -> None:
         """The instruction gauge takes an event 3,000 s after the last; one restarted at 5,000 s takes 5,001 s."""
-        from gauges.ig import InstructionGauge
-        from runtime.messages import IgReport
+        from arcus.gauges.ig import InstructionGauge
+        from arcus.runtime.messages import IgReport
 
         def ig(t: float) -> IgReport:
             return IgReport(
@@ -128,7 +128,7 @@ class TestStageRunner:
             raw = bus.keys.key("probe", "battery")
             for sub_key, sub in bus._subs:
                 if key_matches(sub_key, raw):
-                    from runtime.ports import Sample
+                    from arcus.runtime.ports import Sample
 
                     sub.inbox.put(Sample(raw, b'{"not": "a report"', "arcus.BatteryReport", 0))
             good = BatteryReport(sim_time=1, charge_mwh=10, capacity_mwh=20, charging=False, power_w=1, config=0)
@@ -156,7 +156,7 @@ class TestKeyMatching:
 
 class TestObstacleProbe:
     def _scan(self, t: float, hits: list[float]) -> object:
-        from runtime.messages import PoseValue, Quaternion, Scan, Time, Vector3
+        from arcus.runtime.messages import PoseValue, Quaternion, Scan, Time, Vector3
 
         return Scan(
             sim_time=t,
@@ -170,8 +170,8 @@ class TestObstacleProbe:
 
     def test_obstacle_in_view_is_reported_at_once_then_each_second(self) -> None:
         """Scan hits an obstacle straight ahead at 5 m: reported at (15, 0) at once, then on the 1 s period."""
-        from probes.scan import ScanProbe
-        from runtime.messages import ObstacleReport
+        from arcus.probes.scan import ScanProbe
+        from arcus.runtime.messages import ObstacleReport
 
         probe = ScanProbe()
         assert probe.step(self._scan(0.0, [0.0, 0.0, 0.0])) == []  # type: ignore[arg-type]
@@ -183,9 +183,9 @@ class TestObstacleProbe:
 
     def test_gauge_records_it_in_the_model(self) -> None:
         """The obstacle gauge turns a report into an obstacle-seen operation the model keeps."""
-        from gauges.obstacle import ObstacleGauge
-        from runtime.messages import ModelOp, ObstacleReport
-        from runtime.model.knowledge import Knowledge, apply
+        from arcus.gauges.obstacle import ObstacleGauge
+        from arcus.runtime.messages import ModelOp, ObstacleReport
+        from arcus.runtime.model.knowledge import Knowledge, apply
 
         report = ObstacleReport(sim_time=3.0, range_m=5.0, bearing_rad=0.0, x=15.0, y=0.0)
         ((_, out),) = ObstacleGauge().step(report)
@@ -199,7 +199,7 @@ class TestRejectionsInTheLoop:
         """2,000 impossible charges into a gauge in the loop: each counted, 5 logged in full, then summaries only."""
         from structlog.testing import capture_logs
 
-        from runtime.stage import StageRunner
+        from arcus.runtime.stage import StageRunner
 
         runner = StageRunner(BatteryGauge())
         bad = BatteryReport(sim_time=1.0, charge_mwh=-5.0, capacity_mwh=9.0, charging=False, power_w=1.0, config=0)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import io
 
-from recordings.status import RunStatusLine
-from runtime.messages import Battery, LogRecord, MissionStatus, TaskResult, Time
+from arcus.recordings.status import RunStatusLine
+from arcus.runtime.messages import Battery, LogRecord, MissionStatus, TaskResult, Time
 
 
 def _publish(line: RunStatusLine, topic: str, message: Battery | MissionStatus | LogRecord) -> None:

@@ -1,6 +1,6 @@
 """The executor and the planner component, through the flow driver, against the robot engine on a fake world.
 
-A :class:`Bench` is the whole loop (``build_loop``) run by :func:`runtime.flow.run_flow` with a ``Driver`` whose
+A :class:`Bench` is the whole loop (``build_loop``) run by :func:`arcus.runtime.flow.run_flow` with a ``Driver`` whose
 queries the robot engine answers (``SimEngine`` on ``KinematicWorld``, no physics library), or nobody answers
 when the test says so; the robot's telemetry goes back into the loop, step by step. What is asserted is what the
 executor and the planner publish, and what the robot was asked.
@@ -10,17 +10,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from robot_sim.engine import Output, SimEngine
-from robot_sim.kinematic_world import KinematicWorld
-from robot_sim.settings import SimSettings
-from runtime.clock import ManualClock
-from runtime.domain import cp1
-from runtime.domain.options import DEFAULT_CONFIG
-from runtime.domain.power import PolynomialModel
-from runtime.domain.spec import MissionSpec
-from runtime.flow import Driver, Offload, Publish, Query, inline, run_flow
-from runtime.loop import Loop, build_loop
-from runtime.messages import (
+from arcus.robot_sim.engine import Output, SimEngine
+from arcus.robot_sim.kinematic_world import KinematicWorld
+from arcus.robot_sim.settings import SimSettings
+from arcus.runtime.clock import ManualClock
+from arcus.runtime.domain import cp1
+from arcus.runtime.domain.options import DEFAULT_CONFIG
+from arcus.runtime.domain.power import PolynomialModel
+from arcus.runtime.domain.spec import MissionSpec
+from arcus.runtime.flow import Driver, Offload, Publish, Query, inline, run_flow
+from arcus.runtime.loop import Loop, build_loop
+from arcus.runtime.messages import (
     EffectReply,
     FrontEntry,
     IgEvent,
@@ -37,11 +37,11 @@ from runtime.messages import (
     SetBattery,
     TacticOutcome,
 )
-from runtime.model.knowledge import Knowledge
-from runtime.settings import ArcusSettings
-from tactics.base import NO_ANSWER, Outcome, Status
-from tactics.run_graph import RunGraphTactic
-from tactics.set_config import SetConfigTactic
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.settings import ArcusSettings
+from arcus.tactics.base import NO_ANSWER, Outcome, Status
+from arcus.tactics.run_graph import RunGraphTactic
+from arcus.tactics.set_config import SetConfigTactic
 
 FLAT_30W = PolynomialModel(("a",), 30.0, ())
 FRONT = [FrontEntry(config=DEFAULT_CONFIG, power_w=30.0, speed=0.68)]
