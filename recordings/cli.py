@@ -108,15 +108,15 @@ def _size(n: int) -> str:
 def _info_of_damaged(args: argparse.Namespace) -> int:
     """A file cut short or damaged: read what is readable (every message) and say where it stops."""
     from arcus.recordings.info import describe
-    from arcus.runtime.commands import _cut_note, _read_arcus
+    from arcus.runtime.commands import cut_note, read_arcus
 
-    recording = _read_arcus(args.recording)
+    recording = read_arcus(args.recording)
     info = describe(recording)
     status = 0 if recording.complete else EXIT_CUT_SHORT
     if args.json:
         print(json.dumps(info, indent=2))
         return status
-    note = "" if recording.complete else f"  ({_cut_note(recording, args.recording)})"
+    note = "" if recording.complete else f"  ({cut_note(recording, args.recording)})"
     print(f"file       {args.recording}{note}")
     for damage in recording.damage:
         print(f"damage     {damage.render()}")

@@ -12,7 +12,6 @@ from dataclasses import dataclass, replace
 
 from arcus.robot_sim.battery import BatteryState
 from arcus.robot_sim.scene import scene_of
-from arcus.robot_sim.settings import SimSettings
 from arcus.robot_sim.world import World
 from arcus.runtime.domain.envmap import EnvMap, Waypoint
 from arcus.runtime.domain.options import DEFAULT_CONFIG
@@ -39,6 +38,7 @@ from arcus.runtime.messages import (
     Vector3,
 )
 from arcus.runtime.planning.instructions import Instruction, format_graph, parse_graph
+from arcus.runtime.settings import SimSettings
 
 __all__ = ["Output", "SimEngine"]
 

@@ -37,7 +37,6 @@ import structlog
 from arcus.robot_sim import COMPONENT, DAEMON, QUERYABLES, REPORTER
 from arcus.robot_sim.engine import Output, SimEngine
 from arcus.robot_sim.pybullet_world import PyBulletWorld
-from arcus.robot_sim.settings import SimSettings
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import InputError
 from arcus.runtime.messages import (
@@ -55,7 +54,7 @@ from arcus.runtime.ports import Bus, Sample
 from arcus.runtime.ratelimit import RejectionLog
 from arcus.runtime.receive import sample_source
 from arcus.runtime.security import requester_of
-from arcus.runtime.settings import TimingSettings
+from arcus.runtime.settings import SimSettings, TimingSettings
 
 __all__ = ["COMPONENT", "serve_robot"]
 

@@ -17,7 +17,16 @@ from typing import Any
 
 from arcus.runtime.errors import ArcusError, DamagedRecording, InputError
 
-__all__ = ["EXIT_CUT_SHORT", "EXIT_DIFFERENT", "EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_OK", "main"]
+__all__ = [
+    "EXIT_CUT_SHORT",
+    "EXIT_DIFFERENT",
+    "EXIT_FAULT",
+    "EXIT_INPUT",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "main",
+    "version",
+]
 
 EXIT_OK = 0
 EXIT_FAULT = 1
@@ -71,7 +80,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
 
 
-def _version() -> str:
+def version() -> str:
+    """The installed distribution's version (``"unknown"`` in a source tree that was never installed)."""
     from importlib import metadata
 
     try:
@@ -87,7 +97,7 @@ class _VersionAction(argparse.Action):
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
 
     def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
-        print(f"arcus {_version()}")
+        print(f"arcus {version()}")
         parser.exit()
 
 

@@ -18,7 +18,7 @@ from arcus.runtime.errors import InputError
 if TYPE_CHECKING:
     import asyncio
 
-__all__ = ["register"]
+__all__ = ["command_map", "command_settings", "cut_note", "read_arcus", "register", "run_main_task"]
 
 
 _LIVE_HELP = (
@@ -182,7 +182,12 @@ def _credentials_path(args: argparse.Namespace) -> str | None:
     return getattr(args, "credentials", None) or os.environ.get(CREDENTIALS_ENV) or None
 
 
-def _settings(args: argparse.Namespace) -> Any:
+def command_settings(args: argparse.Namespace) -> Any:
+    """A command's settings: ``--settings-json`` (a robot started by a run) or ``--config``'s file, ``--rtf`` applied.
+
+    Raises:
+        InputError: a setting that does not validate, or a negative ``--rtf`` (exit 2, one line).
+    """
     from arcus.runtime.settings import ArcusSettings, load_settings
 
     if getattr(args, "settings_json", None):
@@ -203,7 +208,8 @@ def _settings(args: argparse.Namespace) -> Any:
     return settings
 
 
-def _map(path: str | None) -> Any:
+def command_map(path: str | None) -> Any:
+    """The map a command's ``--map`` names, or CP1's when it names none."""
     from arcus.runtime.domain import cp1
     from arcus.runtime.domain.envmap import load_map
 
@@ -237,7 +243,7 @@ def _keys(args: argparse.Namespace, settings: Any, *, required: bool) -> Any:
     return Keys(args.run or new_run_id(), args.robot or settings.robot)
 
 
-def _main_task(coro: Any) -> Any:
+def run_main_task(coro: Any) -> Any:
     """Run ``coro`` as the main task; SIGTERM and SIGINT cancel it, so cleanup runs.
 
     Both are handled here rather than left to Python's SIGINT handling: a process started in the background by a
@@ -269,8 +275,8 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.live is not None and args.rtf is None:
         args.rtf = 1.0  # a run watched live goes at the robot's own pace, not over before a viewer is open
-    settings = _settings(args)
-    env = _map(args.map)
+    settings = command_settings(args)
+    env = command_map(args.map)
     source = args.spec or "default spec"
     spec = load_spec(args.spec) if args.spec else cp1.default_spec()
     if args.level:
@@ -300,7 +306,7 @@ def _run(args: argparse.Namespace) -> int:
         attach.check()
     run_id = args.attach or args.run_id
     observers = _observers(args)
-    summary = _main_task(
+    summary = run_main_task(
         run_mission(
             spec,
             env,
@@ -361,10 +367,10 @@ def _daemon(args: argparse.Namespace) -> int:
     from arcus.runtime.loop import run_loop
     from arcus.runtime.zenoh_bus import ZenohBus
 
-    settings = _settings(args)
+    settings = command_settings(args)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": args.timing})})
     configure_logging()
-    env = _map(args.map)
+    env = command_map(args.map)
     keys = _keys(args, settings, required=False)
     bind_log_context(run=keys.run_id, robot=keys.robot)
     if args.live is not None:
@@ -415,7 +421,7 @@ def _daemon(args: argparse.Namespace) -> int:
                     await asyncio.wait({live}, timeout=5.0)
 
     try:
-        _main_task(main())
+        run_main_task(main())
     finally:
         if refusals is not None:
             refusals.flush()  # the counts of refused links not yet logged
@@ -488,14 +494,14 @@ def _sim(args: argparse.Namespace) -> int:
     from arcus.runtime.logs import bind_log_context, configure_logging
     from arcus.runtime.zenoh_bus import ZenohBus
 
-    settings = _settings(args)
+    settings = command_settings(args)
     configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events (arcus.runtime.logs)
     if args.map_json:
         from arcus.runtime.domain.envmap import parse_map
 
         env = parse_map(json.loads(args.map_json), "--map-json")
     else:
-        env = _map(args.map)
+        env = command_map(args.map)
     keys = _keys(args, settings, required=True)
     bind_log_context(run=keys.run_id, robot=keys.robot)
     network = _zenoh(args, settings, client=True, identity="robot")
@@ -519,7 +525,7 @@ def _sim(args: argparse.Namespace) -> int:
             with contextlib.suppress(asyncio.CancelledError):
                 await robot
 
-    _main_task(main())
+    run_main_task(main())
     return 0
 
 
@@ -528,7 +534,7 @@ EXIT_DIFFERENT = 3
 EXIT_CUT_SHORT = 4
 
 
-def _read_arcus(path: str) -> Any:
+def read_arcus(path: str) -> Any:
     """Read an Arcus recording, of any schema version (a damaged one as far as it goes).
 
     Raises:
@@ -556,7 +562,7 @@ def _damage_explains(recording: Any, path: str) -> Any:
         yield
     except (InputError, ValueError, KeyError) as exc:
         if recording.damage:
-            raise DamagedRecording(f"{_cut_note(recording, path)}; then: {_one_line(exc)}") from None
+            raise DamagedRecording(f"{cut_note(recording, path)}; then: {_one_line(exc)}") from None
         if isinstance(exc, InputError):
             raise
         # What Arcus wrote does not parse: damage no CRC could show (a file without the data-section CRC).
@@ -586,7 +592,7 @@ def _open_run(path: str) -> tuple[Any, Any, Any]:
     from arcus.runtime.domain.envmap import parse_map
     from arcus.runtime.settings import ArcusSettings
 
-    recording = _read_arcus(path)
+    recording = read_arcus(path)
     with _damage_explains(recording, path):
         check_version(recording, path)
         if "map.json" not in recording.attachments:
@@ -602,7 +608,8 @@ _UNCHECKED = (
 )
 
 
-def _cut_note(recording: Any, path: str) -> str:
+def cut_note(recording: Any, path: str) -> str:
+    """One line saying where a damaged or cut recording stops being readable."""
     times = [m.log_time_ns for m in recording.messages]
     end = max(times) / 1e9 if times else 0.0
     if recording.damage:
@@ -629,11 +636,11 @@ def _regress(args: argparse.Namespace) -> int:
         for key, count in report.compared.items():
             print(f"{count:>7}  {key}")
         if report.cut_at_s is not None:
-            print(_cut_note(recording, args.recording))
+            print(cut_note(recording, args.recording))
         print(report.difference.render() if report.difference else "reproduced every recorded decision")
     if recording.damage:  # a difference in a damaged file is no evidence against the loop
         if report.difference is not None:
-            print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
+            print(f"{cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
         return EXIT_CUT_SHORT
     if report.difference is not None:
         if recording.data_crc is False:
@@ -650,12 +657,12 @@ def _rerun(args: argparse.Namespace) -> int:
         raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
     recording, env, settings = _open_run(args.recording)
     if not recording.complete:
-        print(_cut_note(recording, args.recording), file=sys.stderr)
+        print(cut_note(recording, args.recording), file=sys.stderr)
     if recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
         print(f"{args.recording} was recorded in free timing: a lockstep rerun may decide otherwise", file=sys.stderr)
     configure_logging(quiet=True)
     with _damage_explains(recording, args.recording):
-        result = _main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
+        result = run_main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
     if result is None:
         print("arcus: rerun interrupted", file=sys.stderr)
         return 130
@@ -665,7 +672,7 @@ def _rerun(args: argparse.Namespace) -> int:
         print(result.render())
     if recording.damage:  # a difference in a damaged file is no evidence against the loop
         if not result.ok:
-            print(f"{_cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
+            print(f"{cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
         return EXIT_CUT_SHORT
     if not result.ok:
         if recording.data_crc is False:
@@ -693,8 +700,8 @@ def _replay(args: argparse.Namespace) -> int:
 
     if args.rate < 0:
         raise InputError("arguments", "--rate", "must be 0 (flat out) or more")
-    settings = _settings(args)
-    recording = _read_arcus(args.recording)
+    settings = command_settings(args)
+    recording = read_arcus(args.recording)
     topics = tuple(args.topics or ("*",))
     options = ReplayOptions(args.rate, args.start, args.until, topics, args.loop, args.same_run)
     old_run = recording.metadata.get("arcus", {}).get("run_id", "replay")
@@ -738,10 +745,10 @@ def _replay(args: argparse.Namespace) -> int:
             await asyncio.sleep(0.2)
             return sent
 
-    sent = _main_task(main())
+    sent = run_main_task(main())
     print(f"replayed {sent or control.sent} messages under run {keys.run_id}")
     if not recording.complete:
-        print(_cut_note(recording, args.recording), file=sys.stderr)
+        print(cut_note(recording, args.recording), file=sys.stderr)
         return EXIT_CUT_SHORT
     return 0
 

@@ -15,7 +15,7 @@ from arcus.runtime.settings import ArcusSettings
 HEAD = """# Settings
 
 `arcus run|daemon|sim --config arcus.toml` reads one TOML file; every field is optional and these are the
-defaults (`runtime/settings.py`, `robot_sim/settings.py` say what each means). An unknown field or a bad value is
+defaults (`runtime/settings.py` says what each means). An unknown field or a bad value is
 refused with the file and the field named (exit 2). Written by `scripts/settings_doc.py`; a test checks it.
 """
 

@@ -79,7 +79,7 @@ def _check_url(url: str) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from arcus.runtime.commands import _main_task, _map
+    from arcus.runtime.commands import command_map, run_main_task
     from arcus.runtime.settings import load_settings
 
     _check_url(args.th)
@@ -102,7 +102,7 @@ def _serve(args: argparse.Namespace) -> int:
             "timing": settings.timing.model_copy(update={"mode": "lockstep"}),
         }
     )
-    env = _map(args.map)
+    env = command_map(args.map)
 
     from arcus.runtime.cp1ta.client import HarnessUnreachable
     from arcus.runtime.cp1ta.guard import Limits
@@ -123,7 +123,7 @@ def _serve(args: argparse.Namespace) -> int:
         ),
     )
     try:
-        result = _main_task(serve_cp1(options, settings, env))
+        result = run_main_task(serve_cp1(options, settings, env))
     except HarnessUnreachable as exc:
         print(f"arcus: {exc}", file=sys.stderr)
         return 2

@@ -183,13 +183,13 @@ def open_results(out: Path, tests: Sequence[Test], seed: int, settings_json: str
     Raises:
         InputError: when ``out`` holds another campaign's results (other specs, seed, settings or format).
     """
-    from arcus.runtime.cli import _version
+    from arcus.runtime.cli import version
     from arcus.runtime.settings import ArcusSettings
 
     canonical = ArcusSettings.model_validate_json(settings_json).model_dump_json()  # defaults spelled out
     settings = hashlib.sha256(canonical.encode()).hexdigest()
     manifest = CampaignManifest(
-        specs={t.id: t.digest() for t in tests}, seed=seed, settings=settings, arcus_version=_version()
+        specs={t.id: t.digest() for t in tests}, seed=seed, settings=settings, arcus_version=version()
     )
     path = out / MANIFEST
     if path.exists():
@@ -356,13 +356,13 @@ def run_pair(
     ``robot`` is where the run's robot runs (``arcus.runtime.app.RobotPlacement``; a robot process of its own is started
     from a spare, the worker's next run's robot left waiting).
     """
-    from arcus.runtime.cli import _version
+    from arcus.runtime.cli import version
 
     base: dict[str, Any] = {
         "test": pair.test,
         "spec": pair.spec_name,
         "level": pair.level,
-        "arcus_version": _version(),
+        "arcus_version": version(),
         "seed": seed,
     }
     wall_start = time.monotonic()
@@ -708,12 +708,12 @@ class CampaignProgress:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from arcus.runtime.commands import _settings
+    from arcus.runtime.commands import command_settings
 
     levels = parse_levels(args.levels)
     if args.jobs < 1:
         raise InputError("arguments", "--jobs", "must be 1 or more")
-    settings = _settings(args)
+    settings = command_settings(args)
     with CampaignProgress() as progress:
         counts = run_campaign(
             Path(args.specs),

@@ -18,8 +18,6 @@ imports only the ones before it in that list.
 from __future__ import annotations
 
 from arcus.runtime.messages.base import MAX_SIM_TIME_S, SCHEMA_VERSION, Frozen, Message
-from arcus.runtime.messages.codec import _ALL as _ALL  # the registry, for tests
-from arcus.runtime.messages.codec import _maybe_not_finite as _maybe_not_finite  # for tests
 from arcus.runtime.messages.codec import decode, schema_class
 from arcus.runtime.messages.effects import (
     Cancel,

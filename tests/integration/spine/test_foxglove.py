@@ -19,7 +19,8 @@ from jsonschema import Draft202012Validator
 from arcus.recordings.mcap_recorder import Recording, read_recording
 from arcus.recordings.schemas import FOXGLOVE_SCHEMAS, channel_schema, flatten, foxglove_schema
 from arcus.runtime.app import RunSummary
-from arcus.runtime.messages import _ALL, FrameTransform, Pose, PoseTrack, decode
+from arcus.runtime.messages import FrameTransform, Pose, PoseTrack, decode
+from arcus.runtime.messages.codec import _ALL
 
 pytestmark = pytest.mark.integration
 

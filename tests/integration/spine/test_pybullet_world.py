@@ -9,11 +9,11 @@ import pytest
 
 from arcus.robot_sim.engine import SimEngine
 from arcus.robot_sim.pybullet_world import PyBulletWorld
-from arcus.robot_sim.settings import SimSettings
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.options import DEFAULT_CONFIG
 from arcus.runtime.messages import IgEvent, PlaceObstacle, Reset, RunGraph
 from arcus.runtime.planning.instructions import Instruction, format_graph
+from arcus.runtime.settings import SimSettings
 
 pytestmark = pytest.mark.integration
 

@@ -8,7 +8,7 @@ import math
 from hypothesis import given
 from hypothesis import strategies as st
 
-from arcus.runtime.messages import _maybe_not_finite
+from arcus.runtime.messages.codec import _maybe_not_finite
 
 _NUMBER_TEXT = st.one_of(
     st.floats(allow_nan=False, allow_infinity=False).map(repr),

@@ -6,12 +6,12 @@ import pytest
 
 from arcus.robot_sim.engine import SimEngine
 from arcus.robot_sim.kinematic_world import KinematicWorld
-from arcus.robot_sim.settings import SimSettings
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.options import DEFAULT_CONFIG
 from arcus.runtime.domain.power import PolynomialModel
 from arcus.runtime.messages import Battery, IgEvent, PlaceObstacle, RemoveObstacle, Reset, RunGraph, Scan, SetBattery
 from arcus.runtime.planning.instructions import Instruction, format_graph
+from arcus.runtime.settings import SimSettings
 
 FLAT_30W = PolynomialModel(("a",), 30.0, ())
 

@@ -12,7 +12,6 @@ from typing import Any
 
 from arcus.robot_sim.engine import Output, SimEngine
 from arcus.robot_sim.kinematic_world import KinematicWorld
-from arcus.robot_sim.settings import SimSettings
 from arcus.runtime.clock import ManualClock
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.options import DEFAULT_CONFIG
@@ -38,7 +37,7 @@ from arcus.runtime.messages import (
     TacticOutcome,
 )
 from arcus.runtime.model.knowledge import Knowledge
-from arcus.runtime.settings import ArcusSettings
+from arcus.runtime.settings import ArcusSettings, SimSettings
 from arcus.tactics.base import NO_ANSWER, Outcome, Status
 from arcus.tactics.run_graph import RunGraphTactic
 from arcus.tactics.set_config import SetConfigTactic
