@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import structlog
 
 from arcus.analyzers.base import Analyzer
-from arcus.runtime.flow import Emit
+from arcus.runtime.loop.flow import Emit
 from arcus.runtime.messages import ModelChange, ModelOp
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.ports import Clock

@@ -1,8 +1,8 @@
-"""``python -m arcus``: the ``arcus`` command (``arcus.runtime.cli``)."""
+"""``python -m arcus``: the ``arcus`` command (``arcus.runtime.cli.main``)."""
 
 import sys
 
-from arcus.runtime.cli import main
+from arcus.runtime.cli.main import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -27,7 +27,8 @@ from collections import defaultdict
 from pathlib import Path
 
 from arcus.recordings.mcap_recorder import read_recording
-from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+from arcus.runtime.cli.app import RunSummary, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import MissionSpec, parse_spec
 from arcus.runtime.errors import BusError
@@ -36,7 +37,6 @@ from arcus.runtime.logs import configure_logging
 from arcus.runtime.messages import EffectReply, Keys, PlaceObstacle, SetBattery, decode
 from arcus.runtime.progress import stage, track
 from arcus.runtime.settings import ArcusSettings
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 WAYPOINTS = [f"l{i}" for i in range(1, 13)]
 SETTINGS = ArcusSettings()

@@ -18,13 +18,13 @@ from pathlib import Path
 
 from arcus.recordings.mcap_recorder import McapRecorder, read_recording
 from arcus.recordings.record import record_run
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 from arcus.runtime.messages import Keys
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 PUBLISHER = """
 import asyncio, sys
 from arcus.runtime.messages import Clock, Keys
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings
 async def main(endpoint, run, n):
     keys = Keys(run)
     async with ZenohBus(keys, ZenohSettings(connect=[endpoint])) as bus:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.recordings.regress import decisions, diff, messages_of
-from arcus.runtime.app import RobotPlacement, RunSummary, run_mission
+from arcus.runtime.cli.app import RobotPlacement, RunSummary, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs, truth_of

@@ -22,10 +22,10 @@ import statistics
 import time
 from pathlib import Path
 
-from arcus.runtime.harness.campaign import CampaignProgress, parse_levels, run_campaign
-from arcus.runtime.harness.generate import generate, write_specs
-from arcus.runtime.harness.results import read_rows
-from arcus.runtime.harness.verdicts import judge, plan_quality, summarise
+from arcus.runtime.evaluation.campaign import CampaignProgress, parse_levels, run_campaign
+from arcus.runtime.evaluation.generate import generate, write_specs
+from arcus.runtime.evaluation.results import read_rows
+from arcus.runtime.evaluation.verdicts import judge, plan_quality, summarise
 
 ROOT = Path(__file__).resolve().parents[1]
 

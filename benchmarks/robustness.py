@@ -5,11 +5,11 @@ flips, each against real processes on 127.0.0.1.
         [--open] [--sockets N] [--flips N] [--golden FILE]
 
 - **fuzz**: per inbound key of the daemon (its telemetry, ``mission/start``, ``model/snapshot``) and of the robot
-  (``effect/*``, ``perturb/*``), generated inputs (``runtime/fuzzing.py``: Hypothesis strategies from the pydantic
-  models, structure-aware mutations: wrong lengths, non-finite numbers, huge and negative times, bad graphs, garbage)
-  sent over Zenoh: the telemetry to an open ``arcus daemon`` during CP1's sample mission (missions run back to back
-  until the fuzz is done: every one must end at-goal), signed by the fuzzer (an open run's outsider); the queries to
-  that daemon and to a spare ``arcus sim``. Then the same telemetry, signed as the robot's, through a mission under
+  (``effect/*``, ``perturb/*``), generated inputs (``runtime/evaluation/fuzzing.py``: Hypothesis strategies from the
+  pydantic models, structure-aware mutations: wrong lengths, non-finite numbers, huge and negative times, bad graphs,
+  garbage) sent over Zenoh: the telemetry to an open ``arcus daemon`` during CP1's sample mission (missions run back to
+  back until the fuzz is done: every one must end at-goal), signed by the fuzzer (an open run's outsider); the queries
+  to that daemon and to a spare ``arcus sim``. Then the same telemetry, signed as the robot's, through a mission under
   way in the loop itself (in process: past the edge, into the components). Prints per type sent / rejected /
   accepted / crashes (an input a component raised on, an error reply, or no reply: a hang). ``--full``: 1,000 each.
 - **forgery**: the issue's forged messages during a mission on a secured daemon, from a session without the run's
@@ -52,7 +52,9 @@ from pathlib import Path
 from typing import Any
 
 from arcus.recordings.mcap_recorder import read_recording
-from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.bus.security import RunCredentials
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
+from arcus.runtime.cli.app import RunSummary, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.errors import BusError, InputError, RecordingError
@@ -71,9 +73,7 @@ from arcus.runtime.messages import (
     SetBattery,
     decode,
 )
-from arcus.runtime.security import RunCredentials
 from arcus.runtime.settings import ArcusSettings
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
 
 ARCUS = [sys.executable, "-m", "arcus"]
 RUN = "forgery"
@@ -266,7 +266,7 @@ async def _ask(bus: ZenohBus, key: str, payload: bytes, schema: str) -> str:
 
 def fuzz(n: int, seed: int) -> bool:
     """The fuzz part; True when crashes and hangs are 0 and every mission ended at-goal."""
-    from arcus.runtime.fuzzing import INBOUND, draw, payloads
+    from arcus.runtime.evaluation.fuzzing import INBOUND, draw, payloads
 
     print(f"\n== fuzz: {n} generated inputs per inbound type (seed {seed})")
     started = time.monotonic()
@@ -372,9 +372,9 @@ def fuzz(n: int, seed: int) -> bool:
 def _fuzz_loop(drawn: dict[str, list[bytes]], telemetry: list[Any], n: int, seed: int) -> int:
     """The telemetry again, signed as the robot's, into a mission under way in the loop (in process)."""
     from arcus.runtime.clock import ManualClock
-    from arcus.runtime.flow import Offload, Query, run_flow
-    from arcus.runtime.fuzzing import draw, payloads
-    from arcus.runtime.loop import build_loop
+    from arcus.runtime.evaluation.fuzzing import draw, payloads
+    from arcus.runtime.loop.dataflow import build_loop
+    from arcus.runtime.loop.flow import Offload, Query, run_flow
 
     def answer(request: Any) -> Any:
         if isinstance(request, Query):
@@ -989,7 +989,7 @@ def bitflip(flips: int, seed: int, golden: Path) -> bool:
     called a decision difference without a note."""
     import io
 
-    from arcus.runtime.cli import main as arcus
+    from arcus.runtime.cli.main import main as arcus
 
     print(f"\n== bitflip: {flips:,} single-bit flips of {golden.name}, each through info and regress")
     original = golden.read_bytes()
@@ -1084,7 +1084,7 @@ def main() -> int:
     parser.add_argument("--daemon-host", default="", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.netns:
-        from arcus.runtime.netns import two_hosts, unavailable
+        from arcus.runtime.bus.netns import two_hosts, unavailable
 
         why = unavailable()
         if why is not None:

@@ -12,7 +12,7 @@ import argparse
 import asyncio
 import tempfile
 
-from arcus.runtime.app import run_mission
+from arcus.runtime.cli.app import run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.harness.levels import truth_of
 from arcus.runtime.logs import configure_logging

@@ -71,7 +71,7 @@ def _cpu() -> tuple[float, float]:
 
 def missions(repeats: int, robots: list[str]) -> list[dict[str, Any]]:
     """Run the default mission ``repeats`` times with the robot in each of ``robots`` in turn; a dict per run."""
-    from arcus.runtime.app import run_mission
+    from arcus.runtime.cli.app import run_mission
     from arcus.runtime.domain import cp1
     from arcus.runtime.harness.levels import truth_of
     from arcus.runtime.settings import ArcusSettings
@@ -138,9 +138,9 @@ def print_missions(rows: list[dict[str, Any]]) -> None:
 def campaign(count: int, seed: int, levels: list[str], jobs: int, out: Path, *, robot: str) -> dict[str, Any]:
     """Generate ``count`` specs and run them at ``levels`` on ``jobs`` workers into ``out``, each run's robot where
     ``robot`` says; return the figures."""
-    from arcus.runtime.harness.campaign import run_campaign
-    from arcus.runtime.harness.generate import generate, write_specs
-    from arcus.runtime.harness.results import read_rows
+    from arcus.runtime.evaluation.campaign import run_campaign
+    from arcus.runtime.evaluation.generate import generate, write_specs
+    from arcus.runtime.evaluation.results import read_rows
 
     specs = out / "specs"
     if not specs.exists():

@@ -47,7 +47,7 @@ COMMANDS = [
 
 PROBE = """
 import os, sys
-from arcus.runtime import cli
+from arcus.runtime.cli import main as cli
 argv = sys.argv[1:]
 parser = cli.build_parser(argv)
 args, extra = parser.parse_known_args(argv)

@@ -7,7 +7,7 @@ Each mission's sim/wall (the summary's sim seconds over its mission wall seconds
 three processes spent (daemon, robot, harness: user + system, what a loaded machine changes least); the median per
 link.
 ``--netns`` (root, ``ip``) adds TLS between two network namespaces joined by a veth pair: the daemon on one, the
-robot and the harness on the other (``runtime/netns.py``). Exit 0 when every mission ended at-goal.
+robot and the harness on the other (``runtime/bus/netns.py``). Exit 0 when every mission ended at-goal.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from arcus.runtime.netns import TwoHosts, two_hosts, unavailable
-from arcus.runtime.zenoh_bus import free_endpoint
+from arcus.runtime.bus.netns import TwoHosts, two_hosts, unavailable
+from arcus.runtime.bus.zenoh_bus import free_endpoint
 
 ARCUS = [sys.executable, "-m", "arcus"]
 

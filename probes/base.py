@@ -1,7 +1,7 @@
 """What a probe is, and its lifecycle.
 
 A probe watches one stream of the robot's raw telemetry (``sim/*``) and reports on a sim-time period or on an
-event. It is a pure :class:`arcus.runtime.stage.Stage`:
+event. It is a pure :class:`arcus.runtime.loop.stage.Stage`:
 
 - ``__init__``: configuration only (period, map); no bus, no I/O.
 - start: ``run_stage`` subscribes it to its input key and sets ``ready`` once subscribed.

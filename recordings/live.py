@@ -29,10 +29,10 @@ from typing import Any
 from arcus.recordings.mcap_recorder import derive_safely, log, topic_of
 from arcus.recordings.schemas import channel_schema
 from arcus.recordings.view import ViewDeriver, log_sample, sim_time_ns
+from arcus.runtime.bus.ratelimit import RejectionLog
 from arcus.runtime.errors import InputError, RecordingError
 from arcus.runtime.logs import LogEvent, tap_logs
 from arcus.runtime.ports import Bus, Sample
-from arcus.runtime.ratelimit import RejectionLog
 
 __all__ = ["DEFAULT_PORT", "LOG_BACKLOG", "MARKER_SCHEMA", "RUN_CHANNELS", "FoxgloveLiveView", "feed_live"]
 

@@ -10,7 +10,7 @@ and flushed to the OS at least once a wall second, so after a SIGKILL everything
 about a second of the run) is readable.
 
 Nothing derived may cost the recording: a sample the view's code raises on is still recorded, its derived output
-dropped and logged (``view_failed``, with key and source; rate-limited, ``runtime/ratelimit.py``), and the next
+dropped and logged (``view_failed``, with key and source; rate-limited, ``runtime/bus/ratelimit.py``), and the next
 samples derive as before (:func:`derive_safely`, which the live view uses too).
 
 Topics leave out the run's prefix: the key ``arcus/<run>/<robot>/sim/pose`` is the topic ``/sim/pose`` (the run id and
@@ -48,10 +48,10 @@ from mcap.writer import CompressionType, Writer
 
 from arcus.recordings.schemas import channel_schema
 from arcus.recordings.view import ViewDeriver, log_sample, sim_time_ns
+from arcus.runtime.bus.ratelimit import RejectionLog
+from arcus.runtime.bus.receive import sample_source
 from arcus.runtime.errors import RecordingError
 from arcus.runtime.ports import Sample
-from arcus.runtime.ratelimit import RejectionLog
-from arcus.runtime.receive import sample_source
 
 __all__ = [
     "Attachment",

@@ -1,8 +1,8 @@
 """Replay through the loop, and the diff of two runs' decisions.
 
 ``regress`` is the loop's second driver: no bus, and a wall clock that stands still. It builds the loop with the
-daemon's own :func:`arcus.runtime.loop.build_loop`, feeds it the recorded robot messages in the robot's order (its
-``seq``, one count across keys), the recorded loop inputs (mission start, robot lost) at the place they were
+daemon's own :func:`arcus.runtime.loop.dataflow.build_loop`, feeds it the recorded robot messages in the robot's order
+(its ``seq``, one count across keys), the recorded loop inputs (mission start, robot lost) at the place they were
 consumed, and answers every query of the robot with the reply recorded on ``tactic/effects``. Everything the loop
 publishes is compared, field by field, with what the daemon published in the run.
 
@@ -25,8 +25,8 @@ from arcus.recordings.mcap_recorder import Recording
 from arcus.runtime.clock import ManualClock
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import DamagedRecording, InputError
-from arcus.runtime.flow import Driver, Publish, Query, inline, run_flow
-from arcus.runtime.loop import DAEMON, TELEMETRY, build_loop
+from arcus.runtime.loop.dataflow import DAEMON, TELEMETRY, build_loop
+from arcus.runtime.loop.flow import Driver, Publish, Query, inline, run_flow
 from arcus.runtime.messages import (
     ROBOT,
     SCHEMA_VERSION,

@@ -17,8 +17,8 @@ effect and perturbation queryables and the liveliness tokens.
 The robot watches the daemon's liveliness token (``alive/daemon``): once seen, if it goes (the daemon stopped,
 crashed or was killed), the robot cancels its graph and stops (reason ``daemon-lost``) rather than drive on
 unsupervised; it stays up and obeys the next daemon. Every perturbation request it answers is reported on
-``perturb/report`` with who asked (``arcus.runtime.security.requester_of``: the key it was asked on names the requester,
-and on a secured run the hub has checked it).
+``perturb/report`` with who asked (``arcus.runtime.bus.security.requester_of``: the key it was asked on names the
+requester, and on a secured run the hub has checked it).
 """
 
 from __future__ import annotations
@@ -37,6 +37,9 @@ import structlog
 from arcus.robot_sim import COMPONENT, DAEMON, QUERYABLES, REPORTER
 from arcus.robot_sim.engine import Output, SimEngine
 from arcus.robot_sim.pybullet_world import PyBulletWorld
+from arcus.runtime.bus.ratelimit import RejectionLog
+from arcus.runtime.bus.receive import sample_source
+from arcus.runtime.bus.security import requester_of
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import InputError
 from arcus.runtime.messages import (
@@ -51,9 +54,6 @@ from arcus.runtime.messages import (
     decode,
 )
 from arcus.runtime.ports import Bus, Sample
-from arcus.runtime.ratelimit import RejectionLog
-from arcus.runtime.receive import sample_source
-from arcus.runtime.security import requester_of
 from arcus.runtime.settings import SimSettings, TimingSettings
 
 __all__ = ["COMPONENT", "serve_robot"]

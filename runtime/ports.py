@@ -1,7 +1,7 @@
 """The ports the core is written against: the message bus and the clock.
 
 Each adapter implements one of these and is the only module that imports its library: ``ZenohBus``
-(``runtime/zenoh_bus.py``), ``MemoryBus`` (``runtime/memory_bus.py``, unit tests only), ``McapRecorder``
+(``runtime/bus/zenoh_bus.py``), ``MemoryBus`` (``runtime/bus/memory_bus.py``, unit tests only), ``McapRecorder``
 (``recordings/mcap_recorder.py``), ``SystemClock`` and ``ManualClock`` (``runtime/clock.py``).
 """
 

@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from arcus.runtime.app import run_mission
+from arcus.runtime.cli.app import run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs

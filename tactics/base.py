@@ -3,8 +3,8 @@
 A tactic is one change the executor makes to the robot (run a graph, set a configuration, cancel, charge):
 
 - ``__init__``: what to do, as values (the graph, the configuration); no bus, no query.
-- :meth:`Tactic.start`: a :mod:`arcus.runtime.flow` generator that asks the robot's effect queryable and returns the
-  :class:`Outcome` of the asking (accepted, refused, no answer). ``status`` is then ``RUNNING`` (the robot took it)
+- :meth:`Tactic.start`: a :mod:`arcus.runtime.loop.flow` generator that asks the robot's effect queryable and returns
+  the :class:`Outcome` of the asking (accepted, refused, no answer). ``status`` is then ``RUNNING`` (the robot took it)
   or ``FAILURE``.
 - :meth:`Tactic.update`: per model change, fast and pure; it follows the robot's reports of the tactic and returns
   the status (``SUCCESS`` or ``FAILURE`` once the robot has finished it). It never reads the wall clock.
@@ -20,7 +20,7 @@ from __future__ import annotations
 from enum import Enum
 from typing import ClassVar
 
-from arcus.runtime.flow import Flow, Query
+from arcus.runtime.loop.flow import Flow, Query
 from arcus.runtime.messages import EffectReply, Message, ModelChange
 from arcus.runtime.model.knowledge import Knowledge
 

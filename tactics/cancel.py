@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from arcus.runtime.flow import Flow
+from arcus.runtime.loop.flow import Flow
 from arcus.runtime.messages import Cancel
 from arcus.tactics.base import Outcome, Tactic
 

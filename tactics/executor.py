@@ -13,8 +13,8 @@ It sequences the CP1 tactics (``tactics/``): a :class:`RunGraphTactic` per graph
 reactive charge stop), one at a time, each replacing the last; the one the robot holds follows the model
 (``update``) and is terminated (the robot's graph cancelled) when the mission ends or the loop stops.
 
-Every handler is a :mod:`arcus.runtime.flow` generator: it emits messages and queries the robot by yielding, so the loop
-runs it the same way live and in replay (where the robot's replies come from the recording).
+Every handler is a :mod:`arcus.runtime.loop.flow` generator: it emits messages and queries the robot by yielding, so the
+loop runs it the same way live and in replay (where the robot's replies come from the recording).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from arcus.runtime.domain.levels import ADAPTIVE_LEVELS
 from arcus.runtime.domain.options import DEFAULT_CONFIG
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.errors import InputError
-from arcus.runtime.flow import Emit, Flow
+from arcus.runtime.loop.flow import Emit, Flow
 from arcus.runtime.messages import (
     EffectReply,
     FrontEntry,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from arcus.runtime.flow import Emit, Flow
+from arcus.runtime.loop.flow import Emit, Flow
 from arcus.runtime.messages import ModelChange, OpInstruction, RunGraph
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.tactics.base import EXECUTOR, Outcome, Status, Tactic

@@ -6,7 +6,7 @@ need no tactic of their own; this one is the robot's direct effect, for a switch
 
 from __future__ import annotations
 
-from arcus.runtime.flow import Flow
+from arcus.runtime.loop.flow import Flow
 from arcus.runtime.messages import SetConfig
 from arcus.tactics.base import Outcome, Status, Tactic
 

@@ -7,7 +7,7 @@ import sys
 from typing import Any
 from urllib.parse import urlsplit
 
-from arcus.runtime.argtypes import finite_float
+from arcus.runtime.cli.argtypes import finite_float
 from arcus.runtime.errors import InputError
 
 __all__ = ["register"]
@@ -79,7 +79,7 @@ def _check_url(url: str) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from arcus.runtime.commands import command_map, run_main_task
+    from arcus.runtime.cli.commands import command_map, run_main_task
     from arcus.runtime.settings import load_settings
 
     _check_url(args.th)

@@ -3,8 +3,8 @@
 The order, as CP1's harness expects it: serve the test-adapter API on ``--port``; post ``/ready`` to the harness
 (retried with backoff) and take the test configuration from the reply; at levels c and d learn the power model under
 its budget (``learning-started`` / ``learning-done``); start the robot process, the runtime and the recorder
-(``arcus.runtime.app.run_mission``, with this adapter as the harness); once the robot is placed post ``live`` and wait
-for ``/start``; run the mission, reporting statuses as they arise; post ``/done`` (or ``/error``) and exit.
+(``arcus.runtime.cli.app.run_mission``, with this adapter as the harness); once the robot is placed post ``live`` and
+wait for ``/start``; run the mission, reporting statuses as they arise; post ``/done`` (or ``/error``) and exit.
 """
 
 from __future__ import annotations
@@ -102,7 +102,7 @@ async def serve_cp1(options: ServeOptions, settings: ArcusSettings, env: EnvMap)
 
     import uvicorn
 
-    from arcus.runtime.app import run_mission
+    from arcus.runtime.cli.app import run_mission
     from arcus.runtime.cp1ta.server import build_app
     from arcus.runtime.harness.levels import level_inputs
 

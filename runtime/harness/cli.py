@@ -83,6 +83,8 @@ def _xy(text: str) -> tuple[float, float]:
 
 
 def _perturb(args: argparse.Namespace) -> int:
+    from arcus.runtime.bus.security import CREDENTIALS_ENV, RunCredentials, perturb_key
+    from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, member_settings
     from arcus.runtime.domain import cp1
     from arcus.runtime.domain.envmap import load_map
     from arcus.runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
@@ -99,9 +101,7 @@ def _perturb(args: argparse.Namespace) -> int:
         decode,
     )
     from arcus.runtime.model.knowledge import knowledge_from_json
-    from arcus.runtime.security import CREDENTIALS_ENV, RunCredentials, perturb_key
     from arcus.runtime.settings import load_settings
-    from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, member_settings
 
     at = _xy(args.at) if args.kind == "obstacle" and args.at is not None else None
     on_path = _number(args.on_path, "--on-path", 0.0, 1.0) if getattr(args, "on_path", None) is not None else None

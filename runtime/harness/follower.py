@@ -15,6 +15,8 @@ import asyncio
 
 import structlog
 
+from arcus.runtime.bus.ratelimit import RejectionLog
+from arcus.runtime.bus.receive import sample_source
 from arcus.runtime.errors import InputError
 from arcus.runtime.messages import (
     Message,
@@ -30,8 +32,6 @@ from arcus.runtime.messages import (
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.model.replica import Replica
 from arcus.runtime.ports import Bus
-from arcus.runtime.ratelimit import RejectionLog
-from arcus.runtime.receive import sample_source
 
 __all__ = ["COMPONENT", "RunFollower"]
 

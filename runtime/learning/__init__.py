@@ -2,6 +2,9 @@
 
 Pure: no Zenoh, PyBullet or MCAP. Values in, values out; the only randomness is seeded. The names below load
 their modules on first use, so importing the package (as ``arcus --help`` does for the CLI) stays cheap.
+
+May import: :mod:`arcus.runtime.domain` and the shared modules at the top of ``runtime/``; ``cli.py`` (``arcus
+learn``, ``pareto``, ``predict``, ``models``) also the command line's.
 """
 
 from __future__ import annotations

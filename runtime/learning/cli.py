@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from arcus.runtime.argtypes import finite_float
+from arcus.runtime.cli.argtypes import finite_float
 
 if TYPE_CHECKING:
     from concurrent.futures import Future, ThreadPoolExecutor

@@ -13,6 +13,8 @@ The types live in modules by what they carry, all re-exported here (``from arcus
 :mod:`~arcus.runtime.messages.model`, :mod:`~arcus.runtime.messages.mission`, :mod:`~arcus.runtime.messages.records`,
 :mod:`~arcus.runtime.messages.keys` and :mod:`~arcus.runtime.messages.codec` (the registry and ``decode``). A module
 imports only the ones before it in that list.
+
+May import: :mod:`arcus.runtime.errors` only; every layer imports these.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """ModelManager: the only writer of the Knowledge. Applies each operation it is given and announces the change.
 
-Pure: the loop (``runtime/loop.py``) hands it the operations of ``gauge/ops``, ``analysis/ops`` and
+Pure: the loop (``runtime/loop/dataflow.py``) hands it the operations of ``gauge/ops``, ``analysis/ops`` and
 ``tactic/ops`` in the loop's one order, so the version sequence is a function of the loop's inputs. Each change
 is stamped with the model's time (never behind the last), and carries the operation's own time beside it.
 """

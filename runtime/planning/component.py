@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator, MutableSet
 
 import structlog
 
-from arcus.runtime.flow import Flow, Offload
+from arcus.runtime.loop.flow import Flow, Offload
 from arcus.runtime.messages import PlanMessage, Problem
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.model.progress import progress

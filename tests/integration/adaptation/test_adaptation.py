@@ -13,7 +13,7 @@ import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.recordings.regress import regress
-from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.cli.app import RunSummary, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.envmap import EnvMap, load_map
 from arcus.runtime.domain.spec import MissionSpec, parse_spec

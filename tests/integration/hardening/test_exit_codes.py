@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from arcus.runtime.bus.security import RunCredentials
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 from arcus.runtime.messages import Keys
-from arcus.runtime.security import RunCredentials
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 
 pytestmark = pytest.mark.integration
 

@@ -58,7 +58,7 @@ def test_a_robot_that_dies_while_starting_is_noticed_at_once(tmp_path: Path) -> 
     """Settings the robot process refuses (a NaN that reached it as JSON null): the run raises the robot's own
     refusal as bad input within seconds, not a TimeoutError after 60 s; the recording is still finished."""
     from arcus.recordings.mcap_recorder import read_recording
-    from arcus.runtime.app import run_mission
+    from arcus.runtime.cli.app import run_mission
     from arcus.runtime.domain import cp1
     from arcus.runtime.domain.spec import MissionSpec
     from arcus.runtime.harness.levels import truth_of

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from arcus.runtime.harness.results import RESULTS, ResultRow
+from arcus.runtime.evaluation.results import RESULTS, ResultRow
 
 #: (test, kind, budget, tasks reached at a, b, c, d, o; c's and d's sim time over b's): the campaign below.
 CAMPAIGN = [

@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
-from arcus.runtime.harness.results import read_rows
+from arcus.runtime.evaluation.results import read_rows
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(600)]
 

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from report_rows import BROKEN, CAMPAIGN, write_campaign
 
-from arcus.runtime.cli import main
-from arcus.runtime.harness.verdicts import judge
+from arcus.runtime.cli.main import main
+from arcus.runtime.evaluation.verdicts import judge
 
 pytestmark = pytest.mark.integration
 
@@ -150,7 +150,7 @@ class TestContent:
         out = json.loads(capsys.readouterr().out)
         assert out["report"] == ""
         assert not (campaign / "report.html").exists()
-        from arcus.runtime.harness.results import read_rows
+        from arcus.runtime.evaluation.results import read_rows
 
         verdicts = {v.test: v.verdict("c") for v in judge(read_rows(campaign))}
         assert {t["test"]: t["systems"]["c"]["verdict"] for t in out["tests"]} == verdicts
@@ -226,7 +226,7 @@ class TestWhatThePageSays:
         """A campaign without obstacle-only tests shows the paper's row labelled as another kind."""
         from report_rows import rows
 
-        from arcus.runtime.harness.report import render_report
+        from arcus.runtime.evaluation.report import render_report
 
         battery = [r for r in rows() if r.perturbation_kind in ("battery", "none") and "BP" in r.test]
         html = render_report(battery, tmp_path, tmp_path)

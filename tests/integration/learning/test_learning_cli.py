@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from arcus.runtime.cli import EXIT_INPUT, main
+from arcus.runtime.cli.main import EXIT_INPUT, main
 from arcus.runtime.domain.cp1 import power_model
 from arcus.runtime.domain.power import PolynomialModel, load_model
 from arcus.runtime.learning.generate import shipped_speed_model
@@ -234,7 +234,7 @@ class TestBadInput:
 def test_help_is_fast_import() -> None:
     """``arcus --help`` lists the learning commands without importing numpy's heavy users."""
     code = (
-        "import sys; from arcus.runtime.cli import build_parser; build_parser();"
+        "import sys; from arcus.runtime.cli.main import build_parser; build_parser();"
         "print(','.join(m for m in ('statsmodels', 'sklearn', 'matplotlib') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

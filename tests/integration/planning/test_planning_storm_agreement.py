@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from arcus.runtime.cli import main
+from arcus.runtime.cli.main import main
 from arcus.runtime.domain.cp1 import default_map
 from arcus.runtime.domain.envmap import EnvMap, load_map
 from arcus.runtime.planning.native import plan_native

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.cli.app import RunSummary, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import MissionSpec
 from arcus.runtime.harness.levels import truth_of

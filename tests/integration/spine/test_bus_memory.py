@@ -5,8 +5,8 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 from arcus.runtime.messages import Keys, MissionStart
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 
 def _shared_memory_kb() -> int:

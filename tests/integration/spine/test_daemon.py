@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
-from arcus.runtime.zenoh_bus import free_endpoint
+from arcus.runtime.bus.zenoh_bus import free_endpoint
 
 pytestmark = pytest.mark.integration
 

@@ -18,7 +18,7 @@ from jsonschema import Draft202012Validator
 
 from arcus.recordings.mcap_recorder import Recording, read_recording
 from arcus.recordings.schemas import FOXGLOVE_SCHEMAS, channel_schema, flatten, foxglove_schema
-from arcus.runtime.app import RunSummary
+from arcus.runtime.cli.app import RunSummary
 from arcus.runtime.messages import FrameTransform, Pose, PoseTrack, decode
 from arcus.runtime.messages.codec import _ALL
 
@@ -38,7 +38,7 @@ def adaptive_recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
     """A level c run with an obstacle and a battery drop: problems, plans, perturbations, tactic outcomes recorded."""
     import asyncio
 
-    from arcus.runtime.app import run_mission
+    from arcus.runtime.cli.app import run_mission
     from arcus.runtime.domain import cp1
     from arcus.runtime.domain.options import DEFAULT_CONFIG
     from arcus.runtime.domain.spec import parse_spec

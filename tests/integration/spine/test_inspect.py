@@ -64,8 +64,8 @@ class TestInfo:
         """arcus info on a complete file loads neither the recorder's module nor pydantic nor structlog: it reads the
         summary and the chunks' record headers (why it answers in a tenth of a second)."""
         code = (
-            "import sys, arcus.runtime.cli\n"
-            f"arcus.runtime.cli.main(['info', {str(GOLDEN[0])!r}])\n"
+            "import sys, arcus.runtime.cli.main\n"
+            f"arcus.runtime.cli.main.main(['info', {str(GOLDEN[0])!r}])\n"
             "print(sorted(m for m in ('arcus.recordings.mcap_recorder', 'pydantic', 'structlog') if m in sys.modules))"
         )
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

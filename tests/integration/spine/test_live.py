@@ -16,7 +16,7 @@ import pytest
 import websockets
 
 from arcus.recordings.live import FoxgloveLiveView
-from arcus.runtime.app import run_mission
+from arcus.runtime.cli.app import run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import MissionSpec
 from arcus.runtime.harness.levels import truth_of
@@ -97,7 +97,7 @@ def test_live_view_delivers_poses(tmp_path: Path) -> None:
 def test_daemon_feed_serves_bus_samples_and_derived_channels() -> None:
     """feed_live (arcus daemon --live) serves a pose published on the bus, and advertises its transform beside it."""
     from arcus.recordings.live import feed_live
-    from arcus.runtime.memory_bus import MemoryBus
+    from arcus.runtime.bus.memory_bus import MemoryBus
     from arcus.runtime.messages import Keys, Pose
 
     port = _free_port()

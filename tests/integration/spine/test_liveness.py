@@ -21,9 +21,9 @@ from typing import Any
 import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.bus.security import RunCredentials
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
 from arcus.runtime.messages import Clock, Keys, decode
-from arcus.runtime.security import RunCredentials
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
 
 pytestmark = pytest.mark.integration
 

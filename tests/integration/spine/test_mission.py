@@ -8,7 +8,7 @@ from collections import defaultdict
 import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
-from arcus.runtime.app import RunSummary
+from arcus.runtime.cli.app import RunSummary
 from arcus.runtime.domain import cp1
 from arcus.runtime.messages import Battery, MissionDone, decode
 
@@ -106,7 +106,7 @@ class TestDeterminism:
         """The same mission run again gives the same sim times, charge and per-key message counts."""
         import asyncio
 
-        from arcus.runtime.app import run_mission
+        from arcus.runtime.cli.app import run_mission
         from arcus.runtime.domain.spec import MissionSpec
         from arcus.runtime.harness.levels import truth_of
         from arcus.runtime.settings import ArcusSettings

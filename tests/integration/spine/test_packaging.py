@@ -78,7 +78,7 @@ class TestWheel:
         with zipfile.ZipFile(wheel) as archive:
             (entry,) = [n for n in archive.namelist() if n.endswith(".dist-info/entry_points.txt")]
             text = archive.read(entry).decode()
-        assert "arcus = arcus.runtime.cli:main" in text
+        assert "arcus = arcus.runtime.cli.main:main" in text
 
 
 def _old_name_imports(path: Path) -> Iterator[str]:

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 from arcus.runtime.messages import Clock, Keys, decode
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 pytestmark = pytest.mark.integration
 

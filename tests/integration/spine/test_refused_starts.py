@@ -7,13 +7,13 @@ import json
 
 from structlog.testing import capture_logs
 
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 from arcus.runtime.clock import SystemClock
 from arcus.runtime.domain import cp1
 from arcus.runtime.errors import BusError
-from arcus.runtime.loop import run_loop
+from arcus.runtime.loop.dataflow import run_loop
 from arcus.runtime.messages import Keys, MissionStart
 from arcus.runtime.settings import ArcusSettings
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 
 async def _until_answered(client: ZenohBus, key: str) -> None:

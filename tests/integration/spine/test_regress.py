@@ -13,7 +13,7 @@ import pytest
 
 from arcus.recordings.mcap_recorder import Attachment, McapRecorder, RecordedMessage, read_recording
 from arcus.recordings.regress import decisions, diff, messages_of, regress
-from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.cli.app import RunSummary, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from arcus.runtime.netns import TwoHosts, two_hosts, unavailable
+from arcus.runtime.bus.netns import TwoHosts, two_hosts, unavailable
 
 pytestmark = [
     pytest.mark.integration,
@@ -36,8 +36,8 @@ import asyncio, json, sys
 import zenoh
 from arcus.runtime.errors import BusError
 from arcus.runtime.messages import Clock, IgEvent, Keys, ModelOp, OpOutcome, RunGraph
-from arcus.runtime.security import RunCredentials
-from arcus.runtime.zenoh_bus import ZenohBus, member_settings
+from arcus.runtime.bus.security import RunCredentials
+from arcus.runtime.bus.zenoh_bus import ZenohBus, member_settings
 
 endpoint, folder = sys.argv[1], sys.argv[2]
 keys = Keys("remote")
@@ -139,7 +139,7 @@ def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHost
     log = {name: logs.enter_context((tmp_path / f"{name}.log").open("w")) for name in ("daemon", "robot", "forgers")}
     try:
         capture = subprocess.Popen(
-            hosts.run("a", [PYTHON, "-m", "arcus.runtime.netns", "capture", hosts.iface_a, str(frames)]),
+            hosts.run("a", [PYTHON, "-m", "arcus.runtime.bus.netns", "capture", hosts.iface_a, str(frames)]),
             stdout=subprocess.PIPE,
             text=True,
         )

@@ -11,10 +11,10 @@ import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.recordings.replay import ReplayOptions, plan_replay, replay
-from arcus.runtime.app import RunSummary
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
+from arcus.runtime.cli.app import RunSummary
 from arcus.runtime.messages import Keys
 from arcus.runtime.settings import ArcusSettings
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 pytestmark = pytest.mark.integration
 
@@ -87,7 +87,7 @@ class TestReplay:
             [
                 sys.executable,
                 "-m",
-                "arcus.runtime.cli",
+                "arcus.runtime.cli.main",
                 "replay",
                 short_mission.recording,
                 "--rate",

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from arcus.runtime.zenoh_bus import free_endpoint
+from arcus.runtime.bus.zenoh_bus import free_endpoint
 
 pytestmark = pytest.mark.integration
 
@@ -125,9 +125,9 @@ class TestSecretFilesAreWrittenSafely:
     def test_write_secret_creates_exclusively_without_following_links(self, tmp_path: Path) -> None:
         """A secret file is new, 0600 from creation; an existing file or a symlink (even to nothing) is refused, and
         the file or the link's target keeps what it had."""
+        from arcus.runtime.bus.security import RunCredentials, write_secret
         from arcus.runtime.errors import InputError
         from arcus.runtime.messages import Keys
-        from arcus.runtime.security import RunCredentials, write_secret
 
         fresh = write_secret(tmp_path / "new", "s3cret")
         assert fresh.stat().st_mode & 0o777 == 0o600
@@ -154,13 +154,13 @@ def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
     (What `arcus run --attach --credentials FILE` is to do.)"""
     import asyncio
 
-    from arcus.runtime.app import run_mission
+    from arcus.runtime.bus.security import RunCredentials
+    from arcus.runtime.bus.zenoh_bus import member_settings
+    from arcus.runtime.cli.app import run_mission
     from arcus.runtime.domain import cp1
     from arcus.runtime.domain.spec import MissionSpec
     from arcus.runtime.harness.levels import truth_of
-    from arcus.runtime.security import RunCredentials
     from arcus.runtime.settings import ArcusSettings
-    from arcus.runtime.zenoh_bus import member_settings
 
     endpoint = free_endpoint()
     credentials = tmp_path / "mission.credentials"

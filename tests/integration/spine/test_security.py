@@ -9,11 +9,11 @@ from collections.abc import AsyncIterator
 
 import pytest
 
+from arcus.runtime.bus.security import RunCredentials
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings, member_settings
 from arcus.runtime.errors import BusError, InputError
 from arcus.runtime.messages import EffectReply, IgEvent, Keys, Perturbed, RunGraph, SetBattery, decode
 from arcus.runtime.ports import Sample
-from arcus.runtime.security import RunCredentials
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings, member_settings
 
 pytestmark = pytest.mark.integration
 

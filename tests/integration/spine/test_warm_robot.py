@@ -15,8 +15,8 @@ import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.recordings.regress import messages_of
-from arcus.runtime import robot_process
-from arcus.runtime.app import RobotPlacement, RunSummary, run_mission
+from arcus.runtime.cli import robot_process
+from arcus.runtime.cli.app import RobotPlacement, RunSummary, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import truth_of

@@ -6,10 +6,10 @@ import asyncio
 
 import pytest
 
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 from arcus.runtime.errors import BusError, InputError
 from arcus.runtime.messages import Clock, EffectReply, Keys, SetConfig, decode
 from arcus.runtime.ports import Sample
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 
 pytestmark = pytest.mark.integration
 
@@ -107,8 +107,8 @@ class TestMalformedOnTheWire:
     async def test_gauge_survives_garbage_from_another_session(self) -> None:
         """Garbage published on probe/battery by another peer is rejected; the next good report still gets through."""
         from arcus.gauges.battery import BatteryGauge
+        from arcus.runtime.loop.stage import run_stage
         from arcus.runtime.messages import BatteryReport, ModelOp
-        from arcus.runtime.stage import run_stage
 
         a, b = await _pair("garbage")
         try:
@@ -137,7 +137,7 @@ class TestLoopLiveliness:
         """With the loop running, each probe, gauge, the model manager and the executor hold a liveliness token."""
         from arcus.runtime.clock import SystemClock
         from arcus.runtime.domain import cp1
-        from arcus.runtime.loop import run_loop
+        from arcus.runtime.loop.dataflow import run_loop
         from arcus.runtime.settings import ArcusSettings
 
         a, b = await _pair("tokens")

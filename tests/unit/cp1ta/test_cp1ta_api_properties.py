@@ -24,12 +24,12 @@ import uvicorn
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from arcus.runtime.bus.memory_bus import MemoryBus
 from arcus.runtime.cp1ta.adapter import TestAdapter
 from arcus.runtime.cp1ta.serve import bind
 from arcus.runtime.cp1ta.server import build_app
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import MissionSpec
-from arcus.runtime.memory_bus import MemoryBus
 from arcus.runtime.messages import EffectReply, Keys, PlaceObstacle, RemoveObstacle, Tick, decode
 from arcus.runtime.ports import Sample
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from arcus.runtime.errors import InputError
-from arcus.runtime.harness.campaign import discover, open_results, plan_campaign, split_spec_name
-from arcus.runtime.harness.results import ResultRow, append_row, read_rows, resume_rows
+from arcus.runtime.evaluation.campaign import discover, open_results, plan_campaign, split_spec_name
+from arcus.runtime.evaluation.results import ResultRow, append_row, read_rows, resume_rows
 
 
 def test_level_as_suffix_or_prefix() -> None:

@@ -11,11 +11,10 @@ from typing import Any
 
 import pytest
 
-from arcus.runtime.cli import main
+from arcus.runtime.cli.main import main
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import load_spec
-from arcus.runtime.harness.driver import schedule_of
-from arcus.runtime.harness.generate import (
+from arcus.runtime.evaluation.generate import (
     BUDGETS,
     SEVERITIES,
     TARGET_CLASSES,
@@ -24,6 +23,7 @@ from arcus.runtime.harness.generate import (
     power_classes,
     write_specs,
 )
+from arcus.runtime.harness.driver import schedule_of
 
 NAME = re.compile(
     r"^B(?P<budget>\d+)_(?P<sev>Easy|Medium|Hard)(?P<tag>P|OP|BP)_(?P<pclass>Easy|Medium|Hard)M(?P<model>\d+)"

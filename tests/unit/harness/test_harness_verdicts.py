@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from arcus.runtime.harness.results import ResultRow
-from arcus.runtime.harness.verdicts import (
+from arcus.runtime.evaluation.results import ResultRow
+from arcus.runtime.evaluation.verdicts import (
     PAPER_OBSTACLE,
     judge,
     judge_test,

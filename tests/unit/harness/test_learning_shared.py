@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from arcus.runtime.harness.campaign import Pair, learn_for, learning_key_of
+from arcus.runtime.evaluation.campaign import Pair, learn_for, learning_key_of
 from arcus.runtime.harness.levels import level_inputs
 
 

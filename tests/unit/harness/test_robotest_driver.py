@@ -7,10 +7,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from arcus.runtime.bus.memory_bus import MemoryBus
 from arcus.runtime.domain import cp1
 from arcus.runtime.harness.driver import Perturbation, PerturbationDriver
 from arcus.runtime.harness.perturbations import cut_edges
-from arcus.runtime.memory_bus import MemoryBus
 from arcus.runtime.messages import (
     EffectReply,
     Keys,

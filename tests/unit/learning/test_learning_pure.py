@@ -45,7 +45,7 @@ def test_arcus_learn_of_a_recovered_model_imports_only_what_it_needs(tmp_path: P
     (0.6 s), numpy.ma, pydantic, structlog or the other commands' modules: what keeps it near a second."""
     code = (
         "import contextlib, io\n"
-        "from arcus.runtime.cli import main\n"
+        "from arcus.runtime.cli.main import main\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
         f"    assert main(['learn', '--power-model', '0', '--budget', '100', '-o', '{tmp_path}/m.json']) == 0\n"
     )
@@ -56,6 +56,6 @@ def test_arcus_learn_of_a_recovered_model_imports_only_what_it_needs(tmp_path: P
         "structlog",
         "rich",
         "asyncio",
-        "arcus.runtime.harness.results",
+        "arcus.runtime.evaluation.results",
     )
     assert _loaded_after(code, watched) == []

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from planning_fixtures import DATA
 
-from arcus.runtime.cli import main
+from arcus.runtime.cli.main import main
 from arcus.runtime.planning.instructions import parse_graph
 
 PAPER = str(DATA / "paper_map.json")
@@ -121,7 +121,7 @@ class TestBadInput:
 def test_help_does_not_load_heavy_modules() -> None:
     """``arcus plan --help`` loads neither stormpy nor numpy."""
     code = (
-        "import sys\nfrom arcus.runtime.cli import main\n"
+        "import sys\nfrom arcus.runtime.cli.main import main\n"
         "try:\n    main(['plan', '--help'])\nexcept SystemExit:\n    pass\n"
         "print(sorted(m for m in ('stormpy', 'numpy') if m in sys.modules))"
     )

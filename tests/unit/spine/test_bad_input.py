@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from arcus.runtime.cli import main
+from arcus.runtime.cli.main import main
 from arcus.runtime.errors import InputError
 from arcus.runtime.messages import Clock, Scan, decode
 
@@ -93,7 +93,7 @@ class TestPerturbArguments:
 
     def test_negative_x_is_a_coordinate_not_a_flag(self) -> None:
         """``--at -21.081,11.081`` parses as the pair it is."""
-        from arcus.runtime.cli import build_parser
+        from arcus.runtime.cli.main import build_parser
 
         args = build_parser().parse_args(["perturb", "--run", "r", "obstacle", "--at", "-21.081,11.081"])
         assert args.at == "-21.081,11.081"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from arcus.runtime.cli import COMMAND_MODULES, COMMANDS, build_parser, main
+from arcus.runtime.cli.main import COMMAND_MODULES, COMMANDS, build_parser, main
 
 
 def _arguments(parser: argparse.ArgumentParser, name: str) -> Iterator[tuple[str, argparse.Action]]:
@@ -96,11 +96,11 @@ class TestOneCommandRegistered:
         for argv in (["harness", "report", "results"], ["info", "x.mcap"], ["run"], ["cat", "x.mcap"]):
             code = (
                 "import sys\n"
-                "from arcus.runtime.cli import build_parser\n"
+                "from arcus.runtime.cli.main import build_parser\n"
                 f"args = build_parser({argv!r}).parse_args({argv!r})\n"
                 "assert callable(args.handler)\n"
-                "heavy = ('pydantic', 'asyncio', 'arcus.runtime.harness.campaign', 'arcus.runtime.harness.results',"
-                " 'structlog')\n"
+                "heavy = ('pydantic', 'asyncio', 'arcus.runtime.evaluation.campaign',"
+                " 'arcus.runtime.evaluation.results', 'structlog')\n"
                 "print(sorted(m for m in heavy if m in sys.modules))"
             )
             out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -175,7 +175,7 @@ class TestTerminalHabits:
 
 def test_the_readme_lists_every_command() -> None:
     """Every subcommand (and every harness subcommand) appears in the README's command list as `arcus NAME`."""
-    from arcus.runtime.harness.commands import SUBCOMMANDS
+    from arcus.runtime.evaluation.commands import SUBCOMMANDS
 
     readme = (Path(__file__).parents[3] / "README.md").read_text()
     missing = [name for name in COMMANDS if f"arcus {name}" not in readme]

@@ -13,7 +13,15 @@ from arcus.runtime.model.knowledge import Knowledge
 
 ROOT = Path(__file__).resolve().parents[3]
 #: Where no module may read the machine's clock: the MAPE components, the loop, the model and the planners.
-CLOCKLESS = ["probes", "gauges", "analyzers", "tactics", "runtime/loop.py", "runtime/model", "runtime/planning"]
+CLOCKLESS = [
+    "probes",
+    "gauges",
+    "analyzers",
+    "tactics",
+    "runtime/loop",
+    "runtime/model",
+    "runtime/planning",
+]
 
 
 def _imports(path: Path) -> set[str]:

@@ -35,16 +35,16 @@ PURE = [
     "arcus.tactics.mission",
     "arcus.robot_sim.engine",
     "arcus.robot_sim.kinematic_world",
-    "arcus.runtime.stage",
-    "arcus.runtime.loop",
+    "arcus.runtime.loop.stage",
+    "arcus.runtime.loop.dataflow",
 ]
 
 #: The loop and its components: what runs inside the daemon (and in regress, from a recording) on any Bus and Clock.
 #: None of it may reach the robot process's code; the robot is on the other side of the bus.
 LOOP = (
-    "arcus.runtime.loop",
-    "arcus.runtime.flow",
-    "arcus.runtime.stage",
+    "arcus.runtime.loop.dataflow",
+    "arcus.runtime.loop.flow",
+    "arcus.runtime.loop.stage",
     "arcus.runtime.ports",
     "arcus.runtime.clock",
     "arcus.runtime.settings",
@@ -59,10 +59,93 @@ LOOP = (
     "arcus.tactics",
 )
 
+#: The modules at the top of runtime/ that every folder shares: the ports, the clock, errors, settings, logging.
+SHARED = tuple(f"arcus.runtime.{m}" for m in ("ports", "clock", "errors", "settings", "logs", "verbosity", "progress"))
+MESSAGES, DOMAIN, MODEL = "arcus.runtime.messages", "arcus.runtime.domain", "arcus.runtime.model"
+PLANNING, LEARNING, FLOW = "arcus.runtime.planning", "arcus.runtime.learning", "arcus.runtime.loop.flow"
+RECEIVE = ("arcus.runtime.bus.receive", "arcus.runtime.bus.ratelimit")  # a subscription's helpers, not an adapter
+
+#: What each folder may import directly, besides itself (the folders' ``__init__`` docstrings say the same). A
+#: command module (``cli.py``, ``commands.py``, ``report_cli.py``: one that registers ``arcus`` subcommands) and
+#: ``robot_sim/__main__.py`` are entry points: they may also import the command line and the bus.
+MAY_IMPORT: dict[str, tuple[str, ...]] = {
+    MESSAGES: ("arcus.runtime.errors",),
+    DOMAIN: ("arcus.runtime.errors",),
+    "arcus.runtime": (*SHARED, MESSAGES),  # the shared modules themselves
+    MODEL: (*SHARED, MESSAGES, DOMAIN),
+    LEARNING: (*SHARED, DOMAIN),
+    PLANNING: (*SHARED, MESSAGES, DOMAIN, MODEL, LEARNING, FLOW),
+    "arcus.runtime.bus": (*SHARED, MESSAGES),
+    "arcus.probes": (*SHARED, MESSAGES, DOMAIN),
+    "arcus.gauges": (*SHARED, MESSAGES, DOMAIN),
+    "arcus.analyzers": (*SHARED, MESSAGES, DOMAIN, MODEL, PLANNING, FLOW),
+    "arcus.tactics": (*SHARED, MESSAGES, DOMAIN, MODEL, PLANNING, FLOW),
+    "arcus.runtime.loop": (
+        *SHARED,
+        *RECEIVE,
+        MESSAGES,
+        DOMAIN,
+        MODEL,
+        PLANNING,
+        "arcus.probes",
+        "arcus.gauges",
+        "arcus.analyzers",
+        "arcus.tactics",
+    ),
+    "arcus.runtime.harness": (*SHARED, MESSAGES, DOMAIN, MODEL, PLANNING, LEARNING, "arcus.runtime.bus"),
+    "arcus.recordings": (*SHARED, *RECEIVE, MESSAGES, DOMAIN, "arcus.runtime.loop"),
+    "arcus.robot_sim": (
+        *SHARED,
+        *RECEIVE,
+        MESSAGES,
+        DOMAIN,
+        "arcus.runtime.planning.instructions",
+        "arcus.runtime.bus.security",
+    ),
+    "arcus.runtime.cp1ta": (
+        *SHARED,
+        MESSAGES,
+        DOMAIN,
+        MODEL,
+        "arcus.runtime.harness",
+        "arcus.runtime.bus",
+        "arcus.runtime.cli",
+    ),
+    # The outer layers: the command line with the composition root, and the evaluation harness, import anything.
+    "arcus.runtime.cli": ("arcus",),
+    "arcus.runtime.evaluation": ("arcus",),
+    "arcus": ("arcus",),  # arcus/__init__.py and __main__.py
+}
+ENTRY = ("arcus.runtime.cli", "arcus.runtime.bus")
+#: Packages every import of a module below them runs, which hold nothing but a docstring: no arrow of their own.
+PACKAGES_ABOVE = frozenset({"arcus", "arcus.runtime"})
+
+
+def _folder(name: str) -> str:
+    """The key of MAY_IMPORT that ``name`` belongs to: the longest that contains it (``arcus.runtime`` holds only the
+    modules directly in runtime/)."""
+    parts = name.split(".")
+    for n in range(len(parts), 0, -1):
+        key = ".".join(parts[:n])
+        if key in MAY_IMPORT and (key != "arcus.runtime" or len(parts) <= 3):
+            return key
+    raise AssertionError(f"{name} is in no folder of MAY_IMPORT")
+
+
+def _is_entry(name: str) -> bool:
+    return name.rsplit(".", 1)[-1] in ("cli", "commands", "report_cli") or name == "arcus.robot_sim.__main__"
+
+
 #: (what, may never reach, why): each a package or module with everything below it.
 RULES = [
     (LOOP, ("arcus.robot_sim",), "the loop and its components never import the robot process"),
     (("arcus.analyzers",), ("arcus.tactics",), "Analyze never depends on Execute"),
+    (LOOP, ("arcus.runtime.cli.app",), "the loop and its components never reach the composition root"),
+    (
+        ("arcus.recordings.regress", "arcus.recordings.replay", "arcus.recordings.record"),
+        ("arcus.runtime.cli.app",),
+        "regress and replay drive the loop, never the composition root that imports them",
+    ),
 ]
 
 
@@ -109,6 +192,11 @@ def _under(name: str, prefixes: tuple[str, ...]) -> bool:
     return any(name == p or name.startswith(p + ".") for p in prefixes)
 
 
+def _above(name: str, prefixes: tuple[str, ...]) -> bool:
+    """``name`` is a package above one of ``prefixes`` (importing that one runs its ``__init__``)."""
+    return any(p.startswith(name + ".") for p in prefixes)
+
+
 def _reaches(start: str, targets: tuple[str, ...]) -> list[str] | None:
     """The first import chain from ``start`` to a module under ``targets``, or None."""
     graph = _graph()
@@ -143,7 +231,7 @@ def test_pure_core_imports_no_adapter_library() -> None:
 class TestImportRules:
     def test_every_module_is_in_the_graph(self) -> None:
         """The rules see every module of the folders (a sanity check of the walk, not a rule)."""
-        assert {"arcus.runtime.loop", "arcus.robot_sim.engine", "arcus.tactics.executor"} <= set(_graph())
+        assert {"arcus.runtime.loop.dataflow", "arcus.robot_sim.engine", "arcus.tactics.executor"} <= set(_graph())
 
     @pytest.mark.parametrize(("sources", "forbidden", "why"), RULES, ids=[why for _, _, why in RULES])
     def test_rule(self, sources: tuple[str, ...], forbidden: tuple[str, ...], why: str) -> None:
@@ -154,6 +242,19 @@ class TestImportRules:
             if _under(name, sources) and (chain := _reaches(name, forbidden)) is not None
         }
         assert {name: " -> ".join(chain) for name, chain in chains.items()} == {}, why
+
+    def test_each_folder_imports_only_what_it_may(self) -> None:
+        """Every import of ours goes to the module's own folder, or to one its folder may import (MAY_IMPORT)."""
+        wrong = []
+        for name, imported in sorted(_graph().items()):
+            folder = _folder(name)
+            allowed = (folder, *MAY_IMPORT[folder], *(ENTRY if _is_entry(name) else ()))
+            wrong += [
+                f"{name} -> {m}"
+                for m in sorted(imported - PACKAGES_ABOVE)
+                if _folder(m) != folder and not _under(m, allowed) and not _above(m, allowed)
+            ]
+        assert wrong == []
 
     def test_the_loop_loads_no_robot_code(self) -> None:
         """The same at run time: importing the loop's modules in a fresh interpreter loads nothing of robot_sim."""

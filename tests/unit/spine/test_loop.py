@@ -6,8 +6,8 @@ import pytest
 
 from arcus.runtime.clock import ManualClock
 from arcus.runtime.domain import cp1
-from arcus.runtime.flow import Driver, Emit, Publish, Query, drive, inline, run_flow
-from arcus.runtime.loop import TelemetryOrder, build_loop
+from arcus.runtime.loop.dataflow import TelemetryOrder, build_loop
+from arcus.runtime.loop.flow import Driver, Emit, Publish, Query, drive, inline, run_flow
 from arcus.runtime.messages import Battery, Clock, EffectReply, Message, MissionStart, Tick
 from arcus.runtime.settings import ArcusSettings
 

@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 from arcus.runtime.clock import ManualClock
 from arcus.runtime.domain import cp1
 from arcus.runtime.errors import InputError
-from arcus.runtime.flow import Offload, Publish, Query, run_flow
-from arcus.runtime.fuzzing import INBOUND, Inbound, payloads
-from arcus.runtime.loop import Loop, build_loop
+from arcus.runtime.evaluation.fuzzing import INBOUND, Inbound, payloads
+from arcus.runtime.loop.dataflow import Loop, build_loop
+from arcus.runtime.loop.flow import Offload, Publish, Query, run_flow
 from arcus.runtime.messages import EffectReply, MissionStart, decode
 from arcus.runtime.settings import ArcusSettings
 

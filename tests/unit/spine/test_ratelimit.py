@@ -7,10 +7,10 @@ from collections.abc import AsyncIterator
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from arcus.runtime.bus.ratelimit import OVERFLOW, RejectionLimiter
+from arcus.runtime.bus.receive import received
 from arcus.runtime.messages import Clock
 from arcus.runtime.ports import Sample
-from arcus.runtime.ratelimit import OVERFLOW, RejectionLimiter
-from arcus.runtime.receive import received
 
 
 class TestRejectionLimiter:

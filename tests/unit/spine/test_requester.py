@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from arcus.robot_sim import DAEMON
-from arcus.runtime.loop import DAEMON as LOOP_DAEMON
-from arcus.runtime.security import GRANTS, perturb_key, requester_of
+from arcus.runtime.bus.security import GRANTS, perturb_key, requester_of
+from arcus.runtime.loop.dataflow import DAEMON as LOOP_DAEMON
 
 
 class TestRequesterOf:

@@ -10,11 +10,11 @@ import pytest
 from arcus.gauges.battery import BatteryGauge
 from arcus.probes.battery import BatteryProbe
 from arcus.probes.location import LocationProbe
+from arcus.runtime.bus.memory_bus import MemoryBus, key_matches
 from arcus.runtime.domain import cp1
 from arcus.runtime.errors import InputError
-from arcus.runtime.memory_bus import MemoryBus, key_matches
+from arcus.runtime.loop.stage import run_stage
 from arcus.runtime.messages import Battery, BatteryReport, Keys, ModelOp, Pose, decode
-from arcus.runtime.stage import run_stage
 
 
 def _battery(t: float, charge: float = 1000.0, charging: bool = False) -> Battery:
@@ -199,7 +199,7 @@ class TestRejectionsInTheLoop:
         """2,000 impossible charges into a gauge in the loop: each counted, 5 logged in full, then summaries only."""
         from structlog.testing import capture_logs
 
-        from arcus.runtime.stage import StageRunner
+        from arcus.runtime.loop.stage import StageRunner
 
         runner = StageRunner(BatteryGauge())
         bad = BatteryReport(sim_time=1.0, charge_mwh=-5.0, capacity_mwh=9.0, charging=False, power_w=1.0, config=0)

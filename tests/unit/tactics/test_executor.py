@@ -1,7 +1,7 @@
 """The executor and the planner component, through the flow driver, against the robot engine on a fake world.
 
-A :class:`Bench` is the whole loop (``build_loop``) run by :func:`arcus.runtime.flow.run_flow` with a ``Driver`` whose
-queries the robot engine answers (``SimEngine`` on ``KinematicWorld``, no physics library), or nobody answers
+A :class:`Bench` is the whole loop (``build_loop``) run by :func:`arcus.runtime.loop.flow.run_flow` with a ``Driver``
+whose queries the robot engine answers (``SimEngine`` on ``KinematicWorld``, no physics library), or nobody answers
 when the test says so; the robot's telemetry goes back into the loop, step by step. What is asserted is what the
 executor and the planner publish, and what the robot was asked.
 """
@@ -17,8 +17,8 @@ from arcus.runtime.domain import cp1
 from arcus.runtime.domain.options import DEFAULT_CONFIG
 from arcus.runtime.domain.power import PolynomialModel
 from arcus.runtime.domain.spec import MissionSpec
-from arcus.runtime.flow import Driver, Offload, Publish, Query, inline, run_flow
-from arcus.runtime.loop import Loop, build_loop
+from arcus.runtime.loop.dataflow import Loop, build_loop
+from arcus.runtime.loop.flow import Driver, Offload, Publish, Query, inline, run_flow
 from arcus.runtime.messages import (
     EffectReply,
     FrontEntry,

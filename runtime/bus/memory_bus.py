@@ -9,8 +9,8 @@ import time
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
+from arcus.runtime.bus.inbox import Inbox
 from arcus.runtime.errors import BusError
-from arcus.runtime.inbox import Inbox
 from arcus.runtime.messages import Keys, Message
 from arcus.runtime.ports import LivelinessChange, QueryHandler, Sample
 

@@ -1,7 +1,7 @@
 """Running a pure step function: step, count, heartbeat; bad input is logged and counted, never fatal.
 
 Probes and gauges are both stages: a synchronous ``step(message) -> list[(layer/name, message)]`` with no I/O,
-fed every message on one key in order. :class:`StageRunner` wraps one for the loop (``runtime/loop.py``), which
+fed every message on one key in order. :class:`StageRunner` wraps one for the loop (``runtime/loop/dataflow.py``), which
 feeds it live and in replay alike; ``run_stage`` feeds one alone from a bus (tests of a single stage).
 """
 
@@ -12,10 +12,10 @@ from typing import Protocol
 
 import structlog
 
+from arcus.runtime.bus.ratelimit import RejectionLog
 from arcus.runtime.errors import InputError
 from arcus.runtime.messages import Heartbeat, Message, decode
 from arcus.runtime.ports import Bus
-from arcus.runtime.ratelimit import RejectionLog
 
 __all__ = ["HEARTBEAT_PERIOD_S", "Stage", "StageRunner", "run_stage"]
 

@@ -30,7 +30,7 @@ from pydantic import BaseModel
 from arcus.robot_sim import QUERYABLES
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.options import DEFAULT_CONFIG
-from arcus.runtime.loop import TELEMETRY
+from arcus.runtime.loop.dataflow import TELEMETRY
 from arcus.runtime.messages import (
     Battery,
     Cancel,

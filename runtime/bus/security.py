@@ -4,14 +4,14 @@ Each run gets a :class:`RunCredentials`: a random password per *identity* (``rob
 ``perturber``). One session of the run, the *hub*, listens and knows every password; the others are *members* that
 connect to it with their own identity and are refused without the right password. :data:`GRANTS` says what each
 identity may do under ``arcus/<run>/<robot>/``; :func:`grants_for` turns it into key expressions of one run. The hub
-enforces them on everything it receives (``runtime/zenoh_bus.py`` translates them into Zenoh access control), so a
+enforces them on everything it receives (``runtime/bus/zenoh_bus.py`` translates them into Zenoh access control), so a
 member that holds the ``perturber`` password still cannot publish ``sim/*`` or ask ``effect/*``.
 
 Passwords never appear in ``repr``, logs or command lines: they travel in a file only its owner can read
 (:meth:`RunCredentials.write`, mode 0600) whose path is passed to child processes.
 
 Beyond loopback the links are mutual TLS (issue 25): :meth:`RunCredentials.with_authority` adds the run's own
-certificate authority and a certificate per identity (``runtime/authority.py``), and each member's file becomes a
+certificate authority and a certificate per identity (``runtime/bus/authority.py``), and each member's file becomes a
 *bundle*: its password, its certificate and key, and the run's CA certificate. The hub then grants by the
 certificate's common name what it grants by user name on loopback.
 """
@@ -204,7 +204,7 @@ class RunCredentials:
         """Return these credentials with a new certificate authority for the run and a certificate for each of their
         identities and for the hub (named for ``hub_hosts``), valid ``lifetime_s`` from ``now`` (the wall clock:
         certificates are about hosts' time, not the mission's)."""
-        from arcus.runtime.authority import issue
+        from arcus.runtime.bus.authority import issue
 
         when = now or datetime.datetime.now(datetime.UTC)
         ca, issued = issue(self.keys, self.passwords, lifetime_s=lifetime_s, hub_hosts=hub_hosts, now=when)
@@ -233,7 +233,7 @@ class RunCredentials:
         """When the certificates end (None without an authority)."""
         if not self.authority:
             return None
-        from arcus.runtime.authority import valid_until
+        from arcus.runtime.bus.authority import valid_until
 
         return valid_until(self.authority)
 
@@ -322,7 +322,7 @@ class RunCredentials:
             raise InputError(str(path), "certificates", "expected the run's authority and {identity: certificate}")
         certificates: dict[str, Certificate] = {}
         if authority:
-            from arcus.runtime.authority import check
+            from arcus.runtime.bus.authority import check
 
             now = datetime.datetime.now(datetime.UTC)
             for identity, held in raw.items():

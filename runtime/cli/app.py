@@ -32,6 +32,10 @@ import structlog
 from arcus.recordings.mcap_recorder import Attachment, McapRecorder, RecordObserver
 from arcus.recordings.record import record_run
 from arcus.robot_sim import COMPONENT as ROBOT
+from arcus.runtime.bus.security import RunCredentials
+from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
+from arcus.runtime.cli.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
+from arcus.runtime.cli.startup import ChildExited, failure_of, wait_up
 from arcus.runtime.clock import SystemClock
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.domain.options import DEFAULT_CONFIG
@@ -40,7 +44,7 @@ from arcus.runtime.errors import BusError, InputError, SimulatorError
 from arcus.runtime.harness.driver import PerturbationDriver, schedule_of
 from arcus.runtime.harness.levels import Truth
 from arcus.runtime.logs import relay_logs
-from arcus.runtime.loop import DAEMON, run_loop
+from arcus.runtime.loop.dataflow import DAEMON, run_loop
 from arcus.runtime.messages import (
     SCHEMA_VERSION,
     Battery,
@@ -57,11 +61,7 @@ from arcus.runtime.messages import (
     TaskResult,
     decode,
 )
-from arcus.runtime.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
-from arcus.runtime.security import RunCredentials
 from arcus.runtime.settings import ArcusSettings
-from arcus.runtime.startup import ChildExited, failure_of, wait_up
-from arcus.runtime.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 
 __all__ = ["Harness", "HarnessFactory", "RobotPlacement", "RunSummary", "new_run_id", "run_mission"]
 

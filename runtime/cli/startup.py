@@ -19,7 +19,7 @@ from arcus.runtime.errors import ArcusError, InputError, SimulatorError
 
 __all__ = ["ChildExited", "failure_of", "wait_up"]
 
-#: The exit code of a child that refused its input (``arcus.runtime.cli.EXIT_INPUT``).
+#: The exit code of a child that refused its input (``arcus.runtime.cli.main.EXIT_INPUT``).
 _EXIT_INPUT = 2
 
 
@@ -33,7 +33,7 @@ class ChildExited(SimulatorError):
 
 
 class _Child(Protocol):
-    """What the wait needs of a child process (an asyncio process, ``arcus.runtime.robot_process.RobotProcess``)."""
+    """What the wait needs of a child process (an asyncio process, ``arcus.runtime.cli.robot_process.RobotProcess``)."""
 
     @property
     def returncode(self) -> int | None: ...

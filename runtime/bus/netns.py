@@ -3,9 +3,9 @@
 Used by the remote-robot test and ``benchmarks/robustness.py --netns`` (root and ``ip`` from iproute2 needed;
 :func:`unavailable` says why not). :class:`TwoHosts` makes two namespaces with names unique to this process, a veth
 pair between them with the addresses it assigns, and removes them whatever happens; :meth:`TwoHosts.run` prefixes a
-command with ``ip netns exec`` (which execs it: the process's pid is the command's own). ``python -m arcus.runtime.netns
-capture IFACE FILE`` records every frame on an interface with a raw ``AF_PACKET`` socket (no tcpdump), until
-SIGTERM.
+command with ``ip netns exec`` (which execs it: the process's pid is the command's own). ``python -m
+arcus.runtime.bus.netns capture IFACE FILE`` records every frame on an interface with a raw ``AF_PACKET`` socket (no
+tcpdump), until SIGTERM.
 """
 
 from __future__ import annotations
@@ -135,5 +135,5 @@ def capture(iface: str, out: Path) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) != 4 or sys.argv[1] != "capture":
-        sys.exit("usage: python -m arcus.runtime.netns capture IFACE FILE")
+        sys.exit("usage: python -m arcus.runtime.bus.netns capture IFACE FILE")
     capture(sys.argv[2], Path(sys.argv[3]))

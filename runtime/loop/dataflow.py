@@ -4,8 +4,8 @@
 the components that consume its key, in one fixed order (first in, first out; the consumers of a key in the order
 below), numbers it (``seq``, one count per source), and hands it out to be published. Its inputs are the robot's
 telemetry (``feed``), a mission start (``start``) and the robot going away (``robot_lost``); queries of the robot
-and slow work go out as :mod:`arcus.runtime.flow` requests. Two drivers run it: :func:`run_loop` live over a Bus, and
-``recordings/regress.py`` from a recording. Both build it with :func:`build_loop`, so the daemon and the replay are
+and slow work go out as :mod:`arcus.runtime.loop.flow` requests. Two drivers run it: :func:`run_loop` live over a Bus,
+and ``recordings/regress.py`` from a recording. Both build it with :func:`build_loop`, so the daemon and the replay are
 the same code.
 
 Inputs that are not telemetry are recorded on ``loop/inputs`` with how many robot messages came before them, every
@@ -36,9 +36,12 @@ from arcus.probes.ig import InstructionProbe
 from arcus.probes.location import LocationProbe
 from arcus.probes.scan import ScanProbe
 from arcus.runtime import ports
+from arcus.runtime.bus.ratelimit import RejectionLog
+from arcus.runtime.bus.receive import sample_source
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import BusError, InputError
-from arcus.runtime.flow import Driver, Emit, Flow, Publish, Query, drive, run_flow_async
+from arcus.runtime.loop.flow import Driver, Emit, Flow, Publish, Query, drive, run_flow_async
+from arcus.runtime.loop.stage import Stage, StageRunner
 from arcus.runtime.messages import (
     ROBOT,
     Battery,
@@ -65,10 +68,7 @@ from arcus.runtime.model.manager import ModelManager
 from arcus.runtime.planning.component import PlannerComponent
 from arcus.runtime.planning.replanner import Replanner
 from arcus.runtime.ports import Bus, Sample
-from arcus.runtime.ratelimit import RejectionLog
-from arcus.runtime.receive import sample_source
 from arcus.runtime.settings import ArcusSettings
-from arcus.runtime.stage import Stage, StageRunner
 from arcus.tactics.base import NO_ANSWER
 from arcus.tactics.executor import MissionExecutor
 
@@ -184,7 +184,7 @@ class Loop:
         """A mission start (``mission/start``); returns the reply to its query.
 
         A refused start (its spec does not parse or fit the map, a target cannot be reached, ...) is logged through
-        :attr:`refused_starts`: per source, the first few in full, then counts (``runtime/ratelimit.py``).
+        :attr:`refused_starts`: per source, the first few in full, then counts (``runtime/bus/ratelimit.py``).
         """
         record = LoopInput(sim_time=self.sim_time, kind="mission-start", after=self.consumed, start=request)
         yield self._publish("loop/inputs", record, DAEMON)

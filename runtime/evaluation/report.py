@@ -1,9 +1,9 @@
 """``arcus harness report``: one HTML page of a campaign's verdicts, scores, adaptation metrics and plan quality.
 
 The page is a jinja2 template (``runtime/data/harness/report.html.j2``) filled from the rows of ``results.jsonl``
-through :mod:`arcus.runtime.harness.verdicts`. Its figures are drawn with matplotlib's Agg backend and embedded in the
-page as base64 PNG (``data:`` URIs), so the page is one self-contained file that can be mailed or attached to an issue;
-only the recordings it links stay beside it, linked relative to where the page is written.
+through :mod:`arcus.runtime.evaluation.verdicts`. Its figures are drawn with matplotlib's Agg backend and embedded in
+the page as base64 PNG (``data:`` URIs), so the page is one self-contained file that can be mailed or attached to an
+issue; only the recordings it links stay beside it, linked relative to where the page is written.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from arcus.runtime.errors import InputError
-from arcus.runtime.harness.results import LEVELS, MANIFEST, RESULTS, ResultRow, read_rows
-from arcus.runtime.harness.verdicts import (
+from arcus.runtime.evaluation.results import LEVELS, MANIFEST, RESULTS, ResultRow, read_rows
+from arcus.runtime.evaluation.verdicts import (
     KINDS,
     PAPER_OBSTACLE,
     VERDICTS,
@@ -71,7 +71,7 @@ def _one_line(text: str) -> str:
 
 
 def report_command(args: argparse.Namespace) -> int:
-    """``arcus harness report``'s handler (registered by ``arcus.runtime.harness.report_cli``)."""
+    """``arcus harness report``'s handler (registered by ``arcus.runtime.evaluation.report_cli``)."""
     results_dir = Path(args.results)
     rows = load_results(results_dir)
     if args.json:  # for scripts: the page only when asked for with -o

@@ -16,7 +16,7 @@ verdicts over every test where both finished). Level d is judged against b the s
 and d with o (level c given the true front) on the tests both finish: the ratio of sim time and of energy, per
 learning budget, median and worst.
 
-Everything here is a pure function of :class:`~arcus.runtime.harness.results.ResultRow` values.
+Everything here is a pure function of :class:`~arcus.runtime.evaluation.results.ResultRow` values.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from arcus.runtime.harness.results import ResultRow
+from arcus.runtime.evaluation.results import ResultRow
 
 __all__ = [
     "KINDS",

@@ -20,14 +20,14 @@ from typing import Any
 from arcus.recordings.mcap_recorder import Recording, read_recording
 from arcus.recordings.regress import Difference, before_cut, consumed_upto, decisions, diff, emitted, messages_of
 from arcus.robot_sim import COMPONENT as ROBOT
-from arcus.runtime.app import RunSummary, run_mission
+from arcus.runtime.cli.app import RunSummary, run_mission
 from arcus.runtime.cp1ta.gate import RecordedGate, recorded_requests
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.domain.power import PolynomialModel
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.errors import InputError
 from arcus.runtime.harness.levels import Truth
-from arcus.runtime.loop import TELEMETRY
+from arcus.runtime.loop.dataflow import TELEMETRY
 from arcus.runtime.messages import LoopInput
 from arcus.runtime.settings import ArcusSettings
 

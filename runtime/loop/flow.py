@@ -1,8 +1,8 @@
 """What a loop component asks of the world while it handles one input: the generator protocol of the loop.
 
 A component's handler is a generator (as HTTPX's auth flows are): it yields requests and receives their results,
-and does no I/O itself. The loop (``runtime/loop.py``) turns :class:`Emit` into a numbered :class:`Publish`, routes
-it to the components that consume its key, and passes :class:`Query` and :class:`Offload` out to its driver: the
+and does no I/O itself. The loop (``runtime/loop/dataflow.py``) turns :class:`Emit` into a numbered :class:`Publish`,
+routes it to the components that consume its key, and passes :class:`Query` and :class:`Offload` out to its driver: the
 live driver asks the robot over the bus and runs slow work in a thread; the replay driver answers from the
 recording and runs the work inline. So the same code decides live and in replay.
 

@@ -6,7 +6,7 @@ processes (one thread each: one mission per worker at a time) by default, or on 
 recording's bytes, so a remote worker needs Arcus installed and nothing else; the recordings land in the client's
 ``results/recordings/``. Each run's robot runs in the worker's own process on the run's hub session (``--robot
 in-process``, the default: a run keeps one core busy, so two workers use two) or in a robot process of its own
-(``--robot process``); the rows are the same (``runtime/robot_process.py``). Each finished pair's row is appended
+(``--robot process``); the rows are the same (``runtime/cli/robot_process.py``). Each finished pair's row is appended
 to ``results.jsonl`` at once, so an interrupted campaign loses nothing it finished and a second ``run`` skips it.
 
 Levels: RoboTest's a-d, each run with the spec's level replaced, and ``o``: level c given the true Pareto front
@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from arcus.runtime.argtypes import tcp_port
+from arcus.runtime.cli.argtypes import tcp_port
 from arcus.runtime.errors import InputError
-from arcus.runtime.harness.results import (
+from arcus.runtime.evaluation.results import (
     LEVELS,
     MANIFEST,
     CampaignManifest,
@@ -183,7 +183,7 @@ def open_results(out: Path, tests: Sequence[Test], seed: int, settings_json: str
     Raises:
         InputError: when ``out`` holds another campaign's results (other specs, seed, settings or format).
     """
-    from arcus.runtime.cli import version
+    from arcus.runtime.cli.main import version
     from arcus.runtime.settings import ArcusSettings
 
     canonical = ArcusSettings.model_validate_json(settings_json).model_dump_json()  # defaults spelled out
@@ -353,10 +353,10 @@ def run_pair(
     or a broken run: those are error rows (the campaign goes on).
 
     ``learned`` is the campaign's shared learning for this pair's :func:`learning_key_of` (None: learn here).
-    ``robot`` is where the run's robot runs (``arcus.runtime.app.RobotPlacement``; a robot process of its own is started
-    from a spare, the worker's next run's robot left waiting).
+    ``robot`` is where the run's robot runs (``arcus.runtime.cli.app.RobotPlacement``; a robot process of its own is
+    started from a spare, the worker's next run's robot left waiting).
     """
-    from arcus.runtime.cli import version
+    from arcus.runtime.cli.main import version
 
     base: dict[str, Any] = {
         "test": pair.test,
@@ -421,7 +421,7 @@ def _run_pair(
     settings = ArcusSettings.model_validate_json(settings_json)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
 
-    from arcus.runtime.app import run_mission
+    from arcus.runtime.cli.app import run_mission
     from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
@@ -708,7 +708,7 @@ class CampaignProgress:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from arcus.runtime.commands import command_settings
+    from arcus.runtime.cli.commands import command_settings
 
     levels = parse_levels(args.levels)
     if args.jobs < 1:

@@ -49,11 +49,11 @@ Run `arcus COMMAND --help` for a command's arguments."""
 #: Modules that add subcommands. Each has ``register(subparsers)`` and keeps heavy imports inside its handlers,
 #: so ``arcus --help`` stays fast.
 COMMAND_MODULES = (
-    "arcus.runtime.commands",
+    "arcus.runtime.cli.commands",
     "arcus.recordings.cli",
     "arcus.runtime.cp1ta.cli",
     "arcus.runtime.harness.cli",
-    "arcus.runtime.harness.commands",
+    "arcus.runtime.evaluation.commands",
     "arcus.runtime.learning.cli",
     "arcus.runtime.planning.cli",
 )
@@ -62,11 +62,11 @@ COMMAND_MODULES = (
 #: does not pay for the harness's result models), ``arcus`` alone, ``--help`` or an unknown command all of them.
 #: ``tests/unit/spine/test_cli.py`` checks this against what the modules register.
 COMMANDS = {
-    **dict.fromkeys(("run", "daemon", "sim", "regress", "rerun", "replay"), "arcus.runtime.commands"),
+    **dict.fromkeys(("run", "daemon", "sim", "regress", "rerun", "replay"), "arcus.runtime.cli.commands"),
     **dict.fromkeys(("info", "cat", "layout"), "arcus.recordings.cli"),
     "serve-cp1": "arcus.runtime.cp1ta.cli",
     "perturb": "arcus.runtime.harness.cli",
-    "harness": "arcus.runtime.harness.commands",
+    "harness": "arcus.runtime.evaluation.commands",
     **dict.fromkeys(("learn", "pareto", "predict", "models"), "arcus.runtime.learning.cli"),
     "plan": "arcus.runtime.planning.cli",
 }

@@ -1,4 +1,4 @@
-"""``arcus harness report``'s arguments, apart from ``arcus.runtime.harness.report`` (its charts, verdicts and result
+"""``arcus harness report``'s arguments, apart from ``arcus.runtime.evaluation.report`` (its charts, verdicts and result
 models take half a second to import) so that registering them costs nothing."""
 
 from __future__ import annotations
@@ -26,6 +26,6 @@ def register(kinds: Any) -> None:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from arcus.runtime.harness.report import report_command
+    from arcus.runtime.evaluation.report import report_command
 
     return report_command(args)

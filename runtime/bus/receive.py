@@ -1,7 +1,7 @@
 """Receiving typed messages: every component's subscription loop, with bad payloads logged and skipped.
 
-Rejections are logged through a :class:`~arcus.runtime.ratelimit.RejectionLimiter` (one per subscription unless one is
-given): the first few per key and source in full, then counts, so a flood of bad samples writes a few lines.
+Rejections are logged through a :class:`~arcus.runtime.bus.ratelimit.RejectionLimiter` (one per subscription unless one
+is given): the first few per key and source in full, then counts, so a flood of bad samples writes a few lines.
 """
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ import json
 from collections.abc import AsyncIterator
 from typing import Any, TypeVar
 
+from arcus.runtime.bus.ratelimit import RejectionLimiter, RejectionLog
 from arcus.runtime.errors import InputError
 from arcus.runtime.messages import Message, decode
 from arcus.runtime.ports import Sample, Subscription
-from arcus.runtime.ratelimit import RejectionLimiter, RejectionLog
 
 __all__ = ["received", "sample_source"]
 

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from arcus.runtime.argtypes import finite_float, tcp_port
+from arcus.runtime.cli.argtypes import finite_float, tcp_port
 from arcus.runtime.errors import InputError
 
 if TYPE_CHECKING:
@@ -177,7 +177,7 @@ def _network_args(p: argparse.ArgumentParser, *, run_help: str = "") -> None:
 
 def _credentials_path(args: argparse.Namespace) -> str | None:
     """The credentials file named by ``--credentials`` or ``$ARCUS_CREDENTIALS``, if any."""
-    from arcus.runtime.security import CREDENTIALS_ENV
+    from arcus.runtime.bus.security import CREDENTIALS_ENV
 
     return getattr(args, "credentials", None) or os.environ.get(CREDENTIALS_ENV) or None
 
@@ -218,8 +218,8 @@ def command_map(path: str | None) -> Any:
 
 def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "") -> Any:
     """The session's settings; with ``identity`` and a credentials file, a member of a secured run."""
-    from arcus.runtime.security import RunCredentials
-    from arcus.runtime.zenoh_bus import ZenohSettings, member_settings
+    from arcus.runtime.bus.security import RunCredentials
+    from arcus.runtime.bus.zenoh_bus import ZenohSettings, member_settings
 
     listen = args.listen if args.listen is not None else ([] if client else settings.zenoh.listen)
     connect = (
@@ -235,7 +235,7 @@ def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: s
 
 
 def _keys(args: argparse.Namespace, settings: Any, *, required: bool) -> Any:
-    from arcus.runtime.app import new_run_id
+    from arcus.runtime.cli.app import new_run_id
     from arcus.runtime.messages import Keys
 
     if required and not args.run:
@@ -285,19 +285,19 @@ def _run(args: argparse.Namespace) -> int:
     schedule_of(spec, source)  # refuse a malformed perturbation list before starting anything
     given = level_inputs(spec, args.seed, source)
     # Only now, with the input known good, load the adapters (PyBullet, Zenoh, MCAP) and start anything.
-    from arcus.runtime.app import run_mission
+    from arcus.runtime.cli.app import run_mission
     from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
     attach = None
     if args.attach:
-        from arcus.runtime.zenoh_bus import ZenohSettings
+        from arcus.runtime.bus.zenoh_bus import ZenohSettings
 
         connect = args.connect or settings.zenoh.listen
         credentials = _credentials_path(args)
         if credentials:  # a secured daemon (arcus daemon --credentials): join as the harness
-            from arcus.runtime.security import RunCredentials
-            from arcus.runtime.zenoh_bus import member_settings
+            from arcus.runtime.bus.security import RunCredentials
+            from arcus.runtime.bus.zenoh_bus import member_settings
 
             attach = member_settings(RunCredentials.read(credentials), "harness", connect)
         else:
@@ -335,7 +335,7 @@ def _observers(args: argparse.Namespace) -> list[Any]:
     """What watches the run besides the recording: the live view (--live), a status line on a terminal."""
     observers: list[Any] = []
     if args.live is not None:
-        from arcus.runtime.endpoints import check_port_free
+        from arcus.runtime.bus.endpoints import check_port_free
 
         check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
         from arcus.recordings.live import FoxgloveLiveView
@@ -362,10 +362,10 @@ def _observers(args: argparse.Namespace) -> list[Any]:
 def _daemon(args: argparse.Namespace) -> int:
     import asyncio
 
+    from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.clock import SystemClock
     from arcus.runtime.logs import bind_log_context, configure_logging
-    from arcus.runtime.loop import run_loop
-    from arcus.runtime.zenoh_bus import ZenohBus
+    from arcus.runtime.loop.dataflow import run_loop
 
     settings = command_settings(args)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": args.timing})})
@@ -374,7 +374,7 @@ def _daemon(args: argparse.Namespace) -> int:
     keys = _keys(args, settings, required=False)
     bind_log_context(run=keys.run_id, robot=keys.robot)
     if args.live is not None:
-        from arcus.runtime.endpoints import check_port_free
+        from arcus.runtime.bus.endpoints import check_port_free
 
         check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
     network, files = _daemon_network(args, settings, keys)
@@ -386,7 +386,7 @@ def _daemon(args: argparse.Namespace) -> int:
         if network.tls and until is not None:
             first += f", mutual TLS (this run's authority, certificates valid until {until:%Y-%m-%d %H:%M} UTC)"
     else:
-        from arcus.runtime.zenoh_bus import on_loopback
+        from arcus.runtime.bus.zenoh_bus import on_loopback
 
         local = all(on_loopback(e) for e in network.listen)
         who = "any process on this host" if local else "anyone who reaches it (--insecure)"
@@ -399,8 +399,8 @@ def _daemon(args: argparse.Namespace) -> int:
     if network.tls:  # a TLS link the hub refuses (no certificate, another run's) is logged, rate-limited
         import structlog
 
-        from arcus.runtime.ratelimit import RejectionLog
-        from arcus.runtime.zenoh_bus import relay_link_refusals
+        from arcus.runtime.bus.ratelimit import RejectionLog
+        from arcus.runtime.bus.zenoh_bus import relay_link_refusals
 
         refusals = RejectionLog(structlog.get_logger(component="hub"), "link_refused")
         where = ",".join(network.listen)
@@ -426,7 +426,7 @@ def _daemon(args: argparse.Namespace) -> int:
         if refusals is not None:
             refusals.flush()  # the counts of refused links not yet logged
         if files:  # the run's passwords die with its hub: leave none behind
-            from arcus.runtime.security import remove_member_files
+            from arcus.runtime.bus.security import remove_member_files
 
             remove_member_files(Path(args.credentials))
     return 0
@@ -440,7 +440,7 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
 
     Everything is checked before a file is written: the endpoints (a port beyond 65535, one already taken: exit 2).
     """
-    from arcus.runtime.endpoints import check_endpoint, check_port_free
+    from arcus.runtime.bus.endpoints import check_endpoint, check_port_free
 
     network = _zenoh(args, settings, client=False)
     if args.credentials:  # the hub's checks (TLS needs credentials, loopback otherwise) come once they are made
@@ -451,8 +451,8 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
     check_port_free(network.listen, "--listen")
     if not args.credentials:
         return network, []
-    from arcus.runtime.security import COMMAND_OF, RunCredentials
-    from arcus.runtime.zenoh_bus import hub_settings, is_tls
+    from arcus.runtime.bus.security import COMMAND_OF, RunCredentials
+    from arcus.runtime.bus.zenoh_bus import hub_settings, is_tls
 
     # The daemon is the hub: every password stays in this process, and the run's authority (its CA's key dropped
     # once the certificates are issued) names the hosts the hub listens on, which members check.
@@ -491,8 +491,8 @@ def _sim(args: argparse.Namespace) -> int:
     import asyncio
 
     from arcus.robot_sim.process import serve_robot
+    from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.logs import bind_log_context, configure_logging
-    from arcus.runtime.zenoh_bus import ZenohBus
 
     settings = command_settings(args)
     configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events (arcus.runtime.logs)
@@ -650,8 +650,8 @@ def _regress(args: argparse.Namespace) -> int:
 
 
 def _rerun(args: argparse.Namespace) -> int:
+    from arcus.runtime.cli.rerun import rerun
     from arcus.runtime.logs import configure_logging
-    from arcus.runtime.rerun import rerun
 
     if args.tolerance < 0:
         raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
@@ -695,8 +695,8 @@ def _replay(args: argparse.Namespace) -> int:
 
     from arcus.recordings.playback import CONTROL_KEY, KeyboardControls, PlaybackControl, control_handler
     from arcus.recordings.replay import ReplayOptions, check_plan, plan_replay, replay
+    from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.messages import Keys
-    from arcus.runtime.zenoh_bus import ZenohBus
 
     if args.rate < 0:
         raise InputError("arguments", "--rate", "must be 0 (flat out) or more")

@@ -3,7 +3,7 @@
 Defaults are safe: peer mode, listening and connecting on 127.0.0.1 only, multicast scouting off. Zenoh's callbacks
 run on zenoh's threads; here they only copy the sample and hand it to the event loop through an :class:`Inbox`.
 
-With a run's credentials (``runtime/security.py``) the sessions of a run form a star: the *hub*
+With a run's credentials (``runtime/bus/security.py``) the sessions of a run form a star: the *hub*
 (:func:`hub_settings`) is a Zenoh router that listens, authenticates every session that connects (user/password,
 one user per identity) and enforces the run's grants on everything it receives (Zenoh access control, default
 deny); the *members* (:func:`member_settings`) are Zenoh clients that connect to the hub only. A session without
@@ -34,12 +34,12 @@ from typing import Any
 
 import zenoh
 
-from arcus.runtime.endpoints import check_endpoint
+from arcus.runtime.bus.endpoints import check_endpoint
+from arcus.runtime.bus.inbox import Inbox
+from arcus.runtime.bus.security import HUB, IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
 from arcus.runtime.errors import BusError, InputError
-from arcus.runtime.inbox import Inbox
 from arcus.runtime.messages import Keys, Message
 from arcus.runtime.ports import LivelinessChange, QueryHandler, Sample
-from arcus.runtime.security import HUB, IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
 
 __all__ = [
     "ZenohBus",
@@ -88,7 +88,7 @@ class ZenohSettings:
 
     Without ``credentials`` the session is an open peer (tests, replays, benchmarks). With them it is the run's hub
     (``identity`` ``"hub"``: a router holding every password) or a member (``identity`` one of
-    ``arcus.runtime.security.IDENTITIES``: a client holding its own, which keeps trying to reach the hub for
+    ``arcus.runtime.bus.security.IDENTITIES``: a client holding its own, which keeps trying to reach the hub for
     ``join_timeout_s``, so the hub may start second, and is refused after that, also on a wrong password). Build
     these with :func:`hub_settings` and :func:`member_settings`.
     """
