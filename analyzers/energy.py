@@ -82,7 +82,7 @@ class EnergyPredictor:
         charge = model.robot.charge_mwh
         # The floor is a margin, not the end of the battery: below it, a plan on its way to a charge stop may spend
         # what is left, and so may a rescue (a plan that goes below the floor to a station because none keeps it,
-        # tactics/planner.py) up to its charge stop. Either is flagged only when it cannot get there at all.
+        # runtime/planning/replanner.py) up to its charge stop. Either is flagged only when it cannot get there at all.
         rescue = charge_stop_ahead(model) and (charge < self._floor or rescue_ahead(model))
         spare = charge if rescue else charge - self._floor
         if need * self._margin <= spare:
