@@ -123,11 +123,12 @@ PACKAGES_ABOVE = frozenset({"arcus", "arcus.runtime"})
 
 def _folder(name: str) -> str:
     """The key of MAY_IMPORT that ``name`` belongs to: the longest that contains it (``arcus.runtime`` holds only the
-    modules directly in runtime/)."""
+    modules directly in runtime/, ``arcus`` only arcus/'s own). A module of a new folder belongs to none: the test
+    fails until the folder has its line in the table."""
     parts = name.split(".")
     for n in range(len(parts), 0, -1):
         key = ".".join(parts[:n])
-        if key in MAY_IMPORT and (key != "arcus.runtime" or len(parts) <= 3):
+        if key in MAY_IMPORT and len(parts) <= {"arcus": 2, "arcus.runtime": 3}.get(key, len(parts)):
             return key
     raise AssertionError(f"{name} is in no folder of MAY_IMPORT")
 
