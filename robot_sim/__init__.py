@@ -1,4 +1,9 @@
-"""The robot process: PyBullet world, instruction-graph engine, battery."""
+"""The robot process: PyBullet world, instruction-graph engine, battery.
+
+May import: :mod:`arcus.runtime.messages`, :mod:`arcus.runtime.domain`, :mod:`arcus.runtime.planning.instructions`
+(the CP1 graph text), the bus's subscription helpers and security, and the shared modules; ``__main__.py`` (the
+process's entry) also the command line. Nothing of the loop imports it.
+"""
 
 from arcus.runtime.messages import (
     Cancel,
