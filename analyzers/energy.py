@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import math
 
-from analyzers.base import Finding
-from runtime.domain.envmap import EnvMap
-from runtime.domain.levels import ADAPTIVE_LEVELS
-from runtime.messages import ModelChange, OpPlan, OpSetCharge
-from runtime.model.knowledge import Knowledge
-from runtime.model.progress import progress
-from runtime.planning.problem import MWH_PER_JOULE as MWH_PER_WATT_SECOND
+from arcus.analyzers.base import Finding
+from arcus.runtime.domain.envmap import EnvMap
+from arcus.runtime.domain.levels import ADAPTIVE_LEVELS
+from arcus.runtime.messages import ModelChange, OpPlan, OpSetCharge
+from arcus.runtime.model.knowledge import Knowledge
+from arcus.runtime.model.progress import progress
+from arcus.runtime.planning.problem import MWH_PER_JOULE as MWH_PER_WATT_SECOND
 
 __all__ = ["EnergyPredictor", "charge_stop_ahead", "energy_needed", "rescue_ahead"]
 
@@ -82,7 +82,7 @@ class EnergyPredictor:
         charge = model.robot.charge_mwh
         # The floor is a margin, not the end of the battery: below it, a plan on its way to a charge stop may spend
         # what is left, and so may a rescue (a plan that goes below the floor to a station because none keeps it,
-        # tactics/planner.py) up to its charge stop. Either is flagged only when it cannot get there at all.
+        # runtime/planning/replanner.py) up to its charge stop. Either is flagged only when it cannot get there at all.
         rescue = charge_stop_ahead(model) and (charge < self._floor or rescue_ahead(model))
         spare = charge if rescue else charge - self._floor
         if need * self._margin <= spare:

@@ -7,8 +7,8 @@ import sys
 from typing import Any
 from urllib.parse import urlsplit
 
-from runtime.argtypes import finite_float
-from runtime.errors import InputError
+from arcus.runtime.cli.argtypes import finite_float
+from arcus.runtime.errors import InputError
 
 __all__ = ["register"]
 
@@ -79,8 +79,8 @@ def _check_url(url: str) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from runtime.commands import _main_task, _map
-    from runtime.settings import load_settings
+    from arcus.runtime.cli.commands import command_map, run_main_task
+    from arcus.runtime.settings import load_settings
 
     _check_url(args.th)
     if not 0 <= args.port <= 65535:
@@ -102,12 +102,12 @@ def _serve(args: argparse.Namespace) -> int:
             "timing": settings.timing.model_copy(update={"mode": "lockstep"}),
         }
     )
-    env = _map(args.map)
+    env = command_map(args.map)
 
-    from runtime.cp1ta.client import HarnessUnreachable
-    from runtime.cp1ta.guard import Limits
-    from runtime.cp1ta.serve import ServeOptions, serve_cp1
-    from runtime.logs import configure_logging
+    from arcus.runtime.cp1ta.client import HarnessUnreachable
+    from arcus.runtime.cp1ta.guard import Limits
+    from arcus.runtime.cp1ta.serve import ServeOptions, serve_cp1
+    from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
     options = ServeOptions(
@@ -123,7 +123,7 @@ def _serve(args: argparse.Namespace) -> int:
         ),
     )
     try:
-        result = _main_task(serve_cp1(options, settings, env))
+        result = run_main_task(serve_cp1(options, settings, env))
     except HarnessUnreachable as exc:
         print(f"arcus: {exc}", file=sys.stderr)
         return 2

@@ -5,15 +5,23 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from analyzers.base import Finding
-from analyzers.component import AnalysisComponent
-from runtime.clock import ManualClock, SystemClock
-from runtime.messages import ModelChange, OpSetCharge
-from runtime.model.knowledge import Knowledge
+from arcus.analyzers.base import Finding
+from arcus.analyzers.component import AnalysisComponent
+from arcus.runtime.clock import ManualClock, SystemClock
+from arcus.runtime.messages import ModelChange, OpSetCharge
+from arcus.runtime.model.knowledge import Knowledge
 
 ROOT = Path(__file__).resolve().parents[3]
 #: Where no module may read the machine's clock: the MAPE components, the loop, the model and the planners.
-CLOCKLESS = ["probes", "gauges", "analyzers", "tactics", "runtime/loop.py", "runtime/model", "runtime/planning"]
+CLOCKLESS = [
+    "probes",
+    "gauges",
+    "analyzers",
+    "tactics",
+    "runtime/loop",
+    "runtime/model",
+    "runtime/planning",
+]
 
 
 def _imports(path: Path) -> set[str]:

@@ -1,0 +1,674 @@
+"""ZenohBus: the bus over zenoh-python. The only module that imports zenoh.
+
+Defaults are safe: peer mode, listening and connecting on 127.0.0.1 only, multicast scouting off. Zenoh's callbacks
+run on zenoh's threads; here they only copy the sample and hand it to the event loop through an :class:`Inbox`.
+
+With a run's credentials (``runtime/bus/security.py``) the sessions of a run form a star: the *hub*
+(:func:`hub_settings`) is a Zenoh router that listens, authenticates every session that connects (user/password,
+one user per identity) and enforces the run's grants on everything it receives (Zenoh access control, default
+deny); the *members* (:func:`member_settings`) are Zenoh clients that connect to the hub only. A session without
+the right password cannot open; a member cannot publish, serve or ask what its identity does not own.
+
+Beyond loopback the same star runs over mutual TLS (``tls/HOST:PORT`` endpoints, issue 25): every member presents
+its certificate from the run's authority and the hub grants by the certificate's common name; every member checks
+the hub's certificate (from the same authority, naming the host it connects to, a server's). A run's links are all
+TLS or all user/password on loopback, never both.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import contextlib
+import json
+import os
+import re
+import socket
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import AsyncIterator, Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from arcus.runtime.bus.endpoints import check_endpoint
+from arcus.runtime.bus.inbox import Inbox
+from arcus.runtime.bus.security import HUB, IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
+from arcus.runtime.errors import BusError, InputError
+from arcus.runtime.messages import Keys, Message
+from arcus.runtime.ports import LivelinessChange, QueryHandler, Sample
+
+__all__ = [
+    "ZenohBus",
+    "ZenohSettings",
+    "access_control",
+    "free_endpoint",
+    "hub_settings",
+    "is_tls",
+    "member_settings",
+    "on_loopback",
+    "relay_link_refusals",
+]
+
+_CLOSE_TIMEOUT_S = 5.0
+
+
+def free_endpoint() -> str:
+    """Return a TCP endpoint on a free loopback port (for a session that others will connect to)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+_LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
+_WILDCARD = ("0.0.0.0", "[::]")
+
+
+def is_tls(endpoint: str) -> bool:
+    """Whether ``endpoint`` is a TLS one (``tls/HOST:PORT``)."""
+    return endpoint.split("/", 1)[0] == "tls"
+
+
+def _host(endpoint: str) -> str:
+    return endpoint.split("#", 1)[0].split("?", 1)[0].split("/", 1)[-1].rsplit(":", 1)[0]
+
+
+def on_loopback(endpoint: str) -> bool:
+    """Whether ``endpoint``'s host is this machine's loopback."""
+    return _host(endpoint) in _LOOPBACK
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    """How a session joins the network. Endpoints must be on loopback unless ``allow_remote`` (and ``insecure``: an
+    open session beyond loopback lets anyone who reaches it drive the robot) or the session is a secured one on TLS.
+
+    Without ``credentials`` the session is an open peer (tests, replays, benchmarks). With them it is the run's hub
+    (``identity`` ``"hub"``: a router holding every password) or a member (``identity`` one of
+    ``arcus.runtime.bus.security.IDENTITIES``: a client holding its own, which keeps trying to reach the hub for
+    ``join_timeout_s``, so the hub may start second, and is refused after that, also on a wrong password). Build
+    these with :func:`hub_settings` and :func:`member_settings`.
+    """
+
+    listen: Sequence[str] = ()
+    connect: Sequence[str] = ()
+    allow_remote: bool = False
+    credentials: RunCredentials | None = None
+    identity: str = ""
+    join_timeout_s: float = 10.0
+    insecure: bool = False
+
+    @property
+    def tls(self) -> bool:
+        """Whether this session's links are mutual TLS (its endpoints are ``tls/``)."""
+        return any(is_tls(e) for e in (*self.listen, *self.connect))
+
+    def check(self) -> None:
+        """Refuse non-loopback endpoints unless asked for, and a secured session that cannot work.
+
+        Raises:
+            InputError: naming the endpoint or the field.
+        """
+        endpoints = [("listen", e) for e in self.listen] + [("connect", e) for e in self.connect]
+        for kind, endpoint in endpoints:
+            check_endpoint(endpoint, f"--{kind}")  # a port beyond 65535 is bad input, not a fault after start-up
+        tls = [e for _, e in endpoints if is_tls(e)]
+        if tls and self.credentials is None:
+            kind = next(k for k, e in endpoints if is_tls(e))
+            raise InputError(
+                f"--{kind}", "", f"{tls[0]}: a TLS link needs the run's certificates: give --credentials (a bundle)"
+            )
+        if tls and len(tls) != len(endpoints):
+            kind, other = next((k, e) for k, e in endpoints if not is_tls(e))
+            raise InputError(f"--{kind}", "", f"{other}: a run's links are all tls/ or all tcp/ on loopback, not both")
+        if self.credentials is not None:
+            if self.identity == "hub":
+                if not self.listen or self.connect:
+                    raise InputError("zenoh", "listen", "the hub of a run listens and connects to nobody")
+            elif self.identity in IDENTITIES:
+                self.credentials.password(self.identity)
+                if self.listen or not self.connect:
+                    raise InputError("zenoh", "connect", "a member of a run connects to its hub and listens on nothing")
+            else:
+                raise InputError("zenoh", "identity", f"{self.identity!r} is not hub or one of {', '.join(IDENTITIES)}")
+            if tls:
+                self.credentials.certificate(HUB if self.identity == "hub" else self.identity)
+                for endpoint in self.listen:
+                    if _host(endpoint) in _WILDCARD:
+                        raise InputError(
+                            "--listen",
+                            "",
+                            f"{endpoint}: give the address members connect to (the hub's certificate names it, and "
+                            "members check it), not a wildcard",
+                        )
+                return  # mutual TLS: the link is authenticated and encrypted both ways, wherever it goes
+        elif self.allow_remote and not self.insecure:
+            raise InputError(
+                "zenoh",
+                "allow_remote",
+                "an open session beyond loopback lets anyone who reaches it drive the robot: secure the run "
+                "(--credentials, tls/ endpoints) or say --insecure",
+            )
+        for kind, endpoint in endpoints:
+            if on_loopback(endpoint):
+                continue
+            if self.credentials is not None:
+                raise InputError(
+                    f"--{kind}",
+                    "",
+                    f"{endpoint}: a secured run beyond loopback is mutual TLS: give tls/HOST:PORT "
+                    "(user/password over plain TCP neither encrypts nor authenticates the hub)",
+                )
+            if not self.allow_remote:
+                raise InputError("zenoh", kind, f"{endpoint!r} is not on loopback (set allow_remote)")
+
+
+def hub_settings(credentials: RunCredentials, listen: Sequence[str]) -> ZenohSettings:
+    """Return the settings of a run's hub: listens on ``listen``, admits the run's identities, enforces the grants."""
+    return ZenohSettings(listen=tuple(listen), credentials=credentials, identity="hub")
+
+
+def member_settings(
+    credentials: RunCredentials, identity: str, connect: Sequence[str], join_timeout_s: float = 10.0
+) -> ZenohSettings:
+    """Return the settings of a session of the run that joins the hub at ``connect`` as ``identity``.
+
+    Only ``identity``'s password is kept, so these settings can be handed down without the others.
+    """
+    return ZenohSettings(
+        connect=tuple(connect), credentials=credentials.only(identity), identity=identity, join_timeout_s=join_timeout_s
+    )
+
+
+_MESSAGES = {
+    "publish": ["put", "delete"],
+    "serve": ["declare_queryable", "reply"],
+    "query": ["query"],
+    "token": ["liveliness_token"],
+}
+_ALL_MESSAGES = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "declare_queryable",
+    "query",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+]
+
+
+def access_control(credentials: RunCredentials, *, tls: bool = False) -> dict[str, Any]:
+    """Return the hub's Zenoh ``access_control`` config for the run: default deny, each identity its grants.
+
+    Every identity may subscribe (samples and liveliness) under the run's root; what the hub sends is not filtered
+    (it goes only to sessions that authenticated). Rules apply to what the hub *receives* from each member. A member
+    is known by its user name, or with ``tls`` by its certificate's common name (the run's authority issued it).
+    """
+    keys = credentials.keys
+    rules: list[dict[str, Any]] = [
+        {"id": "egress", "permission": "allow", "flows": ["egress"], "messages": _ALL_MESSAGES, "key_exprs": ["**"]},
+        {
+            "id": "read",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+            "key_exprs": [keys.all()],
+        },
+    ]
+    policies: dict[str, list[str]] = {i: ["egress", "read"] for i in IDENTITIES}
+    for n, grant in enumerate(grants_for(keys)):
+        rule_id = f"{grant.identity}-{grant.action}-{n}"
+        rules.append(
+            {
+                "id": rule_id,
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": _MESSAGES[grant.action],
+                "key_exprs": list(grant.keys),
+            }
+        )
+        policies[grant.identity].append(rule_id)
+    prefix = f"{keys.root}/{keys.robot}/"
+    for relative, owner in RESERVED_TOKENS.items():
+        rule_id = f"reserved-{relative}"
+        rules.append(
+            {
+                "id": rule_id,
+                "permission": "deny",
+                "flows": ["ingress"],
+                "messages": ["liveliness_token"],
+                "key_exprs": [prefix + relative],
+            }
+        )
+        for identity in IDENTITIES:
+            if identity != owner:
+                policies[identity].append(rule_id)
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": [{"id": i, ("cert_common_names" if tls else "usernames"): [i]} for i in IDENTITIES],
+        "policies": [{"rules": r, "subjects": [i]} for i, r in policies.items()],
+    }
+
+
+def _tls(config: Any, credentials: RunCredentials, identity: str) -> None:
+    """Mutual TLS on ``config``: the run's CA is the only root, this session presents its own certificate.
+
+    The PEMs go into the config in memory (Zenoh's ``*_base64`` fields, which it keeps as secrets), never onto a
+    disk or an argv. The hub asks every member for its certificate (``enable_mtls``) and grants by its common name; a
+    member presents its own and checks the hub's name against the host it connects to (Zenoh's default).
+    """
+
+    def pem(text: str) -> str:
+        return json.dumps(base64.b64encode(text.encode()).decode())
+
+    mine = credentials.certificate(HUB if identity == "hub" else identity)
+    side = "listen" if identity == "hub" else "connect"
+    config.insert_json5("transport/link/protocols", '["tls"]')
+    config.insert_json5("transport/link/tls/root_ca_certificate_base64", pem(credentials.authority))
+    config.insert_json5(f"transport/link/tls/{side}_certificate_base64", pem(mine.certificate))
+    config.insert_json5(f"transport/link/tls/{side}_private_key_base64", pem(mine.private_key))
+    config.insert_json5("transport/link/tls/enable_mtls", "true")
+    config.insert_json5("transport/link/tls/verify_name_on_connect", "true")
+    if identity == "hub":
+        config.insert_json5("access_control", json.dumps(access_control(credentials, tls=True)))
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_TLS_WARNING = re.compile(r"\bWARN\b.*?zenoh_link_tls[\w:]*: (?P<reason>.*?)(?:\. Hint:.*)?$")
+_relaying = threading.Lock()
+
+
+def relay_link_refusals(on_refused: Callable[[str], None]) -> bool:
+    """Hand the reason of every TLS link Zenoh refuses (no certificate, another authority's) to ``on_refused``, on a
+    thread of its own; once per process (False when already done).
+
+    Zenoh logs only through Rust's ``tracing``, to this process's stdout, and only once asked. So fd 1 becomes a pipe
+    read here while ``sys.stdout`` keeps the real stdout, and only ``zenoh_link_tls`` warnings are asked for: one
+    line per refused handshake, nothing per message (its access control logs a dropped message only at trace level,
+    with a line for every message it lets through too, which the hot path cannot afford).
+    """
+    if not _relaying.acquire(blocking=False):
+        return False
+    sys.stdout.flush()
+    read_end, write_end = os.pipe()
+    real = os.dup(1)
+    os.dup2(write_end, 1)
+    os.close(write_end)
+    sys.stdout = open(real, "w", buffering=1, encoding="utf-8", closefd=True)  # noqa: SIM115 - this process's stdout
+
+    def relay() -> None:
+        with open(read_end, encoding="utf-8", errors="replace") as lines:
+            for line in lines:
+                found = _TLS_WARNING.search(_ANSI.sub("", line.rstrip()))
+                if found is not None:
+                    with contextlib.suppress(Exception):
+                        on_refused(found["reason"])
+
+    threading.Thread(target=relay, name="zenoh-log", daemon=True).start()
+    zenoh.init_log_from_env_or("zenoh_link_tls=warn")
+    return True
+
+
+@dataclass
+class _Sub:
+    inbox: Inbox[Any]
+    handle: Any = field(default=None)
+
+    def __aiter__(self) -> AsyncIterator[Any]:
+        return self.inbox.__aiter__()
+
+    def drain(self) -> list[Any]:
+        return self.inbox.drain()
+
+    async def aclose(self) -> None:
+        self.inbox.close()
+        if self.handle is not None:
+            with contextlib.suppress(zenoh.ZError):
+                self.handle.undeclare()
+            self.handle = None
+
+
+class ZenohBus:
+    """A Zenoh peer session under one run's keys. Use as ``async with ZenohBus(keys, settings) as bus``."""
+
+    def __init__(self, keys: Keys, settings: ZenohSettings) -> None:
+        settings.check()
+        held = settings.credentials
+        if held is not None and (held.run_id, held.robot) != (keys.run_id, keys.robot):
+            raise InputError("credentials", "run", f"made for run {held.run_id}/{held.robot}, not {keys.root}")
+        self.keys = keys
+        self._settings = settings
+        self._session: Any = None
+        self._closed = False
+        self._publishers: dict[str, Any] = {}
+        self._seq: dict[str, int] = {}
+        # This session's own subscribers, fed in Python by what this session publishes (see _deliver_here): a tuple
+        # replaced on change, so a publishing thread iterates a stable one.
+        self._here: tuple[tuple[str, Callable[[Sample], None]], ...] = ()
+        self._matches: dict[tuple[str, str], bool] = {}
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    @property
+    def secured(self) -> bool:
+        """Whether this session holds a run's credentials: what it receives from others passed the run's access control
+        (enforced by the hub; the hub's own session is the run's trust root)."""
+        return self._settings.credentials is not None
+
+    async def __aenter__(self) -> ZenohBus:
+        if self._closed or self._session is not None:
+            raise BusError("a ZenohBus cannot be reopened")
+        self._loop = asyncio.get_running_loop()
+        settings = self._settings
+        config = zenoh.Config()
+        config.insert_json5("scouting/multicast/enabled", "false")
+        # No shared-memory transport: our messages are small JSON over loopback TCP, and the wheel's default (on, a
+        # 16 MiB pool made lazily for any message over 3 KiB, mapped by every peer that receives from it) added about
+        # 18 MB to each long-lived process on its second mission (the soak's memory step, docs/security.md).
+        config.insert_json5("transport/shared_memory/enabled", "false")
+        config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
+        with tempfile.TemporaryDirectory(prefix="arcus-") as private:  # mode 0700: the hub's dictionary
+            if settings.credentials is None:
+                config.insert_json5("mode", '"peer"')
+                # A peer that only connects still listens on a free loopback port, so that gossip can link peers
+                # that met through a third one directly (peers do not route for each other).
+                config.insert_json5("listen/endpoints", json.dumps(list(settings.listen) or ["tcp/127.0.0.1:0"]))
+            elif settings.identity == "hub":
+                config.insert_json5("mode", '"router"')
+                config.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
+                config.insert_json5("scouting/gossip/enabled", "false")
+                # A router waits scouting/delay (500 ms) in open for scouting to find peers; a hub scouts for nobody
+                # (multicast and gossip off: its members connect to it), so that was half a second of every run.
+                config.insert_json5("scouting/delay", "0")
+            else:
+                config.insert_json5("mode", '"client"')
+                config.insert_json5("connect/timeout_ms", str(round(settings.join_timeout_s * 1000)))
+                config.insert_json5("listen/endpoints", "[]")
+            held = settings.credentials
+            if held is not None and settings.tls:  # beyond loopback: certificates, granted by common name
+                _tls(config, held, settings.identity)
+            elif held is not None and settings.identity == "hub":  # loopback: user/password, granted by user name
+                dictionary = os.path.join(private, "users")
+                users = "".join(f"{i}:{p}\n" for i, p in held.passwords.items())
+                write_secret(
+                    dictionary, users, what="the hub's passwords", durable=False
+                )  # new, 0600, no link followed
+                config.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": dictionary}))
+                config.insert_json5("access_control", json.dumps(access_control(held)))
+            elif held is not None:
+                auth = {"user": settings.identity, "password": held.password(settings.identity)}
+                config.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+            try:
+                self._session = await asyncio.to_thread(zenoh.open, config)
+            except zenoh.ZError as exc:
+                # Zenoh's message names endpoints, never the password; a refused member reads "Unable to connect".
+                raise BusError(f"cannot open a zenoh session: {exc}") from None
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.aclose()
+
+    async def aclose(self) -> None:
+        """Close the session; gives up waiting after a few seconds so shutdown never hangs."""
+        if self._closed:
+            return
+        self._closed = True
+        session, self._session = self._session, None
+        if session is None:
+            return
+        for pub in self._publishers.values():
+            with contextlib.suppress(zenoh.ZError):
+                pub.undeclare()
+        self._publishers.clear()
+        with contextlib.suppress(TimeoutError, zenoh.ZError):
+            async with asyncio.timeout(_CLOSE_TIMEOUT_S):
+                await asyncio.to_thread(session.close)
+
+    def _live(self) -> Any:
+        if self._session is None:
+            raise BusError("the bus is not open")
+        return self._session
+
+    def _next_seq(self, source: str) -> int:
+        seq = self._seq.get(source, 0) + 1
+        self._seq[source] = seq
+        return seq
+
+    async def publish(self, key: str, message: Message, source: str) -> Message:
+        """Publish ``message`` on ``key``; sets ``source`` and ``seq`` (one count per source, across keys).
+
+        A message that already carries a ``seq`` keeps it: the loop numbers its own outputs, so a replay numbers
+        them the same way.
+        """
+        return self.publish_now(key, message, source)
+
+    def publish_now(self, key: str, message: Message, source: str) -> Message:
+        """:meth:`publish` from any thread (Zenoh's ``put`` is thread-safe). One source publishes from one thread, so
+        its ``seq`` stays one count in publishing order."""
+        seq = message.seq if message.seq else self._next_seq(source)
+        sent = message.model_copy(update={"seq": seq, "source": source})
+        payload = sent.to_bytes()
+        self._put(key, payload, type(message).SCHEMA)
+        return sent
+
+    def publish_raw(self, key: str, payload: bytes, schema: str) -> None:
+        """Publish bytes as they are (replay): no seq is set, the payload keeps the recorded one."""
+        self._put(key, payload, schema)
+
+    def _put(self, key: str, payload: bytes, schema: str) -> None:
+        """Send to the other sessions through Zenoh, and to this session's own subscribers directly."""
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._live().declare_publisher(
+                key,
+                encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(schema),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                allowed_destination=zenoh.Locality.REMOTE,
+            )
+            self._publishers[key] = pub
+        try:
+            pub.put(payload)
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot publish on {key}: {exc}") from exc
+        if self._here:
+            self._deliver_here(Sample(key, payload, schema, time.time_ns()))
+
+    def _deliver_here(self, sample: Sample) -> None:
+        """Hand what this session published to its own subscribers, in the publishing thread.
+
+        Zenoh's own delivery to the publishing session released the GIL inside ``put`` and ran each subscriber's
+        callback on another thread, which then had to win the GIL back while samples from the robot arrived: a third
+        of the runtime's time in a lockstep run (the daemon, the harness and the recorder share the hub's session).
+        So publishers send only to other sessions (``Locality.REMOTE``), subscribers take only other sessions'
+        samples from Zenoh, and this fan-out gives the same samples, in publishing order, without the round trip.
+        """
+        for expr, deliver in self._here:
+            hit = self._matches.get((expr, sample.key))
+            if hit is None:
+                hit = self._matches[(expr, sample.key)] = zenoh.KeyExpr(expr).intersects(zenoh.KeyExpr(sample.key))
+            if hit:
+                deliver(sample)
+
+    @contextlib.contextmanager
+    def _here_while(self, exprs: Sequence[str], deliver: Callable[[Sample], None]) -> Iterator[None]:
+        """Feed ``deliver`` with this session's own samples on ``exprs`` while the block runs."""
+        entries = tuple((expr, deliver) for expr in exprs)
+        self._here = (*self._here, *entries)
+        try:
+            yield
+        finally:
+            self._here = tuple(e for e in self._here if e not in entries)
+
+    async def has_subscribers(self, key: str, within_s: float) -> bool:
+        """Whether any session subscribes to ``key`` (a concrete key), waiting up to ``within_s`` wall seconds for
+        one to be seen (Zenoh's matching status). A session the run's hub refused sees none, ever."""
+        publisher = self._live().declare_publisher(key)
+        try:
+            deadline = time.monotonic() + within_s
+            while not publisher.matching_status.matching:
+                if time.monotonic() >= deadline:
+                    return False
+                await asyncio.sleep(0.05)
+            return True
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                publisher.undeclare()
+
+    @contextlib.asynccontextmanager
+    async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:
+        """Receive samples matching ``key_expr`` or any of ``more`` until the context exits, in one stream.
+
+        One zenoh subscriber per expression, all putting into one inbox from zenoh's receiving thread, so samples
+        from one publisher keep their order across the expressions.
+        """
+        assert self._loop is not None
+        sub = _Sub(Inbox[Sample](self._loop))
+
+        def on_sample(sample: Any) -> None:
+            sub.inbox.put(_received(sample))
+
+        exprs = (key_expr, *more)
+        remote = zenoh.Locality.REMOTE  # this session's own samples come through _deliver_here
+        handles = [self._live().declare_subscriber(expr, on_sample, allowed_origin=remote) for expr in exprs]
+        sub.handle = handles[0]
+        try:
+            with self._here_while(exprs, sub.inbox.put):
+                yield sub
+        finally:
+            await sub.aclose()
+            for handle in handles[1:]:
+                with contextlib.suppress(zenoh.ZError):
+                    handle.undeclare()
+
+    @contextlib.asynccontextmanager
+    async def listen(self, key_expr: str, callback: Callable[[Sample], None]) -> AsyncIterator[None]:
+        """Call ``callback`` with every sample matching ``key_expr`` on Zenoh's receiving thread until the context
+        exits (it must not block); an exception it raises is its own, never the session's."""
+
+        def on_sample(sample: Any) -> None:
+            with contextlib.suppress(Exception):
+                callback(_received(sample))
+
+        def here(sample: Sample) -> None:
+            with contextlib.suppress(Exception):
+                callback(sample)
+
+        handle = self._live().declare_subscriber(key_expr, on_sample, allowed_origin=zenoh.Locality.REMOTE)
+        try:
+            with self._here_while((key_expr,), here):
+                yield
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                handle.undeclare()
+
+    async def query(self, key: str, message: Message, timeout: float = 5.0) -> Sample:
+        """Send ``message`` to the queryable on ``key``; return the first reply.
+
+        Raises:
+            BusError: when nobody answers in time, or the answer is an error.
+        """
+        return await self.query_raw(key, message.to_bytes(), type(message).SCHEMA, timeout)
+
+    async def query_raw(self, key: str, payload: bytes, schema: str, timeout: float = 5.0) -> Sample:
+        """Send ``payload`` as it is to the queryable on ``key`` (a fuzzer's bytes); return the first reply.
+
+        Raises:
+            BusError: when nobody answers in time, or the answer is an error.
+        """
+        session = self._live()
+        encoding = zenoh.Encoding.APPLICATION_JSON.with_schema(schema)
+
+        def ask() -> list[Any]:
+            return list(session.get(key, payload=payload, encoding=encoding, timeout=timeout))
+
+        replies = await asyncio.to_thread(ask)
+        for reply in replies:
+            if reply.ok is not None:
+                ok = reply.ok
+                return _received(ok)
+        errors = [r.err.payload.to_string() for r in replies if r.err is not None]
+        raise BusError(f"no answer on {key}" + (f": {errors[0]}" if errors else f" within {timeout} s"))
+
+    @contextlib.asynccontextmanager
+    async def serve(self, key: str, handler: QueryHandler) -> AsyncIterator[None]:
+        """Answer queries on ``key``: each is handed to the loop and answered by ``handler``."""
+        loop = self._loop
+        assert loop is not None
+        tasks: set[asyncio.Task[None]] = set()
+
+        async def answer(query: Any, request: Sample) -> None:
+            try:
+                reply = await handler(request)
+                query.reply(
+                    query.key_expr,
+                    reply.to_bytes(),
+                    encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(type(reply).SCHEMA),
+                )
+            except Exception as exc:  # a handler fault is the caller's error reply, not our crash
+                with contextlib.suppress(zenoh.ZError):
+                    query.reply_err(f"{type(exc).__name__}: {exc}".encode())
+            finally:
+                with contextlib.suppress(zenoh.ZError):
+                    query.drop()
+
+        def start(query: Any, request: Sample) -> None:
+            task = loop.create_task(answer(query, request))
+            tasks.add(task)
+            task.add_done_callback(tasks.discard)
+
+        def on_query(query: Any) -> None:
+            body = query.payload.to_bytes() if query.payload is not None else b""
+            schema = _schema(query.encoding) if query.encoding is not None else ""
+            request = Sample(str(query.key_expr), body, schema, time.time_ns())
+            with contextlib.suppress(RuntimeError):
+                loop.call_soon_threadsafe(start, query, request)
+
+        queryable = self._live().declare_queryable(key, on_query)
+        try:
+            yield
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                queryable.undeclare()
+            for task in list(tasks):
+                task.cancel()
+
+    @contextlib.asynccontextmanager
+    async def alive(self, component: str) -> AsyncIterator[None]:
+        """Hold the liveliness token ``alive/<component>`` until the context exits."""
+        token = self._live().liveliness().declare_token(self.keys.alive(component))
+        try:
+            yield
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                token.undeclare()
+
+    @contextlib.asynccontextmanager
+    async def watch_alive(self, key_expr: str) -> AsyncIterator[_Sub]:
+        """Receive liveliness changes under ``key_expr``, tokens already present first."""
+        assert self._loop is not None
+        sub = _Sub(Inbox[LivelinessChange](self._loop))
+
+        def on_sample(sample: Any) -> None:
+            sub.inbox.put(LivelinessChange(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
+
+        sub.handle = self._live().liveliness().declare_subscriber(key_expr, on_sample, history=True)
+        try:
+            yield sub
+        finally:
+            await sub.aclose()
+
+
+def _received(sample: Any) -> Sample:
+    """Our Sample of a Zenoh sample (or reply), stamped with the wall time it arrived."""
+    return Sample(str(sample.key_expr), sample.payload.to_bytes(), _schema(sample.encoding), time.time_ns())
+
+
+def _schema(encoding: Any) -> str:
+    text = str(encoding)
+    return text.split(";", 1)[1] if ";" in text else ""

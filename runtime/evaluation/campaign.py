@@ -1,0 +1,738 @@
+"""``arcus harness run``: every (test, level) of a spec directory as a headless lockstep run, on a Dask cluster.
+
+One code path for one machine and for many: the pairs are Dask tasks, on a local cluster of ``--jobs`` worker
+processes (one thread each: one mission per worker at a time) by default, or on a running scheduler
+(``--scheduler tcp://HOST:8786``). A task gets the spec's bytes (not its path) and returns the result row and the
+recording's bytes, so a remote worker needs Arcus installed and nothing else; the recordings land in the client's
+``results/recordings/``. Each run's robot runs in the worker's own process on the run's hub session (``--robot
+in-process``, the default: a run keeps one core busy, so two workers use two) or in a robot process of its own
+(``--robot process``); the rows are the same (``runtime/cli/robot_process.py``). Each finished pair's row is appended
+to ``results.jsonl`` at once, so an interrupted campaign loses nothing it finished and a second ``run`` skips it.
+
+Levels: RoboTest's a-d, each run with the spec's level replaced, and ``o``: level c given the true Pareto front
+(what perfect learning would give). The same perturbations land at the same sim times in b, c, d and o, since every
+run steps in lockstep and the driver decides on the model alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import dataclasses
+import hashlib
+import json
+import sys
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from arcus.runtime.cli.argtypes import tcp_port
+from arcus.runtime.errors import InputError
+from arcus.runtime.evaluation.results import (
+    LEVELS,
+    MANIFEST,
+    CampaignManifest,
+    ResultRow,
+    append_row,
+    resume_rows,
+)
+from arcus.runtime.progress import is_terminal
+
+__all__ = ["BatteryMeter", "Pair", "discover", "plan_campaign", "register", "run_campaign", "run_pair"]
+
+#: A bound on one run's wall time (an infrastructure fault, not a decision): the run becomes an error row.
+RUN_TIMEOUT_S = 900.0
+#: How long to wait for ``--scheduler`` to answer.
+SCHEDULER_TIMEOUT_S = 10.0
+_SPEC_LEVELS = ("a", "b", "c", "d")
+
+
+def register(kinds: Any) -> None:
+    """Add ``arcus harness run``."""
+    p = kinds.add_parser(
+        "run",
+        help="run every test of a spec directory at each level, recorded, on a Dask cluster (resumable)",
+        description="Run every (test, level) pair of SPECS headless in lockstep; rows go to OUT/results.jsonl, "
+        "recordings to OUT/recordings/. Pairs already in OUT are skipped.",
+    )
+    p.add_argument("specs", metavar="SPECS", help="a directory of RoboTest-form specs (or one spec file)")
+    p.add_argument("-o", "--out", required=True, metavar="OUT", help="the results directory (created if missing)")
+    p.add_argument(
+        "--levels", default="a,b,c,d,o", help="comma-separated levels from a, b, c, d, o (default: all five)"
+    )
+    p.add_argument("--jobs", type=int, default=2, help="worker processes of the local cluster (default 2)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://HOST:8786")
+    p.add_argument("--seed", type=int, default=0, help="the learning seed of levels c and d (default 0)")
+    p.add_argument("--config", help="arcus.toml settings file for every run")
+    p.add_argument("--retry-errors", action="store_true", help="run again the pairs that ended as errors")
+    p.add_argument(
+        "--robot",
+        choices=("in-process", "process"),
+        default="in-process",
+        help="where each run's robot runs: in the worker's process on the run's hub session (default: one core per "
+        "run), or in a robot process of its own, as arcus run does; the rows are the same",
+    )
+    p.add_argument("--json", action="store_true", help="print the campaign's counts as JSON at the end")
+    p.add_argument(
+        "--dashboard",
+        nargs="?",
+        const=8787,
+        type=tcp_port,
+        metavar="PORT",
+        help="serve the local cluster's Dask dashboard on http://127.0.0.1:PORT (default 8787) and print its link "
+        "(needs arcus[dashboard]); with --scheduler, print the scheduler's",
+    )
+    p.set_defaults(handler=_run)
+
+
+# --- the campaign: which pairs, which results directory ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Test:
+    """One test: its spec files by level (RoboTest writes one per level; one file serves every level)."""
+
+    id: str
+    files: dict[str, Path]  # spec level ("a".."d", or "" for a file without a level suffix) -> path
+
+    def file_for(self, level: str) -> Path:
+        """The spec file to run ``level`` from: the one of that level, else c's for o, else the first."""
+        wanted = "c" if level == "o" else level
+        if wanted in self.files:
+            return self.files[wanted]
+        return self.files[sorted(self.files)[0]]
+
+    def digest(self) -> str:
+        """sha256 over the test's files (names and bytes): what a campaign's manifest pins."""
+        h = hashlib.sha256()
+        for key in sorted(self.files):
+            h.update(self.files[key].name.encode() + b"\0" + self.files[key].read_bytes() + b"\0")
+        return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One run to do."""
+
+    test: str
+    level: str
+    spec_name: str
+    spec_bytes: bytes
+
+
+def split_spec_name(path: Path) -> tuple[str, str]:
+    """Split a spec file's stem into the test id and its level (``""`` when it names none).
+
+    The level is a suffix in the generator's names (``B100_..._T2_c``) and a prefix in RoboTest's own
+    (``c_M71_B100_1T_EasyP``).
+    """
+    stem = path.stem
+    head, sep, tail = stem.rpartition("_")
+    if sep and tail in _SPEC_LEVELS and head:
+        return head, tail
+    first, sep, rest = stem.partition("_")
+    if sep and first in _SPEC_LEVELS and rest:
+        return rest, first
+    return stem, ""
+
+
+def discover(specs: Path) -> list[Test]:
+    """Return the tests of a directory of spec files (``*.json``), or of one file.
+
+    Raises:
+        InputError: when the path does not exist or holds no spec file.
+    """
+    if specs.is_file():
+        files = [specs]
+    elif specs.is_dir():
+        files = sorted(p for p in specs.iterdir() if p.suffix == ".json" and p.is_file())
+    else:
+        raise InputError(str(specs), "", "no such file or directory")
+    if not files:
+        raise InputError(str(specs), "", "no spec files (*.json) in it")
+    grouped: dict[str, dict[str, Path]] = {}
+    for path in files:
+        tid, level = split_spec_name(path)
+        grouped.setdefault(tid, {})[level] = path
+    return [Test(tid, grouped[tid]) for tid in sorted(grouped)]
+
+
+def parse_levels(text: str) -> list[str]:
+    """Parse ``--levels``.
+
+    Raises:
+        InputError: naming a level that is not one of a, b, c, d, o.
+    """
+    levels = [x.strip() for x in text.split(",") if x.strip()]
+    for level in levels:
+        if level not in LEVELS:
+            raise InputError("arguments", "--levels", f"unknown level {level!r}; expected some of a, b, c, d, o")
+    if not levels:
+        raise InputError("arguments", "--levels", "no level given")
+    return list(dict.fromkeys(levels))
+
+
+def open_results(out: Path, tests: Sequence[Test], seed: int, settings_json: str = "{}") -> CampaignManifest:
+    """Create the results directory, or check that it holds this campaign's results.
+
+    Raises:
+        InputError: when ``out`` holds another campaign's results (other specs, seed, settings or format).
+    """
+    from arcus.runtime.cli.main import version
+    from arcus.runtime.settings import ArcusSettings
+
+    canonical = ArcusSettings.model_validate_json(settings_json).model_dump_json()  # defaults spelled out
+    settings = hashlib.sha256(canonical.encode()).hexdigest()
+    manifest = CampaignManifest(
+        specs={t.id: t.digest() for t in tests}, seed=seed, settings=settings, arcus_version=version()
+    )
+    path = out / MANIFEST
+    if path.exists():
+        try:
+            held = CampaignManifest.model_validate_json(path.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise InputError(str(path), "", f"not a campaign manifest: {exc}") from None
+        if held.format != manifest.format:
+            why = f"results of format {held.format}; this Arcus writes {manifest.format}"
+            raise InputError(str(out), MANIFEST, why)
+        if held.seed != seed:
+            raise InputError(str(out), MANIFEST, f"another campaign's results: its seed is {held.seed}, not {seed}")
+        if held.settings != settings:
+            raise InputError(str(out), MANIFEST, "another campaign's results: its runs used other settings")
+        changed = sorted(
+            set(held.specs) ^ set(manifest.specs) | {t for t in held.specs if manifest.specs.get(t) != held.specs[t]}
+        )
+        if changed:
+            shown = ", ".join(changed[:3]) + (f" and {len(changed) - 3} more" if len(changed) > 3 else "")
+            raise InputError(str(out), MANIFEST, f"another campaign's results: its specs differ ({shown})")
+        return held
+    if out.exists() and any(out.iterdir()):
+        raise InputError(str(out), "", "not empty and not a campaign's results directory (no campaign.json)")
+    (out / "recordings").mkdir(parents=True, exist_ok=True)
+    path.write_text(manifest.model_dump_json(indent=2) + "\n", encoding="utf-8")
+    return manifest
+
+
+def plan_campaign(tests: Sequence[Test], levels: Sequence[str], done: set[tuple[str, str]]) -> list[Pair]:
+    """Every (test, level) pair not in ``done``, tests in name order, levels in the order given."""
+    pairs = []
+    for t in tests:
+        for level in levels:
+            if (t.id, level) in done:
+                continue
+            path = t.file_for(level)
+            pairs.append(Pair(t.id, level, path.name, path.read_bytes()))
+    return pairs
+
+
+# --- one pair, on a worker ---------------------------------------------------------------------------------
+
+
+class BatteryMeter:
+    """A recorder observer that integrates the true power drawn (mWh) and counts charge stops from ``sim/battery``."""
+
+    def __init__(self) -> None:
+        self.energy_mwh = 0.0
+        self.charge_stops = 0
+        self._last: tuple[float, float] | None = None  # (sim s, W)
+        self._charging = False
+
+    def open(self) -> None:
+        """Nothing to open."""
+
+    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
+        """Fold one battery report in: the power held since the last report, a charge stop when charging starts."""
+        if not (topic == "sim/battery" or topic.endswith("/sim/battery")):
+            return
+        try:
+            body = json.loads(payload)
+            power, charging = float(body["power_w"]), bool(body["charging"])
+        except (ValueError, KeyError, TypeError):
+            return
+        t = log_ns / 1e9
+        if self._last is not None and t > self._last[0]:
+            self.energy_mwh += self._last[1] * (t - self._last[0]) / 3.6  # W x s = J; 1 mWh = 3.6 J
+        self._last = (t, power)
+        if charging and not self._charging:
+            self.charge_stops += 1
+        self._charging = charging
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
+def _kind_and_severity(perturbation: dict[str, Any]) -> tuple[str, str]:
+    labels = [
+        e.get("type", "")
+        for entries in (perturbation.get("perturbSeqs") or {}).values()
+        if isinstance(entries, list)
+        for e in entries
+        if isinstance(e, dict)
+    ]
+    kinds = {str(x)[:2] for x in labels}
+    kind = {frozenset(): "none", frozenset({"op"}): "obstacle", frozenset({"bp"}): "battery"}.get(
+        frozenset(kinds), "mixed"
+    )
+    severities = Counter(str(x)[3:] for x in labels)
+    severity = severities.most_common(1)[0][0] if len(severities) == 1 else ("mixed" if severities else "")
+    return kind, severity
+
+
+def _power_class(model: int | str) -> str:
+    from arcus.runtime.domain import cp1
+
+    if not isinstance(model, int):
+        return ""
+    for name, ids in cp1.power_model_difficulty().items():
+        if model in ids:
+            return name
+    return ""
+
+
+@dataclass(frozen=True)
+class Learned:
+    """What a level learns, computed once per campaign for every pair of the same :func:`learning_key_of`: the level
+    inputs of level d (the learned front and its measurements), or of level o (the true front)."""
+
+    key: str
+    inputs: Any  # arcus.runtime.harness.levels.LevelInputs
+
+
+def _pair_spec(pair: Pair) -> Any:
+    """The pair's spec at the level it runs (o runs as c). Raises InputError as the run would."""
+    from arcus.runtime.domain.spec import parse_spec
+
+    try:
+        data = json.loads(pair.spec_bytes)
+    except ValueError as exc:
+        raise InputError(pair.spec_name, "", f"not JSON: {exc}") from None
+    spec = parse_spec(data, pair.spec_name)
+    return dataclasses.replace(spec, level="c" if pair.level == "o" else pair.level)
+
+
+def learning_key_of(pair: Pair, seed: int) -> str:
+    """The content key of what ``pair`` learns (``arcus.runtime.harness.levels.learning_key``), ``""`` when it learns
+    nothing or its spec is bad (the run itself then says why, as an error row)."""
+    from arcus.runtime.harness.levels import learning_key
+
+    try:
+        return learning_key(_pair_spec(pair), seed, pair.spec_name, oracle=pair.level == "o")
+    except InputError:
+        return ""
+
+
+def learn_for(pair: Pair, seed: int, key: str) -> Learned | None:
+    """Learn what ``pair`` (and every pair of the same ``key``) is given: a Dask task of its own, run once per key.
+
+    None when it cannot (a bad budget, say): each run then learns itself, and its row says why, as without sharing.
+    """
+    from arcus.runtime.harness.levels import level_inputs
+
+    try:
+        spec = _pair_spec(pair)
+        spec.check_budget(pair.spec_name)
+        oracle = pair.level == "o"
+        # Levels c and d learn the same front; d's inputs also hold the measurements, so one learning serves both.
+        given = level_inputs(
+            spec if oracle else dataclasses.replace(spec, level="d"), seed, pair.spec_name, oracle=oracle
+        )
+    except Exception:  # the pair's own run meets the same fault and reports it as its row
+        return None
+    return Learned(key, given)
+
+
+def run_pair(
+    pair: Pair, seed: int, settings_json: str, learned: Learned | None = None, robot: str = "in-process"
+) -> dict[str, Any]:
+    """Run one pair to its end; return ``{"row": ..., "recording": bytes | None}``. Never raises for a bad spec
+    or a broken run: those are error rows (the campaign goes on).
+
+    ``learned`` is the campaign's shared learning for this pair's :func:`learning_key_of` (None: learn here).
+    ``robot`` is where the run's robot runs (``arcus.runtime.cli.app.RobotPlacement``; a robot process of its own is
+    started from a spare, the worker's next run's robot left waiting).
+    """
+    from arcus.runtime.cli.main import version
+
+    base: dict[str, Any] = {
+        "test": pair.test,
+        "spec": pair.spec_name,
+        "level": pair.level,
+        "arcus_version": version(),
+        "seed": seed,
+    }
+    wall_start = time.monotonic()
+    try:
+        return _run_pair(pair, seed, settings_json, base, wall_start, learned=learned, robot=robot)
+    except InputError as exc:
+        row = ResultRow(**base, status="error", error=str(exc), wall_seconds=time.monotonic() - wall_start)
+    except Exception as exc:  # the run itself broke: reported apart, never a verdict
+        row = ResultRow(
+            **base,
+            status="error",
+            error=f"the run broke: {type(exc).__name__}: {exc}",
+            wall_seconds=time.monotonic() - wall_start,
+        )
+    return {"row": row.model_dump(), "recording": None}
+
+
+def _run_pair(
+    pair: Pair,
+    seed: int,
+    settings_json: str,
+    base: dict[str, Any],
+    wall_start: float,
+    *,
+    learned: Learned | None,
+    robot: str,
+) -> dict[str, Any]:
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.harness.driver import schedule_of
+    from arcus.runtime.harness.levels import learning_key, level_inputs
+    from arcus.runtime.settings import ArcusSettings
+
+    source = pair.spec_name
+    oracle = pair.level == "o"
+    spec = _pair_spec(pair)
+    spec.check_budget(source)
+    env = cp1.default_map()
+    spec.check_against(env, source)
+    schedule_of(spec, source)
+    kind, severity = _kind_and_severity(spec.perturbation)
+    base |= {
+        "budget": spec.discharge_budget,
+        "power_model": spec.power_model if isinstance(spec.power_model, int) else -1,
+        "power_class": _power_class(spec.power_model),
+        "perturbation_kind": kind,
+        "severity": severity,
+        "tasks_total": len(spec.targets),
+    }
+    learning_began = time.monotonic()
+    key = learning_key(spec, seed, source, oracle=oracle)
+    if learned is not None and learned.key == key:  # the campaign's one learning of this key
+        given = learned.inputs if spec.level == "d" else dataclasses.replace(learned.inputs, learning=None)
+    else:
+        given = level_inputs(spec, seed, source, oracle=oracle)
+    learning_wall = time.monotonic() - learning_began
+    settings = ArcusSettings.model_validate_json(settings_json)
+    settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
+
+    from arcus.runtime.cli.app import run_mission
+    from arcus.runtime.logs import configure_logging
+
+    configure_logging(quiet=True)
+    meter = BatteryMeter()
+    with tempfile.TemporaryDirectory(prefix="arcus-campaign-") as tmp:
+
+        async def mission() -> Any:
+            return await asyncio.wait_for(
+                run_mission(
+                    spec,
+                    env,
+                    given.truth,
+                    settings,
+                    front=given.front,
+                    learning=given.learning,
+                    out_dir=tmp,
+                    seed=seed,
+                    observers=[meter],
+                    metadata={"learning_key": key, "learning": _learning_note(key, learned)} if key else None,
+                    robot="in-process" if robot == "in-process" else "spare",
+                ),
+                RUN_TIMEOUT_S,
+            )
+
+        summary = asyncio.run(mission())
+        recording = Path(summary.recording).read_bytes()
+    wall = time.monotonic() - wall_start
+    perturbations = summary.perturbations
+    row = ResultRow(
+        **base,
+        status="ok",
+        outcome=summary.outcome,
+        reason=summary.reason,
+        tasks_reached=sum(1 for t in summary.tasks if t["reached_at"] is not None),
+        sim_seconds=summary.sim_seconds,
+        wall_seconds=wall,  # the whole pair: learning, starting the robot, the mission, reading the recording
+        final_charge_mwh=summary.final_charge_mwh,
+        energy_mwh=meter.energy_mwh,
+        charge_stops=meter.charge_stops,
+        adaptations=summary.adaptations,
+        perturbations=[p for p in perturbations if p.get("cause") != "skipped"],
+        skipped=[p for p in perturbations if p.get("cause") == "skipped"],
+        recording=f"recordings/{pair.test}_{pair.level}.mcap",
+        learning_key=key,
+        phases_wall_s={"learning": learning_wall, **summary.phases_wall_s},
+    )
+    return {"row": row.model_dump(), "recording": recording}
+
+
+def _learning_note(key: str, learned: Learned | None) -> str:
+    """What the recording says of where its front came from."""
+    if learned is not None and learned.key == key:
+        return f"the campaign's shared learning {key[:12]} (learned once for every run of that key)"
+    return f"learned by this run ({key[:12]})"
+
+
+# --- the client: schedule, collect, show progress ----------------------------------------------------------
+
+
+@dataclass
+class CampaignCounts:
+    """What a campaign has done so far."""
+
+    total: int
+    done: int = 0
+    failed: int = 0
+    running: int = 0
+    outcomes: Counter[str] = field(default_factory=Counter)
+
+    def to_json(self) -> dict[str, Any]:
+        """Return the counts as JSON."""
+        return {
+            "pairs": self.total,
+            "done": self.done,
+            "errors": self.failed,
+            "outcomes": dict(sorted(self.outcomes.items())),
+        }
+
+
+def _store(out: Path, result: dict[str, Any]) -> ResultRow:
+    row = ResultRow.model_validate(result["row"])
+    if result.get("recording") is not None:
+        path = out / row.recording
+        part = path.with_suffix(".mcap.part")
+        part.write_bytes(result["recording"])
+        part.replace(path)  # a kill mid-write leaves no truncated .mcap behind
+    append_row(out, row)
+    return row
+
+
+@contextlib.contextmanager
+def _client(jobs: int, scheduler: str | None, dashboard: int | None = None) -> Iterator[Any]:
+    """A Dask client on a running scheduler, or on a local cluster of ``jobs`` single-threaded worker processes
+    (with its dashboard on loopback port ``dashboard``, if given).
+
+    Raises:
+        InputError: when the scheduler does not answer, or the dashboard cannot be served (bokeh missing).
+    """
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if dashboard is not None and not scheduler:
+        try:
+            import bokeh  # noqa: F401 - what Dask's dashboard is drawn with
+        except ImportError:
+            raise InputError(
+                "arguments", "--dashboard", "Dask's dashboard needs bokeh: pip install 'arcus[dashboard]'"
+            ) from None
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise InputError(
+                "arguments", "--scheduler", f"{scheduler} did not answer in {SCHEDULER_TIMEOUT_S:.0f} s ({exc})"
+            ) from None
+        with client:
+            yield client
+        return
+    cluster = LocalCluster(
+        n_workers=jobs,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None if dashboard is None else f"127.0.0.1:{dashboard}",
+        silence_logs=logging.ERROR,
+    )
+    with cluster, Client(cluster) as client:
+        yield client
+
+
+def run_campaign(
+    specs: Path,
+    out: Path,
+    levels: Sequence[str],
+    *,
+    jobs: int = 2,
+    scheduler: str | None = None,
+    seed: int = 0,
+    settings_json: str = "{}",
+    retry_errors: bool = False,
+    progress: Any = None,
+    dashboard: int | None = None,
+    on_dashboard: Any = None,
+    robot: str = "in-process",
+) -> CampaignCounts:
+    """Run what is left of a campaign; return its counts. ``progress`` gets ``update(counts, row | None)``.
+
+    ``dashboard`` serves the local cluster's Dask dashboard on that loopback port; ``on_dashboard`` is called with
+    its link (or the running scheduler's) once the cluster is up. ``robot`` is where each run's robot runs
+    (``in-process`` or ``process``: the same rows).
+
+    Raises:
+        InputError: for a specs path with no spec, a results directory of another campaign, a scheduler that does
+            not answer.
+    """
+    from distributed import as_completed
+
+    tests = discover(specs)
+    out.mkdir(parents=True, exist_ok=True)
+    open_results(out, tests, seed, settings_json)
+    rows = resume_rows(out)  # a torn last row set aside, and said
+    done: set[tuple[str, str]] = {(r.test, r.level) for r in rows if r.status == "ok" or not retry_errors}
+    pairs = plan_campaign(tests, levels, done)
+    counts = CampaignCounts(total=len(pairs))
+    if not pairs:
+        return counts
+    with _client(jobs, scheduler, dashboard) as client:
+        if on_dashboard is not None and (dashboard is not None or scheduler):
+            on_dashboard(client.dashboard_link or "")
+        # Learning once per content key (levels c, d and o of a test, and tests of the same model, budget and seed): a
+        # Dask task of its own, whose result every run of that key is handed, on whichever worker it runs.
+        learnings: dict[str, Any] = {}
+        futures = []
+        for p in pairs:
+            key = learning_key_of(p, seed)
+            if key and key not in learnings:
+                learnings[key] = client.submit(learn_for, p, seed, key, key=f"learn-{key}", pure=False)
+            futures.append(
+                client.submit(
+                    run_pair,
+                    p,
+                    seed,
+                    settings_json,
+                    learnings.get(key),
+                    robot,
+                    key=f"{p.test}-{p.level}-{seed}",
+                    pure=False,
+                )
+            )
+        counts.running = min(len(futures), _slots(client))
+        if progress is not None:
+            progress.update(counts, None)
+        for future in as_completed(futures):
+            row = _store(out, future.result())
+            counts.done += 1
+            counts.failed += row.status == "error"
+            counts.outcomes[row.outcome or "error"] += 1
+            counts.running = min(counts.total - counts.done, _slots(client))
+            if progress is not None:
+                progress.update(counts, row)
+            future.release()
+    return counts
+
+
+def _slots(client: Any) -> int:
+    try:
+        return max(1, sum(int(w["nthreads"]) for w in client.scheduler_info()["workers"].values()))
+    except (KeyError, TypeError):
+        return 1
+
+
+class CampaignProgress:
+    """Shows a campaign as it runs: a live line on a terminal (rich), one plain line per finished pair otherwise.
+
+    Not :func:`arcus.runtime.progress.progress`: the total is known only once the campaign has read its specs, and off a
+    terminal every finished pair gets its line (with the running and failed counts), not one per tenth.
+    """
+
+    def __init__(self, stream: Any = None) -> None:
+        self._stream = stream if stream is not None else sys.stderr
+        self._start = time.monotonic()
+        self._live: Any = None
+        self._task: Any = None
+        self._announced = False
+        if is_terminal(self._stream):
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            from arcus.runtime.verbosity import console_kwargs
+
+            self._live = Progress(
+                TextColumn("campaign"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("running {task.fields[running]}  failed {task.fields[failed]}"),
+                TimeElapsedColumn(),
+                TextColumn("eta"),
+                TimeRemainingColumn(),
+                console=Console(file=self._stream, **console_kwargs()),
+                transient=False,
+            )
+
+    def __enter__(self) -> CampaignProgress:
+        if self._live is not None:
+            self._live.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._live is not None:
+            self._live.stop()
+
+    def update(self, counts: CampaignCounts, row: ResultRow | None) -> None:
+        """Redraw (terminal) or print the finished pair (plain)."""
+        if self._live is not None:
+            if self._task is None:
+                self._task = self._live.add_task("campaign", total=counts.total, running=0, failed=0)
+            self._live.update(self._task, completed=counts.done, running=counts.running, failed=counts.failed)
+            if row is not None and row.status == "error":
+                self._live.console.print(f"error  {row.test} {row.level}: {row.error}")
+            return
+        if row is None:
+            if not self._announced:
+                self._announced = True
+                print(f"campaign: {counts.total} runs to do", file=self._stream, flush=True)
+            return
+        elapsed = time.monotonic() - self._start
+        eta = elapsed / counts.done * (counts.total - counts.done)
+        what = f"{row.outcome} {row.tasks_reached}/{row.tasks_total}" if row.status == "ok" else f"error: {row.error}"
+        print(
+            f"[{counts.done}/{counts.total}] {row.test} {row.level}: {what} ({row.wall_seconds:.1f} wall s)  "
+            f"running {counts.running}  failed {counts.failed}  elapsed {elapsed:.0f} s  eta {eta:.0f} s",
+            file=self._stream,
+            flush=True,
+        )
+
+
+def _run(args: argparse.Namespace) -> int:
+    from arcus.runtime.cli.commands import command_settings
+
+    levels = parse_levels(args.levels)
+    if args.jobs < 1:
+        raise InputError("arguments", "--jobs", "must be 1 or more")
+    settings = command_settings(args)
+    with CampaignProgress() as progress:
+        counts = run_campaign(
+            Path(args.specs),
+            Path(args.out),
+            levels,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            seed=args.seed,
+            settings_json=settings.model_dump_json(),
+            retry_errors=args.retry_errors,
+            progress=progress,
+            dashboard=args.dashboard,
+            on_dashboard=lambda link: print(f"dashboard  {link or 'none (the scheduler serves none)'}", flush=True),
+            robot=args.robot,
+        )
+    if args.json:
+        print(json.dumps(counts.to_json(), indent=2))
+    else:
+        outcomes = ", ".join(f"{n} {k}" for k, n in sorted(counts.outcomes.items())) or "nothing left to run"
+        print(f"campaign   {counts.done} of {counts.total} runs ({outcomes})")
+        print(f"results    {Path(args.out) / 'results.jsonl'}")
+    return 0
