@@ -68,15 +68,15 @@ def engine_alone(recording: str) -> float:
     """Sim seconds per wall second of the robot's engine alone on the default mission's first graph (as
     ``recording`` holds it), placed as the harness places it: PyBullet, the controller and its telemetry, no bus, no
     loop (the ceiling of any lockstep run of that graph)."""
-    from recordings.mcap_recorder import read_recording
-    from recordings.regress import messages_of
-    from robot_sim.engine import SimEngine
-    from robot_sim.pybullet_world import PyBulletWorld
-    from runtime.domain import cp1
-    from runtime.domain.options import DEFAULT_CONFIG
-    from runtime.harness.levels import truth_of
-    from runtime.messages import Reset, RunGraph
-    from runtime.settings import ArcusSettings
+    from arcus.recordings.mcap_recorder import read_recording
+    from arcus.recordings.regress import messages_of
+    from arcus.robot_sim.engine import SimEngine
+    from arcus.robot_sim.pybullet_world import PyBulletWorld
+    from arcus.runtime.domain import cp1
+    from arcus.runtime.domain.options import DEFAULT_CONFIG
+    from arcus.runtime.harness.levels import truth_of
+    from arcus.runtime.messages import Reset, RunGraph
+    from arcus.runtime.settings import ArcusSettings
 
     settings = ArcusSettings().sim
     graph = next(m for _, m in messages_of(read_recording(recording)) if isinstance(m, RunGraph))
