@@ -72,27 +72,16 @@ def engine_alone(recording: str) -> float:
     from arcus.recordings.regress import messages_of
     from arcus.robot_sim.engine import SimEngine
     from arcus.robot_sim.pybullet_world import PyBulletWorld
+    from arcus.runtime.cli.app import reset_for
     from arcus.runtime.domain import cp1
-    from arcus.runtime.domain.options import DEFAULT_CONFIG
     from arcus.runtime.harness.levels import truth_of
-    from arcus.runtime.messages import Reset, RunGraph
+    from arcus.runtime.messages import RunGraph
     from arcus.runtime.settings import ArcusSettings
 
     settings = ArcusSettings().sim
     graph = next(m for _, m in messages_of(read_recording(recording)) if isinstance(m, RunGraph))
     spec, env = cp1.default_spec(), cp1.default_map()
-    truth = truth_of(spec)
-    first_leg = env.shortest_path(spec.start, spec.targets[0]) or [spec.start, spec.targets[0]]
-    start = env.waypoints[spec.start]
-    reset = Reset(
-        sim_time=0.0,
-        x=start.x,
-        y=start.y,
-        yaw=env.heading(first_leg[0], first_leg[1]),
-        config=DEFAULT_CONFIG,
-        power_model=truth.power.to_json(),
-        speed_model=truth.speed.to_json(),
-    )
+    reset = reset_for(spec, env, truth_of(spec))
     world = PyBulletWorld(env, settings.time_step_s, walls=settings.walls)
     try:
         engine = SimEngine(world, env, settings)
@@ -240,13 +229,7 @@ def print_campaign(result: dict[str, Any], levels: list[str]) -> None:
 
 
 def _decisions(row: Any) -> str:
-    data = row.model_dump()
-    for wall in ("wall_seconds", "phases_wall_s", "arcus_version"):
-        data.pop(wall, None)
-    for entry in data.get("adaptations", []):
-        for key in [k for k in entry if k.endswith("_wall_s")]:
-            entry.pop(key)
-    return json.dumps(data, sort_keys=True)
+    return json.dumps(row.decided(), sort_keys=True)
 
 
 def main() -> int:

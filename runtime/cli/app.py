@@ -63,7 +63,7 @@ from arcus.runtime.messages import (
 )
 from arcus.runtime.settings import ArcusSettings
 
-__all__ = ["Harness", "HarnessFactory", "RobotPlacement", "RunSummary", "new_run_id", "run_mission"]
+__all__ = ["Harness", "HarnessFactory", "RobotPlacement", "RunSummary", "new_run_id", "reset_for", "run_mission"]
 
 #: Where a run's robot runs: its own process (``arcus run``), its own process from a spare left by the last run (a
 #: worker's runs, one after another), or in this process on the hub's session (a campaign's; ``runtime/robot_process``).
@@ -267,7 +267,7 @@ def _recorder(
     )
 
 
-def _reset_for(spec: MissionSpec, env: EnvMap, truth: Truth) -> Reset:
+def reset_for(spec: MissionSpec, env: EnvMap, truth: Truth) -> Reset:
     """The harness's placing of the robot: at the start, facing the first leg, full, default configuration."""
     first_leg = env.shortest_path(spec.start, spec.targets[0]) or [spec.start, spec.targets[0]]
     start_wp = env.waypoints[spec.start]
@@ -479,7 +479,7 @@ async def run_mission(
                 done, missing, wall = await _drive(
                     harness,
                     start,
-                    _reset_for(spec, env, truth),
+                    reset_for(spec, env, truth),
                     process or in_process,
                     driver=driver,
                     lockstep=lockstep,

@@ -79,6 +79,13 @@ class ResultRow(BaseModel):
     #: Wall seconds of the run's parts (learning, startup, mission, finish): a metric, like wall_seconds.
     phases_wall_s: dict[str, float] = Field(default_factory=dict)
 
+    def decided(self) -> dict[str, Any]:
+        """The row without what the wall clock says (its wall seconds, their parts, the adaptations' ``*_wall_s``):
+        what two runs of the same pair agree on, whichever worker, scheduler or robot placement ran them."""
+        data = self.model_dump(exclude={"wall_seconds", "phases_wall_s"})
+        data["adaptations"] = [{k: v for k, v in a.items() if not k.endswith("_wall_s")} for a in self.adaptations]
+        return data
+
 
 class CampaignManifest(BaseModel):
     """What identifies a campaign: a results directory holds the rows of exactly one."""

@@ -12,7 +12,6 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
 
 import pytest
 
@@ -126,13 +125,6 @@ def test_a_scheduler_that_does_not_answer(tmp_path: Path) -> None:
     assert len(refused.stderr.strip().splitlines()) == 1
 
 
-def _decided(row: Any) -> dict[str, Any]:
-    """A row without what the wall clock says (times, the recording's file name)."""
-    data = row.model_dump(exclude={"wall_seconds", "phases_wall_s", "recording"})
-    data["adaptations"] = [{k: v for k, v in a.items() if not k.endswith("_wall_s")} for a in data["adaptations"]]
-    return data
-
-
 def test_the_same_campaign_on_a_running_scheduler(
     campaign: tuple[Path, Path, str], cp1_reference: Path, tmp_path: Path
 ) -> None:
@@ -172,7 +164,7 @@ def test_the_same_campaign_on_a_running_scheduler(
         assert read_recording(out / row.recording).complete
         [local] = [r for r in read_rows(campaign[1]) if (r.test, r.level) == (row.test, row.level)]
         assert row.perturbations  # perturbed: the comparison is not of a quiet run
-        assert _decided(row) == _decided(local)
+        assert row.decided() == local.decided()
     finally:
         for process in (worker, scheduler):
             process.terminate()
