@@ -37,18 +37,35 @@ def _members(folder: Path) -> dict[str, dict[str, str]]:
     }
 
 
+def _secured_daemon(run: str, endpoint: str, credentials: Path) -> subprocess.Popen[str]:
+    """`arcus daemon` of ``run`` listening on ``endpoint``, its member files written to ``credentials``; its first
+    line on stdout."""
+    return subprocess.Popen(
+        [*ARCUS, "daemon", "--run", run, "--listen", endpoint, "--credentials", str(credentials)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+
+
+def _stop(*processes: subprocess.Popen[str] | None) -> None:
+    """SIGTERM the processes this test started (by pid), wait for them, close their pipes."""
+    started = [p for p in processes if p is not None]
+    for process in started:
+        process.terminate()
+    for process in started:
+        process.wait(15)
+        if process.stdout is not None:
+            process.stdout.close()
+
+
 def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> None:
     """The daemon makes a private folder with one 0600 file per member, each holding only its own identity, and
     prints no password; the robot joins with its file; a perturbation with the perturber's file reaches the robot
     (it obeys), one without credentials finds nobody to answer; the folder is gone once the daemon stops."""
     endpoint = free_endpoint()
     credentials = tmp_path / "locked.credentials"
-    daemon = subprocess.Popen(
-        [*ARCUS, "daemon", "--run", "locked", "--listen", endpoint, "--credentials", str(credentials)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
+    daemon = _secured_daemon("locked", endpoint, credentials)
     robot: subprocess.Popen[str] | None = None
     try:
         assert daemon.stdout is not None
@@ -87,13 +104,7 @@ def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> 
             "arcus: credentials: perturber: not in these credentials (they hold robot)"
         ]
     finally:
-        for process in (robot, daemon):
-            if process is not None:
-                process.terminate()
-        for process in (robot, daemon):
-            if process is not None:
-                process.wait(15)
-        daemon.stdout.close()  # type: ignore[union-attr]
+        _stop(robot, daemon)
     assert not credentials.exists()  # the run's passwords went with its hub
 
 
@@ -164,12 +175,7 @@ def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
 
     endpoint = free_endpoint()
     credentials = tmp_path / "mission.credentials"
-    daemon = subprocess.Popen(
-        [*ARCUS, "daemon", "--run", "mission", "--listen", endpoint, "--credentials", str(credentials)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
+    daemon = _secured_daemon("mission", endpoint, credentials)
     robot: subprocess.Popen[str] | None = None
     try:
         assert daemon.stdout is not None
@@ -204,13 +210,7 @@ def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
         assert summary.outcome == "at-goal"
         assert summary.messages_recorded > 100
     finally:
-        for process in (robot, daemon):
-            if process is not None:
-                process.terminate()
-        for process in (robot, daemon):
-            if process is not None:
-                process.wait(15)
-        daemon.stdout.close()  # type: ignore[union-attr]
+        _stop(robot, daemon)
 
 
 class TestBeyondLoopback:
@@ -271,12 +271,7 @@ def test_a_mission_runs_over_mutual_tls_and_the_bundles_say_so(tmp_path: Path) -
     their bundles run l1 -> l2 to at-goal over TLS; `arcus perturb` without its bundle is refused at once."""
     endpoint = free_endpoint().replace("tcp/", "tls/")
     credentials = tmp_path / "tls.credentials"
-    daemon = subprocess.Popen(
-        [*ARCUS, "daemon", "--run", "tlsrun", "--listen", endpoint, "--credentials", str(credentials)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
+    daemon = _secured_daemon("tlsrun", endpoint, credentials)
     robot: subprocess.Popen[str] | None = None
     try:
         assert daemon.stdout is not None
@@ -311,10 +306,4 @@ def test_a_mission_runs_over_mutual_tls_and_the_bundles_say_so(tmp_path: Path) -
         assert bare.returncode == 2
         assert "a TLS link needs the run's certificates" in bare.stderr
     finally:
-        for process in (robot, daemon):
-            if process is not None:
-                process.terminate()
-        for process in (robot, daemon):
-            if process is not None:
-                process.wait(15)
-        daemon.stdout.close()  # type: ignore[union-attr]
+        _stop(robot, daemon)
