@@ -108,7 +108,7 @@ def _size(n: int) -> str:
 def _info_of_damaged(args: argparse.Namespace) -> int:
     """A file cut short or damaged: read what is readable (every message) and say where it stops."""
     from arcus.recordings.info import describe
-    from arcus.runtime.cli.commands import cut_note, read_arcus
+    from arcus.runtime.cli.recording_commands import cut_note, read_arcus
 
     recording = read_arcus(args.recording)
     info = describe(recording)

@@ -1,5 +1,6 @@
 """The spine's subcommands: ``run``, ``daemon``, ``sim``, ``regress``, ``rerun``, ``replay`` (``info``, ``cat`` and
-``layout`` are in ``arcus.recordings.cli``)."""
+``layout`` are in ``arcus.recordings.cli``). ``regress``, ``rerun`` and ``replay`` live in ``recording_commands.py``,
+what the commands share (settings, map, network arguments, the main task) in ``options.py``."""
 
 from __future__ import annotations
 
@@ -13,22 +14,37 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from arcus.runtime.cli.argtypes import finite_float, tcp_port
+from arcus.runtime.cli.options import (
+    INSECURE_HELP,
+    LIVE_HELP,
+    command_keys,
+    command_map,
+    command_settings,
+    credentials_path,
+    network_args,
+    run_main_task,
+    zenoh_settings,
+)
+from arcus.runtime.cli.recording_commands import add_regress, add_replay, add_rerun
 from arcus.runtime.errors import InputError
 
 if TYPE_CHECKING:
     import asyncio
 
-__all__ = ["command_map", "command_settings", "cut_note", "read_arcus", "register", "run_main_task"]
-
-
-_LIVE_HELP = (
-    "also serve the run to Foxglove on ws://127.0.0.1:PORT (default 8765; needs arcus[live]); "
-    "arcus run --live paces the sim at real time unless --rtf is given"
-)
+__all__ = ["command_map", "command_settings", "register", "run_main_task"]
 
 
 def register(sub: Any) -> None:
     """Add the spine's subcommands to the ``arcus`` parser."""
+    _add_run(sub)
+    _add_daemon(sub)
+    _add_sim(sub)
+    add_regress(sub)
+    add_rerun(sub)
+    add_replay(sub)
+
+
+def _add_run(sub: Any) -> None:
     p = sub.add_parser("run", help="run a mission: robot process, daemon and recorder; print its summary")
     p.add_argument("spec", nargs="?", help="CP1/RoboTest spec (default: CP1's sample mission)")
     p.add_argument("--config", help="arcus.toml settings file")
@@ -59,12 +75,14 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="with --attach: the secured daemon's harness.credentials (default $ARCUS_CREDENTIALS)",
     )
-    p.add_argument("--insecure", action="store_true", help=_INSECURE_HELP)
-    p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--insecure", action="store_true", help=INSECURE_HELP)
+    p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=LIVE_HELP)
     p.set_defaults(handler=_run)
 
+
+def _add_daemon(sub: Any) -> None:
     p = sub.add_parser("daemon", help="the runtime alone, waiting for a robot and a mission over Zenoh")
-    _network_args(p)
+    network_args(p)
     p.add_argument(
         "--credentials",
         metavar="DIR",
@@ -74,7 +92,7 @@ def register(sub: Any) -> None:
         "mutual TLS); removed when the daemon exits",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
-    p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=_LIVE_HELP)
+    p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=LIVE_HELP)
     p.add_argument(
         "--timing",
         choices=["free", "lockstep"],
@@ -83,8 +101,10 @@ def register(sub: Any) -> None:
     )
     p.set_defaults(handler=_daemon)
 
+
+def _add_sim(sub: Any) -> None:
     p = sub.add_parser("sim", help="the robot process alone")
-    _network_args(p)
+    network_args(p)
     p.add_argument(
         "--credentials", metavar="FILE", help="join a secured run with its credentials (default $ARCUS_CREDENTIALS)"
     )
@@ -101,170 +121,6 @@ def register(sub: Any) -> None:
         "(arcus daemon --timing lockstep)",
     )
     p.set_defaults(handler=_sim)
-
-    p = sub.add_parser(
-        "regress",
-        help="replay a recording's inputs through the loop (no robot) and diff every decision; "
-        "exit 3 on a difference, 4 if the file is cut short",
-    )
-    p.add_argument("recording", help="an arcus run recording (.mcap)")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument(
-        "--tolerance", type=finite_float, default=0.0, help="relative tolerance on floats (default 0: exact)"
-    )
-    p.set_defaults(handler=_regress)
-
-    p = sub.add_parser(
-        "rerun",
-        help="re-execute a recorded run with the robot (spec, seed, settings, models from the file) in lockstep "
-        "and diff the new run against the old; exit 3 on a difference",
-    )
-    p.add_argument("recording", help="an arcus run recording (.mcap)")
-    p.add_argument("--out", help="folder for the new recording (default: runs/)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument(
-        "--tolerance",
-        type=finite_float,
-        default=0.0,
-        help="relative tolerance on floats, decisions and telemetry (default 0: exact, for the same machine)",
-    )
-    p.set_defaults(handler=_rerun)
-
-    p = sub.add_parser(
-        "replay",
-        help="re-publish a recording onto the bus, with controls: space pauses, -> steps, up/down change the rate",
-    )
-    p.add_argument("recording", help="an MCAP file written by arcus run")
-    _network_args(p, run_help="run id to publish under (default: the recorded run id with -replay)")
-    p.add_argument("--rate", type=finite_float, default=1.0, help="speed-up over recorded sim timing; 0 = flat out")
-    p.add_argument("--start", type=finite_float, default=0.0, help="sim second to start from")
-    p.add_argument("--until", type=finite_float, help="sim second to stop at")
-    p.add_argument(
-        "--topics",
-        action="append",
-        metavar="GLOB",
-        help="glob over the topics to replay: keys ('*/sim/*') or the file's ('/sim/*'); repeat to add more "
-        "(default: every topic)",
-    )
-    p.add_argument("--loop", action="store_true", help="start again at the end")
-    p.add_argument(
-        "--paused",
-        action="store_true",
-        help="start paused: space or Enter on a terminal, or a resume on the bus (replay/control), starts it",
-    )
-    p.add_argument("--same-run", action="store_true", help="publish under the recorded run id")
-    p.set_defaults(handler=_replay)
-
-
-_INSECURE_HELP = (
-    "allow an open session beyond loopback (with zenoh.allow_remote and no credentials): anyone who reaches it can "
-    "drive the robot"
-)
-
-
-def _network_args(p: argparse.ArgumentParser, *, run_help: str = "") -> None:
-    p.add_argument("--config", help="arcus.toml settings file")
-    p.add_argument("--run", help=run_help or "run id (daemon: default a new one; others: required to join it)")
-    p.add_argument("--robot", help="robot id (default from settings: bot)")
-    p.add_argument(
-        "--listen", action="append", help="Zenoh endpoint to listen on (repeatable; tls/HOST:PORT: mutual TLS)"
-    )
-    p.add_argument(
-        "--connect", action="append", help="Zenoh endpoint to connect to (repeatable; tls/HOST:PORT: mutual TLS)"
-    )
-    p.add_argument("--insecure", action="store_true", help=_INSECURE_HELP)
-
-
-def _credentials_path(args: argparse.Namespace) -> str | None:
-    """The credentials file named by ``--credentials`` or ``$ARCUS_CREDENTIALS``, if any."""
-    from arcus.runtime.bus.security import CREDENTIALS_ENV
-
-    return getattr(args, "credentials", None) or os.environ.get(CREDENTIALS_ENV) or None
-
-
-def command_settings(args: argparse.Namespace) -> Any:
-    """A command's settings: ``--settings-json`` (a robot started by a run) or ``--config``'s file, ``--rtf`` applied.
-
-    Raises:
-        InputError: a setting that does not validate, or a negative ``--rtf`` (exit 2, one line).
-    """
-    from arcus.runtime.settings import ArcusSettings, load_settings
-
-    if getattr(args, "settings_json", None):
-        from pydantic import ValidationError
-
-        try:
-            settings = ArcusSettings.model_validate_json(args.settings_json)
-        except ValidationError as exc:  # one line naming the setting: the parent prints it as the robot's refusal
-            first = exc.errors()[0]
-            raise InputError("--settings-json", ".".join(str(p) for p in first["loc"]), first["msg"]) from None
-    else:
-        settings = load_settings(args.config)
-    rtf = getattr(args, "rtf", None)
-    if rtf is not None:
-        if rtf < 0:
-            raise InputError("arguments", "--rtf", "must be 0 (no cap) or more")
-        settings = settings.model_copy(update={"sim": settings.sim.model_copy(update={"real_time_factor": rtf})})
-    return settings
-
-
-def command_map(path: str | None) -> Any:
-    """The map a command's ``--map`` names, or CP1's when it names none."""
-    from arcus.runtime.domain import cp1
-    from arcus.runtime.domain.envmap import load_map
-
-    return load_map(Path(path)) if path else cp1.default_map()
-
-
-def _zenoh(args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "") -> Any:
-    """The session's settings; with ``identity`` and a credentials file, a member of a secured run."""
-    from arcus.runtime.bus.security import RunCredentials
-    from arcus.runtime.bus.zenoh_bus import ZenohSettings, member_settings
-
-    listen = args.listen if args.listen is not None else ([] if client else settings.zenoh.listen)
-    connect = (
-        args.connect if args.connect is not None else (settings.zenoh.listen if client else settings.zenoh.connect)
-    )
-    path = _credentials_path(args) if identity else None
-    if path is None:
-        insecure = bool(getattr(args, "insecure", False)) or settings.zenoh.insecure
-        return ZenohSettings(
-            listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote, insecure=insecure
-        )
-    return member_settings(RunCredentials.read(path), identity, connect)
-
-
-def _keys(args: argparse.Namespace, settings: Any, *, required: bool) -> Any:
-    from arcus.runtime.cli.app import new_run_id
-    from arcus.runtime.messages import Keys
-
-    if required and not args.run:
-        raise InputError("arguments", "--run", "give the run id of the daemon to join")
-    return Keys(args.run or new_run_id(), args.robot or settings.robot)
-
-
-def run_main_task(coro: Any) -> Any:
-    """Run ``coro`` as the main task; SIGTERM and SIGINT cancel it, so cleanup runs.
-
-    Both are handled here rather than left to Python's SIGINT handling: a process started in the background by a
-    non-interactive shell inherits SIGINT ignored, and ``kill -INT`` must still stop a run cleanly.
-    """
-    import asyncio
-    import signal
-
-    async def wrapper() -> Any:
-        task = asyncio.current_task()
-        assert task is not None
-        loop = asyncio.get_running_loop()
-        for signum in (signal.SIGTERM, signal.SIGINT):
-            with contextlib.suppress(NotImplementedError, RuntimeError):
-                loop.add_signal_handler(signum, task.cancel)
-        return await coro
-
-    try:
-        return asyncio.run(wrapper())
-    except (asyncio.CancelledError, KeyboardInterrupt):  # SIGTERM, SIGINT: cleanup has run
-        return None
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -285,7 +141,7 @@ def _run(args: argparse.Namespace) -> int:
     schedule_of(spec, source)  # refuse a malformed perturbation list before starting anything
     given = level_inputs(spec, args.seed, source)
     # Only now, with the input known good, load the adapters (PyBullet, Zenoh, MCAP) and start anything.
-    from arcus.runtime.cli.app import run_mission
+    from arcus.runtime.cli.app import run_at_level
     from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
@@ -294,7 +150,7 @@ def _run(args: argparse.Namespace) -> int:
         from arcus.runtime.bus.zenoh_bus import ZenohSettings
 
         connect = args.connect or settings.zenoh.listen
-        credentials = _credentials_path(args)
+        credentials = credentials_path(args)
         if credentials:  # a secured daemon (arcus daemon --credentials): join as the harness
             from arcus.runtime.bus.security import RunCredentials
             from arcus.runtime.bus.zenoh_bus import member_settings
@@ -307,13 +163,11 @@ def _run(args: argparse.Namespace) -> int:
     run_id = args.attach or args.run_id
     observers = _observers(args)
     summary = run_main_task(
-        run_mission(
+        run_at_level(
             spec,
             env,
-            given.truth,
+            given,
             settings,
-            front=given.front,
-            learning=given.learning,
             run_id=run_id,
             out_dir=args.out,
             seed=args.seed,
@@ -371,7 +225,7 @@ def _daemon(args: argparse.Namespace) -> int:
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": args.timing})})
     configure_logging()
     env = command_map(args.map)
-    keys = _keys(args, settings, required=False)
+    keys = command_keys(args, settings, required=False)
     bind_log_context(run=keys.run_id, robot=keys.robot)
     if args.live is not None:
         from arcus.runtime.bus.endpoints import check_port_free
@@ -442,7 +296,7 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
     """
     from arcus.runtime.bus.endpoints import check_endpoint, check_port_free
 
-    network = _zenoh(args, settings, client=False)
+    network = zenoh_settings(args, settings, client=False)
     if args.credentials:  # the hub's checks (TLS needs credentials, loopback otherwise) come once they are made
         for endpoint in network.listen:
             check_endpoint(endpoint, "--listen")
@@ -502,9 +356,9 @@ def _sim(args: argparse.Namespace) -> int:
         env = parse_map(json.loads(args.map_json), "--map-json")
     else:
         env = command_map(args.map)
-    keys = _keys(args, settings, required=True)
+    keys = command_keys(args, settings, required=True)
     bind_log_context(run=keys.run_id, robot=keys.robot)
-    network = _zenoh(args, settings, client=True, identity="robot")
+    network = zenoh_settings(args, settings, client=True, identity="robot")
 
     async def orphaned(parent: int) -> None:
         """Return once the process that started us is gone (then getppid() changes)."""
@@ -527,239 +381,3 @@ def _sim(args: argparse.Namespace) -> int:
 
     run_main_task(main())
     return 0
-
-
-#: Exit codes of regress and rerun: a decision differs; the recording was cut short (what it holds was compared).
-EXIT_DIFFERENT = 3
-EXIT_CUT_SHORT = 4
-
-
-def read_arcus(path: str) -> Any:
-    """Read an Arcus recording, of any schema version (a damaged one as far as it goes).
-
-    Raises:
-        InputError: not MCAP, or no arcus metadata (exit 2, one line).
-    """
-    from arcus.recordings.mcap_recorder import read_recording
-    from arcus.recordings.regress import arcus_metadata
-    from arcus.runtime.errors import RecordingError
-
-    try:
-        recording = read_recording(path)
-    except RecordingError as exc:
-        raise InputError(path, "", str(exc)) from None
-    with _damage_explains(recording, path):
-        arcus_metadata(recording, path)
-    return recording
-
-
-@contextlib.contextmanager
-def _damage_explains(recording: Any, path: str) -> Any:
-    """Within: a recording that is damaged and fails a check is damaged (exit 4), not bad input (exit 2)."""
-    from arcus.runtime.errors import DamagedRecording
-
-    try:
-        yield
-    except (InputError, ValueError, KeyError) as exc:
-        if recording.damage:
-            raise DamagedRecording(f"{cut_note(recording, path)}; then: {_one_line(exc)}") from None
-        if isinstance(exc, InputError):
-            raise
-        # What Arcus wrote does not parse: damage no CRC could show (a file without the data-section CRC).
-        why = "its CRCs pass"
-        if recording.data_crc is False:
-            why = "it carries no data-section CRC (recorded before issue 22)"
-        raise DamagedRecording(f"{path} is damaged: {_one_line(exc)} ({why})") from None
-
-
-def _one_line(exc: BaseException) -> str:
-    from pydantic import ValidationError
-
-    if isinstance(exc, ValidationError):
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        return f"{where + ': ' if where else ''}{first['msg']}"
-    return " ".join(str(exc).split())[:300]
-
-
-def _open_run(path: str) -> tuple[Any, Any, Any]:
-    """Read an arcus run recording of this schema version: (recording, map, settings).
-
-    Raises:
-        InputError: not MCAP, no arcus metadata, another schema version, no map (exit 2, one line).
-    """
-    from arcus.recordings.regress import check_version
-    from arcus.runtime.domain.envmap import parse_map
-    from arcus.runtime.settings import ArcusSettings
-
-    recording = read_arcus(path)
-    with _damage_explains(recording, path):
-        check_version(recording, path)
-        if "map.json" not in recording.attachments:
-            raise InputError(path, "attachments", "no map.json: not an arcus run recording")
-        env = parse_map(json.loads(recording.attachments["map.json"]), f"{path}: map.json")
-        settings = ArcusSettings.model_validate_json(recording.metadata["arcus"].get("settings", "{}"))
-    return recording, env, settings
-
-
-_UNCHECKED = (
-    "note: this recording carries no data-section CRC (recorded before issue 22): its chunks passed their CRCs, but "
-    "damage to its metadata (settings, spec) cannot be ruled out"
-)
-
-
-def cut_note(recording: Any, path: str) -> str:
-    """One line saying where a damaged or cut recording stops being readable."""
-    times = [m.log_time_ns for m in recording.messages]
-    end = max(times) / 1e9 if times else 0.0
-    if recording.damage:
-        first = recording.damage[0].render()
-        more = f" and {len(recording.damage) - 1} more damaged parts" if len(recording.damage) > 1 else ""
-        return f"{path} is damaged: {first}{more}; what it holds was used, up to sim {end:.1f} s"
-    return f"{path} is cut short: it stops at sim {end:.1f} s (the rest is missing or damaged)"
-
-
-def _regress(args: argparse.Namespace) -> int:
-    from arcus.recordings.regress import regress
-
-    if args.tolerance < 0:
-        raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
-    from arcus.runtime.logs import configure_logging
-
-    configure_logging(quiet=True)
-    recording, env, settings = _open_run(args.recording)
-    with _damage_explains(recording, args.recording):
-        report = regress(recording, env, settings, tolerance=args.tolerance)
-    if args.json:
-        print(json.dumps(report.to_json(), indent=2))
-    else:
-        for key, count in report.compared.items():
-            print(f"{count:>7}  {key}")
-        if report.cut_at_s is not None:
-            print(cut_note(recording, args.recording))
-        print(report.difference.render() if report.difference else "reproduced every recorded decision")
-    if recording.damage:  # a difference in a damaged file is no evidence against the loop
-        if report.difference is not None:
-            print(f"{cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
-        return EXIT_CUT_SHORT
-    if report.difference is not None:
-        if recording.data_crc is False:
-            print(_UNCHECKED, file=sys.stderr)
-        return EXIT_DIFFERENT
-    return EXIT_CUT_SHORT if report.cut_at_s is not None else 0
-
-
-def _rerun(args: argparse.Namespace) -> int:
-    from arcus.runtime.cli.rerun import rerun
-    from arcus.runtime.logs import configure_logging
-
-    if args.tolerance < 0:
-        raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
-    recording, env, settings = _open_run(args.recording)
-    if not recording.complete:
-        print(cut_note(recording, args.recording), file=sys.stderr)
-    if recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
-        print(f"{args.recording} was recorded in free timing: a lockstep rerun may decide otherwise", file=sys.stderr)
-    configure_logging(quiet=True)
-    with _damage_explains(recording, args.recording):
-        result = run_main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
-    if result is None:
-        print("arcus: rerun interrupted", file=sys.stderr)
-        return 130
-    if args.json:
-        print(json.dumps(result.to_json(), indent=2))
-    else:
-        print(result.render())
-    if recording.damage:  # a difference in a damaged file is no evidence against the loop
-        if not result.ok:
-            print(f"{cut_note(recording, args.recording)}: the difference may come from the damage", file=sys.stderr)
-        return EXIT_CUT_SHORT
-    if not result.ok:
-        if recording.data_crc is False:
-            print(_UNCHECKED, file=sys.stderr)
-        return EXIT_DIFFERENT
-    return EXIT_CUT_SHORT if not recording.complete else 0
-
-
-#: How long ``replay --same-run`` looks for a session of the run that would receive it.
-_SAME_RUN_WAIT_S = 3.0
-_NOBODY = (
-    "no session of run {run} subscribes to it: a secured run's hub admits no replay (re-publishing the robot's and the "
-    "daemon's keys would be forging them), and no open session of that run is listening; replay under a run id of "
-    "its own (without --same-run)"
-)
-
-
-def _replay(args: argparse.Namespace) -> int:
-    import asyncio
-
-    from arcus.recordings.playback import CONTROL_KEY, KeyboardControls, PlaybackControl, control_handler
-    from arcus.recordings.replay import ReplayOptions, check_plan, plan_replay, replay
-    from arcus.runtime.bus.zenoh_bus import ZenohBus
-    from arcus.runtime.messages import Keys
-
-    if args.rate < 0:
-        raise InputError("arguments", "--rate", "must be 0 (flat out) or more")
-    settings = command_settings(args)
-    recording = read_arcus(args.recording)
-    topics = tuple(args.topics or ("*",))
-    options = ReplayOptions(args.rate, args.start, args.until, topics, args.loop, args.same_run)
-    old_run = recording.metadata.get("arcus", {}).get("run_id", "replay")
-    keys = Keys(old_run if args.same_run else (args.run or f"{old_run}-replay"), args.robot or settings.robot)
-    plan = plan_replay(recording, options, None if args.same_run else keys)
-    check_plan(recording, options, plan, args.recording)
-    network = _zenoh(args, settings, client=True)
-    control = PlaybackControl(args.rate, paused=args.paused)
-    control.load([t for t, _, _ in plan])  # so the first status query already says how many
-    terminal = sys.stderr.isatty() and sys.stdin.isatty()
-
-    async def main() -> int:
-        async with (
-            ZenohBus(keys, network) as bus,
-            bus.serve(bus.keys.key(*CONTROL_KEY), control_handler(control)),  # type: ignore[arg-type]
-        ):
-            print(
-                f"replaying {len(plan)} messages under run {keys.run_id}; control: {bus.keys.key(*CONTROL_KEY)}"
-                + (" (paused)" if args.paused else ""),
-                file=sys.stderr,
-                flush=True,
-            )
-            await asyncio.sleep(0.5)  # let subscribers on the network see this session
-            if args.same_run and not await bus.has_subscribers(keys.key("sim", "clock"), _SAME_RUN_WAIT_S):
-                raise InputError("--same-run", "", _NOBODY.format(run=keys.run_id))
-            with contextlib.ExitStack() as stack:
-                progress = None
-                if terminal:
-                    stack.enter_context(KeyboardControls(control))
-                    progress = stack.enter_context(_progress_line(control))
-                elif args.paused and not sys.stdin.closed:
-                    loop = asyncio.get_running_loop()
-
-                    def resume_on_input() -> None:
-                        loop.remove_reader(sys.stdin)
-                        control.resume()
-
-                    with contextlib.suppress(OSError, ValueError, NotImplementedError):
-                        loop.add_reader(sys.stdin, resume_on_input)
-                sent = await replay(plan, bus.publish_raw, options, control=control, on_progress=progress)
-            await asyncio.sleep(0.2)
-            return sent
-
-    sent = run_main_task(main())
-    print(f"replayed {sent or control.sent} messages under run {keys.run_id}")
-    if not recording.complete:
-        print(cut_note(recording, args.recording), file=sys.stderr)
-        return EXIT_CUT_SHORT
-    return 0
-
-
-@contextlib.contextmanager
-def _progress_line(control: Any) -> Any:
-    """On a terminal: the replay's progress line (rich's live display), redrawn a few times a second."""
-    from rich.console import Console
-    from rich.live import Live
-    from rich.text import Text
-
-    with Live(Text(control.render()), console=Console(stderr=True), refresh_per_second=5, transient=False) as live:
-        yield lambda c: live.update(Text(c.render()))
-        live.update(Text(control.render()))

@@ -13,25 +13,23 @@ from arcus.runtime.errors import InputError
 __all__ = ["register"]
 
 
+_HELP = "serve CP1's test-adapter REST API to a CP1 test harness, run its test and record it"
+_DESCRIPTION = (
+    "Serve CP1's test-adapter API (cp1-ta.yaml) on --port, post /ready to the harness at --th "
+    "(cp1-th.yaml), run the test it configures (learning at levels c and d), report statuses, then /done. "
+    "Exit 0 once /done was delivered, 1 on a fault (after /error), 2 on bad input or a harness that never "
+    "answered /ready."
+)
+_RTF_HELP = "sim seconds per wall second while serving (default 1: real time; 0: as fast as it can)"
+
+
 def register(sub: Any) -> None:
     """Add ``serve-cp1`` to the ``arcus`` parser."""
-    p = sub.add_parser(
-        "serve-cp1",
-        help="serve CP1's test-adapter REST API to a CP1 test harness, run its test and record it",
-        description="Serve CP1's test-adapter API (cp1-ta.yaml) on --port, post /ready to the harness at --th "
-        "(cp1-th.yaml), run the test it configures (learning at levels c and d), report statuses, then /done. "
-        "Exit 0 once /done was delivered, 1 on a fault (after /error), 2 on bad input or a harness that never "
-        "answered /ready.",
-    )
+    p = sub.add_parser("serve-cp1", help=_HELP, description=_DESCRIPTION)
     p.add_argument("--th", default="http://127.0.0.1:8081", help="the harness's URL (default http://127.0.0.1:8081)")
     p.add_argument("--port", type=int, default=5000, help="port to serve the test adapter on (default 5000; 0: free)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this machine only)")
-    p.add_argument(
-        "--rtf",
-        type=finite_float,
-        default=1.0,
-        help="sim seconds per wall second while serving (default 1: real time; 0: as fast as it can)",
-    )
+    p.add_argument("--rtf", type=finite_float, default=1.0, help=_RTF_HELP)
     p.add_argument(
         "--level",
         choices=["a", "b", "c", "d"],
@@ -79,7 +77,7 @@ def _check_url(url: str) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from arcus.runtime.cli.commands import command_map, run_main_task
+    from arcus.runtime.cli.options import command_map, run_main_task
     from arcus.runtime.settings import load_settings
 
     _check_url(args.th)
