@@ -12,7 +12,7 @@ import argparse
 import importlib
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from arcus.runtime.errors import ArcusError, DamagedRecording, InputError
@@ -25,6 +25,8 @@ __all__ = [
     "EXIT_INTERRUPTED",
     "EXIT_OK",
     "main",
+    "register_modules",
+    "requested_words",
     "version",
 ]
 
@@ -133,6 +135,19 @@ def _command_module(argv: Sequence[str]) -> str | None:
     return COMMANDS.get(word) if word is not None else None
 
 
+def register_modules(sub: Any, names: Iterable[str]) -> None:
+    """Let each module of ``names`` add its subcommands to ``sub`` (``register(sub)``); a module that is not there
+    adds none, while one that is there and fails to import raises."""
+    for name in names:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.register(sub)
+
+
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """Return the parser with every registered subcommand, or only the one ``argv`` names (see :data:`COMMANDS`)."""
     parser = _Parser(
@@ -148,14 +163,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     )
     only = _command_module(argv) if argv is not None else None
     _requested[:] = [a for a in argv if not a.startswith("-")] if argv is not None else []
-    for name in (only,) if only else COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue
-        module.register(sub)
+    register_modules(sub, (only,) if only else COMMAND_MODULES)
     for command in sub.choices.values():
         _every_command_takes_the_flags(command)
     return parser

@@ -6,7 +6,6 @@ Each subcommand lives in the module that owns it (``generate``, ``campaign``, ``
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 __all__ = ["register"]
@@ -23,17 +22,10 @@ SUBCOMMAND_MODULES = tuple(SUBCOMMANDS.values())
 def register(sub: Any) -> None:
     """Add ``arcus harness`` and its subcommands: only the one the command line names (``arcus harness report``
     does not import the campaign's modules), or all of them to list them."""
-    from arcus.runtime.cli.main import requested_words
+    from arcus.runtime.cli.main import register_modules, requested_words
 
     p = sub.add_parser("harness", help="generate RoboTest specs, run a/b/c/d/o campaigns, report verdicts")
     kinds = p.add_subparsers(dest="harness_command", metavar="SUBCOMMAND", required=True, help="one of:")
     words = requested_words()
     named = words[1] if len(words) > 1 and words[0] == "harness" else None
-    for name in (SUBCOMMANDS[named],) if named in SUBCOMMANDS else SUBCOMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue
-        module.register(kinds)
+    register_modules(kinds, (SUBCOMMANDS[named],) if named in SUBCOMMANDS else SUBCOMMAND_MODULES)
