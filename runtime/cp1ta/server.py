@@ -8,6 +8,7 @@ document says 400 too.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import structlog
@@ -56,6 +57,23 @@ def _first_error(exc: RequestValidationError) -> tuple[str, str]:
     return ".".join(loc), str(first.get("msg", "invalid"))
 
 
+#: What each path does, as the served OpenAPI document describes it.
+_DESCRIPTIONS = {
+    "/start": "start the turtlebot on the mission",
+    "/observe": "observe the robot now: position, battery, sim time, and the plan to the next target",
+    "/perturb/place-obstacle": "if the test is running, place an obstacle on the map (at the next lockstep tick)",
+    "/perturb/remove-obstacle": "if the test is running, remove a previously placed obstacle",
+    "/perturb/battery": "set the battery of the running test (no more than its charge: a little more is clamped)",
+}
+
+Route = Callable[[Callable[..., Any]], Callable[..., Any]]
+
+
+def _route(method: Callable[..., Route], path: str, reply: type[Any], error: type[Any], **extra: Any) -> Route:
+    """``method`` (``app.get``, ``app.post``) on ``path``: ``reply`` on success, ``error`` as its 400."""
+    return method(path, response_model=reply, responses=_errors(error), description=_DESCRIPTIONS[path], **extra)
+
+
 def build_app(adapter: TestAdapter) -> FastAPI:
     """The API over one test's adapter."""
     app = FastAPI(
@@ -65,6 +83,36 @@ def build_app(adapter: TestAdapter) -> FastAPI:
         docs_url=None,
         redoc_url=None,
     )
+    _answer_errors_as_the_contract(app)
+
+    @_route(app.post, "/start", StartReply, ErrorReply)
+    async def start() -> dict[str, Any]:
+        adapter.start()
+        return StartReply().body()
+
+    @_route(app.get, "/observe", Observation, ErrorReply)
+    async def observe() -> dict[str, Any]:
+        return adapter.observe().body()
+
+    @_route(app.post, "/perturb/place-obstacle", PlaceReply, PlaceError)
+    async def place_obstacle(params: PlaceParams) -> dict[str, Any]:
+        return (await adapter.place_obstacle(params.x, params.y)).body()
+
+    @_route(app.post, "/perturb/remove-obstacle", RemoveReply, RemoveError)
+    async def remove_obstacle(params: RemoveParams) -> dict[str, Any]:
+        return (await adapter.remove_obstacle(params.obstacleid)).body()
+
+    @_route(app.post, "/perturb/battery", BatteryReply, BatteryError, response_model_exclude_none=True)
+    async def battery(params: BatteryParams) -> dict[str, Any]:
+        return (await adapter.set_battery(params.charge)).body()
+
+    app.openapi = lambda: _contract_openapi(app)  # type: ignore[method-assign]
+    return app
+
+
+def _answer_errors_as_the_contract(app: FastAPI) -> None:
+    """Every request that goes wrong gets the contract's 4xx with ``cause`` and ``message``: a body that is not the
+    schema (FastAPI's 422) is a 400, as are a path or method the contract has not and a request the test refuses."""
 
     @app.exception_handler(RequestValidationError)
     async def bad_body(request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -89,65 +137,16 @@ def build_app(adapter: TestAdapter) -> FastAPI:
         log.info("request_refused", path=request.url.path, cause=exc.cause, message=exc.message)
         return _refused(400, exc.cause, exc.message)
 
-    @app.post(
-        "/start",
-        response_model=StartReply,
-        responses=_errors(ErrorReply),
-        description="start the turtlebot on the mission",
-    )
-    async def start() -> dict[str, Any]:
-        adapter.start()
-        return StartReply().body()
 
-    @app.get(
-        "/observe",
-        response_model=Observation,
-        responses=_errors(ErrorReply),
-        description="observe the robot now: position, battery, sim time, and the plan to the next target",
-    )
-    async def observe() -> dict[str, Any]:
-        return adapter.observe().body()
-
-    @app.post(
-        "/perturb/place-obstacle",
-        response_model=PlaceReply,
-        responses=_errors(PlaceError),
-        description="if the test is running, place an obstacle on the map (at the next lockstep tick)",
-    )
-    async def place_obstacle(params: PlaceParams) -> dict[str, Any]:
-        return (await adapter.place_obstacle(params.x, params.y)).body()
-
-    @app.post(
-        "/perturb/remove-obstacle",
-        response_model=RemoveReply,
-        responses=_errors(RemoveError),
-        description="if the test is running, remove a previously placed obstacle",
-    )
-    async def remove_obstacle(params: RemoveParams) -> dict[str, Any]:
-        return (await adapter.remove_obstacle(params.obstacleid)).body()
-
-    @app.post(
-        "/perturb/battery",
-        response_model=BatteryReply,
-        response_model_exclude_none=True,
-        responses=_errors(BatteryError),
-        description="set the battery of the running test (no more than its charge: a little more is clamped)",
-    )
-    async def battery(params: BatteryParams) -> dict[str, Any]:
-        return (await adapter.set_battery(params.charge)).body()
-
-    def openapi() -> dict[str, Any]:
-        """The document FastAPI makes, with the contract's 400 in place of FastAPI's 422."""
-        if app.openapi_schema is None:
-            schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
-            for operations in schema.get("paths", {}).values():
-                for operation in operations.values():
-                    operation.get("responses", {}).pop("422", None)
-            schemas = schema.get("components", {}).get("schemas", {})
-            for name in ("HTTPValidationError", "ValidationError"):
-                schemas.pop(name, None)
-            app.openapi_schema = schema
-        return app.openapi_schema
-
-    app.openapi = openapi  # type: ignore[method-assign]
-    return app
+def _contract_openapi(app: FastAPI) -> dict[str, Any]:
+    """The document FastAPI makes, with the contract's 400 in place of FastAPI's 422 (made once, then kept)."""
+    if app.openapi_schema is None:
+        schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+        for operations in schema.get("paths", {}).values():
+            for operation in operations.values():
+                operation.get("responses", {}).pop("422", None)
+        schemas = schema.get("components", {}).get("schemas", {})
+        for name in ("HTTPValidationError", "ValidationError"):
+            schemas.pop(name, None)
+        app.openapi_schema = schema
+    return app.openapi_schema
