@@ -25,20 +25,9 @@ from typing import Literal, Protocol
 import structlog
 
 from arcus.runtime.errors import BusError, InputError
+from arcus.runtime.harness.effects import place_obstacle, remove_obstacle, set_battery
 from arcus.runtime.harness.follower import COMPONENT, RunFollower
-from arcus.runtime.messages import (
-    EffectReply,
-    Message,
-    ModelChange,
-    Perturbed,
-    PlaceObstacle,
-    PlanMessage,
-    Problem,
-    RemoveObstacle,
-    SetBattery,
-    Tick,
-    decode,
-)
+from arcus.runtime.messages import EffectReply, Message, ModelChange, Perturbed, PlanMessage, Problem, Tick
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.ports import Bus
 
@@ -101,20 +90,16 @@ class LockstepGate(RunFollower):
 
     async def apply(self, marker: Tick, model: Knowledge, request: Request) -> Perturbed:
         """Send ``request`` to the robot, publish what came of it on ``perturb/applied`` and return that."""
-        keys = self._bus.keys
         mission = model.mission
         battery = request.endpoint == "battery"
         place = request.endpoint == "place-obstacle"
-        query: Message
-        if battery:
-            query, name = SetBattery(sim_time=0.0, charge_mwh=request.charge_mwh), "set_battery"
-        elif place:
-            query, name = PlaceObstacle(sim_time=0.0, x=request.x, y=request.y), "place_obstacle"
-        else:
-            query, name = RemoveObstacle(sim_time=0.0, obstacle_id=request.obstacle_id), "remove_obstacle"
         try:
-            sample = await self._bus.query(keys.key("perturb", name), query)
-            reply = decode(EffectReply, sample.payload, sample.key)
+            if battery:
+                reply = await set_battery(self._bus, request.charge_mwh)
+            elif place:
+                reply = await place_obstacle(self._bus, request.x, request.y)
+            else:
+                reply = await remove_obstacle(self._bus, request.obstacle_id)
         except (InputError, BusError) as exc:
             reply = EffectReply(sim_time=marker.sim_time, ok=False, cause="not-applied", message=str(exc))
         record = Perturbed(

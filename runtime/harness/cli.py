@@ -15,9 +15,15 @@ import json
 import math
 import os
 import re
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from arcus.runtime.errors import BusError, InputError
+
+if TYPE_CHECKING:
+    from arcus.runtime.bus.zenoh_bus import ZenohBus
+    from arcus.runtime.domain.envmap import EnvMap
+    from arcus.runtime.model.knowledge import Knowledge
 
 __all__ = ["COMPONENT", "register"]
 
@@ -82,31 +88,38 @@ def _xy(text: str) -> tuple[float, float]:
     return _number(parts[0], "--at", -math.inf), _number(parts[1], "--at", -math.inf)
 
 
+@dataclass(frozen=True)
+class _Asked:
+    """What the command line asks for, its numbers checked: where (``--at``, ``--on-path``) or what charge."""
+
+    at: tuple[float, float] | None
+    on_path: float | None
+    charge: float | None
+    ratio: float | None
+
+    @classmethod
+    def of(cls, args: argparse.Namespace) -> _Asked:
+        """Parse the numbers of ``args``.
+
+        Raises:
+            InputError: naming the argument whose number is not one (or out of range).
+        """
+        at = _xy(args.at) if args.kind == "obstacle" and args.at is not None else None
+        on_path = _number(args.on_path, "--on-path", 0.0, 1.0) if getattr(args, "on_path", None) is not None else None
+        charge = _number(args.charge, "--charge", 0.0) if getattr(args, "charge", None) is not None else None
+        ratio = _number(args.ratio, "--ratio", 0.0, 1.0) if getattr(args, "ratio", None) is not None else None
+        return cls(at, on_path, charge, ratio)
+
+
 def _perturb(args: argparse.Namespace) -> int:
-    from arcus.runtime.bus.security import CREDENTIALS_ENV, RunCredentials, perturb_key
+    from arcus.runtime.bus.security import CREDENTIALS_ENV, RunCredentials
     from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, member_settings
     from arcus.runtime.domain import cp1
     from arcus.runtime.domain.envmap import load_map
-    from arcus.runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
-    from arcus.runtime.messages import (
-        EffectReply,
-        Keys,
-        Message,
-        Perturbed,
-        PlaceObstacle,
-        RemoveObstacle,
-        SetBattery,
-        Snapshot,
-        SnapshotRequest,
-        decode,
-    )
-    from arcus.runtime.model.knowledge import knowledge_from_json
+    from arcus.runtime.messages import Keys
     from arcus.runtime.settings import load_settings
 
-    at = _xy(args.at) if args.kind == "obstacle" and args.at is not None else None
-    on_path = _number(args.on_path, "--on-path", 0.0, 1.0) if getattr(args, "on_path", None) is not None else None
-    asked_charge = _number(args.charge, "--charge", 0.0) if getattr(args, "charge", None) is not None else None
-    ratio = _number(args.ratio, "--ratio", 0.0, 1.0) if getattr(args, "ratio", None) is not None else None
+    asked = _Asked.of(args)
     settings = load_settings(args.config)
     keys = Keys(args.run, args.robot or settings.robot)
     connect = args.connect or settings.zenoh.listen
@@ -122,48 +135,70 @@ def _perturb(args: argparse.Namespace) -> int:
     async def main() -> dict[str, Any]:
         async with ZenohBus(keys, network) as bus:
             await asyncio.sleep(0.3)  # let the session meet the others
-
-            async def model() -> Any:
-                sample = await bus.query(keys.key("model", "snapshot"), SnapshotRequest(sim_time=0.0), 5.0)
-                return knowledge_from_json(decode(Snapshot, sample.payload, sample.key).model)
-
-            known = None
-            with contextlib.suppress(BusError):  # the robot may be perturbed with no daemon to ask
-                known = await model()
-            request: Message
-            record: dict[str, Any] = {"kind": "obstacle", "ratio": 0.0}
-            if args.kind == "obstacle":
-                if at is None:
-                    if known is None:
-                        known = await model()
-                    spot = obstacle_on_path(remaining_route(env, known), on_path or 0.0)
-                else:
-                    spot = at
-                request, key = PlaceObstacle(sim_time=0.0, x=spot[0], y=spot[1]), "place_obstacle"
-                record.update(label="cli_obstacle", ratio=on_path or 0.0, x=spot[0], y=spot[1])
-            elif args.kind == "remove":
-                request, key = RemoveObstacle(sim_time=0.0, obstacle_id=args.obstacle_id), "remove_obstacle"
-                record.update(label="cli_remove", obstacle_id=args.obstacle_id)
-            else:
-                charge = asked_charge
-                if charge is None:
-                    if known is None:
-                        known = await model()
-                    charge = battery_after(known.robot.charge_mwh, ratio or 0.0)
-                request, key = SetBattery(sim_time=0.0, charge_mwh=charge), "set_battery"
-                record.update(label="cli_battery", kind="battery", ratio=ratio or 0.0, charge_mwh=charge)
-            sample = await bus.query(keys.key(*perturb_key(key, COMPONENT).split("/", 1)), request, 5.0)
-            reply = decode(EffectReply, sample.payload, sample.key)
-            record.update(ok=reply.ok, cause=reply.cause, message=reply.message)
-            if reply.obstacle_id:
-                record["obstacle_id"] = reply.obstacle_id
-            leg = known.mission.next_task if known is not None else 0
-            applied = Perturbed(sim_time=reply.sim_time, leg=max(0, leg), **record)
-            await bus.publish(keys.key("perturb", "applied"), applied, COMPONENT)
-            with contextlib.suppress(BusError):  # a round trip after the record, so it has left before we close
-                await model()
-            return {"request": json.loads(request.to_bytes()), "reply": json.loads(reply.to_bytes())}
+            return await _send(bus, args, asked, env)
 
     result = asyncio.run(main())
     print(json.dumps(result, indent=2))
     return 0 if result["reply"]["ok"] else 2
+
+
+async def _model(bus: ZenohBus) -> Knowledge:
+    """The daemon's model, as it answers ``model/snapshot``."""
+    from arcus.runtime.messages import Snapshot, SnapshotRequest, decode
+    from arcus.runtime.model.knowledge import knowledge_from_json
+
+    sample = await bus.query(bus.keys.key("model", "snapshot"), SnapshotRequest(sim_time=0.0), 5.0)
+    return knowledge_from_json(decode(Snapshot, sample.payload, sample.key).model)
+
+
+async def _send(bus: ZenohBus, args: argparse.Namespace, asked: _Asked, env: EnvMap) -> dict[str, Any]:
+    """Ask the robot for the perturbation, publish what came of it on ``perturb/applied``; the request and reply."""
+    from arcus.runtime.bus.security import perturb_key
+    from arcus.runtime.harness.perturbations import battery_after, obstacle_on_path, remaining_route
+    from arcus.runtime.messages import (
+        EffectReply,
+        Message,
+        Perturbed,
+        PlaceObstacle,
+        RemoveObstacle,
+        SetBattery,
+        decode,
+    )
+
+    keys = bus.keys
+    known = None
+    with contextlib.suppress(BusError):  # the robot may be perturbed with no daemon to ask
+        known = await _model(bus)
+    request: Message
+    record: dict[str, Any] = {"kind": "obstacle", "ratio": 0.0}
+    if args.kind == "obstacle":
+        if asked.at is None:
+            if known is None:
+                known = await _model(bus)
+            spot = obstacle_on_path(remaining_route(env, known), asked.on_path or 0.0)
+        else:
+            spot = asked.at
+        request, key = PlaceObstacle(sim_time=0.0, x=spot[0], y=spot[1]), "place_obstacle"
+        record.update(label="cli_obstacle", ratio=asked.on_path or 0.0, x=spot[0], y=spot[1])
+    elif args.kind == "remove":
+        request, key = RemoveObstacle(sim_time=0.0, obstacle_id=args.obstacle_id), "remove_obstacle"
+        record.update(label="cli_remove", obstacle_id=args.obstacle_id)
+    else:
+        charge = asked.charge
+        if charge is None:
+            if known is None:
+                known = await _model(bus)
+            charge = battery_after(known.robot.charge_mwh, asked.ratio or 0.0)
+        request, key = SetBattery(sim_time=0.0, charge_mwh=charge), "set_battery"
+        record.update(label="cli_battery", kind="battery", ratio=asked.ratio or 0.0, charge_mwh=charge)
+    sample = await bus.query(keys.key(*perturb_key(key, COMPONENT).split("/", 1)), request, 5.0)
+    reply = decode(EffectReply, sample.payload, sample.key)
+    record.update(ok=reply.ok, cause=reply.cause, message=reply.message)
+    if reply.obstacle_id:
+        record["obstacle_id"] = reply.obstacle_id
+    leg = known.mission.next_task if known is not None else 0
+    applied = Perturbed(sim_time=reply.sim_time, leg=max(0, leg), **record)
+    await bus.publish(keys.key("perturb", "applied"), applied, COMPONENT)
+    with contextlib.suppress(BusError):  # a round trip after the record, so it has left before we close
+        await _model(bus)
+    return {"request": json.loads(request.to_bytes()), "reply": json.loads(reply.to_bytes())}

@@ -30,6 +30,7 @@ import structlog
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.domain.spec import MissionSpec
 from arcus.runtime.errors import BusError, InputError
+from arcus.runtime.harness.effects import place_obstacle, set_battery
 from arcus.runtime.harness.follower import COMPONENT, RunFollower
 from arcus.runtime.harness.perturbations import (
     BATTERY_FLOOR_MWH,
@@ -40,18 +41,7 @@ from arcus.runtime.harness.perturbations import (
     obstacle_on_path,
     remaining_legs,
 )
-from arcus.runtime.messages import (
-    EffectReply,
-    ModelChange,
-    Perturbed,
-    PlaceObstacle,
-    PlanMessage,
-    Problem,
-    RemoveObstacle,
-    SetBattery,
-    Tick,
-    decode,
-)
+from arcus.runtime.messages import EffectReply, ModelChange, Perturbed, PlanMessage, Problem, RemoveObstacle, Tick
 from arcus.runtime.model.adaptation import OpenProblem
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.ports import Bus
@@ -249,7 +239,6 @@ class PerturbationDriver(RunFollower):
     async def _apply(
         self, model: Knowledge, p: Perturbation, legs: list[tuple[Point, Point, tuple[str, str]]]
     ) -> Perturbed:
-        keys = self._bus.keys
         base = self._base(model, p)
         try:
             if p.kind == "battery":
@@ -258,10 +247,7 @@ class PerturbationDriver(RunFollower):
                     return Perturbed(
                         **base, ok=True, message="severity 0: no change", charge_mwh=model.robot.charge_mwh
                     )
-                sample = await self._bus.query(
-                    keys.key("perturb", "set_battery"), SetBattery(sim_time=0.0, charge_mwh=charge)
-                )
-                reply = decode(EffectReply, sample.payload, sample.key)
+                reply = await set_battery(self._bus, charge)
                 log.info("perturbed", label=p.label, charge=round(charge), ok=reply.ok)
                 return Perturbed(**base, ok=reply.ok, cause=reply.cause, message=reply.message, charge_mwh=charge)
             route = self._placeable(model, legs)
@@ -271,10 +257,7 @@ class PerturbationDriver(RunFollower):
             for shift in _SHIFTS:
                 ratio = min(1.0, max(0.0, p.ratio + shift))
                 x, y = obstacle_on_path(route, ratio)
-                sample = await self._bus.query(
-                    keys.key("perturb", "place_obstacle"), PlaceObstacle(sim_time=0.0, x=x, y=y)
-                )
-                reply = decode(EffectReply, sample.payload, sample.key)
+                reply = await place_obstacle(self._bus, x, y)
                 if reply.ok or reply.cause != "bad-coordinates":
                     break
             if reply.ok:
