@@ -421,7 +421,7 @@ def _run_pair(
     settings = ArcusSettings.model_validate_json(settings_json)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
 
-    from arcus.runtime.cli.app import run_mission
+    from arcus.runtime.cli.app import run_at_level
     from arcus.runtime.logs import configure_logging
 
     configure_logging(quiet=True)
@@ -430,13 +430,11 @@ def _run_pair(
 
         async def mission() -> Any:
             return await asyncio.wait_for(
-                run_mission(
+                run_at_level(
                     spec,
                     env,
-                    given.truth,
+                    given,
                     settings,
-                    front=given.front,
-                    learning=given.learning,
                     out_dir=tmp,
                     seed=seed,
                     observers=[meter],
