@@ -64,10 +64,6 @@ class Harness(Protocol):
         """Follow the run until cancelled; set ``ready`` once subscribed."""
 
 
-#: Builds the harness on the run's harness session; the flag says whether it gates the robot (lockstep).
-HarnessFactory = Callable[[ZenohBus, bool], Harness]
-
-
 async def _wait_alive(bus: ZenohBus, component: str, process: RobotProcess | RobotInProcess | None) -> None:
     async with bus.watch_alive(bus.keys.alive(component)) as changes:
         await wait_up(changes, process, f"the {component} process", ROBOT_START_TIMEOUT_S)  # its exit noticed at once
