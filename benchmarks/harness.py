@@ -22,7 +22,9 @@ import statistics
 import time
 from pathlib import Path
 
-from arcus.runtime.evaluation.campaign import CampaignProgress, parse_levels, run_campaign
+from arcus.runtime.evaluation.campaign import run_campaign
+from arcus.runtime.evaluation.campaign_plan import parse_levels
+from arcus.runtime.evaluation.campaign_progress import CampaignProgress
 from arcus.runtime.evaluation.generate import generate, write_specs
 from arcus.runtime.evaluation.results import read_rows
 from arcus.runtime.evaluation.verdicts import judge, plan_quality, summarise

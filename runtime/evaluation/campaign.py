@@ -20,28 +20,20 @@ import argparse
 import asyncio
 import contextlib
 import dataclasses
-import hashlib
 import json
-import sys
 import tempfile
 import time
-from collections import Counter
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from arcus.runtime.cli.argtypes import tcp_port
 from arcus.runtime.errors import InputError
-from arcus.runtime.evaluation.results import (
-    LEVELS,
-    MANIFEST,
-    CampaignManifest,
-    ResultRow,
-    append_row,
-    resume_rows,
-)
-from arcus.runtime.progress import is_terminal
+from arcus.runtime.evaluation.campaign_measures import BatteryMeter, kind_and_severity, power_class
+from arcus.runtime.evaluation.campaign_plan import Pair, discover, open_results, parse_levels, plan_campaign
+from arcus.runtime.evaluation.campaign_progress import CampaignCounts, CampaignProgress
+from arcus.runtime.evaluation.results import ResultRow, append_row, resume_rows
 
 __all__ = ["BatteryMeter", "Pair", "discover", "plan_campaign", "register", "run_campaign", "run_pair"]
 
@@ -49,7 +41,6 @@ __all__ = ["BatteryMeter", "Pair", "discover", "plan_campaign", "register", "run
 RUN_TIMEOUT_S = 900.0
 #: How long to wait for ``--scheduler`` to answer.
 SCHEDULER_TIMEOUT_S = 10.0
-_SPEC_LEVELS = ("a", "b", "c", "d")
 
 
 def register(kinds: Any) -> None:
@@ -90,208 +81,7 @@ def register(kinds: Any) -> None:
     p.set_defaults(handler=_run)
 
 
-# --- the campaign: which pairs, which results directory ---------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Test:
-    """One test: its spec files by level (RoboTest writes one per level; one file serves every level)."""
-
-    id: str
-    files: dict[str, Path]  # spec level ("a".."d", or "" for a file without a level suffix) -> path
-
-    def file_for(self, level: str) -> Path:
-        """The spec file to run ``level`` from: the one of that level, else c's for o, else the first."""
-        wanted = "c" if level == "o" else level
-        if wanted in self.files:
-            return self.files[wanted]
-        return self.files[sorted(self.files)[0]]
-
-    def digest(self) -> str:
-        """sha256 over the test's files (names and bytes): what a campaign's manifest pins."""
-        h = hashlib.sha256()
-        for key in sorted(self.files):
-            h.update(self.files[key].name.encode() + b"\0" + self.files[key].read_bytes() + b"\0")
-        return h.hexdigest()
-
-
-@dataclass(frozen=True)
-class Pair:
-    """One run to do."""
-
-    test: str
-    level: str
-    spec_name: str
-    spec_bytes: bytes
-
-
-def split_spec_name(path: Path) -> tuple[str, str]:
-    """Split a spec file's stem into the test id and its level (``""`` when it names none).
-
-    The level is a suffix in the generator's names (``B100_..._T2_c``) and a prefix in RoboTest's own
-    (``c_M71_B100_1T_EasyP``).
-    """
-    stem = path.stem
-    head, sep, tail = stem.rpartition("_")
-    if sep and tail in _SPEC_LEVELS and head:
-        return head, tail
-    first, sep, rest = stem.partition("_")
-    if sep and first in _SPEC_LEVELS and rest:
-        return rest, first
-    return stem, ""
-
-
-def discover(specs: Path) -> list[Test]:
-    """Return the tests of a directory of spec files (``*.json``), or of one file.
-
-    Raises:
-        InputError: when the path does not exist or holds no spec file.
-    """
-    if specs.is_file():
-        files = [specs]
-    elif specs.is_dir():
-        files = sorted(p for p in specs.iterdir() if p.suffix == ".json" and p.is_file())
-    else:
-        raise InputError(str(specs), "", "no such file or directory")
-    if not files:
-        raise InputError(str(specs), "", "no spec files (*.json) in it")
-    grouped: dict[str, dict[str, Path]] = {}
-    for path in files:
-        tid, level = split_spec_name(path)
-        grouped.setdefault(tid, {})[level] = path
-    return [Test(tid, grouped[tid]) for tid in sorted(grouped)]
-
-
-def parse_levels(text: str) -> list[str]:
-    """Parse ``--levels``.
-
-    Raises:
-        InputError: naming a level that is not one of a, b, c, d, o.
-    """
-    levels = [x.strip() for x in text.split(",") if x.strip()]
-    for level in levels:
-        if level not in LEVELS:
-            raise InputError("arguments", "--levels", f"unknown level {level!r}; expected some of a, b, c, d, o")
-    if not levels:
-        raise InputError("arguments", "--levels", "no level given")
-    return list(dict.fromkeys(levels))
-
-
-def open_results(out: Path, tests: Sequence[Test], seed: int, settings_json: str = "{}") -> CampaignManifest:
-    """Create the results directory, or check that it holds this campaign's results.
-
-    Raises:
-        InputError: when ``out`` holds another campaign's results (other specs, seed, settings or format).
-    """
-    from arcus.runtime.cli.main import version
-    from arcus.runtime.settings import ArcusSettings
-
-    canonical = ArcusSettings.model_validate_json(settings_json).model_dump_json()  # defaults spelled out
-    settings = hashlib.sha256(canonical.encode()).hexdigest()
-    manifest = CampaignManifest(
-        specs={t.id: t.digest() for t in tests}, seed=seed, settings=settings, arcus_version=version()
-    )
-    path = out / MANIFEST
-    if path.exists():
-        try:
-            held = CampaignManifest.model_validate_json(path.read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise InputError(str(path), "", f"not a campaign manifest: {exc}") from None
-        if held.format != manifest.format:
-            why = f"results of format {held.format}; this Arcus writes {manifest.format}"
-            raise InputError(str(out), MANIFEST, why)
-        if held.seed != seed:
-            raise InputError(str(out), MANIFEST, f"another campaign's results: its seed is {held.seed}, not {seed}")
-        if held.settings != settings:
-            raise InputError(str(out), MANIFEST, "another campaign's results: its runs used other settings")
-        changed = sorted(
-            set(held.specs) ^ set(manifest.specs) | {t for t in held.specs if manifest.specs.get(t) != held.specs[t]}
-        )
-        if changed:
-            shown = ", ".join(changed[:3]) + (f" and {len(changed) - 3} more" if len(changed) > 3 else "")
-            raise InputError(str(out), MANIFEST, f"another campaign's results: its specs differ ({shown})")
-        return held
-    if out.exists() and any(out.iterdir()):
-        raise InputError(str(out), "", "not empty and not a campaign's results directory (no campaign.json)")
-    (out / "recordings").mkdir(parents=True, exist_ok=True)
-    path.write_text(manifest.model_dump_json(indent=2) + "\n", encoding="utf-8")
-    return manifest
-
-
-def plan_campaign(tests: Sequence[Test], levels: Sequence[str], done: set[tuple[str, str]]) -> list[Pair]:
-    """Every (test, level) pair not in ``done``, tests in name order, levels in the order given."""
-    pairs = []
-    for t in tests:
-        for level in levels:
-            if (t.id, level) in done:
-                continue
-            path = t.file_for(level)
-            pairs.append(Pair(t.id, level, path.name, path.read_bytes()))
-    return pairs
-
-
 # --- one pair, on a worker ---------------------------------------------------------------------------------
-
-
-class BatteryMeter:
-    """A recorder observer that integrates the true power drawn (mWh) and counts charge stops from ``sim/battery``."""
-
-    def __init__(self) -> None:
-        self.energy_mwh = 0.0
-        self.charge_stops = 0
-        self._last: tuple[float, float] | None = None  # (sim s, W)
-        self._charging = False
-
-    def open(self) -> None:
-        """Nothing to open."""
-
-    def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
-        """Fold one battery report in: the power held since the last report, a charge stop when charging starts."""
-        if not (topic == "sim/battery" or topic.endswith("/sim/battery")):
-            return
-        try:
-            body = json.loads(payload)
-            power, charging = float(body["power_w"]), bool(body["charging"])
-        except (ValueError, KeyError, TypeError):
-            return
-        t = log_ns / 1e9
-        if self._last is not None and t > self._last[0]:
-            self.energy_mwh += self._last[1] * (t - self._last[0]) / 3.6  # W x s = J; 1 mWh = 3.6 J
-        self._last = (t, power)
-        if charging and not self._charging:
-            self.charge_stops += 1
-        self._charging = charging
-
-    def close(self) -> None:
-        """Nothing to close."""
-
-
-def _kind_and_severity(perturbation: dict[str, Any]) -> tuple[str, str]:
-    labels = [
-        e.get("type", "")
-        for entries in (perturbation.get("perturbSeqs") or {}).values()
-        if isinstance(entries, list)
-        for e in entries
-        if isinstance(e, dict)
-    ]
-    kinds = {str(x)[:2] for x in labels}
-    kind = {frozenset(): "none", frozenset({"op"}): "obstacle", frozenset({"bp"}): "battery"}.get(
-        frozenset(kinds), "mixed"
-    )
-    severities = Counter(str(x)[3:] for x in labels)
-    severity = severities.most_common(1)[0][0] if len(severities) == 1 else ("mixed" if severities else "")
-    return kind, severity
-
-
-def _power_class(model: int | str) -> str:
-    from arcus.runtime.domain import cp1
-
-    if not isinstance(model, int):
-        return ""
-    for name, ids in cp1.power_model_difficulty().items():
-        if model in ids:
-            return name
-    return ""
 
 
 @dataclass(frozen=True)
@@ -392,31 +182,17 @@ def _run_pair(
 ) -> dict[str, Any]:
     from arcus.runtime.domain import cp1
     from arcus.runtime.harness.driver import schedule_of
-    from arcus.runtime.harness.levels import learning_key, level_inputs
     from arcus.runtime.settings import ArcusSettings
 
     source = pair.spec_name
-    oracle = pair.level == "o"
     spec = _pair_spec(pair)
     spec.check_budget(source)
     env = cp1.default_map()
     spec.check_against(env, source)
     schedule_of(spec, source)
-    kind, severity = _kind_and_severity(spec.perturbation)
-    base |= {
-        "budget": spec.discharge_budget,
-        "power_model": spec.power_model if isinstance(spec.power_model, int) else -1,
-        "power_class": _power_class(spec.power_model),
-        "perturbation_kind": kind,
-        "severity": severity,
-        "tasks_total": len(spec.targets),
-    }
+    base |= _spec_fields(spec)  # an error row from here on says what the spec was
     learning_began = time.monotonic()
-    key = learning_key(spec, seed, source, oracle=oracle)
-    if learned is not None and learned.key == key:  # the campaign's one learning of this key
-        given = learned.inputs if spec.level == "d" else dataclasses.replace(learned.inputs, learning=None)
-    else:
-        given = level_inputs(spec, seed, source, oracle=oracle)
+    key, given = _given(spec, seed, source, oracle=pair.level == "o", learned=learned)
     learning_wall = time.monotonic() - learning_began
     settings = ArcusSettings.model_validate_json(settings_json)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "lockstep"})})
@@ -449,8 +225,42 @@ def _run_pair(
         summary = asyncio.run(mission())
         recording = Path(summary.recording).read_bytes()
     wall = time.monotonic() - wall_start
+    row = _ok_row(base, summary, meter, pair, wall=wall, key=key, learning_wall=learning_wall)
+    return {"row": row.model_dump(), "recording": recording}
+
+
+def _spec_fields(spec: Any) -> dict[str, Any]:
+    """The row's fields that describe the spec: its budget, power model, perturbations and tasks."""
+    kind, severity = kind_and_severity(spec.perturbation)
+    return {
+        "budget": spec.discharge_budget,
+        "power_model": spec.power_model if isinstance(spec.power_model, int) else -1,
+        "power_class": power_class(spec.power_model),
+        "perturbation_kind": kind,
+        "severity": severity,
+        "tasks_total": len(spec.targets),
+    }
+
+
+def _given(spec: Any, seed: int, source: str, *, oracle: bool, learned: Learned | None) -> tuple[str, Any]:
+    """The run's learning key and level inputs: the campaign's shared learning when it is of this key, else learned
+    here."""
+    from arcus.runtime.harness.levels import learning_key, level_inputs
+
+    key = learning_key(spec, seed, source, oracle=oracle)
+    if learned is not None and learned.key == key:  # the campaign's one learning of this key
+        given = learned.inputs if spec.level == "d" else dataclasses.replace(learned.inputs, learning=None)
+    else:
+        given = level_inputs(spec, seed, source, oracle=oracle)
+    return key, given
+
+
+def _ok_row(
+    base: dict[str, Any], summary: Any, meter: BatteryMeter, pair: Pair, *, wall: float, key: str, learning_wall: float
+) -> ResultRow:
+    """The row of a run that ended: what its mission summary, its battery meter and its learning say."""
     perturbations = summary.perturbations
-    row = ResultRow(
+    return ResultRow(
         **base,
         status="ok",
         outcome=summary.outcome,
@@ -468,7 +278,6 @@ def _run_pair(
         learning_key=key,
         phases_wall_s={"learning": learning_wall, **summary.phases_wall_s},
     )
-    return {"row": row.model_dump(), "recording": recording}
 
 
 def _learning_note(key: str, learned: Learned | None) -> str:
@@ -479,26 +288,6 @@ def _learning_note(key: str, learned: Learned | None) -> str:
 
 
 # --- the client: schedule, collect, show progress ----------------------------------------------------------
-
-
-@dataclass
-class CampaignCounts:
-    """What a campaign has done so far."""
-
-    total: int
-    done: int = 0
-    failed: int = 0
-    running: int = 0
-    outcomes: Counter[str] = field(default_factory=Counter)
-
-    def to_json(self) -> dict[str, Any]:
-        """Return the counts as JSON."""
-        return {
-            "pairs": self.total,
-            "done": self.done,
-            "errors": self.failed,
-            "outcomes": dict(sorted(self.outcomes.items())),
-        }
 
 
 def _store(out: Path, result: dict[str, Any]) -> ResultRow:
@@ -633,78 +422,6 @@ def _slots(client: Any) -> int:
         return max(1, sum(int(w["nthreads"]) for w in client.scheduler_info()["workers"].values()))
     except (KeyError, TypeError):
         return 1
-
-
-class CampaignProgress:
-    """Shows a campaign as it runs: a live line on a terminal (rich), one plain line per finished pair otherwise.
-
-    Not :func:`arcus.runtime.progress.progress`: the total is known only once the campaign has read its specs, and off a
-    terminal every finished pair gets its line (with the running and failed counts), not one per tenth.
-    """
-
-    def __init__(self, stream: Any = None) -> None:
-        self._stream = stream if stream is not None else sys.stderr
-        self._start = time.monotonic()
-        self._live: Any = None
-        self._task: Any = None
-        self._announced = False
-        if is_terminal(self._stream):
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            from arcus.runtime.verbosity import console_kwargs
-
-            self._live = Progress(
-                TextColumn("campaign"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("running {task.fields[running]}  failed {task.fields[failed]}"),
-                TimeElapsedColumn(),
-                TextColumn("eta"),
-                TimeRemainingColumn(),
-                console=Console(file=self._stream, **console_kwargs()),
-                transient=False,
-            )
-
-    def __enter__(self) -> CampaignProgress:
-        if self._live is not None:
-            self._live.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._live is not None:
-            self._live.stop()
-
-    def update(self, counts: CampaignCounts, row: ResultRow | None) -> None:
-        """Redraw (terminal) or print the finished pair (plain)."""
-        if self._live is not None:
-            if self._task is None:
-                self._task = self._live.add_task("campaign", total=counts.total, running=0, failed=0)
-            self._live.update(self._task, completed=counts.done, running=counts.running, failed=counts.failed)
-            if row is not None and row.status == "error":
-                self._live.console.print(f"error  {row.test} {row.level}: {row.error}")
-            return
-        if row is None:
-            if not self._announced:
-                self._announced = True
-                print(f"campaign: {counts.total} runs to do", file=self._stream, flush=True)
-            return
-        elapsed = time.monotonic() - self._start
-        eta = elapsed / counts.done * (counts.total - counts.done)
-        what = f"{row.outcome} {row.tasks_reached}/{row.tasks_total}" if row.status == "ok" else f"error: {row.error}"
-        print(
-            f"[{counts.done}/{counts.total}] {row.test} {row.level}: {what} ({row.wall_seconds:.1f} wall s)  "
-            f"running {counts.running}  failed {counts.failed}  elapsed {elapsed:.0f} s  eta {eta:.0f} s",
-            file=self._stream,
-            flush=True,
-        )
 
 
 def _run(args: argparse.Namespace) -> int:

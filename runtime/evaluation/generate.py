@@ -28,6 +28,7 @@ from typing import Any
 
 from arcus.runtime.domain.spec import MissionSpec
 from arcus.runtime.errors import InputError
+from arcus.runtime.evaluation.level_list import parse_level_list
 
 __all__ = [
     "BUDGETS",
@@ -251,13 +252,7 @@ def parse_levels(text: str) -> tuple[str, ...]:
     Raises:
         InputError: naming the level that is not one of a, b, c, d.
     """
-    levels = [x.strip() for x in text.split(",") if x.strip()]
-    for level in levels:
-        if level not in SPEC_LEVELS:
-            raise InputError("arguments", "--levels", f"unknown level {level!r}; expected some of a, b, c, d")
-    if not levels:
-        raise InputError("arguments", "--levels", "no level given")
-    return tuple(dict.fromkeys(levels))
+    return tuple(parse_level_list(text, SPEC_LEVELS))
 
 
 def register(kinds: Any) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from arcus.runtime.errors import InputError
-from arcus.runtime.evaluation.campaign import discover, open_results, plan_campaign, split_spec_name
+from arcus.runtime.evaluation.campaign_plan import discover, open_results, plan_campaign, split_spec_name
 from arcus.runtime.evaluation.results import ResultRow, append_row, read_rows, resume_rows
 
 
