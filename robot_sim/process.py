@@ -30,6 +30,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import structlog
@@ -65,6 +66,8 @@ log = structlog.get_logger(component=COMPONENT)
 
 
 _Command = tuple[str, Message, "concurrent.futures.Future[EffectReply] | None"]
+#: Each command's name -> the engine's method that runs it (its reply, and what it wants published).
+_Handlers = dict[str, Callable[[Any], tuple[EffectReply, list[Output]]]]
 _RELEASE = "release"
 _DAEMON_LOST = "daemon_lost"
 #: The reason on the instruction the robot cancels when the daemon's token goes.
@@ -89,6 +92,17 @@ class _Pace:
         ahead = self._origin[1] + (sim_time - self._origin[0]) / self._factor - time.monotonic()
         if ahead > 0:
             time.sleep(ahead)
+
+
+@dataclass
+class _Markers:
+    """Lockstep's markers on the physics thread: the tick, the markers sent at it, the one not yet released, and
+    whether effects published something since the last one."""
+
+    tick: int = 0
+    rounds: int = 0  # markers sent at this tick
+    waiting: tuple[int, int] | None = None  # the marker not yet released
+    dirty: bool = False  # published something since the last marker
 
 
 class _PhysicsThread(threading.Thread):
@@ -134,7 +148,7 @@ class _PhysicsThread(threading.Thread):
 
     def _serve(self, world: PyBulletWorld) -> None:
         engine = SimEngine(world, self._env, self._settings)
-        handlers: dict[str, Callable[[Any], tuple[EffectReply, list[Output]]]] = {
+        handlers: _Handlers = {
             "reset": engine.reset,
             "run_graph": engine.run_graph,
             "set_config": engine.set_config,
@@ -146,76 +160,91 @@ class _PhysicsThread(threading.Thread):
         }
         self.started_ok.set_result(None)
         pace = _Pace(self._settings.real_time_factor)
-        tick = 0
-        rounds = 0  # markers sent at this tick
-        waiting: tuple[int, int] | None = None  # the marker not yet released
-        dirty = False  # published something since the last marker
+        marks = _Markers()
         while not self.stopping.is_set():
-            can_step = engine.running and waiting is None
+            can_step = engine.running and marks.waiting is None
             try:
                 command = self.commands.get(timeout=0 if can_step else _IDLE_WAIT_S)
             except queue.Empty:
                 command = None
             while command is not None:
-                name, request, future = command
-                if name == _RELEASE:
-                    assert isinstance(request, Tick)
-                    if waiting == (request.tick, request.round):
-                        waiting = None
-                else:
-                    assert future is not None
-                    try:
-                        reply, outputs = handlers[name](request)
-                    except Exception as exc:  # a fault in one command is that command's error, not the robot's
-                        log.exception("effect_failed", effect=name)
-                        future.set_exception(exc)
-                    else:
-                        if name == "reset":
-                            tick, rounds, waiting = 0, 0, None
-                        if outputs:
-                            try:
-                                self._publish(outputs)
-                            except Exception as exc:  # the bus is gone: the robot cannot go on (serve_robot raises)
-                                future.set_exception(exc)
-                                raise
-                            dirty = True
-                        future.set_result(reply)
+                self._obey(command, handlers, marks)
                 try:
                     command = self.commands.get_nowait()
                 except queue.Empty:
                     command = None
             if self._lockstep:
-                if waiting is not None:
-                    continue
-                if dirty:  # effects published something: the loop sees it before the robot steps on
-                    waiting, rounds, dirty = (tick, rounds), rounds + 1, False
-                    self._publish([("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=waiting[1]))])
-                    continue
-                if not engine.running:
-                    continue
-                for _ in range(self._tick_steps):
-                    if not engine.running:
-                        break
-                    # Each step's telemetry leaves as it is made, not at the tick's end: the loop decodes (and the
-                    # recorder writes) it while the rest of the tick steps, on the other core. The loop still acts
-                    # only once the marker behind it arrives, so nothing it decides moves.
-                    if outputs := engine.step():
-                        self._publish(outputs)
-                tick, rounds = tick + 1, 1
-                waiting = (tick, 0)
-                self._publish([("sim/tick", Tick(sim_time=engine.sim_time, tick=tick, round=0))])
-                pace.hold(engine.sim_time, engine.running)
-                continue
-            batch = []
-            for _ in range(_STEPS_PER_BATCH):
-                if not engine.running:
-                    break
-                batch += engine.step()
-            if batch:
-                self._publish(batch)
-            pace.hold(engine.sim_time, engine.running)
-            if batch:
-                time.sleep(0)  # free timing: let the queryables' thread take effects in between batches
+                self._step_tick(engine, pace, marks)
+            else:
+                self._step_batch(engine, pace)
+
+    def _obey(
+        self,
+        command: _Command,
+        handlers: _Handlers,
+        marks: _Markers,
+    ) -> None:
+        """One command: a release frees the marker it names; an effect runs, publishes and answers its future."""
+        name, request, future = command
+        if name == _RELEASE:
+            assert isinstance(request, Tick)
+            if marks.waiting == (request.tick, request.round):
+                marks.waiting = None
+            return
+        assert future is not None
+        try:
+            reply, outputs = handlers[name](request)
+        except Exception as exc:  # a fault in one command is that command's error, not the robot's
+            log.exception("effect_failed", effect=name)
+            future.set_exception(exc)
+            return
+        if name == "reset":
+            marks.tick, marks.rounds, marks.waiting = 0, 0, None
+        if outputs:
+            try:
+                self._publish(outputs)
+            except Exception as exc:  # the bus is gone: the robot cannot go on (serve_robot raises)
+                future.set_exception(exc)
+                raise
+            marks.dirty = True
+        future.set_result(reply)
+
+    def _step_tick(self, engine: SimEngine, pace: _Pace, marks: _Markers) -> None:
+        """Lockstep: a marker after effects that published, else one tick of steps and its marker (none while a
+        marker waits for its release, or no graph runs)."""
+        if marks.waiting is not None:
+            return
+        if marks.dirty:  # effects published something: the loop sees it before the robot steps on
+            marks.waiting, marks.rounds, marks.dirty = (marks.tick, marks.rounds), marks.rounds + 1, False
+            self._publish([("sim/tick", Tick(sim_time=engine.sim_time, tick=marks.tick, round=marks.waiting[1]))])
+            return
+        if not engine.running:
+            return
+        for _ in range(self._tick_steps):
+            if not engine.running:
+                break
+            # Each step's telemetry leaves as it is made, not at the tick's end: the loop decodes (and the
+            # recorder writes) it while the rest of the tick steps, on the other core. The loop still acts
+            # only once the marker behind it arrives, so nothing it decides moves.
+            if outputs := engine.step():
+                self._publish(outputs)
+        marks.tick, marks.rounds = marks.tick + 1, 1
+        marks.waiting = (marks.tick, 0)
+        self._publish([("sim/tick", Tick(sim_time=engine.sim_time, tick=marks.tick, round=0))])
+        pace.hold(engine.sim_time, engine.running)
+
+    def _step_batch(self, engine: SimEngine, pace: _Pace) -> None:
+        """Free timing: up to a batch of steps, published together."""
+        batch = []
+        for _ in range(_STEPS_PER_BATCH):
+            if not engine.running:
+                break
+            batch += engine.step()
+        if batch:
+            self._publish(batch)
+        pace.hold(engine.sim_time, engine.running)
+        if batch:
+            time.sleep(0)  # free timing: let the queryables' thread take effects in between batches
 
 
 async def serve_robot(
@@ -231,6 +260,42 @@ async def serve_robot(
     A bus that says it is ``secured`` (a member of a run's hub) has had each perturbation's requester checked.
     """
     keys = bus.keys
+    physics = _PhysicsThread(env, settings, _publisher(bus), timing)
+    physics.start()
+    await asyncio.wrap_future(physics.started_ok)
+    answers = _Answers(bus, physics)
+    try:
+        async with contextlib.AsyncExitStack() as stack:
+            for layer, name, cls in QUERYABLES:
+                key = keys.key(layer, name)
+                if layer == "perturb":
+                    handler = answers.perturbation(name, cls)
+                    await stack.enter_async_context(bus.serve(key, handler))
+                    await stack.enter_async_context(bus.serve(f"{key}/*", handler))  # perturb/<name>/<identity>
+                else:
+                    await stack.enter_async_context(bus.serve(key, answers.effect(name, cls)))
+            if timing is not None and timing.mode == "lockstep":
+                await stack.enter_async_context(bus.listen(keys.key("lockstep", timing.release_on), answers.release))
+            daemon = await stack.enter_async_context(bus.watch_alive(keys.alive(DAEMON)))
+            watcher = asyncio.create_task(answers.supervised(daemon))
+            await stack.enter_async_context(bus.alive(COMPONENT))
+            try:
+                log.info("robot_ready", run=keys.run_id)
+                if ready is not None:
+                    ready.set()
+                await asyncio.wrap_future(physics.finished)  # until cancelled, or the physics thread fails
+            finally:
+                watcher.cancel()
+                await asyncio.gather(watcher, return_exceptions=True)
+                answers.rejections.flush()
+    finally:
+        physics.stopping.set()
+        await asyncio.to_thread(physics.join, 5.0)
+
+
+def _publisher(bus: Bus) -> Callable[[list[Output]], None]:
+    """What the physics thread publishes with (it calls it on its own thread)."""
+    keys = bus.keys
     full_keys: dict[str, str] = {}
 
     def publish(batch: list[Output]) -> None:
@@ -241,98 +306,86 @@ async def serve_robot(
                 key = full_keys[relative] = keys.key(*relative.split("/", 1))
             bus.publish_now(key, message, COMPONENT)
 
-    physics = _PhysicsThread(env, settings, publish, timing)
-    physics.start()
-    await asyncio.wrap_future(physics.started_ok)
-    checked = bool(getattr(bus, "secured", False))
-    rejections = RejectionLog(log, "effect_rejected")
+    return publish
 
-    async def execute(name: str, request: Message) -> EffectReply:
+
+class _Answers:
+    """What the robot's queryables and listeners do with a sample: decode it (a bad one is rejected and logged), hand
+    it to the physics thread and await its reply, report each perturbation it answered, and cancel the graph when
+    the daemon's token goes."""
+
+    def __init__(self, bus: Bus, physics: _PhysicsThread) -> None:
+        self._bus = bus
+        self._keys = bus.keys
+        self._physics = physics
+        self._checked = bool(getattr(bus, "secured", False))
+        self.rejections = RejectionLog(log, "effect_rejected")
+
+    async def _execute(self, name: str, request: Message) -> EffectReply:
         future = concurrent.futures.Future[EffectReply]()
-        physics.commands.put((name, request, future))
+        self._physics.commands.put((name, request, future))
         return await asyncio.wrap_future(future)
 
-    def decoded(cls: type[Message], sample: Sample) -> Message | EffectReply:
+    def _decoded(self, cls: type[Message], sample: Sample) -> Message | EffectReply:
         try:
             return decode(cls, sample.payload, sample.key)
         except InputError as exc:
-            rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+            self.rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
             return EffectReply(sim_time=0.0, ok=False, cause="bad-request", message=str(exc))
 
-    def effect(name: str, cls: type[Message]) -> Callable[[Sample], Any]:
+    def effect(self, name: str, cls: type[Message]) -> Callable[[Sample], Any]:
+        """The handler of effect ``name``'s queryable."""
+
         async def handle(sample: Sample) -> EffectReply:
-            request = decoded(cls, sample)
-            return request if isinstance(request, EffectReply) else await execute(name, request)
+            request = self._decoded(cls, sample)
+            return request if isinstance(request, EffectReply) else await self._execute(name, request)
 
         return handle
 
-    def perturbation(name: str, cls: type[Message]) -> Callable[[Sample], Any]:
+    def perturbation(self, name: str, cls: type[Message]) -> Callable[[Sample], Any]:
+        """The handler of perturbation ``name``'s queryables (``perturb/<name>`` and ``perturb/<name>/<identity>``)."""
+
         async def handle(sample: Sample) -> EffectReply:
-            relative = keys.relative(sample.key)
-            requester = requester_of(relative)
-            if requester is None or relative.split("/")[1] != name:
-                error = f"ask on perturb/{name} or perturb/{name}/<identity>, not {relative}"
-                rejections.rejected(sample.key, sample_source(sample.payload), error)
-                return EffectReply(sim_time=0.0, ok=False, cause="bad-request", message=f"{sample.key}: {error}")
-            request = decoded(cls, sample)
-            if isinstance(request, EffectReply):
-                return request
-            reply = await execute(name, request)
-            report = _report(name, request, reply, requester, checked)
-            try:
-                await bus.publish(keys.key("perturb", "report"), report, REPORTER)
-            except Exception:  # the perturbation was applied; a report that cannot leave is logged, not raised
-                log.exception("perturb_report_failed", effect=name, requester=requester)
-            log.info("perturbed", effect=name, requester=requester, checked=checked, ok=reply.ok, cause=reply.cause)
-            return reply
+            return await self._perturb(name, cls, sample)
 
         return handle
 
-    def release(sample: Sample) -> None:
+    async def _perturb(self, name: str, cls: type[Message], sample: Sample) -> EffectReply:
+        relative = self._keys.relative(sample.key)
+        requester = requester_of(relative)
+        if requester is None or relative.split("/")[1] != name:
+            error = f"ask on perturb/{name} or perturb/{name}/<identity>, not {relative}"
+            self.rejections.rejected(sample.key, sample_source(sample.payload), error)
+            return EffectReply(sim_time=0.0, ok=False, cause="bad-request", message=f"{sample.key}: {error}")
+        request = self._decoded(cls, sample)
+        if isinstance(request, EffectReply):
+            return request
+        reply = await self._execute(name, request)
+        report = _report(name, request, reply, requester, self._checked)
+        try:
+            await self._bus.publish(self._keys.key("perturb", "report"), report, REPORTER)
+        except Exception:  # the perturbation was applied; a report that cannot leave is logged, not raised
+            log.exception("perturb_report_failed", effect=name, requester=requester)
+        log.info("perturbed", effect=name, requester=requester, checked=self._checked, ok=reply.ok, cause=reply.cause)
+        return reply
+
+    def release(self, sample: Sample) -> None:
         """On the bus's receiving thread: a release goes straight to the physics thread (no hop to the loop)."""
         try:
             marker = decode(Tick, sample.payload, sample.key)
         except InputError as exc:
-            rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+            self.rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
             return
-        physics.commands.put((_RELEASE, marker, None))
+        self._physics.commands.put((_RELEASE, marker, None))
 
-    async def supervised(daemon: Any) -> None:
+    async def supervised(self, daemon: Any) -> None:
         """Cancel the graph whenever the daemon's token goes (it is back when it comes again)."""
         async for change in daemon:
             if change.alive:
                 continue
             log.warning("daemon_lost", token=change.key)
             with contextlib.suppress(Exception):
-                await execute(_DAEMON_LOST, Cancel(sim_time=0.0))
-
-    try:
-        async with contextlib.AsyncExitStack() as stack:
-            for layer, name, cls in QUERYABLES:
-                key = keys.key(layer, name)
-                if layer == "perturb":
-                    handler = perturbation(name, cls)
-                    await stack.enter_async_context(bus.serve(key, handler))
-                    await stack.enter_async_context(bus.serve(f"{key}/*", handler))  # perturb/<name>/<identity>
-                else:
-                    await stack.enter_async_context(bus.serve(key, effect(name, cls)))
-            if timing is not None and timing.mode == "lockstep":
-                await stack.enter_async_context(bus.listen(keys.key("lockstep", timing.release_on), release))
-            daemon = await stack.enter_async_context(bus.watch_alive(keys.alive(DAEMON)))
-            watcher = asyncio.create_task(supervised(daemon))
-            await stack.enter_async_context(bus.alive(COMPONENT))
-            try:
-                log.info("robot_ready", run=keys.run_id)
-                if ready is not None:
-                    ready.set()
-                await asyncio.wrap_future(physics.finished)  # until cancelled, or the physics thread fails
-            finally:
-                watcher.cancel()
-                await asyncio.gather(watcher, return_exceptions=True)
-                rejections.flush()
-    finally:
-        physics.stopping.set()
-        await asyncio.to_thread(physics.join, 5.0)
+                await self._execute(_DAEMON_LOST, Cancel(sim_time=0.0))
 
 
 def _report(name: str, request: Message, reply: EffectReply, requester: str, checked: bool) -> PerturbReport:

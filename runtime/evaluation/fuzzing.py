@@ -28,31 +28,11 @@ from hypothesis import strategies as st
 from pydantic import BaseModel
 
 from arcus.robot_sim import QUERYABLES
+from arcus.runtime import messages as wire
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.options import DEFAULT_CONFIG
 from arcus.runtime.loop.dataflow import TELEMETRY
-from arcus.runtime.messages import (
-    Battery,
-    Cancel,
-    Clock,
-    IgEvent,
-    Message,
-    MissionStart,
-    PlaceObstacle,
-    Pose,
-    PoseValue,
-    Quaternion,
-    RemoveObstacle,
-    Reset,
-    RunGraph,
-    Scan,
-    SetBattery,
-    SetConfig,
-    SnapshotRequest,
-    Tick,
-    Time,
-    Vector3,
-)
+from arcus.runtime.messages import Message
 
 __all__ = ["INBOUND", "Inbound", "draw", "payloads"]
 
@@ -82,10 +62,10 @@ class Inbound:
 def _seeds() -> list[Inbound]:
     env = cp1.default_map()
     wp = env.waypoints["l1"]
-    pose = PoseValue(position=Vector3(x=wp.x, y=wp.y), orientation=Quaternion.yaw(0.3))
+    pose = wire.PoseValue(position=wire.Vector3(x=wp.x, y=wp.y), orientation=wire.Quaternion.yaw(0.3))
     from arcus.robot_sim.scene import scene_of  # pure: the scene message the robot sends
 
-    reset = Reset(
+    reset = wire.Reset(
         sim_time=0.0,
         x=wp.x,
         y=wp.y,
@@ -95,13 +75,15 @@ def _seeds() -> list[Inbound]:
     telemetry_seeds: dict[type[Message], Message] = {
         seed.__class__: seed
         for seed in (
-            Clock(sim_time=12.0, running=True),
-            Pose.at(12.0, wp.x, wp.y, 0.3, 0.4),
-            Battery(sim_time=12.0, charge_mwh=30000.0, capacity_mwh=32560.0, charging=False, power_w=5.0, config=3),
-            IgEvent(sim_time=12.0, graph_id="g1", index=1, status="succeeded", x=wp.x, y=wp.y, charge_mwh=30000.0),
-            Scan(
+            wire.Clock(sim_time=12.0, running=True),
+            wire.Pose.at(12.0, wp.x, wp.y, 0.3, 0.4),
+            wire.Battery(
+                sim_time=12.0, charge_mwh=30000.0, capacity_mwh=32560.0, charging=False, power_w=5.0, config=3
+            ),
+            wire.IgEvent(sim_time=12.0, graph_id="g1", index=1, status="succeeded", x=wp.x, y=wp.y, charge_mwh=30000.0),
+            wire.Scan(
                 sim_time=12.0,
-                timestamp=Time.of(12.0),
+                timestamp=wire.Time.of(12.0),
                 pose=pose,
                 start_angle=-0.5,
                 end_angle=0.5,
@@ -109,27 +91,27 @@ def _seeds() -> list[Inbound]:
                 intensities=[0.0, 1.0, 0.0],
             ),
             scene_of(env, 12.0, [("obstacle-1", wp.x + 2.0, wp.y, 1.8)]),
-            Tick(sim_time=12.0, tick=120, round=0),
+            wire.Tick(sim_time=12.0, tick=120, round=0),
         )
     }
     robot_seeds: dict[type[Message], Message] = {
         seed.__class__: seed
         for seed in (
             reset,
-            RunGraph(sim_time=0.0, graph_id="g9", graph=_GRAPH),
-            SetConfig(sim_time=0.0, config=5),
-            Cancel(sim_time=0.0),
-            PlaceObstacle(sim_time=0.0, x=wp.x + 3.0, y=wp.y),
-            RemoveObstacle(sim_time=0.0, obstacle_id="obstacle-1"),
-            SetBattery(sim_time=0.0, charge_mwh=20000.0),
+            wire.RunGraph(sim_time=0.0, graph_id="g9", graph=_GRAPH),
+            wire.SetConfig(sim_time=0.0, config=5),
+            wire.Cancel(sim_time=0.0),
+            wire.PlaceObstacle(sim_time=0.0, x=wp.x + 3.0, y=wp.y),
+            wire.RemoveObstacle(sim_time=0.0, obstacle_id="obstacle-1"),
+            wire.SetBattery(sim_time=0.0, charge_mwh=20000.0),
         )
     }
     # The keys come from the tables the daemon and the robot serve from, so a new one cannot go unfuzzed: a type
     # without a seed here is a KeyError at import.
     telemetry = [(key, telemetry_seeds[cls]) for key, cls in TELEMETRY.items()]
     queries: list[tuple[str, Message, Literal["daemon", "robot"]]] = [
-        ("mission/start", MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json()), "daemon"),
-        ("model/snapshot", SnapshotRequest(sim_time=0.0), "daemon"),
+        ("mission/start", wire.MissionStart(sim_time=0.0, spec=cp1.default_spec().to_json()), "daemon"),
+        ("model/snapshot", wire.SnapshotRequest(sim_time=0.0), "daemon"),
         *((f"{layer}/{name}", robot_seeds[cls], "robot") for layer, name, cls in QUERYABLES),
     ]
     return [Inbound(k, "telemetry", type(m), m, "daemon") for k, m in telemetry] + [
