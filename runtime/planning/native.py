@@ -16,8 +16,9 @@ charge at up to ``1 / charge_rate`` s per mWh, over walks that do or do not reac
 charge are seen), in the label's configuration or, after one reconfiguration, move by move in the best one.
 The first finished label taken is optimal.
 
-Before the search, :func:`plan_greedy` builds a quick valid plan; its time prunes the search (branch and
-bound) and it is the answer when the search finds nothing faster (then proven optimal) or is cut short.
+Before the search, :func:`~arcus.runtime.planning.greedy.plan_greedy` builds a quick valid plan; its time prunes
+the search (branch and bound) and it is the answer when the search finds nothing faster (then proven optimal) or is
+cut short.
 
 Reconfiguration successors are generated lazily, in order of their bound, so a front of 1,000 configurations
 costs one sort per expanded label rather than 1,000 heap entries.
@@ -26,7 +27,6 @@ costs one sort per expanded label rather than 1,000 heap entries.
 from __future__ import annotations
 
 import heapq
-import itertools
 import math
 from collections.abc import Callable
 from dataclasses import replace
@@ -34,12 +34,13 @@ from dataclasses import replace
 import numpy as np
 
 from arcus.runtime.planning.bounds import Bounds
+from arcus.runtime.planning.greedy import plan_greedy, top_up
 from arcus.runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
 from arcus.runtime.planning.problem import PlanningProblem
 from arcus.runtime.planning.tables import Tables, compile_problem
 from arcus.runtime.ports import Clock
 
-__all__ = ["plan_greedy", "plan_native", "unreachable_reason"]
+__all__ = ["plan_native", "unreachable_reason"]
 
 _EPS = 1e-9
 
@@ -396,95 +397,6 @@ class _Search:
         self.push(child, fvals[j])
 
 
-def plan_greedy(problem: PlanningProblem) -> Plan | None:
-    """Return a quick valid plan, or None: the best of a few single-configuration plans along shortest paths.
-
-    Candidates: the start configuration throughout and, with K >= 1, one reconfiguration at the start to the
-    fastest configuration, to the one with the least energy per metre, or to the one with the least time per
-    metre once energy is priced at the charging rate. Each follows the shortest path to every target and
-    charges lazily (exactly what is missing, at the last station passed, as the native planner does); one that
-    would cross the floor with no slack to draw from is dropped. The native planner starts from the best as its
-    incumbent, so a bounded search returns at least this.
-    """
-    configs = problem.configs
-    r = problem.charge_rate
-    candidates = [problem.config]
-    if problem.reconfs > 0 and len(configs) > 1:
-        scores = [
-            [1.0 / c.speed for c in configs],
-            [c.drain / c.speed for c in configs],
-            [(1.0 + c.drain / r) / c.speed for c in configs],
-        ]
-        for score in scores:
-            best = min(range(len(configs)), key=lambda c: (score[c], c))
-            if best not in candidates:
-                candidates.append(best)
-    route: list[Action] = []
-    here = problem.start
-    for target in problem.targets:
-        path = problem.map.shortest_path(here, target)
-        if path is None:
-            return None
-        route += [Move(a, b) for a, b in itertools.pairwise(path)]
-        here = target
-    found: Plan | None = None
-    for cfg in candidates:
-        head: list[Action] = [] if cfg == problem.config else [Reconfigure(cfg)]
-        actions = _lazy_charges(problem, [*head, *route])
-        if actions is None:
-            continue
-        plan = evaluate(problem, actions, "native")
-        if plan.status == "ok" and (found is None or plan.time_s < found.time_s - _EPS):
-            found = plan
-    return found
-
-
-def _lazy_charges(problem: PlanningProblem, actions: list[Action]) -> list[Action] | None:
-    """Insert the charges ``actions`` need (lazily, at the last station passed), or None when none suffice."""
-    env, configs, stations = problem.map, problem.configs, problem.is_station
-    floor, cap = problem.floor, problem.capacity
-    q, here, heading, cfg = problem.charge, problem.start, problem.heading, problem.config
-    slack = cap - q if here in stations else 0.0
-    last: int | None = -1 if here in stations else None  # index of the action after which to charge
-    level: dict[int, float] = {-1: q}  # charge on arrival at each charge point
-    extra: dict[int, float] = {}
-    if q < floor - _EPS:
-        if last is None:
-            return None
-        extra[-1] = floor - q
-        slack -= floor - q
-        q = floor
-    for i, action in enumerate(actions):
-        if isinstance(action, Reconfigure):
-            cfg = action.config
-            e = problem.energy(configs[cfg].drain * problem.reconf_time)
-        elif isinstance(action, Move):
-            to_heading = env.heading(action.frm, action.to)
-            seconds = problem.turn_time(heading, to_heading) + env.length(action.frm, action.to) / configs[cfg].speed
-            e = problem.energy(configs[cfg].drain * seconds)
-            here, heading = action.to, to_heading
-        else:
-            return None
-        q -= e
-        if q < floor - _EPS:
-            draw = floor - q
-            if last is None or draw > slack + _EPS:
-                return None
-            extra[last] = extra.get(last, 0.0) + draw
-            slack -= draw
-            q = floor
-        if isinstance(action, Move) and here in stations:
-            last, level[i], slack = i, q, cap - q
-    out: list[Action] = []
-    if extra.get(-1, 0.0) > 0:
-        out.append(Charge(_top_up(problem, level[-1] + extra[-1])))
-    for i, action in enumerate(actions):
-        out.append(action)
-        if extra.get(i, 0.0) > 0:
-            out.append(Charge(_top_up(problem, level[i] + extra[i])))
-    return out
-
-
 def _reconstruct(problem: PlanningProblem, goal: _Label, backend: str, *, optimal: bool) -> Plan:
     """Turn a finished label's chain into actions (with its lazy charges made explicit) and evaluate them."""
     chain: list[_Label] = []
@@ -506,7 +418,7 @@ def _reconstruct(problem: PlanningProblem, goal: _Label, backend: str, *, optima
             current = i
     actions: list[Action] = []
     if extra.get(0, 0.0) > 0:
-        actions.append(Charge(_top_up(problem, problem.charge + extra[0])))
+        actions.append(Charge(top_up(problem, problem.charge + extra[0])))
     for i in range(1, len(chain)):
         lab_i = chain[i]
         if lab_i.reconf:
@@ -515,16 +427,9 @@ def _reconstruct(problem: PlanningProblem, goal: _Label, backend: str, *, optima
             assert lab_i.parent is not None
             actions.append(Move(nodes[lab_i.parent.node], nodes[lab_i.move]))
         if extra.get(i, 0.0) > 0:
-            actions.append(Charge(_top_up(problem, lab_i.q + extra[i])))
+            actions.append(Charge(top_up(problem, lab_i.q + extra[i])))
     plan = evaluate(problem, actions, backend)
     plan = replace(plan, optimal=optimal and plan.status == "ok")
     if plan.status == "ok" and abs(plan.time_s - goal.t) > 1e-6 * max(1.0, goal.t):
         plan.stats["search_time_s"] = goal.t  # would be a bug: the replay and the search disagree
     return plan
-
-
-def _top_up(problem: PlanningProblem, level: float) -> float:
-    """Snap a charge level to the quantum grid (it is on it up to rounding) and never above capacity."""
-    if problem.quantum > 0:
-        level = round(level / problem.quantum) * problem.quantum
-    return min(level, problem.capacity)

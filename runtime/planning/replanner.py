@@ -142,6 +142,34 @@ def _keeps_more(a: _Start, b: _Start | str) -> bool:
     return a.lead_s + sum(p.time_s for _, p in a.parts) < b.lead_s + sum(p.time_s for _, p in b.parts)
 
 
+@dataclass(frozen=True)
+class _Rest:
+    """The rest of a mission to plan: the front, where it starts, the targets left, the robot there (charge,
+    heading, configuration) and the edges believed blocked."""
+
+    configs: tuple[FrontConfig, ...]
+    start: str
+    targets: tuple[str, ...]
+    charge: float
+    heading: float
+    config: int
+    blocked: tuple[tuple[str, str], ...]
+
+
+def _starts(model: Knowledge, kind: str) -> tuple[str, str, tuple[str, str] | None]:
+    """Where the new plan starts and the waypoint behind it (the lead-in's origin), and, for a rescue, the other
+    way to start (back to where the robot came from; None when there is none)."""
+    mission = model.mission
+    where = progress(model)
+    if kind == "new-mission" or where is None:
+        return mission.start, mission.start, None
+    if kind == "blocked-edge":
+        return where.frm, where.to, None  # back the way it came
+    if model.last_instruction is not None and model.last_instruction.status == "succeeded":
+        return where.frm, where.frm, None
+    return where.to, where.frm, (where.frm, where.to)  # on to where it was going, or back where it came from
+
+
 class Replanner:
     """Plans the rest of a mission from the model."""
 
@@ -169,14 +197,13 @@ class Replanner:
         """Return the new plan for ``problem`` (on the model with the problem's own operations applied)."""
         for operation in problem.operations:
             model = apply(model, operation, problem.sim_time)
-        mission = model.mission
         if problem.kind == "stuck":
             return Replan("infeasible", f"stuck: {problem.detail}")
         relearned: tuple[FrontEntry, ...] = ()
-        if problem.kind == "drift" and mission.learning is not None:
-            relearned = relearn(mission.learning, mission.observed)
-            mission = replace(mission, front=relearned)
-            model = replace(model, mission=mission)
+        if problem.kind == "drift" and model.mission.learning is not None:
+            relearned = relearn(model.mission.learning, model.mission.observed)
+            model = replace(model, mission=replace(model.mission, front=relearned))
+        mission = model.mission
         if mission.plans >= self._s.max_replans:
             return Replan("infeasible", f"gave up after {mission.plans} plans")
         if not mission.front:
@@ -187,62 +214,72 @@ class Replanner:
             FrontConfig(id=i, power_w=margin * power_of[e.config], speed=e.speed, bitmask=e.config)
             for i, e in enumerate(mission.front)
         )
-        by_mask = {c.bitmask: c for c in configs}
-        current = by_mask.get(model.robot.config)
+        current = {c.bitmask: c for c in configs}.get(model.robot.config)
         start_cfg = current or min(configs, key=lambda c: (c.power_w / c.speed, c.id))
-        where = progress(model)
-        back: tuple[str, str] | None = None
-        if problem.kind == "new-mission" or where is None:
-            start, behind = mission.start, mission.start
-        elif problem.kind == "blocked-edge":
-            start, behind = where.frm, where.to  # back the way it came
-        elif model.last_instruction is not None and model.last_instruction.status == "succeeded":
-            start, behind = where.frm, where.frm
-        else:
-            start, behind = where.to, where.frm  # on to where it was going
-            back = (where.frm, where.to)  # or, for a rescue, back to where it came from
         lead_cfg = current or start_cfg
-        targets = mission.targets[mission.next_task :]
+        chosen = self._choose(model, problem.kind, configs=configs, config=start_cfg.id, lead_cfg=lead_cfg)
+        if isinstance(chosen, str):
+            return Replan("infeasible", chosen)
+        instructions: list[Instruction] = []
+        if chosen.lead > _AT_WAYPOINT_M:
+            wp = chosen.wp
+            instructions.append(Instruction("MoveAbsH", (wp.x, wp.y, lead_cfg.speed, round(chosen.heading, 4))))
+        if current is None:
+            instructions.append(Instruction("SetConfig", (float(start_cfg.bitmask),)))
+        for part_problem, part_plan in chosen.parts:
+            instructions += [self._with_reserve(ins) for ins in plan_instructions(part_problem, part_plan)]
+        return self._answer(chosen, instructions, model.robot.config, relearned)
 
-        def plan_from(start: str, behind: str) -> _Start | str:
-            """The plan from ``start`` after the lead-in there, or why there is none."""
-            at = self._lead_in(model, start, behind, lead_cfg)
-            # A lead-in that takes the charge below the floor is the first part of a rescue.
-            dip = at.charge if at.charge < self._power.floor else None
-            if not any(t != start for t in targets):  # the lead-in reaches the last target: nothing left to plan
-                return replace(at, lowest=dip)
-            found = self._plan_parts(
-                configs, start, targets, charge=max(at.charge, 0.0), heading=at.heading, config=start_cfg.id,
-                blocked=mission.blocked,
-            )  # fmt: skip
-            if isinstance(found, str):
-                return found
-            parts, lowest = found
-            if dip is not None:
-                lowest = dip if lowest is None else min(lowest, dip)
-            return replace(at, parts=parts, lowest=lowest)
-
-        chosen = plan_from(start, behind)
+    def _choose(
+        self, model: Knowledge, kind: str, *, configs: tuple[FrontConfig, ...], config: int, lead_cfg: FrontConfig
+    ) -> _Start | str:
+        """The plan from where the problem's kind says to start or, when it keeps no floor, the better rescue of
+        that and turning back; or why there is none."""
+        start, behind, back = _starts(model, kind)
+        chosen = self._plan_from(model, start, behind, configs=configs, config=config, lead_cfg=lead_cfg)
         if back is not None and (isinstance(chosen, str) or (chosen.lowest is not None and chosen.parts)):
             # No plan ahead keeps the floor: turning back may reach a station keeping more charge (or the floor).
             # (Not when the lead-in ahead reaches the last target: the mission ends there.)
-            turned = plan_from(*back)
+            turned = self._plan_from(model, *back, configs=configs, config=config, lead_cfg=lead_cfg)
             if not isinstance(turned, str) and turned.charge >= 0 and _keeps_more(turned, chosen):
                 chosen = turned
-        if isinstance(chosen, str):
-            return Replan("infeasible", chosen)
-        wp, lead, heading, origin = chosen.wp, chosen.lead, chosen.heading, chosen.origin
-        parts, lowest = chosen.parts, chosen.lowest
-        instructions: list[Instruction] = []
-        if lead > _AT_WAYPOINT_M:
-            instructions.append(Instruction("MoveAbsH", (wp.x, wp.y, lead_cfg.speed, round(heading, 4))))
-        if current is None:
-            instructions.append(Instruction("SetConfig", (float(start_cfg.bitmask),)))
-        for part_problem, part_plan in parts:
-            instructions += [self._with_reserve(ins) for ins in plan_instructions(part_problem, part_plan)]
-        steps = plan_steps(self._env, instructions, origin, model.robot.config)
+        return chosen
+
+    def _plan_from(
+        self,
+        model: Knowledge,
+        start: str,
+        behind: str,
+        *,
+        configs: tuple[FrontConfig, ...],
+        config: int,
+        lead_cfg: FrontConfig,
+    ) -> _Start | str:
+        """The plan from ``start`` after the lead-in there, or why there is none."""
+        mission = model.mission
+        targets = mission.targets[mission.next_task :]
+        at = self._lead_in(model, start, behind, lead_cfg)
+        # A lead-in that takes the charge below the floor is the first part of a rescue.
+        dip = at.charge if at.charge < self._power.floor else None
+        if not any(t != start for t in targets):  # the lead-in reaches the last target: nothing left to plan
+            return replace(at, lowest=dip)
+        rest = _Rest(configs, start, targets, max(at.charge, 0.0), at.heading, config, mission.blocked)
+        found = self._plan_parts(rest)
+        if isinstance(found, str):
+            return found
+        parts, lowest = found
+        if dip is not None:
+            lowest = dip if lowest is None else min(lowest, dip)
+        return replace(at, parts=parts, lowest=lowest)
+
+    def _answer(
+        self, chosen: _Start, instructions: list[Instruction], config: int, relearned: tuple[FrontEntry, ...]
+    ) -> Replan:
+        """The replan of the chosen plan: its steps (from the robot's ``config``), rescue, status and totals."""
+        steps = plan_steps(self._env, instructions, chosen.origin, config)
         rescue = None
         charging = next((i for i, step in enumerate(steps) if step.kind == "charge"), None)
+        lowest = chosen.lowest
         if lowest is not None and charging is not None:
             rescue = Rescue(
                 station=steps[charging].to,
@@ -250,14 +287,14 @@ class Replanner:
                 lowest_mwh=max(lowest, 0.0),
                 below_floor_mwh=max(self._power.floor - lowest, 0.0),
             )
-        plans = [part_plan for _, part_plan in parts]
+        plans = [part_plan for _, part_plan in chosen.parts]
         status = "bounded" if any(p.bounded for p in plans) else "ok"
         return Replan(
             status,
             next((p.fallback for p in plans if p.fallback), ""),
             tuple(instructions),
             tuple(steps),
-            origin,
+            chosen.origin,
             sum(p.time_s for p in plans),
             sum(p.energy_mwh for p in plans),
             relearned,
@@ -280,53 +317,30 @@ class Replanner:
             lead_s=lead / lead_cfg.speed,
         )
 
-    def _plan_parts(
-        self,
-        configs: tuple[FrontConfig, ...],
-        start: str,
-        targets: tuple[str, ...],
-        *,
-        charge: float,
-        heading: float,
-        config: int,
-        blocked: tuple[tuple[str, str], ...],
-    ) -> tuple[list[tuple[PlanningProblem, Plan]], float | None] | str:
+    def _plan_parts(self, rest: _Rest) -> tuple[list[tuple[PlanningProblem, Plan]], float | None] | str:
         """Plan the rest of the mission from ``start``: one optimal plan, or the rescue (two parts, and the lowest
         charge the first expects) when no plan keeps the floor; the reason when there is neither."""
         # Obstacles come and go (RoboTest keeps one at a time): when every edge found blocked together leaves no
         # way, plan again believing only the latest.
+        blocked = rest.blocked
         attempts = [blocked] + ([blocked[-1:]] if len(blocked) > 1 else [])
         why_not = ""
         for believed in attempts:
             try:
-                planning, plan = self._solve(
-                    configs, start, targets, charge, heading=heading, config=config, blocked=believed
-                )
+                planning, plan = self._solve(replace(rest, blocked=believed))
             except InputError as exc:
                 return exc.message
             if plan.status == "ok":
                 return [(planning, plan)], None
-            if start in self._env.stations:
+            if rest.start in self._env.stations:
                 continue  # a plan from a station may charge there first: a rescue could do no more
-            rescued = self._rescue(
-                configs, start, targets, charge=charge, heading=heading, config=config, blocked=believed
-            )
+            rescued = self._rescue(replace(rest, blocked=believed))
             if not isinstance(rescued, str):
                 return rescued
             why_not = rescued
         return f"{plan.reason}; {why_not}" if why_not else plan.reason
 
-    def _rescue(
-        self,
-        configs: tuple[FrontConfig, ...],
-        start: str,
-        targets: tuple[str, ...],
-        *,
-        charge: float,
-        heading: float,
-        config: int,
-        blocked: tuple[tuple[str, str], ...],
-    ) -> tuple[list[tuple[PlanningProblem, Plan]], float] | str:
+    def _rescue(self, rest: _Rest) -> tuple[list[tuple[PlanningProblem, Plan]], float] | str:
         """No plan keeps the floor, away from a station: the floor is a margin, not the end of the battery.
 
         Drive to the station that can be reached losing the least charge below the floor (down to empty at the
@@ -334,11 +348,12 @@ class Replanner:
         that dip equally, the one whose two parts finish soonest. Returns the two parts and the lowest charge the
         first expects, or why there is no rescue.
         """
-        env = self._env.without_edges(blocked)
-        per_metre = min(c.power_w / c.speed for c in configs) * MWH_PER_JOULE  # the least energy a metre can take
+        env = self._env.without_edges(rest.blocked)
+        charge = rest.charge
+        per_metre = min(c.power_w / c.speed for c in rest.configs) * MWH_PER_JOULE  # the least energy a metre can take
         near: list[tuple[float, str]] = []  # (metres, station): the shortest way there, nearest first
         for station in env.stations:
-            path = env.shortest_path(start, station)
+            path = env.shortest_path(rest.start, station)
             if path is not None:
                 near.append((env.path_length(path), station))
         near.sort()
@@ -348,24 +363,24 @@ class Replanner:
             best = max((f[0] for f in found), default=-math.inf)
             if charge - metres * per_metre < best - _RESCUE_TOL_MWH:
                 break  # this station and those further cannot dip less than the best found
-            reached = self._least_dip(configs, start, station, charge, heading=heading, config=config, blocked=blocked)
+            reached = self._least_dip(rest, station)
             if reached is None:
                 continue
             leg, first, lowest = reached
             last = first.steps[-1]
             used = sum(1 for step in first.steps if step.kind == "reconfigure")
             try:
-                rest, second = self._solve(
-                    configs, station, targets, last.charge_after, heading=last.heading_after, config=last.config,
-                    blocked=blocked, reconfs=max(self._s.reconfigurations - used, 0),
-                )  # fmt: skip
+                after = replace(
+                    rest, start=station, charge=last.charge_after, heading=last.heading_after, config=last.config
+                )
+                then, second = self._solve(after, reconfs=max(self._s.reconfigurations - used, 0))
             except InputError as exc:
                 cannot_finish = cannot_finish or f"a rescue charging at {station} cannot finish either: {exc.message}"
                 continue
             if second.status != "ok":
                 cannot_finish = cannot_finish or f"a rescue charging at {station} cannot finish either: {second.reason}"
                 continue
-            found.append((lowest, first.time_s + second.time_s, rank, [(leg, first), (rest, second)]))
+            found.append((lowest, first.time_s + second.time_s, rank, [(leg, first), (then, second)]))
         if found:
             best = max(f[0] for f in found)
             chosen = min((f for f in found if f[0] >= best - _RESCUE_TOL_MWH), key=lambda f: (f[1], f[2]))
@@ -380,17 +395,7 @@ class Replanner:
             f"(the nearest, {nearest}, is {metres:.1f} m away)"
         )
 
-    def _least_dip(
-        self,
-        configs: tuple[FrontConfig, ...],
-        start: str,
-        station: str,
-        charge: float,
-        *,
-        heading: float,
-        config: int,
-        blocked: tuple[tuple[str, str], ...],
-    ) -> tuple[PlanningProblem, Plan, float] | None:
+    def _least_dip(self, rest: _Rest, station: str) -> tuple[PlanningProblem, Plan, float] | None:
         """The way to ``station`` that keeps the most charge, with the lowest charge it expects; None when it cannot
         be reached even down to empty.
 
@@ -399,12 +404,13 @@ class Replanner:
         that floor, the fastest.
         """
 
+        to_station = replace(rest, targets=(station,))
+        charge = rest.charge
+
         def reach(floor: float) -> tuple[PlanningProblem, Plan, float] | None:
             power = PowerView(capacity=self._power.capacity, floor=floor)
             try:
-                leg, plan = self._solve(
-                    configs, start, (station,), charge, heading=heading, config=config, blocked=blocked, power=power
-                )
+                leg, plan = self._solve(to_station, power=power)
             except InputError:
                 return None
             if plan.status != "ok" or not plan.steps:
@@ -426,23 +432,13 @@ class Replanner:
         return best
 
     def _solve(
-        self,
-        configs: tuple[FrontConfig, ...],
-        start: str,
-        targets: tuple[str, ...],
-        charge: float,
-        *,
-        heading: float,
-        config: int,
-        blocked: tuple[tuple[str, str], ...],
-        reconfs: int | None = None,
-        power: PowerView | None = None,
+        self, rest: _Rest, *, reconfs: int | None = None, power: PowerView | None = None
     ) -> tuple[PlanningProblem, Plan]:
         """Build the problem (the planner's own reconfiguration budget and power view unless given) and plan it
         natively, the reactive plan as the fallback. Raises InputError when there is no such problem."""
         planning = build_problem(
-            self._env, configs, start, targets, charge, heading=heading, config=config,
-            reconfs=self._s.reconfigurations if reconfs is None else reconfs, blocked=blocked,
+            self._env, rest.configs, rest.start, rest.targets, rest.charge, heading=rest.heading, config=rest.config,
+            reconfs=self._s.reconfigurations if reconfs is None else reconfs, blocked=rest.blocked,
             operations=self._ops, power=self._power if power is None else power,
         )  # fmt: skip
         return planning, plan_native(planning, max_expansions=self._s.max_expansions, fallback=plan_reactive)

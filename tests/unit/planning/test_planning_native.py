@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from planning_fixtures import cp1_map, paper_map, problem, synthetic_front
 
 from arcus.runtime.planning.bounds import Bounds
-from arcus.runtime.planning.native import plan_greedy, plan_native
+from arcus.runtime.planning.greedy import plan_greedy
+from arcus.runtime.planning.native import plan_native
 from arcus.runtime.planning.plan import Action, Charge, Move, Reconfigure, evaluate
 from arcus.runtime.planning.problem import FrontConfig, PlanningProblem
 from arcus.runtime.planning.reactive import plan_reactive
