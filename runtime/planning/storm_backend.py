@@ -10,12 +10,14 @@ import math
 import tempfile
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from arcus.runtime.errors import InputError
 from arcus.runtime.planning.native import unreachable_reason
 from arcus.runtime.planning.plan import Action, Charge, Move, Plan, Reconfigure, elapsed_s, evaluate, infeasible
 from arcus.runtime.planning.prism import PROPERTY, emit_prism
 from arcus.runtime.planning.problem import PlanningProblem
+from arcus.runtime.planning.tables import Tables
 from arcus.runtime.ports import Clock
 
 __all__ = ["plan_storm"]
@@ -76,6 +78,13 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9, clock: Cloc
             "storm",
         )
         return replace(plan, planning_time_s=elapsed_s(clock, started), stats=stats)
+    plan = evaluate(problem, _scheduled_actions(mdp, result, tables, model.unit), "storm")
+    return replace(plan, optimal=plan.status == "ok", planning_time_s=elapsed_s(clock, started), stats=stats)
+
+
+def _scheduled_actions(mdp: Any, result: Any, tables: Tables, unit: float) -> list[Action]:
+    """Follow Storm's scheduler from the initial state to the goal and return its choices as actions (charges in a
+    row merged into one, to the last level; ``unit`` mWh per battery level)."""
     scheduler = result.get_scheduler()
     valuations = mdp.state_valuations
     variables = {v.name: v for v in valuations.get_all_variables()}
@@ -85,7 +94,7 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9, clock: Cloc
         return int(valuations.get_value(state, variables[name]))
 
     actions: list[Action] = []
-    state = init
+    state = mdp.initial_states[0]
     n_targets = len(tables.targets)
     for _ in range(mdp.nr_states + 1):
         if value_of(state, "t") == n_targets:
@@ -98,7 +107,7 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9, clock: Cloc
         if label == "reconf":
             actions.append(Reconfigure(value_of(nxt, "c")))
         elif label == "charge":
-            until = value_of(nxt, "b") * model.unit
+            until = value_of(nxt, "b") * unit
             if actions and isinstance(actions[-1], Charge):
                 actions[-1] = Charge(until)
             else:
@@ -107,5 +116,4 @@ def plan_storm(problem: PlanningProblem, *, precision: float = 1e-9, clock: Cloc
             _, a, b = label.split("_")
             actions.append(Move(tables.nodes[int(a)], tables.nodes[int(b)]))
         state = nxt
-    plan = evaluate(problem, actions, "storm")
-    return replace(plan, optimal=plan.status == "ok", planning_time_s=elapsed_s(clock, started), stats=stats)
+    return actions
