@@ -13,6 +13,8 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from arcus.runtime.learning.bundle import load_bundle, load_predictor, write_bundle
+    from arcus.runtime.learning.dense import KernelModel, NetworkModel
     from arcus.runtime.learning.learners import (
         DEFAULT_LEARNER,
         DEFAULT_TABLE_LEARNER,
@@ -23,17 +25,7 @@ if TYPE_CHECKING:
     from arcus.runtime.learning.metrics import Accuracy, FrontQuality, front_quality, hypervolume, mape, mre, spearman
     from arcus.runtime.learning.oracle import BudgetExhausted, ModelOracle, PerfTable, TableOracle, load_table
     from arcus.runtime.learning.pareto import Front, front_records, nondominated, pareto_front
-    from arcus.runtime.learning.predictor import (
-        CartModel,
-        ExpModel,
-        KernelModel,
-        NetworkModel,
-        Predictor,
-        SumModel,
-        load_bundle,
-        load_predictor,
-        write_bundle,
-    )
+    from arcus.runtime.learning.predictor import CartModel, ExpModel, Predictor, SumModel
     from arcus.runtime.learning.runner import LearnResult, learn
     from arcus.runtime.learning.sampling import SAMPLERS, sample
     from arcus.runtime.learning.space import space_values
@@ -45,17 +37,9 @@ _HOME = {
     "metrics": ("Accuracy", "FrontQuality", "front_quality", "hypervolume", "mape", "mre", "spearman"),
     "oracle": ("BudgetExhausted", "ModelOracle", "PerfTable", "TableOracle", "load_table"),
     "pareto": ("Front", "front_records", "nondominated", "pareto_front"),
-    "predictor": (
-        "CartModel",
-        "ExpModel",
-        "KernelModel",
-        "NetworkModel",
-        "Predictor",
-        "SumModel",
-        "load_bundle",
-        "load_predictor",
-        "write_bundle",
-    ),
+    "bundle": ("load_bundle", "load_predictor", "write_bundle"),
+    "dense": ("KernelModel", "NetworkModel"),
+    "predictor": ("CartModel", "ExpModel", "Predictor", "SumModel"),
     "sampling": ("SAMPLERS", "sample"),
     "space": ("space_values",),
     "stepwise": ("fit_stepwise", "stepwise_select"),

@@ -111,7 +111,8 @@ def _speed_ref(ref: str) -> PolynomialModel:
 
 def _describe(name: str, model: Predictor) -> list[str]:
     from arcus.runtime.domain.power import PolynomialModel
-    from arcus.runtime.learning.predictor import CartModel, ExpModel, KernelModel, NetworkModel, SumModel
+    from arcus.runtime.learning.dense import KernelModel, NetworkModel
+    from arcus.runtime.learning.predictor import CartModel, ExpModel, SumModel
 
     if isinstance(model, PolynomialModel):
         lines = [f"{name}: {len(model.terms)} terms, intercept {model.intercept:.4f}"]
@@ -163,9 +164,10 @@ def _judged_truth(power: PolynomialModel, speed: PolynomialModel) -> tuple[dict[
 def _learn(args: argparse.Namespace) -> int:
     from concurrent.futures import ThreadPoolExecutor
 
+    from arcus.runtime.learning.bundle import write_bundle
     from arcus.runtime.learning.learners import default_learner
     from arcus.runtime.learning.oracle import TableOracle
-    from arcus.runtime.learning.predictor import predictor_to_json, write_bundle
+    from arcus.runtime.learning.predictor import predictor_to_json
     from arcus.runtime.learning.runner import learn
     from arcus.runtime.progress import stage
 
@@ -309,8 +311,8 @@ def _pareto(args: argparse.Namespace) -> int:
 
     from arcus.runtime.domain.cp1 import power_model
     from arcus.runtime.errors import InputError
+    from arcus.runtime.learning.bundle import load_bundle
     from arcus.runtime.learning.pareto import front_records, pareto_front
-    from arcus.runtime.learning.predictor import load_bundle
 
     if args.model:
         if args.power_model or args.speed_model:
@@ -361,7 +363,8 @@ def _print_front(objectives: str, front: Any, records: list[dict[str, object]], 
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from arcus.runtime.learning.predictor import load_bundle, load_predictor, predictor_options
+    from arcus.runtime.learning.bundle import load_bundle, load_predictor
+    from arcus.runtime.learning.predictor import predictor_options
     from arcus.runtime.learning.tables import read_configs
 
     text = Path(args.model).read_text() if Path(args.model).is_file() else ""

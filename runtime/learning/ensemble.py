@@ -34,9 +34,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from arcus.runtime.learning.dense import KernelModel, NetworkModel
 from arcus.runtime.learning.features import bits, config_ids, pairwise_terms, to_polynomial
 from arcus.runtime.learning.lasso import fit_lasso
-from arcus.runtime.learning.predictor import CartModel, ExpModel, KernelModel, Model, NetworkModel, SumModel
+from arcus.runtime.learning.predictor import CartModel, ExpModel, Model, SumModel
 from arcus.runtime.learning.threads import single_threaded
 
 __all__ = ["FAMILIES", "fit_ensemble", "score_families"]

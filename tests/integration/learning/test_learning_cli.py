@@ -13,8 +13,8 @@ import pytest
 from arcus.runtime.cli.main import EXIT_INPUT, main
 from arcus.runtime.domain.cp1 import power_model
 from arcus.runtime.domain.power import PolynomialModel, load_model
+from arcus.runtime.learning.bundle import load_bundle
 from arcus.runtime.learning.generate import shipped_speed_model
-from arcus.runtime.learning.predictor import load_bundle
 
 PERF = Path(__file__).resolve().parents[3] / ".." / "shared" / "reference" / "perf_datasets"
 

@@ -10,20 +10,10 @@ import pytest
 
 from arcus.runtime.domain.power import PolynomialModel, Term, load_model
 from arcus.runtime.errors import InputError
+from arcus.runtime.learning.bundle import load_bundle, load_predictor, write_bundle
+from arcus.runtime.learning.dense import KernelModel, NetworkModel
 from arcus.runtime.learning.learners import fit_cart
-from arcus.runtime.learning.predictor import (
-    CartModel,
-    ExpModel,
-    KernelModel,
-    NetworkModel,
-    Predictor,
-    SumModel,
-    load_bundle,
-    load_predictor,
-    predictor_from_json,
-    used_options,
-    write_bundle,
-)
+from arcus.runtime.learning.predictor import CartModel, ExpModel, Predictor, SumModel, predictor_from_json, used_options
 from arcus.runtime.learning.space import space_values
 
 OPTIONS = ("a", "b", "c", "d")
