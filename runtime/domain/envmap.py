@@ -13,7 +13,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from arcus.runtime.domain.jsonfile import read_json
+from arcus.runtime.domain.jsonfile import load_json
 from arcus.runtime.errors import InputError
 
 __all__ = ["EnvMap", "Wall", "Waypoint", "edge_key", "load_map", "parse_map"]
@@ -218,6 +218,4 @@ def load_map(path: str | Path) -> EnvMap:
     Raises:
         InputError: when the file is missing, is not JSON or is not a map.
     """
-    path = Path(path)
-    data = read_json(path)
-    return parse_map(data, str(path))
+    return load_json(path, parse_map)

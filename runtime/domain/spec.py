@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from arcus.runtime.domain.envmap import EnvMap
-from arcus.runtime.domain.jsonfile import read_json
+from arcus.runtime.domain.jsonfile import load_json
 from arcus.runtime.errors import InputError
 
 __all__ = ["LEVELS", "MAX_BUDGET", "MAX_TARGETS", "MIN_LEARNING_BUDGET", "MissionSpec", "load_spec", "parse_spec"]
@@ -132,6 +132,4 @@ def load_spec(path: str | Path) -> MissionSpec:
     Raises:
         InputError: when the file is missing, is not JSON or is not a spec.
     """
-    path = Path(path)
-    data = read_json(path)
-    return parse_spec(data, str(path))
+    return load_json(path, parse_spec)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 from arcus.runtime.cli.argtypes import finite_float
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
     from concurrent.futures import Future, ThreadPoolExecutor
 
     from arcus.runtime.domain.power import PolynomialModel
@@ -51,9 +52,7 @@ def register(sub: Any) -> None:
         "is ioptimal from budget 50 to 99)",
     )
     learn.add_argument("--noise", type=finite_float, default=0.0, help="relative measurement noise sigma (default 0)")
-    learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
-    learn.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    learn.set_defaults(handler=_learn)
+    _outputs(learn, _learn, "write the learned models here (JSON bundle)", "print the result as one JSON object")
 
     pareto = sub.add_parser(
         "pareto",
@@ -69,9 +68,7 @@ def register(sub: Any) -> None:
         default="energy-time",
         help="energy-time: minimise P/v and 1/v (the planner's, default); power-speed: min P, max v",
     )
-    pareto.add_argument("-o", "--output", metavar="FILE", help="write the front here")
-    pareto.add_argument("--json", action="store_true", help="print the front as one JSON object")
-    pareto.set_defaults(handler=_pareto)
+    _outputs(pareto, _pareto, "write the front here", "print the front as one JSON object")
 
     predict = sub.add_parser(
         "predict",
@@ -100,6 +97,16 @@ def register(sub: Any) -> None:
     )
     generate.add_argument("-o", "--output", metavar="DIR", required=True, help="folder to write into")
     generate.set_defaults(handler=_generate)
+
+
+def _outputs(
+    parser: argparse.ArgumentParser, handler: Callable[[argparse.Namespace], int], output: str, as_json: str
+) -> None:
+    """Give a subcommand its ``-o/--output FILE`` and ``--json`` options (helped by ``output`` and ``as_json``) and
+    its handler."""
+    parser.add_argument("-o", "--output", metavar="FILE", help=output)
+    parser.add_argument("--json", action="store_true", help=as_json)
+    parser.set_defaults(handler=handler)
 
 
 def _speed_ref(ref: str) -> PolynomialModel:

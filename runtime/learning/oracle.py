@@ -8,7 +8,6 @@ a table of measured configurations (``shared/reference/perf_datasets/*.csv``). B
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ import numpy.typing as npt
 
 from arcus.runtime.errors import InputError
 from arcus.runtime.learning.predictor import Predictor, predictor_options
+from arcus.runtime.learning.tables import read_rows
 
 __all__ = ["BudgetExhausted", "ModelOracle", "PerfTable", "TableOracle", "check_budget", "load_table"]
 
@@ -138,11 +138,7 @@ def load_table(path: str | Path) -> PerfTable:
         InputError: naming the row and column of the first bad cell.
     """
     path = Path(path)
-    try:
-        with path.open(newline="") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise InputError(str(path), "", f"cannot read: {exc.strerror}") from exc
+    rows = read_rows(path)
     if len(rows) < 3:
         raise InputError(str(path), "", "expected a header and at least two rows")
     header = [h.strip() for h in rows[0]]

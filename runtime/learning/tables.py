@@ -1,4 +1,5 @@
-"""Reading the configurations to predict: a CSV with a ``config`` id column or one 0/1 column per option."""
+"""Reading CSV inputs: the configurations to predict (a ``config`` id column or one 0/1 column per option), and
+the rows of any CSV file with the one-line error every reader gives (:func:`read_rows`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,20 @@ import numpy.typing as npt
 
 from arcus.runtime.errors import InputError
 
-__all__ = ["read_configs"]
+__all__ = ["read_configs", "read_rows"]
+
+
+def read_rows(path: Path) -> list[list[str]]:
+    """Return the rows of the CSV file at ``path``, each a list of its cells.
+
+    Raises:
+        InputError: naming the file when it cannot be read.
+    """
+    try:
+        with path.open(newline="") as f:
+            return list(csv.reader(f))
+    except OSError as exc:
+        raise InputError(str(path), "", f"cannot read: {exc.strerror}") from exc
 
 
 def read_configs(path: str | Path, options: Sequence[str]) -> npt.NDArray[np.int64]:
@@ -24,11 +38,7 @@ def read_configs(path: str | Path, options: Sequence[str]) -> npt.NDArray[np.int
         InputError: naming the line and column of the first bad cell, or the missing options.
     """
     path = Path(path)
-    try:
-        with path.open(newline="") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise InputError(str(path), "", f"cannot read: {exc.strerror}") from exc
+    rows = read_rows(path)
     if not rows:
         raise InputError(str(path), "", "empty file; expected a header row")
     header = [h.strip() for h in rows[0]]

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from arcus.runtime.domain.envmap import EnvMap
-from arcus.runtime.domain.jsonfile import read_json
+from arcus.runtime.domain.jsonfile import load_json
 from arcus.runtime.domain.options import config_from_names
 from arcus.runtime.errors import InputError
 
@@ -128,9 +128,7 @@ def load_front(path: str | Path) -> tuple[FrontConfig, ...]:
     Raises:
         InputError: when the file is missing, not JSON, or not a front.
     """
-    path = Path(path)
-    data = read_json(path)
-    return parse_front(data, str(path))
+    return load_json(path, parse_front)
 
 
 @dataclass(frozen=True)

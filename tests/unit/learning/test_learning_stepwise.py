@@ -9,24 +9,18 @@ from arcus.runtime.domain.power import PolynomialModel, Term
 from arcus.runtime.errors import InputError
 from arcus.runtime.learning.stepwise import Step, fit_stepwise, stepwise_select
 
-# Hald's cement data (Draper and Smith), the textbook case for stepwise regression.
-HALD_X = np.array(
-    [
-        [7, 26, 6, 60],
-        [1, 29, 15, 52],
-        [11, 56, 8, 20],
-        [11, 31, 8, 47],
-        [7, 52, 6, 33],
-        [11, 55, 9, 22],
-        [3, 71, 17, 6],
-        [1, 31, 22, 44],
-        [2, 54, 18, 22],
-        [21, 47, 4, 26],
-        [1, 40, 23, 34],
-        [11, 66, 9, 12],
-        [10, 68, 8, 12],
-    ],
-    dtype=np.float64,
+# Hald's cement data (Draper and Smith), the textbook case for stepwise regression: one row per variable x1..x4,
+# a column per observation.
+HALD_X = np.ascontiguousarray(
+    np.array(
+        [
+            [7, 1, 11, 11, 7, 11, 3, 1, 2, 21, 1, 11, 10],
+            [26, 29, 56, 31, 52, 55, 71, 31, 54, 47, 40, 66, 68],
+            [6, 15, 8, 8, 6, 9, 17, 22, 18, 4, 23, 9, 8],
+            [60, 52, 20, 47, 33, 22, 6, 44, 22, 26, 34, 12, 12],
+        ],
+        dtype=np.float64,
+    ).T
 )
 HALD_Y = np.array([78.5, 74.3, 104.3, 87.6, 95.9, 109.2, 102.7, 72.5, 93.1, 115.9, 83.8, 113.3, 109.4])
 

@@ -6,6 +6,8 @@ import random
 from collections.abc import Sequence
 from pathlib import Path
 
+from hypothesis import strategies as st
+
 from arcus.runtime.domain.cp1 import default_map
 from arcus.runtime.domain.envmap import EnvMap, load_map
 from arcus.runtime.planning.problem import FrontConfig, OperationsView, PlanningProblem, PowerView, build_problem
@@ -60,4 +62,33 @@ def problem(
         blocked=blocked,
         operations=OperationsView(0.3, reconf_time, 69.9555),
         power=PowerView(capacity, floor, quantum),
+    )
+
+
+@st.composite
+def cp1_problems(
+    draw: st.DrawFn,
+    start: str,
+    stops: str,
+    *,
+    configs: int,
+    charge: tuple[float, float],
+    reconfs: int,
+    targets: int,
+    quantums: Sequence[float] = (0.0,),
+    reconf_times: Sequence[float] = (5.0,),
+) -> PlanningProblem:
+    """Random problems on CP1's map from ``start``: 1 to ``targets`` targets drawn from ``stops`` (waypoint names
+    with spaces between), a seeded front of 1 to ``configs`` configurations, a charge in ``charge``, 0 to
+    ``reconfs`` reconfigurations, and a quantum and a reconfiguration time (mWh, s) drawn from those given."""
+    front = synthetic_front(draw(st.integers(1, configs)), draw(st.integers(0, 10_000)))
+    return problem(
+        cp1_map(),
+        front,
+        start,
+        draw(st.lists(st.sampled_from(stops.split()), min_size=1, max_size=targets)),
+        draw(st.floats(*charge)),
+        reconfs=draw(st.integers(0, reconfs)),
+        quantum=float(draw(st.sampled_from(list(quantums)))),
+        reconf_time=float(draw(st.sampled_from(list(reconf_times)))),
     )

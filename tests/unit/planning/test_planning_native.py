@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from planning_fixtures import cp1_map, paper_map, problem, synthetic_front
+from planning_fixtures import cp1_map, cp1_problems, paper_map, problem, synthetic_front
 
 from arcus.runtime.planning.bounds import Bounds
 from arcus.runtime.planning.greedy import plan_greedy
@@ -159,18 +160,12 @@ class TestBound:
 class TestGreedy:
     @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(
-        seed=st.integers(0, 10_000),
-        n=st.integers(1, 8),
-        charge=st.floats(3255, 32560),
-        k=st.integers(0, 3),
-        quantum=st.sampled_from([0.0, 0.0, 100.0]),
-        targets=st.lists(st.sampled_from(["l1", "l3", "l5", "l7", "l8", "l10", "l12"]), min_size=1, max_size=5),
+        cp1_problems(
+            "l2", "l1 l3 l5 l7 l8 l10 l12", configs=8, charge=(3255, 32560), reconfs=3, targets=5, quantums=(0, 0, 100)
+        )
     )
-    def test_greedy_is_a_valid_plan_no_better_than_optimum(  # noqa: PLR0917  (Hypothesis arguments)
-        self, seed: int, n: int, charge: float, k: int, quantum: float, targets: list[str]
-    ) -> None:
+    def test_greedy_is_a_valid_plan_no_better_than_optimum(self, p: PlanningProblem) -> None:
         """The greedy incumbent, when found, replays as a feasible plan and is never faster than the optimum."""
-        p = problem(cp1_map(), synthetic_front(n, seed), "l2", targets, charge, reconfs=k, quantum=quantum)
         greedy = plan_greedy(p)
         optimum = plan_native(p)
         if greedy is None:
@@ -179,7 +174,7 @@ class TestGreedy:
         replay = evaluate(p, greedy.actions)
         assert replay.status == "ok"
         assert replay.time_s == pytest.approx(greedy.time_s)
-        assert sum(isinstance(a, Reconfigure) for a in greedy.actions) <= k
+        assert sum(isinstance(a, Reconfigure) for a in greedy.actions) <= p.reconfs
         assert min(s.charge_after for s in replay.steps) >= p.floor - 1e-6
         assert optimum.status == "ok"
         assert optimum.time_s <= greedy.time_s + 1e-6
@@ -227,20 +222,19 @@ def _bound_along(p: PlanningProblem, actions: Sequence[Action]) -> list[tuple[fl
 class TestBoundSoundness:
     @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(
-        seed=st.integers(0, 10_000),
-        n=st.integers(1, 10),
-        charge=st.floats(3300, 12000),
-        k=st.integers(0, 4),
-        quantum=st.sampled_from([0.0, 0.0, 10.0, 100.0]),
-        reconf_time=st.sampled_from([0.0, 2.0, 5.0]),
-        targets=st.lists(st.sampled_from(["l1", "l4", "l5", "l7", "l8", "l11", "l12"]), min_size=1, max_size=6),
+        cp1_problems(
+            "l3",
+            "l1 l4 l5 l7 l8 l11 l12",
+            configs=10,
+            charge=(3300, 12000),
+            reconfs=4,
+            targets=6,
+            quantums=(0, 0, 10, 100),
+            reconf_times=(0, 2, 5),
+        )
     )
-    def test_bound_never_exceeds_remaining_time_of_optimal_plan(  # noqa: PLR0917  (Hypothesis arguments)
-        self, seed: int, n: int, charge: float, k: int, quantum: float, reconf_time: float, targets: list[str]
-    ) -> None:
+    def test_bound_never_exceeds_remaining_time_of_optimal_plan(self, p: PlanningProblem) -> None:
         """Along the optimal plan, the lower bound at every step is at most the time the plan still takes."""
-        p = problem(cp1_map(), synthetic_front(n, seed), "l3", targets, charge, reconfs=k, quantum=quantum,
-                    reconf_time=reconf_time)  # fmt: skip
         plan = plan_native(p)
         assert plan.status == "ok"
         for b, remaining in _bound_along(p, plan.actions):
@@ -274,17 +268,9 @@ class TestEvaluate:
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    seed=st.integers(0, 10_000),
-    n=st.integers(1, 6),
-    charge=st.floats(3300, 32560),
-    k=st.integers(0, 3),
-    targets=st.lists(st.sampled_from(["l1", "l2", "l4", "l5", "l8", "l11", "l12"]), min_size=1, max_size=4),
-)
-def test_properties_on_cp1(seed: int, n: int, charge: float, k: int, targets: list[str]) -> None:
+@given(cp1_problems("l3", "l1 l2 l4 l5 l8 l11 l12", configs=6, charge=(3300, 32560), reconfs=3, targets=4))
+def test_properties_on_cp1(p: PlanningProblem) -> None:
     """The optimum replays to the same time, is no slower than the reactive plan, and more K never hurts."""
-    front = synthetic_front(n, seed)
-    p = problem(cp1_map(), front, "l3", targets, charge, reconfs=k)
     plan = plan_native(p)
     assert plan.status == "ok"  # CP1's map is connected and has stations
     assert "search_time_s" not in plan.stats
@@ -293,6 +279,6 @@ def test_properties_on_cp1(seed: int, n: int, charge: float, k: int, targets: li
     reactive = plan_reactive(p)
     if reactive.status == "ok":
         assert plan.time_s <= reactive.time_s + 1e-6
-    if k > 0:
-        fewer = plan_native(problem(cp1_map(), front, "l3", targets, charge, reconfs=k - 1))
+    if p.reconfs > 0:
+        fewer = plan_native(replace(p, reconfs=p.reconfs - 1))
         assert plan.time_s <= fewer.time_s + 1e-6
