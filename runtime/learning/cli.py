@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 from arcus.runtime.cli.argtypes import finite_float
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
     from concurrent.futures import Future, ThreadPoolExecutor
 
     from arcus.runtime.domain.power import PolynomialModel
@@ -51,9 +52,7 @@ def register(sub: Any) -> None:
         "is ioptimal from budget 50 to 99)",
     )
     learn.add_argument("--noise", type=finite_float, default=0.0, help="relative measurement noise sigma (default 0)")
-    learn.add_argument("-o", "--output", metavar="FILE", help="write the learned models here (JSON bundle)")
-    learn.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    learn.set_defaults(handler=_learn)
+    _outputs(learn, _learn, "write the learned models here (JSON bundle)", "print the result as one JSON object")
 
     pareto = sub.add_parser(
         "pareto",
@@ -69,9 +68,7 @@ def register(sub: Any) -> None:
         default="energy-time",
         help="energy-time: minimise P/v and 1/v (the planner's, default); power-speed: min P, max v",
     )
-    pareto.add_argument("-o", "--output", metavar="FILE", help="write the front here")
-    pareto.add_argument("--json", action="store_true", help="print the front as one JSON object")
-    pareto.set_defaults(handler=_pareto)
+    _outputs(pareto, _pareto, "write the front here", "print the front as one JSON object")
 
     predict = sub.add_parser(
         "predict",
@@ -102,6 +99,16 @@ def register(sub: Any) -> None:
     generate.set_defaults(handler=_generate)
 
 
+def _outputs(
+    parser: argparse.ArgumentParser, handler: Callable[[argparse.Namespace], int], output: str, as_json: str
+) -> None:
+    """Give a subcommand its ``-o/--output FILE`` and ``--json`` options (helped by ``output`` and ``as_json``) and
+    its handler."""
+    parser.add_argument("-o", "--output", metavar="FILE", help=output)
+    parser.add_argument("--json", action="store_true", help=as_json)
+    parser.set_defaults(handler=handler)
+
+
 def _speed_ref(ref: str) -> PolynomialModel:
     from arcus.runtime.domain.power import load_model
     from arcus.runtime.learning.generate import shipped_speed_model
@@ -111,7 +118,8 @@ def _speed_ref(ref: str) -> PolynomialModel:
 
 def _describe(name: str, model: Predictor) -> list[str]:
     from arcus.runtime.domain.power import PolynomialModel
-    from arcus.runtime.learning.predictor import CartModel, ExpModel, KernelModel, NetworkModel, SumModel
+    from arcus.runtime.learning.dense import KernelModel, NetworkModel
+    from arcus.runtime.learning.predictor import CartModel, ExpModel, SumModel
 
     if isinstance(model, PolynomialModel):
         lines = [f"{name}: {len(model.terms)} terms, intercept {model.intercept:.4f}"]
@@ -163,9 +171,10 @@ def _judged_truth(power: PolynomialModel, speed: PolynomialModel) -> tuple[dict[
 def _learn(args: argparse.Namespace) -> int:
     from concurrent.futures import ThreadPoolExecutor
 
+    from arcus.runtime.learning.bundle import write_bundle
     from arcus.runtime.learning.learners import default_learner
     from arcus.runtime.learning.oracle import TableOracle
-    from arcus.runtime.learning.predictor import predictor_to_json, write_bundle
+    from arcus.runtime.learning.predictor import predictor_to_json
     from arcus.runtime.learning.runner import learn
     from arcus.runtime.progress import stage
 
@@ -309,8 +318,8 @@ def _pareto(args: argparse.Namespace) -> int:
 
     from arcus.runtime.domain.cp1 import power_model
     from arcus.runtime.errors import InputError
+    from arcus.runtime.learning.bundle import load_bundle
     from arcus.runtime.learning.pareto import front_records, pareto_front
-    from arcus.runtime.learning.predictor import load_bundle
 
     if args.model:
         if args.power_model or args.speed_model:
@@ -361,7 +370,8 @@ def _print_front(objectives: str, front: Any, records: list[dict[str, object]], 
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from arcus.runtime.learning.predictor import load_bundle, load_predictor, predictor_options
+    from arcus.runtime.learning.bundle import load_bundle, load_predictor
+    from arcus.runtime.learning.predictor import predictor_options
     from arcus.runtime.learning.tables import read_configs
 
     text = Path(args.model).read_text() if Path(args.model).is_file() else ""
