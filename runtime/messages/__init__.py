@@ -19,155 +19,28 @@ May import: :mod:`arcus.runtime.errors` only; every layer imports these.
 
 from __future__ import annotations
 
-from arcus.runtime.messages.base import MAX_SIM_TIME_S, SCHEMA_VERSION, Frozen, Message
-from arcus.runtime.messages.codec import decode, schema_class
-from arcus.runtime.messages.effects import (
-    Cancel,
-    EffectReply,
-    Perturbed,
-    PerturbReport,
-    PlaceObstacle,
-    RemoveObstacle,
-    Reset,
-    RunGraph,
-    SetBattery,
-    SetConfig,
-)
-from arcus.runtime.messages.foxglove import (
-    Color,
-    CubePrimitive,
-    CylinderPrimitive,
-    Duration,
-    FrameTransform,
-    PoseTrack,
-    PoseValue,
-    Quaternion,
-    SceneEntity,
-    TextPrimitive,
-    Time,
-    Vector3,
-)
-from arcus.runtime.messages.keys import MAX_ID_CHARS, ROBOT, Keys
-from arcus.runtime.messages.mission import MissionDone, MissionStart, MissionStatus, TaskResult
-from arcus.runtime.messages.model import (
-    ModelChange,
-    ModelOp,
-    OpBlockEdge,
-    Operation,
-    OpFront,
-    OpInstruction,
-    OpMission,
-    OpObstacleSeen,
-    OpOutcome,
-    OpPlan,
-    OpSetCharge,
-    OpSetPose,
-    OpTask,
-    Problem,
-    Snapshot,
-    SnapshotRequest,
-)
-from arcus.runtime.messages.plans import (
-    FrontEntry,
-    Instruction,
-    InstructionOp,
-    LearningState,
-    PlanMessage,
-    PlanStep,
-    ProblemKind,
-    Rescue,
-    TacticOutcome,
-)
-from arcus.runtime.messages.records import EffectExchange, Heartbeat, LogRecord, LoopInput, Tick
-from arcus.runtime.messages.telemetry import (
-    Battery,
-    BatteryReport,
-    Clock,
-    IgEvent,
-    IgReport,
-    IgStatus,
-    LocationReport,
-    ObstacleReport,
-    Pose,
-    Scan,
-    Scene,
-)
+from arcus.runtime.messages import base, codec, effects, foxglove, keys, mission, model, plans, records, telemetry
 
-__all__ = [
-    "MAX_ID_CHARS",
-    "MAX_SIM_TIME_S",
-    "ROBOT",
-    "SCHEMA_VERSION",
-    "Battery",
-    "BatteryReport",
-    "Cancel",
-    "Clock",
-    "Color",
-    "CubePrimitive",
-    "CylinderPrimitive",
-    "Duration",
-    "EffectExchange",
-    "EffectReply",
-    "FrameTransform",
-    "FrontEntry",
-    "Frozen",
-    "Heartbeat",
-    "IgEvent",
-    "IgReport",
-    "IgStatus",
-    "Instruction",
-    "InstructionOp",
-    "Keys",
-    "LearningState",
-    "LocationReport",
-    "LogRecord",
-    "LoopInput",
-    "Message",
-    "MissionDone",
-    "MissionStart",
-    "MissionStatus",
-    "ModelChange",
-    "ModelOp",
-    "ObstacleReport",
-    "OpBlockEdge",
-    "OpFront",
-    "OpInstruction",
-    "OpMission",
-    "OpObstacleSeen",
-    "OpOutcome",
-    "OpPlan",
-    "OpSetCharge",
-    "OpSetPose",
-    "OpTask",
-    "Operation",
-    "PerturbReport",
-    "Perturbed",
-    "PlaceObstacle",
-    "PlanMessage",
-    "PlanStep",
-    "Pose",
-    "PoseTrack",
-    "PoseValue",
-    "Problem",
-    "ProblemKind",
-    "Quaternion",
-    "RemoveObstacle",
-    "Rescue",
-    "Reset",
-    "RunGraph",
-    "Scan",
-    "Scene",
-    "SceneEntity",
-    "SetBattery",
-    "SetConfig",
-    "Snapshot",
-    "SnapshotRequest",
-    "TacticOutcome",
-    "TaskResult",
-    "TextPrimitive",
-    "Tick",
-    "Time",
-    "Vector3",
-    "decode",
-    "schema_class",
-]
+# Each module's __all__ is the list of its names; these imports take exactly those, so no name is listed twice.
+from arcus.runtime.messages.base import *  # noqa: F403 - the wire contract re-exported whole
+from arcus.runtime.messages.codec import *  # noqa: F403
+from arcus.runtime.messages.effects import *  # noqa: F403
+from arcus.runtime.messages.foxglove import *  # noqa: F403
+from arcus.runtime.messages.keys import *  # noqa: F403
+from arcus.runtime.messages.mission import *  # noqa: F403
+from arcus.runtime.messages.model import *  # noqa: F403
+from arcus.runtime.messages.plans import *  # noqa: F403
+from arcus.runtime.messages.records import *  # noqa: F403
+from arcus.runtime.messages.telemetry import *  # noqa: F403
+
+__all__: list[str] = []
+__all__ += base.__all__
+__all__ += codec.__all__
+__all__ += effects.__all__
+__all__ += foxglove.__all__
+__all__ += keys.__all__
+__all__ += mission.__all__
+__all__ += model.__all__
+__all__ += plans.__all__
+__all__ += records.__all__
+__all__ += telemetry.__all__

@@ -4,86 +4,26 @@ from __future__ import annotations
 
 import json
 import math
+from types import ModuleType
 from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
 from arcus.runtime.errors import InputError
+from arcus.runtime.messages import effects, foxglove, mission, model, plans, records, telemetry
 from arcus.runtime.messages.base import Message
-from arcus.runtime.messages.effects import (
-    Cancel,
-    EffectReply,
-    Perturbed,
-    PerturbReport,
-    PlaceObstacle,
-    RemoveObstacle,
-    Reset,
-    RunGraph,
-    SetBattery,
-    SetConfig,
-)
-from arcus.runtime.messages.foxglove import FrameTransform, PoseTrack
-from arcus.runtime.messages.mission import MissionDone, MissionStart, MissionStatus
-from arcus.runtime.messages.model import ModelChange, ModelOp, Problem, Snapshot, SnapshotRequest
-from arcus.runtime.messages.plans import PlanMessage, TacticOutcome
-from arcus.runtime.messages.records import EffectExchange, Heartbeat, LogRecord, LoopInput, Tick
-from arcus.runtime.messages.telemetry import (
-    Battery,
-    BatteryReport,
-    Clock,
-    IgEvent,
-    IgReport,
-    LocationReport,
-    ObstacleReport,
-    Pose,
-    Scan,
-    Scene,
-)
 
 __all__ = ["decode", "schema_class"]
 
 
-_ALL: tuple[type[Message], ...] = (
-    Clock,
-    Scene,
-    Scan,
-    PlaceObstacle,
-    RemoveObstacle,
-    SetBattery,
-    Scan,
-    PlaceObstacle,
-    RemoveObstacle,
-    SetBattery,
-    Pose,
-    Battery,
-    IgEvent,
-    RunGraph,
-    SetConfig,
-    Cancel,
-    Reset,
-    EffectReply,
-    BatteryReport,
-    LocationReport,
-    IgReport,
-    ObstacleReport,
-    ModelOp,
-    ModelChange,
-    SnapshotRequest,
-    Snapshot,
-    Heartbeat,
-    MissionStart,
-    MissionStatus,
-    MissionDone,
-    LogRecord,
-    Problem,
-    PlanMessage,
-    TacticOutcome,
-    Perturbed,
-    PerturbReport,
-    Tick,
-    EffectExchange,
-    LoopInput,
-)
+def _messages(*modules: ModuleType) -> tuple[type[Message], ...]:
+    """The message classes (schemas) the modules export, in their order."""
+    exported = (getattr(module, name) for module in modules for name in module.__all__)
+    return tuple(cls for cls in exported if isinstance(cls, type) and issubclass(cls, Message))
+
+
+#: Arcus's own messages (``arcus.*`` schemas and ``foxglove.Log``): every message a module of the contract exports.
+_ALL = _messages(telemetry, effects, model, mission, records, plans)
 
 
 M = TypeVar("M", bound=Message)
@@ -174,4 +114,4 @@ def _refuse_not_finite(cls: type[Message], payload: bytes, key: str) -> None:
             raise InputError(key or cls.SCHEMA, ".".join(found[0]) or "payload", f"{found[1]} is not a finite number")
 
 
-_BY_SCHEMA.update({cls.SCHEMA: cls for cls in (FrameTransform, PoseTrack)})
+_BY_SCHEMA.update({cls.SCHEMA: cls for cls in _messages(foxglove)})
