@@ -1,6 +1,6 @@
 """A run's certificate authority: made in process, one certificate per identity, the CA's key never kept.
 
-Beyond loopback a secured run's links are mutual TLS (``runtime/bus/zenoh_bus.py``). Each run gets its own authority:
+Beyond loopback a secured run's links are mutual TLS (``runtime/bus/zenoh_config.py``). Each run gets its own authority:
 :func:`issue` makes a CA whose name says the run (``arcus run <run>/<robot>``), signs one certificate per identity
 with the identity as its common name (what the hub's access control grants by), and drops the CA's private key, so
 no one can issue another certificate for the run afterwards. The hub's certificate names the hosts it listens on

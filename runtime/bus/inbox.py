@@ -2,6 +2,7 @@
 
 Producers (zenoh's callback threads, the physics thread) never block: they append under a lock and wake the loop
 with ``call_soon_threadsafe`` only when the consumer may be waiting, so a burst of samples costs one wake-up.
+A :class:`Subscription` is what both buses hand a subscriber: an inbox to iterate, drain and close.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from collections import deque
 from collections.abc import AsyncIterator
 from typing import Generic, TypeVar
 
-__all__ = ["Inbox"]
+__all__ = ["Inbox", "Subscription"]
 
 T = TypeVar("T")
 
@@ -75,3 +76,21 @@ class Inbox(Generic[T]):
     async def __aiter__(self) -> AsyncIterator[T]:
         while (item := await self.get()) is not None:
             yield item
+
+
+class Subscription(Generic[T]):
+    """A subscriber's stream on either bus: iterate it, take what waits (``drain``), close it (``aclose``)."""
+
+    def __init__(self, inbox: Inbox[T]) -> None:
+        self.inbox = inbox
+
+    def __aiter__(self) -> AsyncIterator[T]:
+        return self.inbox.__aiter__()
+
+    def drain(self) -> list[T]:
+        """Return every item waiting now, without waiting."""
+        return self.inbox.drain()
+
+    async def aclose(self) -> None:
+        """End the stream: its iteration stops once what waits is taken."""
+        self.inbox.close()

@@ -9,7 +9,7 @@ import time
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
-from arcus.runtime.bus.inbox import Inbox
+from arcus.runtime.bus.inbox import Inbox, Subscription
 from arcus.runtime.errors import BusError
 from arcus.runtime.messages import Keys, Message
 from arcus.runtime.ports import LivelinessChange, QueryHandler, Sample
@@ -31,30 +31,16 @@ def key_matches(key_expr: str, key: str) -> bool:
     return match(0, 0)
 
 
-class _Sub:
-    def __init__(self, inbox: Inbox[Any]) -> None:
-        self.inbox = inbox
-
-    def __aiter__(self) -> AsyncIterator[Any]:
-        return self.inbox.__aiter__()
-
-    def drain(self) -> list[Any]:
-        return self.inbox.drain()
-
-    async def aclose(self) -> None:
-        self.inbox.close()
-
-
 class MemoryBus:
     """Delivers every publish to matching subscribers in the same process, in publish order."""
 
     def __init__(self, keys: Keys) -> None:
         self.keys = keys
-        self._subs: list[tuple[str, _Sub]] = []
+        self._subs: list[tuple[str, Subscription[Any]]] = []
         self._listeners: list[tuple[str, Callable[[Sample], None]]] = []
         self._servers: dict[str, QueryHandler] = {}
         self._tokens: set[str] = set()
-        self._watchers: list[tuple[str, _Sub]] = []
+        self._watchers: list[tuple[str, Subscription[Any]]] = []
         self._seq: dict[str, int] = {}
         self.published: list[Sample] = []
 
@@ -94,9 +80,9 @@ class MemoryBus:
             self._listeners.remove(entry)
 
     @contextlib.asynccontextmanager
-    async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[_Sub]:
+    async def subscribe(self, key_expr: str, *more: str) -> AsyncIterator[Subscription[Any]]:
         """Receive published samples matching ``key_expr`` or any of ``more``, in one stream."""
-        sub = _Sub(Inbox[Sample](asyncio.get_running_loop()))
+        sub = Subscription(Inbox[Sample](asyncio.get_running_loop()))
         entries = [(expr, sub) for expr in (key_expr, *more)]
         self._subs.extend(entries)
         try:
@@ -146,9 +132,9 @@ class MemoryBus:
                 sub.inbox.put(LivelinessChange(key, alive))
 
     @contextlib.asynccontextmanager
-    async def watch_alive(self, key_expr: str) -> AsyncIterator[_Sub]:
+    async def watch_alive(self, key_expr: str) -> AsyncIterator[Subscription[Any]]:
         """Receive liveliness changes, present tokens first."""
-        entry = (key_expr, _Sub(Inbox[LivelinessChange](asyncio.get_running_loop())))
+        entry = (key_expr, Subscription(Inbox[LivelinessChange](asyncio.get_running_loop())))
         for key in sorted(self._tokens):
             if key_matches(key_expr, key):
                 entry[1].inbox.put(LivelinessChange(key, True))

@@ -4,8 +4,8 @@ Each run gets a :class:`RunCredentials`: a random password per *identity* (``rob
 ``perturber``). One session of the run, the *hub*, listens and knows every password; the others are *members* that
 connect to it with their own identity and are refused without the right password. :data:`GRANTS` says what each
 identity may do under ``arcus/<run>/<robot>/``; :func:`grants_for` turns it into key expressions of one run. The hub
-enforces them on everything it receives (``runtime/bus/zenoh_bus.py`` translates them into Zenoh access control), so a
-member that holds the ``perturber`` password still cannot publish ``sim/*`` or ask ``effect/*``.
+enforces them on everything it receives (``runtime/bus/zenoh_config.py`` translates them into Zenoh access control),
+so a member that holds the ``perturber`` password still cannot publish ``sim/*`` or ask ``effect/*``.
 
 Passwords never appear in ``repr``, logs or command lines: they travel in a file only its owner can read
 (:meth:`RunCredentials.write`, mode 0600) whose path is passed to child processes.
