@@ -26,8 +26,9 @@ import time
 from collections import deque
 from typing import Any
 
-from arcus.recordings.mcap_recorder import derive_safely, log, topic_of
+from arcus.recordings.mcap_recorder import derive_safely, log
 from arcus.recordings.schemas import channel_schema
+from arcus.recordings.topics import topic_of
 from arcus.recordings.view import ViewDeriver, log_sample, sim_time_ns
 from arcus.runtime.bus.ratelimit import RejectionLog
 from arcus.runtime.errors import InputError, RecordingError
