@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from arcus.runtime.errors import InputError
 from arcus.runtime.messages import Message, ModelOp, Operation
 
-__all__ = ["EVENT_AHEAD_S", "OPS_KEY", "PERIODIC_AHEAD_S", "SimTimeGuard", "op", "require", "require_finite"]
+__all__ = ["EVENT_AHEAD_S", "OPS_KEY", "PERIODIC_AHEAD_S", "Gauge", "SimTimeGuard", "op", "require", "require_finite"]
 
 OPS_KEY = "gauge/ops"
 
@@ -56,6 +57,37 @@ class SimTimeGuard:
     def accept(self, message: Message) -> None:
         """Remember ``message``'s sim time as the last accepted (call once every check has passed)."""
         self.last = message.sim_time
+
+
+class Gauge:
+    """A gauge of one probe key: the sim-time guard, then :meth:`translate`, then the one operation on ``gauge/ops``.
+
+    A subclass names itself and its input (``name``, ``input_key``, ``input_type``), the bound its reports'
+    sim time may jump ahead (``max_ahead_s``: periodic or event-driven), and translates one checked report into one
+    operation, raising InputError for what it refuses. The report's time is accepted only once it is translated.
+    """
+
+    name: ClassVar[str]
+    layer: ClassVar[str] = "gauge"
+    input_key: ClassVar[str]
+    input_type: ClassVar[type[Message]]
+    max_ahead_s: ClassVar[float] = PERIODIC_AHEAD_S
+
+    def __init__(self, since: float = 0.0, max_ahead_s: float | None = None) -> None:
+        """``since``: the sim time to measure the first report from (the model's, on a restart)."""
+        self._time = SimTimeGuard(self.max_ahead_s if max_ahead_s is None else max_ahead_s, since)
+
+    def step(self, message: Message) -> list[tuple[str, Message]]:
+        """Validate and translate one report."""
+        assert isinstance(message, self.input_type)
+        self._time.check(message, self.input_key)
+        operation = self.translate(message)
+        self._time.accept(message)
+        return op(message.sim_time, operation)
+
+    def translate(self, message: Message) -> Operation:
+        """The operation one report implies (its sim time already checked); InputError for a report refused."""
+        raise NotImplementedError
 
 
 def op(sim_time: float, operation: Operation) -> list[tuple[str, Message]]:

@@ -4,31 +4,26 @@ from __future__ import annotations
 
 import math
 
-from arcus.gauges.base import EVENT_AHEAD_S, SimTimeGuard, op, require
-from arcus.runtime.messages import IgReport, Message, OpInstruction
+from arcus.gauges.base import EVENT_AHEAD_S, Gauge, require
+from arcus.runtime.messages import IgReport, Message, Operation, OpInstruction
 
 __all__ = ["InstructionGauge"]
 
 
-class InstructionGauge:
+class InstructionGauge(Gauge):
     """``probe/ig`` -> ``gauge/ops`` (instruction)."""
 
     name = "ig_gauge"
-    layer = "gauge"
     input_key = "probe/ig"
     input_type = IgReport
+    max_ahead_s = EVENT_AHEAD_S
 
-    def __init__(self, since: float = 0.0, max_ahead_s: float = EVENT_AHEAD_S) -> None:
-        """``since``: the sim time to measure the first report from (the model's, on a restart)."""
-        self._time = SimTimeGuard(max_ahead_s, since)
-
-    def step(self, message: Message) -> list[tuple[str, Message]]:
-        """Validate and translate one report."""
+    def translate(self, message: Message) -> Operation:
+        """A graph id and a finite position."""
         assert isinstance(message, IgReport)
-        self._time.check(message, "probe/ig")
         require(bool(message.graph_id), "probe/ig", "graph_id", "empty")
         require(math.isfinite(message.x) and math.isfinite(message.y), "probe/ig", "x", "not finite")
-        operation = OpInstruction(
+        return OpInstruction(
             graph_id=message.graph_id,
             index=message.index,
             status=message.status,
@@ -37,5 +32,3 @@ class InstructionGauge:
             y=message.y,
             charge_mwh=message.charge_mwh,
         )
-        self._time.accept(message)
-        return op(message.sim_time, operation)
