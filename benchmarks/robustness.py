@@ -55,6 +55,7 @@ from arcus.recordings.mcap_recorder import read_recording
 from arcus.runtime.bus.security import RunCredentials
 from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
 from arcus.runtime.cli.app import RunSummary, run_mission
+from arcus.runtime.cli.children import stop_children
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.errors import BusError, InputError, RecordingError
@@ -109,23 +110,6 @@ def _robot(run: str, log: Path, *network: str) -> subprocess.Popen[str]:
         return subprocess.Popen(
             [*ARCUS, "sim", "--run", run, *network], stdout=subprocess.DEVNULL, stderr=err, text=True
         )
-
-
-def _stop(*processes: subprocess.Popen[Any] | None) -> None:
-    """SIGTERM the processes we started, then wait (SIGKILL after 15 s)."""
-    for process in processes:
-        if process is not None and process.poll() is None:
-            process.terminate()
-    for process in processes:
-        if process is None:
-            continue
-        try:
-            process.wait(15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-        if process.stdout is not None:
-            process.stdout.close()
 
 
 def _rss_mb(pid: int) -> float:
@@ -334,7 +318,7 @@ def fuzz(n: int, seed: int) -> bool:
         asyncio.run(main())
         alive = daemon.poll() is None and robot.poll() is None and lone.poll() is None
     finally:
-        _stop(robot, lone, daemon)
+        stop_children(robot, lone, daemon)
     rejected, failed = _rejected_per_key(folder / "daemon.log", ("input_rejected", "inputs_rejected"))
     crashes = 0
     _header(f"over Zenoh (daemon and robot alive after: {alive}; logs in {folder})")
@@ -556,7 +540,7 @@ def forgery(open_run: bool, tls: bool = False, daemon_netns: str | None = None, 
             ]
         summary, refused = asyncio.run(_mission(harness, forgers, folder, answered))
     finally:
-        _stop(robot, daemon)
+        stop_children(robot, daemon)
     recorded = read_recording(summary.recording).messages
     forged_in_recording: Callable[[str, str], int] = lambda key, who: sum(  # noqa: E731 - one short counter
         1
@@ -723,7 +707,7 @@ def kills(count: int, seed: int) -> bool:
             run.wait()
             summary, seen, took = {"outcome": f"FAILED: {type(exc).__name__}"}, 0.0, 0.0
         finally:
-            _stop(run, robot_process, daemon)
+            stop_children(run, robot_process, daemon)
         state = _recording_state(folder / f"{run_id}.mcap")
         good = summary.get("outcome") == "other-outcome" and state.startswith("finished")
         ok &= good
@@ -762,7 +746,7 @@ def soak(missions: int) -> bool:
                     f"{_rss_mb(robot.pid):.1f} MB, {time.monotonic() - started:.0f} s so far"
                 )
     finally:
-        _stop(robot, daemon)
+        stop_children(robot, daemon)
     growth = (rss[-1] - rss[0]) / rss[0] if rss and rss[0] else 0.0
     all_at_goal = outcomes.get(f"at-goal {targets}/{targets}", 0) == missions
     print(
@@ -945,7 +929,7 @@ def flood(sockets: int) -> bool:
                 lines = output.splitlines()
                 opened += int(next((ln.split()[1] for ln in reversed(lines) if ln.startswith("opened")), "0"))
                 closed += int(next((ln.split()[1] for ln in lines if ln.startswith("closed-by-server")), "0"))
-        _stop(adapter, *attackers)
+        stop_children(adapter, *attackers)
         server.shutdown()
     statuses = [r["status"] for r in received if r["path"] == "/status"]
     output = log.read_text()

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from arcus.runtime.bus.netns import TwoHosts, two_hosts, unavailable
 from arcus.runtime.bus.zenoh_bus import free_endpoint
+from arcus.runtime.cli.children import stop_children
 
 ARCUS = [sys.executable, "-m", "arcus"]
 
@@ -68,14 +69,7 @@ def _mission(endpoint: str, timing: str, folder: Path, run: str, hosts: TwoHosts
                 check=False,
             )
         finally:
-            for process in (robot, daemon):
-                if process is not None:
-                    process.terminate()
-            for process in (robot, daemon):
-                if process is not None:
-                    process.wait(30)
-            if daemon.stdout is not None:
-                daemon.stdout.close()
+            stop_children(robot, daemon, grace_s=30)
     if done.returncode != 0:
         raise RuntimeError(f"the mission failed: {done.stderr[-1000:]}")
     summary: dict[str, object] = json.loads(done.stdout)

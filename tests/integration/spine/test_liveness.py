@@ -23,6 +23,7 @@ import pytest
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.runtime.bus.security import RunCredentials
 from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
+from arcus.runtime.cli.children import stop_children
 from arcus.runtime.messages import Clock, Keys, decode
 
 pytestmark = pytest.mark.integration
@@ -58,14 +59,7 @@ def _daemon_and_robot(
         )
         yield daemon, flags
     finally:
-        for process in (robot, daemon):
-            if process is not None and process.poll() is None:
-                process.terminate()
-        for process in (robot, daemon):
-            if process is not None:
-                process.wait(15)
-        if daemon.stdout is not None:
-            daemon.stdout.close()
+        stop_children(robot, daemon)
 
 
 def _attach_and_kill_daemon(

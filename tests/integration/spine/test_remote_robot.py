@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from arcus.runtime.bus.netns import TwoHosts, two_hosts, unavailable
+from arcus.runtime.cli.children import stop_children
 
 pytestmark = [
     pytest.mark.integration,
@@ -105,25 +106,6 @@ def hosts() -> Iterator[TwoHosts]:
             yield made
     except OSError as exc:  # a sandbox without namespaces, though root: say why
         pytest.skip(f"cannot make network namespaces here: {exc}")
-
-
-def _stop(*processes: subprocess.Popen[str] | None) -> None:
-    """SIGTERM the processes this test started (by pid), wait, close their pipes."""
-    for process in processes:
-        if process is not None and process.poll() is None:
-            process.terminate()
-    for process in processes:
-        if process is None:
-            continue
-        try:
-            process.wait(15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-        for pipe in (process.stdin, process.stdout, process.stderr):
-            if pipe is not None:
-                with contextlib.suppress(OSError, ValueError):
-                    pipe.close()
 
 
 def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHosts, tmp_path: Path) -> None:
@@ -231,7 +213,7 @@ def test_a_robot_on_another_host_reaches_the_goal_over_mutual_tls(hosts: TwoHost
         assert said, f"the forgers said nothing (exit {forgers.wait(15)}): {(tmp_path / 'forgers.log').read_text()}"
         result = json.loads(said[-1])
     finally:
-        _stop(run, forgers, robot, daemon, capture)
+        stop_children(run, forgers, robot, daemon, capture)
         logs.close()
     assert run.returncode == 0, stderr[-2000:]
     summary = json.loads(stdout)
@@ -312,7 +294,7 @@ def test_a_dropped_link_ends_the_mission_on_both_sides(hosts: TwoHosts, tmp_path
         stdout, stderr = run.communicate(timeout=60)
         assert _wait_for(tmp_path / "robot.log", "daemon_lost", 30)
     finally:
-        _stop(run, robot, daemon)
+        stop_children(run, robot, daemon)
         logs.close()
     summary = json.loads(stdout)
     assert summary["outcome"] == "other-outcome", stderr[-2000:]

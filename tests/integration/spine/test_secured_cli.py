@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from arcus.runtime.bus.zenoh_bus import free_endpoint
+from arcus.runtime.cli.children import stop_children
 
 pytestmark = pytest.mark.integration
 
@@ -46,17 +47,6 @@ def _secured_daemon(run: str, endpoint: str, credentials: Path) -> subprocess.Po
         stderr=subprocess.DEVNULL,
         text=True,
     )
-
-
-def _stop(*processes: subprocess.Popen[str] | None) -> None:
-    """SIGTERM the processes this test started (by pid), wait for them, close their pipes."""
-    started = [p for p in processes if p is not None]
-    for process in started:
-        process.terminate()
-    for process in started:
-        process.wait(15)
-        if process.stdout is not None:
-            process.stdout.close()
 
 
 def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> None:
@@ -104,7 +94,7 @@ def test_only_holders_of_the_run_credentials_reach_the_robot(tmp_path: Path) -> 
             "arcus: credentials: perturber: not in these credentials (they hold robot)"
         ]
     finally:
-        _stop(robot, daemon)
+        stop_children(robot, daemon)
     assert not credentials.exists()  # the run's passwords went with its hub
 
 
@@ -210,7 +200,7 @@ def test_a_mission_runs_on_a_secured_daemon(tmp_path: Path) -> None:
         assert summary.outcome == "at-goal"
         assert summary.messages_recorded > 100
     finally:
-        _stop(robot, daemon)
+        stop_children(robot, daemon)
 
 
 class TestBeyondLoopback:
@@ -306,4 +296,4 @@ def test_a_mission_runs_over_mutual_tls_and_the_bundles_say_so(tmp_path: Path) -
         assert bare.returncode == 2
         assert "a TLS link needs the run's certificates" in bare.stderr
     finally:
-        _stop(robot, daemon)
+        stop_children(robot, daemon)
