@@ -183,30 +183,32 @@ class TestBadInput:
         assert message in err
         assert len(err.strip().splitlines()) == 1
 
-    def test_unknown_option(self, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-        """A JSON model naming an unknown option names the field."""
-        p = tmp_path / "p.json"
-        p.write_text(json.dumps({"options": ["a"], "intercept": 0, "terms": [{"options": ["zz"], "coef": 1}]}))
+    @pytest.mark.parametrize(
+        ("name", "text", "expected"),
+        [
+            pytest.param(
+                "p.json",
+                json.dumps({"options": ["a"], "intercept": 0, "terms": [{"options": ["zz"], "coef": 1}]}),
+                ["terms[0].options: unknown option 'zz'"],
+                id="json-unknown-option",
+            ),
+            pytest.param("p.txt", "1.0 * o0 + inf * o1", ["not finite"], id="cp1-non-finite-coefficient"),
+            pytest.param(
+                "p.txt", "1.0 * o0 + 2.0 * q1", ["column 12", "unknown option 'q1'"], id="cp1-bad-term-column"
+            ),
+        ],
+    )
+    def test_bad_model_file_names_what_is_wrong(
+        self, capsys: pytest.CaptureFixture[str], tmp_path: Path, name: str, text: str, expected: list[str]
+    ) -> None:
+        """A JSON model naming an unknown option names the field; a non-finite coefficient in a CP1 text model is
+        refused; a CP1 model line that does not parse names the column of the bad term."""
+        p = tmp_path / name
+        p.write_text(text)
         code, _, err = _run(capsys, "learn", "--power-model", str(p), "--speed-model", "0", "--budget", "5")
         assert code == EXIT_INPUT
-        assert "terms[0].options: unknown option 'zz'" in err
-
-    def test_non_finite_coefficient(self, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-        """A non-finite coefficient in a CP1 text model is refused."""
-        p = tmp_path / "p.txt"
-        p.write_text("1.0 * o0 + inf * o1")
-        code, _, err = _run(capsys, "learn", "--power-model", str(p), "--speed-model", "0", "--budget", "5")
-        assert code == EXIT_INPUT
-        assert "not finite" in err
-
-    def test_cp1_line_names_column(self, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-        """A CP1 model line that does not parse names the column of the bad term."""
-        p = tmp_path / "p.txt"
-        p.write_text("1.0 * o0 + 2.0 * q1")
-        code, _, err = _run(capsys, "learn", "--power-model", str(p), "--speed-model", "0", "--budget", "5")
-        assert code == EXIT_INPUT
-        assert "column 12" in err
-        assert "unknown option 'q1'" in err
+        for part in expected:
+            assert part in err
 
     def test_not_a_bundle(self, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
         """``pareto`` on a plain model file says it wants a bundle."""

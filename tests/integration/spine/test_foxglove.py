@@ -15,6 +15,7 @@ from typing import Any
 import pytest
 from foxglove_viewer import ViewerError, forbidden_keywords, viewer_datatypes
 from jsonschema import Draft202012Validator
+from one_config import default_config_front
 
 from arcus.recordings.mcap_recorder import Recording, read_recording
 from arcus.recordings.schemas import FOXGLOVE_SCHEMAS, channel_schema, flatten, foxglove_schema
@@ -40,10 +41,8 @@ def adaptive_recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
 
     from arcus.runtime.cli.app import run_mission
     from arcus.runtime.domain import cp1
-    from arcus.runtime.domain.options import DEFAULT_CONFIG
     from arcus.runtime.domain.spec import parse_spec
     from arcus.runtime.harness.levels import truth_of
-    from arcus.runtime.messages import FrontEntry
     from arcus.runtime.settings import ArcusSettings
 
     raw = {
@@ -54,12 +53,7 @@ def adaptive_recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
     }
     spec = parse_spec(raw, "adaptive")
     truth = truth_of(spec)
-    # A one-configuration front (the default, at its true power and speed): planning without the learning's cost.
-    front = [
-        FrontEntry(
-            config=DEFAULT_CONFIG, power_w=truth.power.value(DEFAULT_CONFIG), speed=truth.speed.value(DEFAULT_CONFIG)
-        )
-    ]
+    front = default_config_front(truth)
     out = tmp_path_factory.mktemp("adaptive")
     summary = asyncio.run(
         run_mission(spec, cp1.default_map(), truth, ArcusSettings(), front=front, run_id="adaptive", out_dir=out)

@@ -14,6 +14,7 @@ from typing import Any
 
 import pytest
 import websockets
+from one_config import default_config_front
 
 from arcus.recordings.live import FoxgloveLiveView
 from arcus.runtime.cli.app import run_mission
@@ -171,9 +172,7 @@ class _Viewer(threading.Thread):
 
 def _level_c_run() -> tuple[Any, Any, Any, Any]:
     """A level c mission with an obstacle and a battery drop, planned over a one-configuration front."""
-    from arcus.runtime.domain.options import DEFAULT_CONFIG
     from arcus.runtime.domain.spec import parse_spec
-    from arcus.runtime.messages import FrontEntry
 
     raw = {
         "test_configuration": {"level": "c", "start-loc": "l1", "target-locs": ["l2", "l4"], "power-model": 0},
@@ -183,11 +182,7 @@ def _level_c_run() -> tuple[Any, Any, Any, Any]:
     }
     spec = parse_spec(raw, "live-c")
     truth = truth_of(spec)
-    front = [
-        FrontEntry(
-            config=DEFAULT_CONFIG, power_w=truth.power.value(DEFAULT_CONFIG), speed=truth.speed.value(DEFAULT_CONFIG)
-        )
-    ]
+    front = default_config_front(truth)
     settings = ArcusSettings()
     settings = settings.model_copy(update={"sim": settings.sim.model_copy(update={"real_time_factor": 8.0})})
     return spec, truth, front, settings

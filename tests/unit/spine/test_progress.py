@@ -90,17 +90,22 @@ class TestOnATerminal:
         assert "runs: 4/4 (100 %" not in text
 
 
+def _learn(*flags: str) -> subprocess.CompletedProcess[str]:
+    """``arcus learn`` of CP1 model 3 at budget 10 with ``flags``, stderr a pipe (not a terminal); it must succeed."""
+    return subprocess.run(
+        [sys.executable, "-m", "arcus", "learn", *flags, "--power-model", "3", "--budget", "10"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=Path(__file__).parents[3],
+        check=True,
+    )
+
+
 class TestArcusLearn:
     def test_learn_off_a_terminal_prints_plain_stage_lines(self) -> None:
         """``arcus learn --json`` with stderr a pipe: stage lines on stderr, no control codes; stdout is the JSON."""
-        done = subprocess.run(
-            [sys.executable, "-m", "arcus", "learn", "--power-model", "3", "--budget", "10", "--json"],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            cwd=Path(__file__).parents[3],
-            check=True,
-        )
+        done = _learn("--json")
         assert json.loads(done.stdout)["queries"] == 10
         lines = _plain(done.stderr)
         assert "arcus learn: measuring 10 configurations, fitting shrunk: started" in lines
@@ -109,13 +114,6 @@ class TestArcusLearn:
 
     def test_quiet_learn_prints_no_progress(self) -> None:
         """``arcus learn -q``: nothing on stderr."""
-        done = subprocess.run(
-            [sys.executable, "-m", "arcus", "learn", "-q", "--power-model", "3", "--budget", "10"],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            cwd=Path(__file__).parents[3],
-            check=True,
-        )
+        done = _learn("-q")
         assert done.stderr == ""
         assert done.stdout.startswith("learned power, speed")
