@@ -13,6 +13,7 @@ floor, a charge there, the rest with the floor; it gives up only when no station
 from __future__ import annotations
 
 import pytest
+from model_changes import model_change
 
 from arcus.analyzers.energy import EnergyPredictor
 from arcus.runtime.domain import cp1
@@ -146,15 +147,8 @@ def _standing(
 
 def _change(charge: float, version: int = 9) -> ModelChange:
     """A battery report of ``charge`` as the model manager announces it."""
-    return ModelChange(
-        sim_time=4.0,
-        version=version,
-        op_sim_time=4.0,
-        from_key="gauge/ops",
-        from_source="battery_gauge",
-        from_seq=1,
-        operation=OpSetCharge(charge_mwh=charge, charging=False, power_w=20.0, config=3),
-    )
+    operation = OpSetCharge(charge_mwh=charge, charging=False, power_w=20.0, config=3)
+    return model_change(operation, 4.0, version=version, source="battery_gauge")
 
 
 class TestRescueAboveTheFloor:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+from model_changes import model_change
+
 from arcus.analyzers.base import Finding
 from arcus.analyzers.component import AnalysisComponent
 from arcus.runtime.clock import ManualClock, SystemClock
@@ -71,15 +73,7 @@ class TestClockPort:
 
         analysis = AnalysisComponent([Always()], ManualClock(wall_ns=42))
         operation = OpSetCharge(charge_mwh=1.0, charging=False, power_w=0.0, config=0)
-        change = ModelChange(
-            sim_time=1.0,
-            version=1,
-            operation=operation,
-            op_sim_time=1.0,
-            from_key="gauge/ops",
-            from_source="g",
-            from_seq=1,
-        )
+        change = model_change(operation, 1.0)
         (emit,) = analysis.on_change(Knowledge(), change)
         assert emit.key == "analysis/problems"
         assert emit.message.seen_wall_ns == 42  # type: ignore[attr-defined]

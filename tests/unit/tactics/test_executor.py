@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from model_changes import model_change
+
 from arcus.robot_sim.engine import Output, SimEngine
 from arcus.robot_sim.kinematic_world import KinematicWorld
 from arcus.runtime.clock import ManualClock
@@ -313,15 +315,7 @@ class TestPlannerComponent:
 class TestTacticLifecycle:
     def _change(self, status: str) -> ModelChange:
         op = OpInstruction(graph_id="g7", index=0, status=status, reason="", x=0.0, y=0.0, charge_mwh=1.0)  # type: ignore[arg-type]
-        return ModelChange(
-            sim_time=3.0,
-            version=2,
-            operation=op,
-            op_sim_time=3.0,
-            from_key="gauge/ops",
-            from_source="ig_gauge",
-            from_seq=1,
-        )
+        return model_change(op, 3.0, version=2, source="ig_gauge")
 
     def test_a_run_graph_tactic_runs_once_taken_succeeds_on_graph_done_and_cancels_on_terminate(self) -> None:
         """start: published and sent, RUNNING; update: SUCCESS on the robot's graph-done for its graph (another
