@@ -301,3 +301,28 @@ def test_no_module_takes_a_private_name_from_another() -> None:
     to test a part on its own). What two modules share gets a public name in the one that owns it."""
     hits = [hit for name, path in sorted(_files().items()) for hit in _private_imports(name, path)]
     assert hits == []
+
+
+#: The sizes a newcomer can read at one sitting (issue 24): a module, and a function from its ``def`` to its end.
+MAX_MODULE_LINES = 500
+MAX_FUNCTION_LINES = 80
+
+
+class TestSizes:
+    def test_no_module_is_longer_than_a_sitting(self) -> None:
+        """No module of the package is over 500 lines: a longer one is split along its seams."""
+        long = {
+            name: n for name, path in _files().items() if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES
+        }
+        assert long == {}
+
+    def test_no_function_is_longer_than_a_screen_or_two(self) -> None:
+        """No function or method of the package is over 80 lines, ``def`` (or its first decorator) to its end."""
+        long = {}
+        for name, path in _files().items():
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    start = min([node.lineno, *(d.lineno for d in node.decorator_list)])
+                    if (n := (node.end_lineno or node.lineno) - start + 1) > MAX_FUNCTION_LINES:
+                        long[f"{name}.{node.name}"] = n
+        assert long == {}
