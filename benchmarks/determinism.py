@@ -26,7 +26,7 @@ from pathlib import Path
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.recordings.regress import decisions, diff, messages_of
-from arcus.runtime.cli.app import RobotPlacement, RunSummary, run_mission
+from arcus.runtime.cli.app import RobotPlacement, RunSummary, run_at_level, run_mission
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs, truth_of
@@ -46,13 +46,11 @@ def run_spec(
     spec = parse_spec(raw)
     given = level_inputs(spec, SEED)
     return asyncio.run(
-        run_mission(
+        run_at_level(
             spec,
             cp1.default_map(),
-            given.truth,
+            given,
             settings,
-            front=given.front,
-            learning=given.learning,
             run_id=run_id,
             out_dir=out,
             seed=SEED,

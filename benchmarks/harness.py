@@ -10,7 +10,10 @@ campaign goes on from there), then prints:
 - quality: of valid tests, pass / degraded / fail for c and for d (targets: pass >= 90 %, fail <= 2 %), the tests
   where c (or d) reached fewer tasks than b (target: none), the invalid rate and why;
 - plan quality: c's and d's sim time over o's on tests both finish, per budget, median and worst (target: median
-  within 5 % at budgets >= 50).
+  within 5 % at budgets >= 50);
+- the floor (issue 29): the level c and d runs that ended "no plan keeps the charge at or above the floor", split by
+  whether the planner found no station to reach (its reason then says "no rescue") or gave up while one was
+  reachable (target: none).
 
 The campaign's rows stay in ``--out`` (default ``benchmarks/out/harness``), so ``arcus harness report`` can draw them.
 """
@@ -57,6 +60,7 @@ def main() -> int:
     _wall(rows, counts.done, elapsed, args.jobs)
     _quality(rows)
     _plan_quality(rows)
+    _floor(rows)
     return 0
 
 
@@ -124,6 +128,19 @@ def _plan_quality(rows: list) -> None:
         for q in per_budget:
             energy = f"{q.energy_median:.3f}" if q.energy_median is not None else "-"
             print(f"{level:<7}{q.budget:>7}{q.tests:>7}{q.time_median:>9.3f}{q.time_worst:>9.3f}{energy:>13}")
+
+
+def _floor(rows: list) -> None:
+    adaptive = [r for r in rows if r.status == "ok" and r.level in ("c", "d")]
+    gave_up = [r for r in adaptive if "no plan keeps the charge" in r.reason]
+    unreachable = [r for r in gave_up if "no rescue" in r.reason]
+    reachable = [r for r in gave_up if "no rescue" not in r.reason]
+    rescues = sum(1 for r in adaptive for a in r.adaptations if a.get("rescue"))
+    print("\n## The floor: level c and d runs")
+    print(f"runs {len(adaptive)}, rescues planned {rescues}")
+    print(f"ended 'no plan keeps the charge at or above the floor': {len(gave_up)}")
+    print(f"  no station reachable (no rescue): {len(unreachable)}")
+    print(f"  a station reachable (target 0): {len(reachable)} {[f'{r.test} {r.level}' for r in reachable] or ''}")
 
 
 if __name__ == "__main__":

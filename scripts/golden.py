@@ -15,7 +15,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from arcus.runtime.cli.app import run_mission
+from arcus.runtime.cli.app import run_at_level
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs
@@ -36,13 +36,11 @@ def record(spec_path: Path, out_dir: Path) -> Path:
     given = level_inputs(spec, SEED, str(spec_path))
     with tempfile.TemporaryDirectory() as tmp:
         summary = asyncio.run(
-            run_mission(
+            run_at_level(
                 spec,
                 cp1.default_map(),
-                given.truth,
+                given,
                 ArcusSettings(),
-                front=given.front,
-                learning=given.learning,
                 run_id=f"golden-{spec_path.stem}",
                 out_dir=tmp,
                 seed=SEED,

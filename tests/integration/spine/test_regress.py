@@ -13,7 +13,7 @@ import pytest
 
 from arcus.recordings.mcap_recorder import Attachment, McapRecorder, RecordedMessage, read_recording
 from arcus.recordings.regress import decisions, diff, messages_of, regress
-from arcus.runtime.cli.app import RunSummary, run_mission
+from arcus.runtime.cli.app import RunSummary, run_at_level
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs
@@ -148,13 +148,11 @@ class TestRepeatedRuns:
         streams = []
         for k in range(3):
             summary = asyncio.run(
-                run_mission(
+                run_at_level(
                     spec,
                     cp1.default_map(),
-                    given.truth,
+                    given,
                     ArcusSettings(),
-                    front=given.front,
-                    learning=given.learning,
                     run_id=f"repeat{k}",
                     out_dir=tmp_path,
                     seed=0,
@@ -177,11 +175,7 @@ class TestStatedDecisionTime:
         given = level_inputs(spec, seed=0)
         base = ArcusSettings()
         settings = base.model_copy(update={"timing": base.timing.model_copy(update={"decision_sim_s": 3.0})})
-        summary = asyncio.run(
-            run_mission(
-                spec, cp1.default_map(), given.truth, settings, front=given.front, run_id="slow", out_dir=tmp_path
-            )
-        )
+        summary = asyncio.run(run_at_level(spec, cp1.default_map(), given, settings, run_id="slow", out_dir=tmp_path))
         first, *later = summary.adaptations
         assert first["reaction_sim_s"] == 0.0
         assert later, summary.adaptations
