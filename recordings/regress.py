@@ -212,7 +212,11 @@ def emitted(key: str, message: Message) -> Emitted:
 
 def decisions(messages: list[tuple[str, Message]]) -> list[Emitted]:
     """The decisions among ``messages``: what the loop's components, the daemon and the harness published."""
-    return [emitted(k, m) for k, m in messages if m.source in DECISION_SOURCES and not k.startswith("sim/")]
+    return [
+        emitted(k, m)
+        for k, m in messages
+        if m.source in DECISION_SOURCES and not k.startswith(("sim/", "frontier/"))  # a frontier is no decision
+    ]
 
 
 def _wall(name: str) -> bool:
@@ -312,6 +316,8 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
                 run_flow(loop.start(item.start), answer)
             elif item.kind == "robot-lost":
                 run_flow(loop.robot_lost(), answer)
+            elif item.kind == "component-lost" and item.component is not None:
+                run_flow(loop.component_lost(item.component), answer)
 
     for i, (key, message) in enumerate(robot):
         feed_inputs(i)

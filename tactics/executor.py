@@ -291,6 +291,15 @@ class MissionExecutor:
             for i, t in enumerate(mission.targets)
         ]
 
+    def component_lost(self, name: str, now: float) -> Flow[None]:
+        """A component running in a process of its own went away (``arcus run --apart``): a running mission ends
+        ``other-outcome`` with the reason, and the robot's graph is cancelled as at any outcome."""
+        mission = self._replica.mission
+        if mission.targets and not mission.outcome:
+            reason = f"the {name} process went away (its liveliness token was dropped)"
+            log.warning("component_lost", component=name, reason=reason)
+            yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=reason))
+
     def robot_lost(self, now: float) -> Flow[None]:
         """The robot's liveliness token went: a running mission ends ``other-outcome``."""
         mission = self._replica.mission

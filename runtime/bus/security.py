@@ -59,7 +59,7 @@ HUB = "hub"
 CREDENTIALS_ENV = "ARCUS_CREDENTIALS"
 
 #: The identities of a run's sessions.
-IDENTITIES = ("robot", "daemon", "harness", "perturber")
+IDENTITIES = ("robot", "daemon", "harness", "perturber", "planner")
 
 Action = Literal["publish", "serve", "query", "token"]
 #: What a grant can allow: publish samples, answer queries (declare a queryable and reply), send queries, hold a
@@ -116,6 +116,11 @@ GRANTS: tuple[Grant, ...] = (
     # snapshot they are placed from, and the record of what it did.
     Grant("perturber", "publish", ("perturb/applied",)),
     Grant("perturber", "query", ("model/snapshot", "perturb/*/perturber")),
+    # `arcus component planner`: the planner in a process of its own publishes its plans and how far it has
+    # consumed, starts from the daemon's model snapshot, and holds its own token (docs/architecture.md).
+    Grant("planner", "publish", ("plan/**", "frontier/planner", "log/**")),
+    Grant("planner", "query", ("model/snapshot",)),
+    Grant("planner", "token", ("alive/planner",)),
 )
 
 #: Liveliness tokens no identity but the owner may hold, even under a broader grant (``daemon: alive/*``).
@@ -129,11 +134,17 @@ MEMBER_FILES: Mapping[str, str] = {
     "robot": "robot.credentials",
     "harness": "harness.credentials",
     "perturber": "perturber.credentials",
+    "planner": "planner.credentials",
 }
 
 
 #: The command each member identity's file is given to.
-COMMAND_OF: Mapping[str, str] = {"robot": "arcus sim", "harness": "arcus run --attach", "perturber": "arcus perturb"}
+COMMAND_OF: Mapping[str, str] = {
+    "robot": "arcus sim",
+    "harness": "arcus run --attach",
+    "perturber": "arcus perturb",
+    "planner": "arcus component planner",
+}
 
 #: Who asks on the plain ``perturb/<name>`` key (the only identity granted it).
 _PLAIN_REQUESTER = "harness"

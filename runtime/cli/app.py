@@ -25,7 +25,7 @@ import tempfile
 import time
 import uuid
 from collections.abc import Awaitable, Callable, Coroutine, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Literal
@@ -37,6 +37,7 @@ from arcus.recordings.record import record_run
 from arcus.robot_sim import COMPONENT as ROBOT
 from arcus.runtime.bus.security import RunCredentials
 from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
+from arcus.runtime.cli.component_process import component_args, start_component
 from arcus.runtime.cli.drive import ROBOT_START_TIMEOUT_S, STOP_TIMEOUT_S, Harness, collect_reports, drive
 from arcus.runtime.cli.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
 from arcus.runtime.cli.startup import ChildExited, failure_of
@@ -49,7 +50,7 @@ from arcus.runtime.errors import ArcusError, SimulatorError
 from arcus.runtime.harness.driver import Perturbation, PerturbationDriver, schedule_of
 from arcus.runtime.harness.levels import LevelInputs, Truth
 from arcus.runtime.logs import relay_logs
-from arcus.runtime.loop.dataflow import run_loop
+from arcus.runtime.loop.live import run_loop
 from arcus.runtime.messages import (
     SCHEMA_VERSION,
     FrontEntry,
@@ -124,7 +125,7 @@ def robot_args(
     ]
 
 
-async def _stop_process(process: RobotProcess) -> None:
+async def _stop_process(process: RobotProcess | asyncio.subprocess.Process) -> None:
     if process.returncode is None:
         with contextlib.suppress(ProcessLookupError):
             process.send_signal(signal.SIGTERM)
@@ -205,6 +206,7 @@ async def run_mission(
     before_start: Callable[[], Awaitable[None]] | None = None,
     metadata: dict[str, str] | None = None,
     robot: RobotPlacement = "process",
+    apart: frozenset[str] = frozenset(),
 ) -> RunSummary:
     """Run one mission end to end and return its summary. Bad input must be rejected before calling this.
 
@@ -215,7 +217,8 @@ async def run_mission(
     ``harness_factory`` replaces the spec's perturbation schedule (:class:`PerturbationDriver`) with another source of
     perturbations; ``before_start`` is awaited once the robot is placed, before the mission starts. ``metadata`` is
     added to the recording's (a campaign's learning key, say). ``robot`` says where the robot runs
-    (:data:`RobotPlacement`); every placement gives the same decisions and recording, logs aside.
+    (:data:`RobotPlacement`); every placement gives the same decisions and recording, logs aside. ``apart`` names
+    the loop's components to run in processes of their own (``arcus component``): the same decisions again.
     """
     entered = time.monotonic()
     run_id = run_id or new_run_id()
@@ -243,7 +246,14 @@ async def run_mission(
             try:
                 if attach is None:
                     await _start_loop_and_robot(
-                        started, harness, env, settings, robot=robot, endpoint=endpoint, credentials=credentials
+                        started,
+                        harness,
+                        env,
+                        settings,
+                        robot=robot,
+                        endpoint=endpoint,
+                        credentials=credentials,
+                        apart=apart,
                     )
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
                 reset = reset_for(spec, env, truth)
@@ -287,6 +297,7 @@ class _Started:
     in_process: RobotInProcess | None = None
     loop_task: asyncio.Task[None] | None = None
     relay_task: asyncio.Task[None] | None = None
+    components: list[asyncio.subprocess.Process] = field(default_factory=list)  # the components apart
 
     @property
     def robot(self) -> RobotProcess | RobotInProcess | None:
@@ -325,6 +336,7 @@ async def _start_loop_and_robot(
     robot: RobotPlacement,
     endpoint: str,
     credentials: RunCredentials,
+    apart: frozenset[str] = frozenset(),
 ) -> None:
     """Start the daemon's loop on the hub's session and the robot where ``robot`` says; return once the loop is up.
 
@@ -337,7 +349,7 @@ async def _start_loop_and_robot(
     private = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="arcus-")))  # 0700
     robot_credentials = credentials.only("robot").write(private / "robot.credentials")
     loop_ready = asyncio.Event()
-    started.loop_task = asyncio.create_task(run_loop(hub, env, settings, loop_ready, clock=SystemClock()))
+    started.loop_task = asyncio.create_task(run_loop(hub, env, settings, loop_ready, clock=SystemClock(), apart=apart))
     if robot == "in-process":
         started.in_process = start_in_process(hub, env, settings)
     else:
@@ -347,6 +359,11 @@ async def _start_loop_and_robot(
         # Its output, to the end: each line beside the recording, its log events into the run's.
         started.relay_task = asyncio.create_task(relay_logs(started.process.output, robot_log, component=ROBOT))
     await asyncio.wait_for(loop_ready.wait(), ROBOT_START_TIMEOUT_S)
+    for name in sorted(apart):  # once the loop answers model/snapshot, which a component starts from
+        own = credentials.only(name).write(private / f"{name}.credentials")
+        log_file = stack.enter_context(started.recording.with_suffix(f".{name}.log").open("wb"))
+        args = component_args(name, settings, hub.keys.run_id, endpoint, env=env, credentials=own)
+        started.components.append(await start_component(hub, name, args, log_file))
 
 
 async def _start_failure(exc: ChildExited, started: _Started) -> ArcusError:
@@ -359,9 +376,11 @@ async def _start_failure(exc: ChildExited, started: _Started) -> ArcusError:
 
 
 async def _stop_started(started: _Started) -> None:
-    """Stop the robot, relay its last lines (up to the end of its output), then stop the daemon's loop."""
+    """Stop the robot, relay its last lines (up to the end of its output), the components apart, then the loop."""
     if started.process is not None:
         await _stop_process(started.process)
+    for component in started.components:
+        await _stop_process(component)
     if started.in_process is not None:
         await started.in_process.stop()
     if started.relay_task is not None:  # the robot's last lines, up to the end of its output

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from arcus.runtime.cli.argtypes import finite_float, tcp_port
+from arcus.runtime.cli.component_command import apart_names
 from arcus.runtime.cli.options import (
     INSECURE_HELP,
     LIVE_HELP,
@@ -77,6 +78,11 @@ def _add_run(sub: Any) -> None:
     )
     p.add_argument("--insecure", action="store_true", help=INSECURE_HELP)
     p.add_argument("--live", nargs="?", type=tcp_port, const=8765, metavar="PORT", help=LIVE_HELP)
+    p.add_argument(
+        "--apart",
+        metavar="NAMES",
+        help="run these components (planner) in processes of their own, joined over the bus: the same decisions",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -98,6 +104,11 @@ def _add_daemon(sub: Any) -> None:
         choices=["free", "lockstep"],
         default="free",
         help="free (default): decide as messages come; lockstep: with arcus sim --timing lockstep and a harness",
+    )
+    p.add_argument(
+        "--without",
+        metavar="NAMES",
+        help="leave these components (planner) to arcus component NAME; no mission starts while one is missing",
     )
     p.set_defaults(handler=_daemon)
 
@@ -139,6 +150,9 @@ def _run(args: argparse.Namespace) -> int:
         spec = dataclasses.replace(spec, level=args.level)
     spec.check_against(env, source)
     schedule_of(spec, source)  # refuse a malformed perturbation list before starting anything
+    apart = apart_names(args.apart, "--apart")
+    if apart and args.attach:
+        raise InputError("arguments", "--apart", "with --attach the daemon's components are started by hand")
     given = level_inputs(spec, args.seed, source)
     # Only now, with the input known good, load the adapters (PyBullet, Zenoh, MCAP) and start anything.
     from arcus.runtime.cli.app import run_at_level
@@ -173,6 +187,7 @@ def _run(args: argparse.Namespace) -> int:
             seed=args.seed,
             attach=attach,
             observers=observers,
+            apart=apart,
         )
     )
     if summary is None:
@@ -219,10 +234,11 @@ def _daemon(args: argparse.Namespace) -> int:
     from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.clock import SystemClock
     from arcus.runtime.logs import bind_log_context, configure_logging
-    from arcus.runtime.loop.dataflow import run_loop
+    from arcus.runtime.loop.live import run_loop
 
     settings = command_settings(args)
     settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": args.timing})})
+    without = apart_names(args.without, "--without")
     configure_logging()
     env = command_map(args.map)
     keys = command_keys(args, settings, required=False)
@@ -265,7 +281,8 @@ def _daemon(args: argparse.Namespace) -> int:
             live = await _start_live(bus, args.live) if args.live is not None else None
             try:
                 ready = asyncio.Event()
-                task = asyncio.create_task(run_loop(bus, env, settings, ready, clock=SystemClock()))
+                loop = run_loop(bus, env, settings, ready, clock=SystemClock(), apart=without)
+                task = asyncio.create_task(loop)
                 await ready.wait()
                 print(first, flush=True)
                 await task

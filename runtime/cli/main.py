@@ -52,6 +52,7 @@ Run `arcus COMMAND --help` for a command's arguments."""
 #: so ``arcus --help`` stays fast.
 COMMAND_MODULES = (
     "arcus.runtime.cli.commands",
+    "arcus.runtime.cli.component_command",
     "arcus.recordings.cli",
     "arcus.runtime.cp1ta.cli",
     "arcus.runtime.harness.cli",
@@ -66,6 +67,7 @@ COMMAND_MODULES = (
 COMMANDS = {
     **dict.fromkeys(("run", "daemon", "sim", "regress", "rerun", "replay"), "arcus.runtime.cli.commands"),
     **dict.fromkeys(("info", "cat", "layout"), "arcus.recordings.cli"),
+    "component": "arcus.runtime.cli.component_command",
     "serve-cp1": "arcus.runtime.cp1ta.cli",
     "perturb": "arcus.runtime.harness.cli",
     "harness": "arcus.runtime.evaluation.commands",

@@ -3,8 +3,9 @@
 :class:`Loop` is pure. Every component is a step over its own state and one input; the loop routes each output to
 the components that consume its key, in one fixed order (first in, first out; the consumers of a key in the order
 below), numbers it (``seq``, one count per source), and hands it out to be published. Its inputs are the robot's
-telemetry (``feed``), a mission start (``start``) and the robot going away (``robot_lost``); queries of the robot
-and slow work go out as :mod:`arcus.runtime.loop.flow` requests. Two drivers run it: :func:`run_loop` live over a Bus,
+telemetry (``feed``), a mission start (``start``) and the robot or a component apart going away (``robot_lost``,
+``component_lost``); queries of the robot, slow work and the wait for a component apart go out as
+:mod:`arcus.runtime.loop.flow` requests. Two drivers run it: ``live.py``'s ``run_loop`` over a Bus,
 and ``recordings/regress.py`` from a recording. Both build it with :func:`build_loop`, so the daemon and the replay are
 the same code.
 
@@ -15,10 +16,8 @@ keys), that is everything a replay needs to feed the loop the same inputs in the
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 from collections import deque
-from collections.abc import Awaitable, Iterable
+from collections.abc import Iterable
 from typing import Any
 
 import structlog
@@ -37,13 +36,11 @@ from arcus.probes.location import LocationProbe
 from arcus.probes.scan import ScanProbe
 from arcus.runtime import ports
 from arcus.runtime.bus.ratelimit import RejectionLog
-from arcus.runtime.bus.receive import sample_source
 from arcus.runtime.domain.envmap import EnvMap
-from arcus.runtime.errors import BusError, InputError
-from arcus.runtime.loop.flow import Driver, Emit, Flow, Publish, Query, drive, run_flow_async
+from arcus.runtime.loop.flow import Await, Emit, Flow, Publish, Query, drive
+from arcus.runtime.loop.order import TelemetryOrder
 from arcus.runtime.loop.stage import Stage, StageRunner
 from arcus.runtime.messages import (
-    ROBOT,
     Battery,
     Clock,
     EffectExchange,
@@ -60,19 +57,16 @@ from arcus.runtime.messages import (
     Scan,
     Scene,
     Tick,
-    decode,
 )
 from arcus.runtime.model.adaptation import OpenProblem
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.model.manager import ModelManager
 from arcus.runtime.planning.component import PlannerComponent
 from arcus.runtime.planning.replanner import Replanner
-from arcus.runtime.ports import Bus, Sample
 from arcus.runtime.settings import ArcusSettings
-from arcus.tactics.base import NO_ANSWER
 from arcus.tactics.executor import MissionExecutor
 
-__all__ = ["DAEMON", "TELEMETRY", "Loop", "TelemetryOrder", "build_loop", "build_stages", "run_loop"]
+__all__ = ["APART", "DAEMON", "START_KEY", "TELEMETRY", "Loop", "TelemetryOrder", "build_loop", "build_stages", "log"]
 
 #: The loop's own source (its lockstep markers and input records).
 DAEMON = "daemon"
@@ -92,6 +86,8 @@ TELEMETRY_AHEAD_S = 3600.0
 #: Where mission starts are asked for (a queryable of the daemon), relative to the robot's keys.
 START_KEY = "mission/start"
 _OPS = ("gauge/ops", "analysis/ops", "tactic/ops")
+#: The components that can run in a process of their own (``arcus component``), and the keys they answer on.
+APART = frozenset({"planner"})
 log = structlog.get_logger(component=DAEMON)
 
 
@@ -112,8 +108,14 @@ def build_stages(env: EnvMap) -> list[Stage]:
 class Loop:
     """The MAPE-K loop over one robot: feed it inputs, run the flows it returns, publish what they yield."""
 
-    def __init__(self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
+    def __init__(
+        self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock, apart: frozenset[str] = frozenset()
+    ) -> None:
+        unknown = sorted(apart - APART)
+        if unknown:
+            raise ValueError(f"components {unknown} cannot run apart (only {sorted(APART)})")
         self.settings = settings
+        self.apart = apart  # components in processes of their own: the loop waits for them (docs/architecture.md)
         self.stages = [StageRunner(stage) for stage in build_stages(env)]
         self._consumers: dict[str, list[StageRunner]] = {}
         for runner in self.stages:
@@ -142,7 +144,8 @@ class Loop:
     def components(self) -> list[str]:
         """The names of the components inside (each holds a liveliness token live)."""
         names = [r.name for r in self.stages]
-        return [*names, self.manager.name, self.analysis.name, self.planner.name, self.executor.name]
+        inside = [self.manager.name, self.analysis.name, self.planner.name, self.executor.name]
+        return [*names, *(name for name in inside if name not in self.apart)]
 
     @property
     def model(self) -> Knowledge:
@@ -209,6 +212,18 @@ class Loop:
         yield from self._drive(self.executor.robot_lost(self.sim_time), queue)
         yield from self._run(queue)
 
+    def component_lost(self, name: str) -> Flow[None]:
+        """A component apart went away (its liveliness token, or it left a problem unanswered): a running mission
+        ends. Between missions (a run stopping its components, say) nothing is recorded or decided."""
+        mission = self.model.mission
+        if not mission.targets or mission.outcome:
+            return
+        record = LoopInput(sim_time=self.sim_time, kind="component-lost", after=self.consumed, component=name)
+        yield self._publish("loop/inputs", record, DAEMON)
+        queue: deque[tuple[str, Message]] = deque()
+        yield from self._drive(self.executor.component_lost(name, self.sim_time), queue)
+        yield from self._run(queue)
+
     def stop(self) -> Flow[None]:
         """The loop is stopping: a graph of ours still running on the robot is cancelled."""
         yield from self.executor.cancel_robot(self.sim_time)
@@ -269,6 +284,9 @@ class Loop:
             self.planner.track(model)
             yield from self._drive(self.executor.on_change(model, message, self.sim_time), queue)
         elif key == "analysis/problems" and isinstance(message, Problem):
+            if self.planner.name in self.apart:
+                yield from self._await(self.planner.name, key, message, queue)
+                return
             plan = yield from self._drive(self.planner.on_problem(message), queue)
             if plan is not None:
                 yield from self._emit_all([Emit("plan/plans", plan, self.planner.name)], queue)
@@ -277,6 +295,18 @@ class Loop:
                 self._held.append(message)  # the stated planning time has not passed yet (the robot drives on)
             else:
                 yield from self._drive(self.executor.on_plan(message, self.sim_time), queue)
+
+    def _await(self, name: str, key: str, message: Message, queue: deque[tuple[str, Message]]) -> Flow[None]:
+        """Wait for the component ``name``, apart, to handle ``message`` (published already); queue what it
+        published for it, as its own outputs would have been (it numbered and published them itself)."""
+        outputs = yield Await(name, key, message)
+        if outputs is None:
+            yield from self.component_lost(name)
+            return
+        for out_key, out in outputs:
+            if isinstance(out, PlanMessage):
+                self._open.answered(out)
+            queue.append((out_key, out))
 
     def _decision_s(self, plan: PlanMessage) -> float:
         """The stated sim time a plan takes to decide (timing settings): fixed, plus per expansion."""
@@ -295,186 +325,7 @@ class Loop:
         yield from self._run(queue)
 
 
-def build_loop(env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> Loop:
-    """The loop of the daemon and of the replay: one function builds both (``clock``: the driver's wall clock)."""
-    return Loop(env, settings, clock)
-
-
-# --- the live driver --------------------------------------------------------------------------------------
-
-
-class _LiveDriver:
-    """Runs the loop's flows against a Bus: publishes, queries the robot, offloads to threads."""
-
-    def __init__(self, bus: Bus, loop: Loop) -> None:
-        self.bus = bus
-        self.loop = loop
-        self._answer: Driver[Awaitable[Any]] = Driver(
-            publish=self._publish, query=self._query, offload=lambda request: asyncio.to_thread(request.work)
-        )
-
-    async def execute(self, flow: Flow[Any]) -> Any:
-        return await run_flow_async(flow, self._answer)
-
-    async def _publish(self, request: Publish) -> None:
-        await self.bus.publish(self.bus.keys.key(*request.key.split("/", 1)), request.message, request.message.source)
-
-    async def _query(self, request: Query) -> EffectReply:
-        keys = self.bus.keys
-        try:
-            sample = await self.bus.query(keys.key(*request.key.split("/", 1)), request.request, request.timeout_s)
-            return decode(EffectReply, sample.payload, sample.key)
-        except (BusError, InputError) as exc:
-            return EffectReply(sim_time=request.request.sim_time, ok=False, cause=NO_ANSWER, message=str(exc))
-
-
-async def run_loop(
-    bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asyncio.Event | None = None, *, clock: ports.Clock
-) -> None:
-    """Run the loop on ``bus`` until cancelled: robot telemetry in, decisions out, one input at a time.
-
-    ``clock`` is the wall clock the composition root hands in (only ``*_wall_*`` fields and planning time read it).
-
-    ``ready`` is set once it subscribes and serves ``mission/start`` and ``model/snapshot``. An input that fails
-    (it does not parse, or a component faults on it) is logged with its key and source and dropped; the loop goes
-    on. On the way out, a graph of ours still running on the robot is cancelled.
-    """
-    loop = build_loop(env, settings, clock)
-    driver = _LiveDriver(bus, loop)
-    keys = bus.keys
-    inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]] = asyncio.Queue()
-
-    async def start_handler(sample: Sample) -> Message:
-        try:
-            request = decode(MissionStart, sample.payload, sample.key)
-        except InputError as exc:  # one line per source for the first few, then counts: never one per request
-            loop.refused_starts.rejected(START_KEY, sample_source(sample.payload), str(exc), now=loop.sim_time)
-            return EffectReply(sim_time=loop.sim_time, ok=False, cause="bad-spec", message=str(exc))
-        done: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
-        await inputs.put(("start", request, done))
-        return await done  # type: ignore[no-any-return]
-
-    async def snapshot_handler(_sample: Sample) -> Message:
-        return loop.manager.snapshot()
-
-    async def forward(telemetry: Any) -> None:
-        async for sample in telemetry:
-            await inputs.put(("sample", sample, None))
-
-    async def watch(robot: Any) -> None:
-        async for change in robot:
-            if not change.alive:
-                await inputs.put(("lost", None, None))
-
-    async with contextlib.AsyncExitStack() as stack:
-        await stack.enter_async_context(bus.alive(DAEMON))
-        for name in loop.components:
-            await stack.enter_async_context(bus.alive(name))
-        telemetry = await stack.enter_async_context(bus.subscribe(keys.key("sim", "*")))
-        robot = await stack.enter_async_context(bus.watch_alive(keys.alive(ROBOT)))
-        await stack.enter_async_context(bus.serve(keys.key(*START_KEY.split("/")), start_handler))
-        await stack.enter_async_context(bus.serve(keys.key("model", "snapshot"), snapshot_handler))
-        group = await stack.enter_async_context(asyncio.TaskGroup())
-        tasks = [group.create_task(forward(telemetry)), group.create_task(watch(robot))]
-        if ready is not None:
-            ready.set()
-        rejections = RejectionLog(log, "input_rejected")
-        try:
-            await _consume(driver, inputs, rejections)
-        finally:
-            rejections.flush()
-            loop.rejections.flush()
-            loop.refused_starts.flush()
-            for runner in loop.stages:
-                runner.rejections.flush()
-            for task in tasks:
-                task.cancel()
-            if loop.executor.running_graph:
-                with contextlib.suppress(TimeoutError, asyncio.CancelledError, BusError):
-                    async with asyncio.timeout(3.0):
-                        await driver.execute(loop.stop())
-
-
-class TelemetryOrder:
-    """Puts the robot's messages back in the order it published them (its ``seq``, one count across keys).
-
-    Zenoh keeps the order of one key's samples, not across keys, so a ``sim/tick`` marker may overtake the
-    ``sim/ig`` event before it. A message ahead of a gap waits until the gap is filled; a robot that starts again
-    (its count goes back) starts a new order; a gap that stays open past ``limit`` messages is skipped, logged.
-    """
-
-    def __init__(self, limit: int = 10_000) -> None:
-        self._next: int | None = None
-        self._waiting: dict[int, tuple[str, Message]] = {}
-        self._limit = limit
-
-    def push(self, key: str, message: Message) -> list[tuple[str, Message]]:
-        """Take one message; return those now in order (possibly none)."""
-        seq = message.seq
-        if self._next is None or seq < self._next - 1_000:  # the first message, or a new robot process
-            self._next = seq
-            self._waiting.clear()
-        if seq < self._next:
-            return []  # a duplicate of one already given out
-        self._waiting[seq] = (key, message)
-        if len(self._waiting) > self._limit:
-            log.warning("telemetry_gap_skipped", missing=self._next, waiting=len(self._waiting))
-            self._next = min(self._waiting)
-        out = []
-        while self._next in self._waiting:
-            out.append(self._waiting.pop(self._next))
-            self._next += 1
-        return out
-
-
-async def _consume(
-    driver: _LiveDriver,
-    inputs: asyncio.Queue[tuple[str, Any, asyncio.Future[Any] | None]],
-    rejections: RejectionLog,
-) -> None:
-    """Take inputs one at a time. In lockstep, the robot's messages are held until the marker that ends their tick
-    comes: then the loop's queries reach the robot while it waits on that marker, and never race the harness's
-    release of the one before."""
-    loop = driver.loop
-    keys = driver.bus.keys
-    order = TelemetryOrder()
-    lockstep = loop.settings.timing.mode == "lockstep"
-    batch: list[tuple[str, Message]] = []
-    while True:
-        kind, item, done = await inputs.get()
-        try:
-            if kind == "start":
-                reply = await driver.execute(loop.start(item))
-                if done is not None and not done.done():
-                    done.set_result(reply)
-                continue
-            if kind == "lost":
-                await driver.execute(loop.robot_lost())
-                continue
-            sample: Sample = item
-            key = keys.relative(sample.key)
-            cls = TELEMETRY.get(key)
-            if cls is None:
-                continue
-            try:
-                message = decode(cls, sample.payload, sample.key)
-            except InputError as exc:
-                rejections.rejected(sample.key, sample_source(sample.payload), str(exc), now=loop.sim_time)
-                continue
-            if message.source != ROBOT:
-                rejections.rejected(sample.key, message.source, "not the robot's", now=loop.sim_time)
-                continue
-            batch += order.push(key, message)
-            ends = [i for i, (_, m) in enumerate(batch) if isinstance(m, Tick)] if lockstep else [len(batch) - 1]
-            if not ends:
-                continue
-            ready, batch = batch[: ends[-1] + 1], batch[ends[-1] + 1 :]
-            for in_order_key, in_order in ready:
-                try:
-                    await driver.execute(loop.feed(in_order_key, in_order))
-                except Exception as exc:  # one input's failure, never the daemon's
-                    log.exception("input_failed", key=in_order_key, seq=in_order.seq, error=f"{type(exc).__name__}")
-        except Exception as exc:  # one input's failure, never the daemon's
-            log.exception("input_failed", key=getattr(item, "key", kind), error=f"{type(exc).__name__}: {exc}")
-            if done is not None and not done.done():
-                done.set_exception(exc)
+def build_loop(env: EnvMap, settings: ArcusSettings, clock: ports.Clock, apart: frozenset[str] = frozenset()) -> Loop:
+    """The loop of the daemon and of the replay: one function builds both (``clock``: the driver's wall clock;
+    ``apart``: the components that run in processes of their own, live only)."""
+    return Loop(env, settings, clock, apart)

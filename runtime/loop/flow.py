@@ -21,6 +21,7 @@ from typing import Any, Generic, TypeVar
 from arcus.runtime.messages import Message
 
 __all__ = [
+    "Await",
     "Done",
     "Driver",
     "Emit",
@@ -78,7 +79,21 @@ class Offload:
     work: Callable[[], Any]
 
 
-Request = Emit | Publish | Query | Offload
+@dataclass(frozen=True, slots=True)
+class Await:
+    """Wait for ``component``, running in a process of its own, to handle ``message`` (just published on ``key``).
+
+    The result is what the component published for it, in its order (``[(key, message), ...]``, possibly none), or
+    None when the component went away before it had handled it. The loop passes nothing further meanwhile: this is
+    how a component apart keeps the one order of the loop (docs/architecture.md, "Components apart").
+    """
+
+    component: str
+    key: str
+    message: Message
+
+
+Request = Emit | Publish | Query | Offload | Await
 #: A handler: yields requests, receives their results (None for an Emit), returns its value.
 Flow = Generator[Any, Any, T]
 
@@ -154,12 +169,14 @@ class Driver(Generic[R]):
     publish: Callable[[Publish], R]
     query: Callable[[Query], R]
     offload: Callable[[Offload], R]
+    wait: Callable[[Await], R] | None = None
 
     def __call__(self, request: Any) -> R:
         """The answer to ``request``.
 
         Raises:
-            TypeError: for anything but a Publish, a Query or an Offload (an Emit never leaves the loop).
+            TypeError: for anything but a Publish, a Query, an Offload or, to a driver that waits on components
+                apart, an Await (an Emit never leaves the loop).
         """
         if isinstance(request, Publish):
             return self.publish(request)
@@ -167,4 +184,6 @@ class Driver(Generic[R]):
             return self.query(request)
         if isinstance(request, Offload):
             return self.offload(request)
-        raise TypeError(f"a driver is asked only Publish, Query and Offload, not {request!r}")
+        if isinstance(request, Await) and self.wait is not None:
+            return self.wait(request)
+        raise TypeError(f"a driver is asked only Publish, Query, Offload (and Await, live), not {request!r}")

@@ -11,7 +11,7 @@ from arcus.runtime.messages.effects import EffectReply
 from arcus.runtime.messages.foxglove import Time
 from arcus.runtime.messages.mission import MissionStart
 
-__all__ = ["EffectExchange", "Heartbeat", "LogRecord", "LoopInput", "Tick"]
+__all__ = ["EffectExchange", "Frontier", "Heartbeat", "LogRecord", "LoopInput", "Tick"]
 
 
 class Heartbeat(Message):
@@ -36,6 +36,18 @@ class Tick(Message):
     )
 
 
+class Frontier(Message):
+    """How far a component in a process of its own has consumed (``frontier/<component>``): it has handled the
+    input ``consumed_seq`` of ``consumed_source`` on ``consumed_key``, and what it published for it ends at its own
+    ``published_seq`` (its last output's ``seq``; 0 for none yet). The loop passes no further until it has both."""
+
+    SCHEMA: ClassVar[str] = "arcus.Frontier"
+    consumed_key: str = Field(description="the input's key, relative to the robot's (analysis/problems)")
+    consumed_source: str = Field(description="the input's source")
+    consumed_seq: int = Field(ge=0, description="the input's seq")
+    published_seq: int = Field(ge=0, description="the component's last published seq once it handled the input")
+
+
 class EffectExchange(Message):
     """One query the loop made of the robot and the reply it got (recorded: replay answers from it)."""
 
@@ -49,9 +61,10 @@ class LoopInput(Message):
     """An input the loop consumed that is not robot telemetry, and where in the telemetry it came (recorded)."""
 
     SCHEMA: ClassVar[str] = "arcus.LoopInput"
-    kind: Literal["mission-start", "robot-lost"]
+    kind: Literal["mission-start", "robot-lost", "component-lost"]
     after: int = Field(ge=0, description="robot messages the loop had consumed before this one")
     start: MissionStart | None = None
+    component: str | None = Field(default=None, description="component-lost: the component apart that went away")
 
 
 class LogRecord(Message):

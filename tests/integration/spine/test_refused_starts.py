@@ -11,7 +11,7 @@ from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 from arcus.runtime.clock import SystemClock
 from arcus.runtime.domain import cp1
 from arcus.runtime.errors import BusError
-from arcus.runtime.loop.dataflow import run_loop
+from arcus.runtime.loop.live import run_loop
 from arcus.runtime.messages import Keys, MissionStart
 from arcus.runtime.settings import ArcusSettings
 

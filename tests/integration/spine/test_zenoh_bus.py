@@ -137,7 +137,7 @@ class TestLoopLiveliness:
         """With the loop running, each probe, gauge, the model manager and the executor hold a liveliness token."""
         from arcus.runtime.clock import SystemClock
         from arcus.runtime.domain import cp1
-        from arcus.runtime.loop.dataflow import run_loop
+        from arcus.runtime.loop.live import run_loop
         from arcus.runtime.settings import ArcusSettings
 
         a, b = await _pair("tokens")
