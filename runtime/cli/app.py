@@ -216,9 +216,8 @@ async def run_mission(
 
     ``harness_factory`` replaces the spec's perturbation schedule (:class:`PerturbationDriver`) with another source of
     perturbations; ``before_start`` is awaited once the robot is placed, before the mission starts. ``metadata`` is
-    added to the recording's (a campaign's learning key, say). ``robot`` says where the robot runs
-    (:data:`RobotPlacement`); every placement gives the same decisions and recording, logs aside. ``apart`` names
-    the loop's components to run in processes of their own (``arcus component``): the same decisions again.
+    added to the recording's (a campaign's learning key, say). ``robot`` says where the robot runs, ``apart`` which
+    components run in processes of their own: every placement gives the same decisions and recording, logs aside.
     """
     entered = time.monotonic()
     run_id = run_id or new_run_id()
@@ -234,7 +233,7 @@ async def run_mission(
     credentials = RunCredentials.new(keys)  # the run's bus admits only the sessions this run starts
     with recorder:
         async with contextlib.AsyncExitStack() as stack:
-            started = _Started(stack, path)
+            started = _Started(stack, path, apart=apart)
             hub = attach or hub_settings(credentials, [endpoint])
             harness = await stack.enter_async_context(ZenohBus(keys, hub))
             record_task = await _started(lambda ready: record_run(harness, recorder, ready))
@@ -246,14 +245,7 @@ async def run_mission(
             try:
                 if attach is None:
                     await _start_loop_and_robot(
-                        started,
-                        harness,
-                        env,
-                        settings,
-                        robot=robot,
-                        endpoint=endpoint,
-                        credentials=credentials,
-                        apart=apart,
+                        started, harness, env, settings, robot=robot, endpoint=endpoint, credentials=credentials
                     )
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
                 reset = reset_for(spec, env, truth)
@@ -297,7 +289,8 @@ class _Started:
     in_process: RobotInProcess | None = None
     loop_task: asyncio.Task[None] | None = None
     relay_task: asyncio.Task[None] | None = None
-    components: list[asyncio.subprocess.Process] = field(default_factory=list)  # the components apart
+    apart: frozenset[str] = frozenset()  # the components to run in processes of their own
+    components: list[asyncio.subprocess.Process] = field(default_factory=list)  # their processes, once started
 
     @property
     def robot(self) -> RobotProcess | RobotInProcess | None:
@@ -336,7 +329,6 @@ async def _start_loop_and_robot(
     robot: RobotPlacement,
     endpoint: str,
     credentials: RunCredentials,
-    apart: frozenset[str] = frozenset(),
 ) -> None:
     """Start the daemon's loop on the hub's session and the robot where ``robot`` says; return once the loop is up.
 
@@ -349,7 +341,8 @@ async def _start_loop_and_robot(
     private = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="arcus-")))  # 0700
     robot_credentials = credentials.only("robot").write(private / "robot.credentials")
     loop_ready = asyncio.Event()
-    started.loop_task = asyncio.create_task(run_loop(hub, env, settings, loop_ready, clock=SystemClock(), apart=apart))
+    loop = run_loop(hub, env, settings, loop_ready, clock=SystemClock(), apart=started.apart)
+    started.loop_task = asyncio.create_task(loop)
     if robot == "in-process":
         started.in_process = start_in_process(hub, env, settings)
     else:
@@ -359,7 +352,7 @@ async def _start_loop_and_robot(
         # Its output, to the end: each line beside the recording, its log events into the run's.
         started.relay_task = asyncio.create_task(relay_logs(started.process.output, robot_log, component=ROBOT))
     await asyncio.wait_for(loop_ready.wait(), ROBOT_START_TIMEOUT_S)
-    for name in sorted(apart):  # once the loop answers model/snapshot, which a component starts from
+    for name in sorted(started.apart):  # once the loop answers model/snapshot, which a component starts from
         own = credentials.only(name).write(private / f"{name}.credentials")
         log_file = stack.enter_context(started.recording.with_suffix(f".{name}.log").open("wb"))
         args = component_args(name, settings, hub.keys.run_id, endpoint, env=env, credentials=own)

@@ -8,8 +8,6 @@ It joins a daemon started without it (``arcus daemon --without planner``) or a r
 from __future__ import annotations
 
 import argparse
-import asyncio
-import contextlib
 import json
 import os
 from typing import Any
@@ -64,6 +62,9 @@ def register(sub: Any) -> None:
 
 
 def _component(args: argparse.Namespace) -> int:
+    import asyncio
+    import contextlib
+
     from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.clock import SystemClock
     from arcus.runtime.logs import bind_log_context, configure_logging

@@ -33,9 +33,8 @@ def _perturb(endpoint: str, *args: str, env: dict[str, str] | None = None) -> su
 
 def _members(folder: Path) -> dict[str, dict[str, str]]:
     """identity -> the passwords its file holds."""
-    return {
-        i: json.loads((folder / f"{i}.credentials").read_text())["passwords"] for i in ("robot", "harness", "perturber")
-    }
+    members = ("robot", "harness", "perturber", "planner")
+    return {i: json.loads((folder / f"{i}.credentials").read_text())["passwords"] for i in members}
 
 
 def _secured_daemon(run: str, endpoint: str, credentials: Path) -> subprocess.Popen[str]:
