@@ -118,7 +118,9 @@ def decide(
     information, such as another configuration's drift). ``answered`` is updated.
     """
     current = model.mission.graph_id
-    if problem.graph_id != current or current in answered or model.mission.outcome:
+    # A plan is named within its mission: every adaptive mission's first problem is about graph "" (none yet).
+    replaced = f"{model.mission.number}:{current}"
+    if problem.graph_id != current or replaced in answered or model.mission.outcome:
         return None
     replan = replanner.plan(model, problem)
     status = replan.status
@@ -126,7 +128,7 @@ def decide(
     if status != "infeasible" and where is not None and replan.steps == model.mission.steps[where.index :]:
         status = "unchanged"  # replanning found the plan that is running: let it run
     else:
-        answered.add(current)  # this plan is replaced (or the mission ends): later problems about it are merged
+        answered.add(replaced)  # this plan is replaced (or the mission ends): later problems about it are merged
     sent = list(replan.instructions) if status != "unchanged" else []
     return PlanMessage(
         sim_time=problem.sim_time,

@@ -312,6 +312,27 @@ class TestPlannerComponent:
         assert (again is None) == (answer.status != "unchanged")
 
 
+    def test_a_second_adaptive_mission_on_the_same_loop_gets_its_first_plan(self) -> None:
+        """A long-lived daemon: after a level c mission ends at-goal, the next level c mission's first problem (about
+        no graph yet, as the first one's was) is planned for, not merged as already answered."""
+        bench = Bench()
+        bench.start(("l2",), level="c")
+        bench.step(until=lambda: bench.done() is not None)
+        assert bench.done().outcome == "at-goal"  # type: ignore[union-attr]
+        bench.published.clear()
+        reply, outputs = bench.robot.reset(
+            Reset(sim_time=0, x=bench.env.waypoints["l1"].x, y=bench.env.waypoints["l1"].y, yaw=0.0,
+                  config=DEFAULT_CONFIG, power_model=FLAT_30W.to_json())
+        )  # fmt: skip
+        assert reply.ok
+        bench.feed(outputs)
+        assert bench.start(("l2",), level="c").ok
+        bench.step(until=lambda: bench.done() is not None)
+        (plan,) = [p for p in bench.of(PlanMessage) if p.trigger == "new-mission"]
+        assert plan.status == "ok"
+        assert bench.done().outcome == "at-goal"  # type: ignore[union-attr]
+
+
 class TestTacticLifecycle:
     def _change(self, status: str) -> ModelChange:
         op = OpInstruction(graph_id="g7", index=0, status=status, reason="", x=0.0, y=0.0, charge_mwh=1.0)  # type: ignore[arg-type]
