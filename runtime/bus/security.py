@@ -59,7 +59,7 @@ HUB = "hub"
 CREDENTIALS_ENV = "ARCUS_CREDENTIALS"
 
 #: The identities of a run's sessions.
-IDENTITIES = ("robot", "daemon", "harness", "perturber", "planner")
+IDENTITIES = ("robot", "daemon", "harness", "perturber", "planner", "analysis", "model_manager")
 
 Action = Literal["publish", "serve", "query", "token"]
 #: What a grant can allow: publish samples, answer queries (declare a queryable and reply), send queries, hold a
@@ -79,6 +79,16 @@ class Grant:
 
 
 #: Who owns what, relative to ``arcus/<run>/<robot>/``. Anything not granted here is refused by the hub.
+def _apart(name: str, outputs: str) -> tuple[Grant, ...]:
+    """What component ``name`` may do in a process of its own: publish ``outputs``, its frontier and its logs, ask
+    for the model's snapshot, hold its token."""
+    return (
+        Grant(name, "publish", (outputs, f"frontier/{name}", "log/**")),
+        Grant(name, "query", ("model/snapshot",)),
+        Grant(name, "token", (f"alive/{name}",)),
+    )
+
+
 GRANTS: tuple[Grant, ...] = (
     # The robot alone reports telemetry, answers effects and perturbations, and reports each perturbation it
     # answered, with who asked (perturb/report).
@@ -116,11 +126,11 @@ GRANTS: tuple[Grant, ...] = (
     # snapshot they are placed from, and the record of what it did.
     Grant("perturber", "publish", ("perturb/applied",)),
     Grant("perturber", "query", ("model/snapshot", "perturb/*/perturber")),
-    # `arcus component planner`: the planner in a process of its own publishes its plans and how far it has
+    # `arcus component NAME`: a component in a process of its own publishes its outputs and how far it has
     # consumed, starts from the daemon's model snapshot, and holds its own token (docs/architecture.md).
-    Grant("planner", "publish", ("plan/**", "frontier/planner", "log/**")),
-    Grant("planner", "query", ("model/snapshot",)),
-    Grant("planner", "token", ("alive/planner",)),
+    *_apart("planner", "plan/**"),
+    *_apart("analysis", "analysis/**"),
+    *_apart("model_manager", "model/changes"),
 )
 
 #: Liveliness tokens no identity but the owner may hold, even under a broader grant (``daemon: alive/*``).
@@ -135,6 +145,8 @@ MEMBER_FILES: Mapping[str, str] = {
     "harness": "harness.credentials",
     "perturber": "perturber.credentials",
     "planner": "planner.credentials",
+    "analysis": "analysis.credentials",
+    "model_manager": "model_manager.credentials",
 }
 
 
@@ -144,6 +156,8 @@ COMMAND_OF: Mapping[str, str] = {
     "harness": "arcus run --attach",
     "perturber": "arcus perturb",
     "planner": "arcus component planner",
+    "analysis": "arcus component analysis",
+    "model_manager": "arcus component model_manager",
 }
 
 #: Who asks on the plain ``perturb/<name>`` key (the only identity granted it).

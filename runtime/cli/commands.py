@@ -81,7 +81,8 @@ def _add_run(sub: Any) -> None:
     p.add_argument(
         "--apart",
         metavar="NAMES",
-        help="run these components (planner) in processes of their own, joined over the bus: the same decisions",
+        help="run these components (planner, analysis, model_manager; comma-separated) in processes of their own, "
+        "joined over the bus: the same decisions",
     )
     p.set_defaults(handler=_run)
 
@@ -108,7 +109,8 @@ def _add_daemon(sub: Any) -> None:
     p.add_argument(
         "--without",
         metavar="NAMES",
-        help="leave these components (planner) to arcus component NAME; no mission starts while one is missing",
+        help="leave these components (planner, analysis, model_manager) to arcus component NAME; no mission starts "
+        "while one is missing",
     )
     p.set_defaults(handler=_daemon)
 

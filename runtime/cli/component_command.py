@@ -23,8 +23,9 @@ from arcus.runtime.cli.options import (
 
 __all__ = ["APART_CHOICES", "apart_names", "register"]
 
-#: The components that can run apart (``arcus.runtime.loop.dataflow.APART``, named here without importing the loop).
-APART_CHOICES = ("planner",)
+#: The components that can run apart (``arcus.runtime.loop.dataflow.APART``, named here without importing the loop):
+#: the planner, the analysis (its analyzers) and the model manager.
+APART_CHOICES = ("planner", "analysis", "model_manager")
 
 
 def apart_names(text: str | None, flag: str) -> frozenset[str]:
@@ -46,13 +47,15 @@ def apart_names(text: str | None, flag: str) -> frozenset[str]:
 
 def register(sub: Any) -> None:
     """Add ``arcus component``."""
-    p = sub.add_parser("component", help="one of the loop's components in a process of its own (the planner)")
+    p = sub.add_parser(
+        "component", help="one of the loop's components (planner, analysis, model_manager) in a process of its own"
+    )
     p.add_argument("name", choices=APART_CHOICES, help="the component to run")
     network_args(p, run_help="the run id of the daemon to join (required)")
     p.add_argument(
         "--credentials",
         metavar="FILE",
-        help="join a secured run with the component's credentials (planner.credentials; default $ARCUS_CREDENTIALS)",
+        help="join a secured run with the component's credentials (NAME.credentials; default $ARCUS_CREDENTIALS)",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--settings-json", help=argparse.SUPPRESS)
@@ -68,7 +71,7 @@ def _component(args: argparse.Namespace) -> int:
     from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.clock import SystemClock
     from arcus.runtime.logs import bind_log_context, configure_logging
-    from arcus.runtime.loop.apart import run_planner
+    from arcus.runtime.loop.apart import run_component
 
     settings = command_settings(args)
     configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events
@@ -90,7 +93,8 @@ def _component(args: argparse.Namespace) -> int:
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:
             ready = asyncio.Event()
-            component = asyncio.create_task(run_planner(bus, env, settings, ready, clock=SystemClock()))
+            run = run_component(bus, args.name, env, settings, ready, clock=SystemClock())
+            component = asyncio.create_task(run)
             waits = {component}
             if args.parent_pid:
                 waits.add(asyncio.create_task(orphaned(args.parent_pid)))

@@ -1,17 +1,19 @@
-"""Components in processes of their own: the planner on the bus, and the daemon's wait for it.
+"""Components in processes of their own (the planner, the analysis, the model manager), and the daemon's wait.
 
 By default every component is a step of the daemon's one :class:`~arcus.runtime.loop.dataflow.Loop`. A component
-*apart* (``arcus component planner``, ``arcus run --apart planner``) runs the same pure step in another process:
-it follows the model from ``model/changes`` (a :class:`~arcus.runtime.model.replica.Replica`), takes its input
-from the bus (``analysis/problems``), publishes what it decides (``plan/plans``, numbered by itself as the loop
-numbers a component's outputs) and then its **frontier** (``frontier/<name>``): the input it has handled and the
-``seq`` its outputs for it end at. The daemon's loop, having published the input, waits (a flow's
-:class:`~arcus.runtime.loop.flow.Await`) until the frontier passes it and every output up to that ``seq`` has come,
-then routes those outputs as its own: the one order of the loop is kept, so the decisions are those of a single
-process (docs/architecture.md, "Components apart").
+*apart* (``arcus component NAME``, ``arcus run --apart NAME``) runs the same pure step in another process: it
+takes its inputs from the bus, publishes what it decides (numbered by itself, per source, as the loop numbers a
+component's outputs) and then its **frontier** (``frontier/<name>``): the input it has handled and the outputs it
+published for it, in their order. The daemon's loop, having published the input, waits (a flow's
+:class:`~arcus.runtime.loop.flow.Await`) until that frontier and each output it lists have come, then routes those
+outputs as its own: the one order of the loop is kept, so the decisions are those of a single process
+(docs/architecture.md, "Components apart").
 
-A component apart that goes away (its liveliness token drops) ends the running mission ``other-outcome`` with the
-reason; a mission is not started while one is missing.
+A component apart follows the model from the daemon's snapshot (``model/snapshot``) on: the planner from
+``model/changes`` (a problem waits until the model has reached its version), the analysis from the changes it is
+given, the model manager by applying the operations it is given. A component apart that goes away (its liveliness
+token drops) ends the running mission ``other-outcome`` with the reason; a mission is not started while one is
+missing.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import structlog
 
@@ -28,33 +30,39 @@ from arcus.runtime.bus.ratelimit import RejectionLog
 from arcus.runtime.bus.receive import sample_source
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import BusError, InputError
-from arcus.runtime.loop.flow import Await, Driver, Publish, Query, run_flow_async
+from arcus.runtime.loop.dataflow import OPS, build_analysis, build_planner
+from arcus.runtime.loop.flow import Await, Driver, Emit, Publish, Query, run_flow_async
 from arcus.runtime.messages import (
     EffectReply,
     Frontier,
     Message,
     ModelChange,
+    ModelOp,
     PlanMessage,
     Problem,
+    Produced,
     Snapshot,
     SnapshotRequest,
     decode,
 )
 from arcus.runtime.model.knowledge import Knowledge, apply, knowledge_from_json
-from arcus.runtime.planning.component import COMPONENT as PLANNER
-from arcus.runtime.planning.component import PlannerComponent
-from arcus.runtime.planning.replanner import Replanner
+from arcus.runtime.model.manager import ModelManager
 from arcus.runtime.ports import Bus, LivelinessChange, Sample
 from arcus.runtime.settings import ArcusSettings
 
-__all__ = ["ApartOutputs", "frontier_key", "run_planner"]
+__all__ = ["APART_KEYS", "ApartOutputs", "follow_apart", "frontier_key", "run_component"]
 
-#: What each component apart consumes and publishes (relative keys).
-INPUTS = {PLANNER: "analysis/problems"}
-OUTPUTS = {PLANNER: {"plan/plans": PlanMessage}}
+#: Per component that can run apart: the keys it consumes (relative) and what it publishes, by key.
+APART_KEYS: dict[str, tuple[tuple[str, ...], dict[str, type[Message]]]] = {
+    "planner": (("analysis/problems",), {"plan/plans": PlanMessage}),
+    "analysis": (("model/changes",), {"analysis/problems": Problem, "analysis/ops": ModelOp}),
+    "model_manager": (OPS, {"model/changes": ModelChange}),
+}
 #: How long the daemon waits for a component apart that holds its token and does not answer (wall seconds): then it
 #: counts as gone. Only a hung process gets here; the decisions of a working one never depend on it.
 ANSWER_TIMEOUT_S = 120.0
+#: Frontiers and outputs kept for inputs the loop has not asked about (a bound against growth, not a design point).
+_KEPT = 10_000
 log = structlog.get_logger(component="apart")
 
 
@@ -63,15 +71,22 @@ def frontier_key(name: str) -> str:
     return f"frontier/{name}"
 
 
+def _rel(key: str) -> tuple[str, str]:
+    layer, name = key.split("/", 1)
+    return layer, name
+
+
+# --- the daemon's side --------------------------------------------------------------------------------------------
+
+
 class ApartOutputs:
     """The daemon's side: what the components apart published, and how far each has consumed, as it arrives."""
 
     def __init__(self, names: frozenset[str], on_lost: Callable[[str], None]) -> None:
         self.names = names
         self._on_lost = on_lost  # told when a component's token goes (the loop ends a running mission)
-        self._outputs: dict[str, dict[int, tuple[str, Message]]] = {n: {} for n in names}
-        self._frontier: dict[str, Frontier | None] = dict.fromkeys(names)
-        self._taken: dict[str, int] = dict.fromkeys(names, 0)
+        self._outputs: dict[tuple[str, int], tuple[str, Message]] = {}  # (source, seq) -> (key, message)
+        self._frontiers: dict[str, dict[tuple[str, str, int], Frontier]] = {n: {} for n in names}
         self._alive: dict[str, bool] = dict.fromkeys(names, False)
         self.lost_said: set[str] = set()  # gone, and the loop told (once per going)
         self._arrived = asyncio.Event()
@@ -86,24 +101,33 @@ class ApartOutputs:
         return sorted(n for n in self.names if not self._alive[n])
 
     def take(self, sample: Sample, relative: str) -> None:
-        """One sample of an output or frontier key; anything that does not parse or is not the component's is
-        logged with its key and source and dropped."""
+        """One sample of an output or frontier key; anything that does not parse, or a frontier that is not its
+        component's, is logged with its key and source and dropped."""
         try:
-            for name in self.names:
-                if relative == frontier_key(name):
-                    frontier = decode(Frontier, sample.payload, sample.key)
-                    if frontier.source != name:
-                        raise InputError(sample.key, "source", f"{frontier.source!r} is not {name!r}")
-                    self._frontier[name] = frontier
-                elif relative in OUTPUTS[name]:
-                    message = decode(OUTPUTS[name][relative], sample.payload, sample.key)
-                    if message.source != name:
-                        continue  # another component's output on the same key (none today)
-                    self._outputs[name][message.seq] = (relative, message)
+            self._take(sample, relative)
         except InputError as exc:
             self.rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
             return
         self._arrived.set()
+
+    def _take(self, sample: Sample, relative: str) -> None:
+        for name in self.names:
+            if relative == frontier_key(name):
+                frontier = decode(Frontier, sample.payload, sample.key)
+                if frontier.source != name:
+                    raise InputError(sample.key, "source", f"{frontier.source!r} is not {name!r}")
+                kept = self._frontiers[name]
+                kept[(frontier.consumed_key, frontier.consumed_source, frontier.consumed_seq)] = frontier
+                if len(kept) > _KEPT:
+                    del kept[next(iter(kept))]
+                return
+            cls = APART_KEYS[name][1].get(relative)
+            if cls is not None:
+                message = decode(cls, sample.payload, sample.key)
+                self._outputs[(message.source, message.seq)] = (relative, message)
+                if len(self._outputs) > _KEPT:
+                    del self._outputs[next(iter(self._outputs))]
+                return
 
     def liveliness(self, name: str, change: LivelinessChange) -> None:
         """Component ``name``'s token came or went."""
@@ -115,20 +139,17 @@ class ApartOutputs:
         self._arrived.set()
 
     async def wait(self, request: Await) -> list[tuple[str, Message]] | None:
-        """What ``request.component`` published for ``request.message``, once its frontier has passed it; None
-        when it went away (or held its token without answering for :data:`ANSWER_TIMEOUT_S`)."""
+        """What ``request.component`` published for ``request.message``, in its order, once its frontier has
+        passed it; None when it went away (or held its token without answering for :data:`ANSWER_TIMEOUT_S`)."""
         name, message = request.component, request.message
+        consumed = (request.key, message.source, message.seq)
         try:
             async with asyncio.timeout(ANSWER_TIMEOUT_S):
                 while True:
-                    frontier = self._frontier[name]
-                    if frontier is not None and _passed(frontier, request.key, message):
-                        upto = frontier.published_seq
-                        outputs = self._outputs[name]
-                        if all(s in outputs for s in range(self._taken[name] + 1, upto + 1)):
-                            taken = [outputs.pop(s) for s in range(self._taken[name] + 1, upto + 1)]
-                            self._taken[name] = upto
-                            return taken
+                    frontier = self._frontiers[name].get(consumed)
+                    if frontier is not None and all(self._has(p) for p in frontier.outputs):
+                        del self._frontiers[name][consumed]
+                        return [self._outputs.pop((p.source, p.seq)) for p in frontier.outputs]
                     if not self._alive[name]:
                         break
                     self._arrived.clear()
@@ -138,22 +159,17 @@ class ApartOutputs:
         self.lost_said.add(name)
         return None
 
-
-def _passed(frontier: Frontier, key: str, message: Message) -> bool:
-    return (
-        frontier.consumed_key == key
-        and frontier.consumed_source == message.source
-        and frontier.consumed_seq == message.seq
-    )
+    def _has(self, produced: Produced) -> bool:
+        got = self._outputs.get((produced.source, produced.seq))
+        return got is not None and got[0] == produced.key
 
 
 async def follow_apart(bus: Bus, apart: ApartOutputs, ready: Callable[[], None]) -> None:
     """Feed ``apart`` from the bus until cancelled: the components' outputs and frontiers, and their tokens."""
     keys = bus.keys
-    exprs = [keys.key(*frontier_key(n).split("/")) for n in apart.names]
-    exprs += [keys.key(*k.split("/")) for n in apart.names for k in OUTPUTS[n]]
+    relative = {frontier_key(n) for n in apart.names} | {k for n in apart.names for k in APART_KEYS[n][1]}
     async with contextlib.AsyncExitStack() as stack:
-        stream = await stack.enter_async_context(bus.subscribe(*sorted(set(exprs))))
+        stream = await stack.enter_async_context(bus.subscribe(*(keys.key(*_rel(k)) for k in sorted(relative))))
         watches = {n: await stack.enter_async_context(bus.watch_alive(keys.alive(n))) for n in apart.names}
         async with asyncio.TaskGroup() as group:
             for name, watch in watches.items():
@@ -168,127 +184,197 @@ async def _watch(name: str, watch: Any, apart: ApartOutputs) -> None:
         apart.liveliness(name, change)
 
 
-# --- the planner's side -------------------------------------------------------------------------------------------
+# --- the component's side -----------------------------------------------------------------------------------------
 
 
-class _Follower:
-    """The model from ``model/changes``, applied in version order from a snapshot, and the planner told of each."""
+class _Step(Protocol):
+    """One component's step apart: ``handle`` one input (in the loop's order); what it emits."""
 
-    def __init__(self, model: Knowledge, planner: PlannerComponent) -> None:
-        self.model = model
-        self._planner = planner
+    follows_changes: bool  # it also reads model/changes, not as an input (the planner)
+
+    def start(self, model: Knowledge) -> None: ...
+
+    def follow(self, change: ModelChange) -> None: ...
+
+    async def handle(self, key: str, message: Message) -> list[Emit]: ...
+
+
+class _Planner:
+    """The planner: a problem waits until the model has reached its version, then is planned as in the loop."""
+
+    follows_changes = True
+
+    def __init__(self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
+        self._planner = build_planner(env, settings, clock)
+        self._model = Knowledge()
         self._waiting: dict[int, ModelChange] = {}
-        self.advanced = asyncio.Event()
-        planner.track(model)
+        self._advanced = asyncio.Event()
+        self._answer: Driver[Any] = Driver(
+            publish=_no_publish, query=_no_query, offload=lambda request: asyncio.to_thread(request.work)
+        )
 
-    def take(self, change: ModelChange) -> None:
-        if change.version <= self.model.version:
+    def start(self, model: Knowledge) -> None:
+        self._model = model
+        self._planner.track(model)
+
+    def follow(self, change: ModelChange) -> None:
+        if change.version <= self._model.version:
             return  # already in the snapshot
         self._waiting[change.version] = change
-        while self.model.version + 1 in self._waiting:
-            change = self._waiting.pop(self.model.version + 1)
-            self.model = apply(self.model, change.operation, change.op_sim_time)
-            self._planner.track(self.model)
-        self.advanced.set()
+        while self._model.version + 1 in self._waiting:
+            change = self._waiting.pop(self._model.version + 1)
+            self._model = apply(self._model, change.operation, change.op_sim_time)
+            self._planner.track(self._model)
+        self._advanced.set()
 
-    async def reach(self, version: int) -> None:
-        """Return once the model is at ``version`` or later."""
-        while self.model.version < version:
-            self.advanced.clear()
-            await self.advanced.wait()
+    async def handle(self, key: str, message: Message) -> list[Emit]:
+        assert isinstance(message, Problem)
+        while self._model.version < message.version:
+            self._advanced.clear()
+            await self._advanced.wait()
+        plan = await run_flow_async(self._planner.on_problem(message), self._answer)
+        return [Emit("plan/plans", plan, self._planner.name)] if plan is not None else []
+
+
+class _Analysis:
+    """The analysis: each change it is given applied to its copy of the model, then its analyzers run on it."""
+
+    follows_changes = False
+
+    def __init__(self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
+        self._analysis = build_analysis(env, settings, clock)
+        self._model = Knowledge()
+
+    def start(self, model: Knowledge) -> None:
+        self._model = model
+
+    def follow(self, change: ModelChange) -> None:
+        pass
+
+    async def handle(self, key: str, message: Message) -> list[Emit]:
+        assert isinstance(message, ModelChange)
+        if message.version <= self._model.version:
+            return []  # already in the snapshot it started from
+        if message.version != self._model.version + 1:
+            raise InputError(key, "version", f"{message.version} does not follow the model's {self._model.version}")
+        self._model = apply(self._model, message.operation, message.op_sim_time)
+        return self._analysis.on_change(self._model, message)
+
+
+class _Manager:
+    """The model manager: each operation it is given applied and announced, from the daemon's snapshot on."""
+
+    follows_changes = False
+
+    def __init__(self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
+        self._manager = ModelManager()
+
+    def start(self, model: Knowledge) -> None:
+        self._manager.model = model
+
+    def follow(self, change: ModelChange) -> None:
+        pass
+
+    async def handle(self, key: str, message: Message) -> list[Emit]:
+        assert isinstance(message, ModelOp)
+        return [Emit("model/changes", self._manager.apply(key, message), self._manager.name)]
+
+
+_STEPS: dict[str, Callable[[EnvMap, ArcusSettings, ports.Clock], _Step]] = {
+    "planner": _Planner,
+    "analysis": _Analysis,
+    "model_manager": _Manager,
+}
+
+
+def _no_query(request: Query) -> EffectReply:
+    raise TypeError(f"a component apart asks the robot nothing, not {request!r}")
+
+
+def _no_publish(request: Publish) -> None:
+    raise TypeError(f"a component apart returns its outputs, it does not publish {request!r}")
 
 
 class _Numbered:
-    """The planner's own count of what it publishes (``seq``, as the loop numbers a component's outputs), and its
-    frontiers' count apart from it (a frontier is no decision)."""
+    """A component's own count of what it publishes (``seq`` per source, as the loop numbers outputs), and its
+    frontiers' count apart from them (a frontier is no decision)."""
 
     def __init__(self, bus: Bus, name: str) -> None:
         self._bus = bus
         self._name = name
-        self.published = 0
-        self._frontiers = 0
+        self._seq: dict[str, int] = {}
 
-    async def output(self, key: str, message: Message) -> None:
-        self.published += 1
-        await self._send(key, message, self.published)
-
-    async def frontier(self, consumed_key: str, consumed: Message) -> None:
-        self._frontiers += 1
+    async def frontier(self, consumed_key: str, consumed: Message, emits: list[Emit]) -> None:
+        """Publish ``emits`` (the outputs for ``consumed``), then the frontier that lists them."""
+        outputs = [await self._send(e.key, e.message, e.source) for e in emits]
         frontier = Frontier(
             sim_time=consumed.sim_time,
             consumed_key=consumed_key,
             consumed_source=consumed.source,
             consumed_seq=consumed.seq,
-            published_seq=self.published,
+            outputs=outputs,
         )
-        await self._send(frontier_key(self._name), frontier, self._frontiers)
+        await self._send(frontier_key(self._name), frontier, self._name, frontier=True)
 
-    async def _send(self, key: str, message: Message, seq: int) -> None:
-        out = message.model_copy(update={"seq": seq, "source": self._name})
-        await self._bus.publish(self._bus.keys.key(*key.split("/", 1)), out, self._name)
-
-
-def _no_robot(request: Query) -> EffectReply:
-    raise TypeError(f"the planner asks the robot nothing, not {request!r}")
-
-
-def _no_publish(request: Publish) -> None:
-    raise TypeError(f"the planner returns its plan, it does not publish {request!r}")
+    async def _send(self, key: str, message: Message, source: str, *, frontier: bool = False) -> Produced:
+        counter = f"{source}#frontier" if frontier else source
+        seq = self._seq.get(counter, 0) + 1
+        self._seq[counter] = seq
+        out = message.model_copy(update={"seq": seq, "source": source})
+        await self._bus.publish(self._bus.keys.key(*_rel(key)), out, source)
+        return Produced(key=key, source=source, seq=seq)
 
 
-async def run_planner(
-    bus: Bus, env: EnvMap, settings: ArcusSettings, ready: asyncio.Event | None = None, *, clock: ports.Clock
+async def run_component(
+    bus: Bus, name: str, env: EnvMap, settings: ArcusSettings, ready: asyncio.Event | None = None, *, clock: ports.Clock
 ) -> None:
-    """Run the planner apart on ``bus`` until cancelled: problems in, plans and frontiers out.
+    """Run component ``name`` apart on ``bus`` until cancelled: its inputs in, its outputs and frontiers out.
 
-    It starts from the daemon's model snapshot (``model/snapshot``: the daemon must be running), follows every
-    change after it, and holds its liveliness token (``alive/planner``) once subscribed, so the daemon starts
-    missions only then. A problem that does not parse is logged with its key and source and dropped.
+    It starts from the daemon's model snapshot (the daemon must be running) and holds its liveliness token
+    (``alive/<name>``) once subscribed, so the daemon starts missions only then. An input that does not parse is
+    logged with its key and source and dropped; one the step fails on is logged and answered with an empty frontier.
     """
-    planner = PlannerComponent(
-        Replanner(env, settings.planner, settings.sim.capacity_mwh, settings.sim.charge_rate_mwh_per_s), clock
-    )
+    step = _STEPS[name](env, settings, clock)
+    inputs, _outputs = APART_KEYS[name]
     keys = bus.keys
-    problems_key = INPUTS[PLANNER]
-    numbered = _Numbered(bus, PLANNER)
-    answer: Driver[Any] = Driver(
-        publish=_no_publish, query=_no_robot, offload=lambda request: asyncio.to_thread(request.work)
-    )
+    exprs = {*inputs, "model/changes"} if step.follows_changes else set(inputs)
+    types: dict[str, type[Message]] = dict.fromkeys(OPS, ModelOp) | {
+        "model/changes": ModelChange,
+        "analysis/problems": Problem,
+    }
+    numbered = _Numbered(bus, name)
     rejections = RejectionLog(log, "input_rejected")
     async with contextlib.AsyncExitStack() as stack:
-        stream = await stack.enter_async_context(
-            bus.subscribe(keys.key("model", "changes"), keys.key(*problems_key.split("/")))
-        )
-        follower = _Follower(await _snapshot(bus), planner)
-        await stack.enter_async_context(bus.alive(PLANNER))
+        stream = await stack.enter_async_context(bus.subscribe(*(keys.key(*_rel(k)) for k in sorted(exprs))))
+        step.start(await _snapshot(bus))
+        await stack.enter_async_context(bus.alive(name))
         if ready is not None:
             ready.set()
-        problems: asyncio.Queue[Problem] = asyncio.Queue()
+        queue: asyncio.Queue[tuple[str, Message]] = asyncio.Queue()
 
-        async def solve() -> None:
+        async def handle_inputs() -> None:
             while True:
-                problem = await problems.get()
-                await follower.reach(problem.version)
+                key, message = await queue.get()
                 try:
-                    plan = await run_flow_async(planner.on_problem(problem), answer)
+                    emits = await step.handle(key, message)
                 except Exception as exc:  # one input's failure, never the component's; the daemon is told
-                    log.exception("input_failed", key=problems_key, seq=problem.seq, error=type(exc).__name__)
-                    plan = None
-                if plan is not None:
-                    await numbered.output("plan/plans", plan)
-                await numbered.frontier(problems_key, problem)
+                    log.exception("input_failed", key=key, seq=message.seq, error=type(exc).__name__)
+                    emits = []
+                await numbered.frontier(key, message, emits)
 
         async with asyncio.TaskGroup() as group:
-            group.create_task(solve())
+            group.create_task(handle_inputs())
             async for sample in stream:
                 relative = keys.relative(sample.key)
                 try:
-                    if relative == "model/changes":
-                        follower.take(decode(ModelChange, sample.payload, sample.key))
-                    elif relative == problems_key:
-                        problems.put_nowait(decode(Problem, sample.payload, sample.key))
-                except InputError as exc:
+                    message = decode(types[relative], sample.payload, sample.key)
+                except (InputError, KeyError) as exc:
                     rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+                    continue
+                if step.follows_changes and isinstance(message, ModelChange):
+                    step.follow(message)
+                if relative in inputs:
+                    queue.put_nowait((relative, message))
 
 
 async def _snapshot(bus: Bus) -> Knowledge:

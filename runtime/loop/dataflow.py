@@ -22,6 +22,7 @@ from typing import Any
 
 import structlog
 
+from arcus.analyzers.base import Analyzer
 from arcus.analyzers.component import AnalysisComponent
 from arcus.analyzers.drift import DriftAnalyzer
 from arcus.analyzers.energy import EnergyPredictor
@@ -66,7 +67,20 @@ from arcus.runtime.planning.replanner import Replanner
 from arcus.runtime.settings import ArcusSettings
 from arcus.tactics.executor import MissionExecutor
 
-__all__ = ["APART", "DAEMON", "START_KEY", "TELEMETRY", "Loop", "TelemetryOrder", "build_loop", "build_stages", "log"]
+__all__ = [
+    "APART",
+    "DAEMON",
+    "OPS",
+    "START_KEY",
+    "TELEMETRY",
+    "Loop",
+    "TelemetryOrder",
+    "build_analysis",
+    "build_loop",
+    "build_planner",
+    "build_stages",
+    "log",
+]
 
 #: The loop's own source (its lockstep markers and input records).
 DAEMON = "daemon"
@@ -85,9 +99,10 @@ TELEMETRY: dict[str, type[Message]] = {
 TELEMETRY_AHEAD_S = 3600.0
 #: Where mission starts are asked for (a queryable of the daemon), relative to the robot's keys.
 START_KEY = "mission/start"
-_OPS = ("gauge/ops", "analysis/ops", "tactic/ops")
-#: The components that can run in a process of their own (``arcus component``), and the keys they answer on.
-APART = frozenset({"planner"})
+#: Where model operations come from (the model manager's inputs).
+OPS = ("gauge/ops", "analysis/ops", "tactic/ops")
+#: The components that can run in a process of their own (``arcus component``).
+APART = frozenset({"planner", "analysis", "model_manager"})
 log = structlog.get_logger(component=DAEMON)
 
 
@@ -120,16 +135,10 @@ class Loop:
         self._consumers: dict[str, list[StageRunner]] = {}
         for runner in self.stages:
             self._consumers.setdefault(runner.stage.input_key, []).append(runner)
-        planner = settings.planner
         self.manager = ModelManager()
-        self.analysis = AnalysisComponent(
-            [MissionAnalyzer(), EnergyPredictor(env, planner.floor_mwh, planner.energy_margin), DriftAnalyzer()],
-            clock,
-        )
-        self.planner = PlannerComponent(
-            Replanner(env, planner, settings.sim.capacity_mwh, settings.sim.charge_rate_mwh_per_s), clock
-        )
-        self.executor = MissionExecutor(env, settings.mission, planner, settings.sim.capacity_mwh, clock)
+        self.analysis = build_analysis(env, settings, clock)
+        self.planner = build_planner(env, settings, clock)
+        self.executor = MissionExecutor(env, settings.mission, settings.planner, settings.sim.capacity_mwh, clock)
         self.consumed = 0  # robot messages fed so far
         self.sim_time = 0.0
         self._seq: dict[str, int] = {}
@@ -274,13 +283,19 @@ class Loop:
     def _route(self, key: str, message: Message, queue: deque[tuple[str, Message]]) -> Flow[None]:
         for runner in self._consumers.get(key, ()):
             yield from self._emit_all((Emit(k, m, runner.name) for k, m in runner.step(message)), queue)
-        if key in _OPS and isinstance(message, ModelOp):
+        if key in OPS and isinstance(message, ModelOp):
+            if self.manager.name in self.apart:
+                yield from self._await(self.manager.name, key, message, queue)  # the changes, followed here
+                return
             change = self.manager.apply(key, message)
             self._models[change.version] = self.manager.model
             yield from self._emit_all([Emit("model/changes", change, self.manager.name)], queue)
         elif key == "model/changes" and isinstance(message, ModelChange):
             model = self._models.pop(message.version)
-            yield from self._emit_all(self.analysis.on_change(model, message), queue)
+            if self.analysis.name in self.apart:
+                yield from self._await(self.analysis.name, key, message, queue)
+            else:
+                yield from self._emit_all(self.analysis.on_change(model, message), queue)
             self.planner.track(model)
             yield from self._drive(self.executor.on_change(model, message, self.sim_time), queue)
         elif key == "analysis/problems" and isinstance(message, Problem):
@@ -304,8 +319,12 @@ class Loop:
             yield from self.component_lost(name)
             return
         for out_key, out in outputs:
-            if isinstance(out, PlanMessage):
+            if isinstance(out, Problem):
+                self._open.raised(out)
+            elif isinstance(out, PlanMessage):
                 self._open.answered(out)
+            elif isinstance(out, ModelChange):  # the model manager apart: the loop's copy follows it
+                self._models[out.version] = self.manager.follow(out)
             queue.append((out_key, out))
 
     def _decision_s(self, plan: PlanMessage) -> float:
@@ -323,6 +342,23 @@ class Loop:
         for plan in due:
             yield from self._drive(self.executor.on_plan(plan, self.sim_time), queue)
         yield from self._run(queue)
+
+
+def build_analysis(env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> AnalysisComponent:
+    """The analysis component and its analyzers (the loop's, or one apart)."""
+    planner = settings.planner
+    analyzers: list[Analyzer] = [
+        MissionAnalyzer(),
+        EnergyPredictor(env, planner.floor_mwh, planner.energy_margin),
+        DriftAnalyzer(),
+    ]
+    return AnalysisComponent(analyzers, clock)
+
+
+def build_planner(env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> PlannerComponent:
+    """The planner component (the loop's, or one apart)."""
+    sim = settings.sim
+    return PlannerComponent(Replanner(env, settings.planner, sim.capacity_mwh, sim.charge_rate_mwh_per_s), clock)
 
 
 def build_loop(env: EnvMap, settings: ArcusSettings, clock: ports.Clock, apart: frozenset[str] = frozenset()) -> Loop:

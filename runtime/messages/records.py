@@ -6,12 +6,12 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from arcus.runtime.messages.base import Message
+from arcus.runtime.messages.base import Frozen, Message
 from arcus.runtime.messages.effects import EffectReply
 from arcus.runtime.messages.foxglove import Time
 from arcus.runtime.messages.mission import MissionStart
 
-__all__ = ["EffectExchange", "Frontier", "Heartbeat", "LogRecord", "LoopInput", "Tick"]
+__all__ = ["EffectExchange", "Frontier", "Heartbeat", "LogRecord", "LoopInput", "Produced", "Tick"]
 
 
 class Heartbeat(Message):
@@ -36,16 +36,24 @@ class Tick(Message):
     )
 
 
+class Produced(Frozen):
+    """One message a component published: where, as whom, its number."""
+
+    key: str = Field(description="relative: plan/plans, analysis/problems, model/changes")
+    source: str
+    seq: int = Field(ge=1)
+
+
 class Frontier(Message):
     """How far a component in a process of its own has consumed (``frontier/<component>``): it has handled the
-    input ``consumed_seq`` of ``consumed_source`` on ``consumed_key``, and what it published for it ends at its own
-    ``published_seq`` (its last output's ``seq``; 0 for none yet). The loop passes no further until it has both."""
+    input ``consumed_seq`` of ``consumed_source`` on ``consumed_key`` and published ``outputs`` for it, in their
+    order (none: it had nothing to say). The loop passes no further until it has the frontier and every output."""
 
     SCHEMA: ClassVar[str] = "arcus.Frontier"
-    consumed_key: str = Field(description="the input's key, relative to the robot's (analysis/problems)")
+    consumed_key: str = Field(description="the input's key, relative (analysis/problems)")
     consumed_source: str = Field(description="the input's source")
     consumed_seq: int = Field(ge=0, description="the input's seq")
-    published_seq: int = Field(ge=0, description="the component's last published seq once it handled the input")
+    outputs: list[Produced] = Field(default_factory=list, description="what the component published for it")
 
 
 class EffectExchange(Message):

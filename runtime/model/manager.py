@@ -36,6 +36,12 @@ class ModelManager:
             from_seq=request.seq,
         )
 
+    def follow(self, change: ModelChange) -> Knowledge:
+        """Apply a change another manager announced (the model manager in a process of its own: this one is the
+        loop's copy); return the model after it."""
+        self.model = apply(self.model, change.operation, change.op_sim_time)
+        return self.model
+
     def snapshot(self) -> Snapshot:
         """The whole model now."""
         return Snapshot(sim_time=self.model.sim_time, version=self.model.version, model=self.model.to_json())

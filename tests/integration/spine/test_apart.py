@@ -16,15 +16,20 @@ import pytest
 
 from arcus.recordings.mcap_reader import read_recording
 from arcus.recordings.regress import decisions, messages_of, regress
+from arcus.runtime.bus.security import RunCredentials
+from arcus.runtime.bus.zenoh_bus import ZenohBus, free_endpoint, member_settings
 from arcus.runtime.cli.app import run_at_level
+from arcus.runtime.cli.children import stop_children
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs
+from arcus.runtime.messages import Clock, Keys, decode
 from arcus.runtime.settings import ArcusSettings
 
 ROOT = Path(__file__).resolve().parents[3]
 GOLDEN = ROOT / "tests" / "golden"
 PLANNER = frozenset({"planner"})
+ARCUS = [sys.executable, "-m", "arcus"]
 
 
 def _spec(name: str) -> Any:
@@ -55,10 +60,19 @@ def _decided(recording: Path) -> list[tuple[Any, ...]]:
     return sorted((e.source, e.seq, e.key, e.sim_time, json.dumps(_unwalled(e.payload))) for e in stream)
 
 
-@pytest.mark.parametrize("name", ["c_battery_charge", "d_drift_relearn"])
-def test_the_planner_apart_makes_the_decisions_of_one_process(name: str, tmp_path: Path) -> None:
-    """Levels c and d with the planner in its own process: every decision equals the golden's (recorded in one
-    process), frontiers aside, and the recording regresses with all components in one."""
+@pytest.mark.parametrize(
+    ("name", "apart"),
+    [
+        ("c_battery_charge", PLANNER),
+        ("d_drift_relearn", PLANNER),
+        ("c_battery_charge", frozenset({"analysis", "model_manager"})),
+        ("d_drift_relearn", frozenset({"analysis", "model_manager"})),
+    ],
+)
+def test_components_apart_make_the_decisions_of_one_process(name: str, apart: frozenset[str], tmp_path: Path) -> None:
+    """Levels c and d with the planner (and, in another run, the analysis and the model manager) in processes of
+    their own: every decision equals the golden's (recorded in one process), frontiers aside, and the recording
+    regresses with all components in one."""
     spec = _spec(name)
     summary = asyncio.run(
         run_at_level(
@@ -69,13 +83,13 @@ def test_the_planner_apart_makes_the_decisions_of_one_process(name: str, tmp_pat
             run_id=f"apart-{name}",
             out_dir=tmp_path,
             seed=0,
-            apart=PLANNER,
+            apart=apart,
         )
     )
     assert summary.outcome == "at-goal"
     recording = read_recording(summary.recording)
     keys = {k for k, _ in messages_of(recording)}
-    assert "frontier/planner" in keys  # the planner did answer over the bus
+    assert {f"frontier/{n}" for n in apart} <= keys  # each did answer over the bus
     assert _decided(summary.recording) == _decided(GOLDEN / f"{name}.mcap")
     report = regress(recording, cp1.default_map(), ArcusSettings())
     assert report.ok, report.difference and report.difference.render()
@@ -162,3 +176,92 @@ def test_a_component_that_cannot_run_apart_is_one_line_and_exit_2(argv: list[str
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1, done.stderr
     assert said in lines[0]
+
+
+def _line(process: subprocess.Popen[str], starts: str) -> str:
+    assert process.stdout is not None
+    line = process.stdout.readline()
+    assert line.startswith(starts), line
+    return line
+
+
+def _attach(run: str, endpoint: str, out: Path, credentials: Path, spec: Path) -> subprocess.Popen[str]:
+    harness = ["--credentials", str(credentials / "harness.credentials")]
+    argv = [*ARCUS, "run", str(spec), "--attach", run, "--connect", endpoint, "--out", str(out), "--json", *harness]
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _summary(mission: subprocess.Popen[str]) -> dict[str, Any]:
+    try:
+        stdout, stderr = mission.communicate(timeout=120)
+    finally:
+        stop_children(mission)
+    assert mission.returncode == 0, stderr
+    summary: dict[str, Any] = json.loads(stdout)
+    return summary
+
+
+async def _until_sim_time(endpoint: str, credentials: Path, run: str, sim_time: float) -> None:
+    """Return once the robot's clock has passed ``sim_time``, watched as the harness identity."""
+    keys = Keys(run)
+    network = member_settings(RunCredentials.read(str(credentials / "harness.credentials")), "harness", [endpoint])
+    async with ZenohBus(keys, network) as bus, bus.subscribe(keys.key("sim", "clock")) as clock:
+        async with asyncio.timeout(60):
+            async for sample in clock:
+                if decode(Clock, sample.payload, sample.key).sim_time >= sim_time:
+                    return
+
+
+def test_a_daemon_without_its_planner_and_arcus_component_planner(tmp_path: Path) -> None:
+    """A secured daemon started without its planner refuses a mission until `arcus component planner` (its own
+    credentials file) joins; then a battery-drop mission adapts and ends at-goal; the planner SIGKILLed (by pid)
+    during the next mission ends that one other-outcome saying the planner went away."""
+    run, endpoint, credentials = "apart-cli", free_endpoint(), tmp_path / "credentials"
+    spec = tmp_path / "spec.json"
+    spec.write_text((GOLDEN / "specs" / "c_battery_charge.json").read_text())
+    daemon = subprocess.Popen(
+        [
+            *ARCUS,
+            "daemon",
+            "--run",
+            run,
+            "--listen",
+            endpoint,
+            "--credentials",
+            str(credentials),
+            "--without",
+            "planner",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    robot = planner = None
+    try:
+        assert "planner.credentials for arcus component planner" in _line(daemon, "arcus daemon")
+        own = ["--connect", endpoint, "--credentials"]
+        robot = subprocess.Popen(
+            [*ARCUS, "sim", "--run", run, *own, str(credentials / "robot.credentials"), "--rtf", "20"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        refused = _attach(run, endpoint, tmp_path, credentials, spec)
+        _, said = refused.communicate(timeout=120)
+        assert refused.returncode != 0
+        assert "planner not running" in said, said
+        planner = subprocess.Popen(
+            [*ARCUS, "component", "planner", "--run", run, *own, str(credentials / "planner.credentials")],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        _line(planner, "arcus component planner")
+        first = _summary(_attach(run, endpoint, tmp_path, credentials, spec))
+        assert first["outcome"] == "at-goal", first
+        assert [a["trigger"] for a in first["adaptations"]] == ["new-mission", "energy"]
+        second = _attach(run, endpoint, tmp_path, credentials, spec)
+        asyncio.run(_until_sim_time(endpoint, credentials, run, 10.0))
+        os.kill(planner.pid, signal.SIGKILL)
+        ended = _summary(second)
+        assert ended["outcome"] == "other-outcome", ended
+        assert "the planner process went away" in ended["reason"]
+    finally:
+        stop_children(planner, robot, daemon)

@@ -33,7 +33,7 @@ def _perturb(endpoint: str, *args: str, env: dict[str, str] | None = None) -> su
 
 def _members(folder: Path) -> dict[str, dict[str, str]]:
     """identity -> the passwords its file holds."""
-    members = ("robot", "harness", "perturber", "planner")
+    members = ("robot", "harness", "perturber", "planner", "analysis", "model_manager")
     return {i: json.loads((folder / f"{i}.credentials").read_text())["passwords"] for i in members}
 
 
