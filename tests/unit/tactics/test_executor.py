@@ -311,7 +311,6 @@ class TestPlannerComponent:
         again = bench.run(bench.loop.planner.on_problem(self._problem(bench, running)))
         assert (again is None) == (answer.status != "unchanged")
 
-
     def test_a_second_adaptive_mission_on_the_same_loop_gets_its_first_plan(self) -> None:
         """A long-lived daemon: after a level c mission ends at-goal, the next level c mission's first problem (about
         no graph yet, as the first one's was) is planned for, not merged as already answered."""
