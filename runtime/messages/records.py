@@ -6,12 +6,12 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from arcus.runtime.messages.base import Message
+from arcus.runtime.messages.base import Frozen, Message
 from arcus.runtime.messages.effects import EffectReply
 from arcus.runtime.messages.foxglove import Time
 from arcus.runtime.messages.mission import MissionStart
 
-__all__ = ["EffectExchange", "Heartbeat", "LogRecord", "LoopInput", "Tick"]
+__all__ = ["EffectExchange", "Frontier", "Heartbeat", "LogRecord", "LoopInput", "Produced", "Tick"]
 
 
 class Heartbeat(Message):
@@ -36,6 +36,26 @@ class Tick(Message):
     )
 
 
+class Produced(Frozen):
+    """One message a component published: where, as whom, its number."""
+
+    key: str = Field(description="relative: plan/plans, analysis/problems, model/changes")
+    source: str
+    seq: int = Field(ge=1)
+
+
+class Frontier(Message):
+    """How far a component in a process of its own has consumed (``frontier/<component>``): it has handled the
+    input ``consumed_seq`` of ``consumed_source`` on ``consumed_key`` and published ``outputs`` for it, in their
+    order (none: it had nothing to say). The loop passes no further until it has the frontier and every output."""
+
+    SCHEMA: ClassVar[str] = "arcus.Frontier"
+    consumed_key: str = Field(description="the input's key, relative (analysis/problems)")
+    consumed_source: str = Field(description="the input's source")
+    consumed_seq: int = Field(ge=0, description="the input's seq")
+    outputs: list[Produced] = Field(default_factory=list, description="what the component published for it")
+
+
 class EffectExchange(Message):
     """One query the loop made of the robot and the reply it got (recorded: replay answers from it)."""
 
@@ -49,9 +69,10 @@ class LoopInput(Message):
     """An input the loop consumed that is not robot telemetry, and where in the telemetry it came (recorded)."""
 
     SCHEMA: ClassVar[str] = "arcus.LoopInput"
-    kind: Literal["mission-start", "robot-lost"]
+    kind: Literal["mission-start", "robot-lost", "component-lost"]
     after: int = Field(ge=0, description="robot messages the loop had consumed before this one")
     start: MissionStart | None = None
+    component: str | None = Field(default=None, description="component-lost: the component apart that went away")
 
 
 class LogRecord(Message):
