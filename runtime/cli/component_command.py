@@ -50,18 +50,47 @@ def register(sub: Any) -> None:
     p = sub.add_parser(
         "component", help="one of the loop's components (planner, analysis, model_manager) in a process of its own"
     )
-    p.add_argument("name", choices=APART_CHOICES, help="the component to run")
+    p.add_argument(
+        "names",
+        metavar="NAME[,NAME...]",
+        help=f"the component to run ({', '.join(APART_CHOICES)}), or several in this one process",
+    )
     network_args(p, run_help="the run id of the daemon to join (required)")
     p.add_argument(
         "--credentials",
-        metavar="FILE",
-        help="join a secured run with the component's credentials (NAME.credentials; default $ARCUS_CREDENTIALS)",
+        metavar="FILE|DIR",
+        help="join a secured run: the component's NAME.credentials, or the daemon's folder (each of several "
+        "components logs in with its own file from it; default $ARCUS_CREDENTIALS)",
     )
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--settings-json", help=argparse.SUPPRESS)
     p.add_argument("--map-json", help=argparse.SUPPRESS)
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.set_defaults(handler=_component)
+
+
+def _networks(args: argparse.Namespace, settings: Any, names: list[str]) -> list[Any]:
+    """One session's settings per component: each its own identity on a secured run; one open session otherwise.
+
+    Raises:
+        InputError: several components and a credentials file (one identity) rather than the daemon's folder.
+    """
+    from pathlib import Path
+
+    from arcus.runtime.bus.security import RunCredentials
+    from arcus.runtime.bus.zenoh_bus import member_settings
+    from arcus.runtime.cli.options import credentials_path
+    from arcus.runtime.errors import InputError
+
+    given = credentials_path(args)
+    if given is None:
+        return [zenoh_settings(args, settings, client=True)]
+    if Path(given).is_dir():
+        connect = args.connect if args.connect is not None else settings.zenoh.listen
+        return [member_settings(RunCredentials.read(str(Path(given) / f"{n}.credentials")), n, connect) for n in names]
+    if len(names) > 1:
+        raise InputError("arguments", "--credentials", "several components: give the daemon's credentials folder")
+    return [zenoh_settings(args, settings, client=True, identity=names[0])]
 
 
 def _component(args: argparse.Namespace) -> int:
@@ -73,6 +102,7 @@ def _component(args: argparse.Namespace) -> int:
     from arcus.runtime.logs import bind_log_context, configure_logging
     from arcus.runtime.loop.apart import run_component
 
+    names = sorted(apart_names(args.names, "NAME"))
     settings = command_settings(args)
     configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events
     if args.map_json:
@@ -83,7 +113,7 @@ def _component(args: argparse.Namespace) -> int:
         env = command_map(args.map)
     keys = command_keys(args, settings, required=True)
     bind_log_context(run=keys.run_id, robot=keys.robot)
-    network = zenoh_settings(args, settings, client=True, identity=args.name)
+    networks = _networks(args, settings, names)
 
     async def orphaned(parent: int) -> None:
         """Return once the process that started us is gone (then getppid() changes)."""
@@ -91,22 +121,28 @@ def _component(args: argparse.Namespace) -> int:
             await asyncio.sleep(0.5)
 
     async def main() -> None:
-        async with ZenohBus(keys, network) as bus:
-            ready = asyncio.Event()
-            run = run_component(bus, args.name, env, settings, ready, clock=SystemClock())
-            component = asyncio.create_task(run)
-            waits = {component}
+        async with contextlib.AsyncExitStack() as stack:
+            buses = [await stack.enter_async_context(ZenohBus(keys, n)) for n in networks]
+            ready = {name: asyncio.Event() for name in names}
+            components = {
+                asyncio.create_task(
+                    run_component(buses[i % len(buses)], name, env, settings, ready[name], clock=SystemClock())
+                )
+                for i, name in enumerate(names)
+            }
+            up = asyncio.create_task(asyncio.wait([asyncio.create_task(e.wait()) for e in ready.values()]))
+            waits = set(components)
             if args.parent_pid:
                 waits.add(asyncio.create_task(orphaned(args.parent_pid)))
-            up = asyncio.create_task(ready.wait())
-            await asyncio.wait({component, up}, return_when=asyncio.FIRST_COMPLETED)
-            if ready.is_set():
-                print(f"arcus component {args.name}: run {keys.run_id}, robot {keys.robot}", flush=True)
+            await asyncio.wait({*components, up}, return_when=asyncio.FIRST_COMPLETED)
+            if all(e.is_set() for e in ready.values()):
+                print(f"arcus component {','.join(names)}: run {keys.run_id}, robot {keys.robot}", flush=True)
             await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
             for task in (*waits, up):
                 task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await component
+            for task in components:
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task  # a component's failure is raised here, after the others stop
 
     run_main_task(main())
     return 0

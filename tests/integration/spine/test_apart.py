@@ -265,3 +265,37 @@ def test_a_daemon_without_its_planner_and_arcus_component_planner(tmp_path: Path
         assert "the planner process went away" in ended["reason"]
     finally:
         stop_children(planner, robot, daemon)
+
+
+def test_two_components_in_one_process_on_an_open_daemon(tmp_path: Path) -> None:
+    """`arcus component analysis,planner`: both in one process (one open session, a token each) join a daemon
+    started without them; a battery-drop mission adapts from the analysis's problem to the planner's plan."""
+    run, endpoint = "apart-group", free_endpoint()
+    spec = tmp_path / "spec.json"
+    spec.write_text((GOLDEN / "specs" / "c_battery_charge.json").read_text())
+    daemon = subprocess.Popen(
+        [*ARCUS, "daemon", "--run", run, "--listen", endpoint, "--without", "analysis,planner"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    robot = group = None
+    try:
+        _line(daemon, "arcus daemon")
+        robot = subprocess.Popen(
+            [*ARCUS, "sim", "--run", run, "--connect", endpoint], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        group = subprocess.Popen(
+            [*ARCUS, "component", "planner,analysis", "--run", run, "--connect", endpoint],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        _line(group, "arcus component analysis,planner")
+        argv = [*ARCUS, "run", str(spec), "--attach", run, "--connect", endpoint, "--out", str(tmp_path), "--json"]
+        summary = _summary(subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        assert summary["outcome"] == "at-goal", summary
+        assert [a["trigger"] for a in summary["adaptations"]] == ["new-mission", "energy"]
+        recording = read_recording(summary["recording"])
+        sources = {m.source for k, m in messages_of(recording) if k.startswith("frontier/")}
+        assert sources == {"analysis", "planner"}
+    finally:
+        stop_children(group, robot, daemon)
