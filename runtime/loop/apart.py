@@ -100,6 +100,15 @@ class ApartOutputs:
         """The components apart not running now."""
         return sorted(n for n in self.names if not self._alive[n])
 
+    async def present(self, grace_s: float) -> list[str]:
+        """The components apart still missing after waiting up to ``grace_s`` wall seconds for them."""
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout(grace_s):
+                while self.missing():
+                    self._arrived.clear()
+                    await self._arrived.wait()
+        return self.missing()
+
     def take(self, sample: Sample, relative: str) -> None:
         """One sample of an output or frontier key; anything that does not parse, or a frontier that is not its
         component's, is logged with its key and source and dropped."""

@@ -26,7 +26,11 @@ from arcus.runtime.ports import Bus, Sample
 from arcus.runtime.settings import ArcusSettings
 from arcus.tactics.base import NO_ANSWER
 
-__all__ = ["run_loop"]
+__all__ = ["JOIN_GRACE_S", "run_loop"]
+
+#: How long a mission start waits for a component apart whose token has not reached the daemon yet (wall seconds):
+#: one that has just started may be up before its token is seen here. Only the refusal waits; no decision does.
+JOIN_GRACE_S = 3.0
 
 
 class _LiveDriver:
@@ -155,7 +159,7 @@ async def _consume(
         kind, item, done = await inputs.get()
         try:
             if kind == "start":
-                missing = driver.apart.missing() if driver.apart is not None else []
+                missing = await driver.apart.present(JOIN_GRACE_S) if driver.apart is not None else []
                 if missing:  # not recorded: the loop has not seen it
                     why = f"{', '.join(missing)} not running (arcus component NAME --run {keys.run_id})"
                     loop.refused_starts.rejected(START_KEY, item.source, why, now=loop.sim_time)
