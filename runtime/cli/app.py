@@ -18,7 +18,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import os
 import platform
 import signal
 import tempfile
@@ -37,7 +36,7 @@ from arcus.recordings.record import record_run
 from arcus.robot_sim import COMPONENT as ROBOT
 from arcus.runtime.bus.security import RunCredentials
 from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
-from arcus.runtime.cli.component_process import component_args, start_component
+from arcus.runtime.cli.component_process import child_args, component_args, start_component
 from arcus.runtime.cli.drive import ROBOT_START_TIMEOUT_S, STOP_TIMEOUT_S, Harness, collect_reports, drive
 from arcus.runtime.cli.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
 from arcus.runtime.cli.startup import ChildExited, failure_of
@@ -103,26 +102,8 @@ def _versions() -> dict[str, str]:
 def robot_args(
     settings: ArcusSettings, run_id: str, endpoint: str, env: EnvMap, credentials: Path | None = None
 ) -> list[str]:
-    """Return the arguments of ``python -m arcus.robot_sim`` (``arcus sim``) for this run, in this run's world.
-
-    ``credentials`` is the path of the robot's own credentials file (never the password itself: arguments can be
-    seen by other users).
-    """
-    return [
-        "--run",
-        run_id,
-        "--robot",
-        settings.robot,
-        "--connect",
-        endpoint,
-        "--settings-json",
-        settings.model_dump_json(),
-        "--parent-pid",
-        str(os.getpid()),
-        "--map-json",
-        json.dumps(env.to_json()),
-        *(["--credentials", str(credentials)] if credentials is not None else []),
-    ]
+    """Return the arguments of ``python -m arcus.robot_sim`` (``arcus sim``) for this run (:func:`child_args`)."""
+    return child_args(settings, run_id, endpoint, env, credentials)
 
 
 async def _stop_process(process: RobotProcess | asyncio.subprocess.Process) -> None:

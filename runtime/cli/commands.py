@@ -8,7 +8,6 @@ import argparse
 import contextlib
 import dataclasses
 import json
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,7 +21,9 @@ from arcus.runtime.cli.options import (
     command_map,
     command_settings,
     credentials_path,
+    joined_run,
     network_args,
+    orphaned,
     run_main_task,
     zenoh_settings,
 )
@@ -365,24 +366,12 @@ def _sim(args: argparse.Namespace) -> int:
 
     from arcus.robot_sim.process import serve_robot
     from arcus.runtime.bus.zenoh_bus import ZenohBus
-    from arcus.runtime.logs import bind_log_context, configure_logging
+    from arcus.runtime.logs import configure_logging
 
     settings = command_settings(args)
     configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events (arcus.runtime.logs)
-    if args.map_json:
-        from arcus.runtime.domain.envmap import parse_map
-
-        env = parse_map(json.loads(args.map_json), "--map-json")
-    else:
-        env = command_map(args.map)
-    keys = command_keys(args, settings, required=True)
-    bind_log_context(run=keys.run_id, robot=keys.robot)
+    env, keys = joined_run(args, settings)
     network = zenoh_settings(args, settings, client=True, identity="robot")
-
-    async def orphaned(parent: int) -> None:
-        """Return once the process that started us is gone (then getppid() changes)."""
-        while os.getppid() == parent:  # noqa: ASYNC110 - the OS offers no event for a parent's death
-            await asyncio.sleep(0.5)
 
     async def main() -> None:
         async with ZenohBus(keys, network) as bus:

@@ -8,15 +8,13 @@ It joins a daemon started without it (``arcus daemon --without planner``) or a r
 from __future__ import annotations
 
 import argparse
-import json
-import os
 from typing import Any
 
 from arcus.runtime.cli.options import (
-    command_keys,
-    command_map,
     command_settings,
+    joined_run,
     network_args,
+    orphaned,
     run_main_task,
     zenoh_settings,
 )
@@ -99,26 +97,14 @@ def _component(args: argparse.Namespace) -> int:
 
     from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.clock import SystemClock
-    from arcus.runtime.logs import bind_log_context, configure_logging
+    from arcus.runtime.logs import configure_logging
     from arcus.runtime.loop.apart import run_component
 
     names = sorted(apart_names(args.names, "NAME"))
     settings = command_settings(args)
     configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events
-    if args.map_json:
-        from arcus.runtime.domain.envmap import parse_map
-
-        env = parse_map(json.loads(args.map_json), "--map-json")
-    else:
-        env = command_map(args.map)
-    keys = command_keys(args, settings, required=True)
-    bind_log_context(run=keys.run_id, robot=keys.robot)
+    env, keys = joined_run(args, settings)
     networks = _networks(args, settings, names)
-
-    async def orphaned(parent: int) -> None:
-        """Return once the process that started us is gone (then getppid() changes)."""
-        while os.getppid() == parent:  # noqa: ASYNC110 - the OS offers no event for a parent's death
-            await asyncio.sleep(0.5)
 
     async def main() -> None:
         async with contextlib.AsyncExitStack() as stack:

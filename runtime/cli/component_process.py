@@ -16,16 +16,16 @@ from arcus.runtime.cli.startup import ChildExited, failure_of, wait_up
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.settings import ArcusSettings
 
-__all__ = ["component_args", "start_component"]
+__all__ = ["child_args", "component_args", "start_component"]
 
 
-def component_args(
-    name: str, settings: ArcusSettings, run_id: str, endpoint: str, *, env: EnvMap, credentials: Path
+def child_args(
+    settings: ArcusSettings, run_id: str, endpoint: str, env: EnvMap, credentials: Path | None = None
 ) -> list[str]:
-    """The arguments of ``arcus component NAME`` for this run, in this run's world (credentials by path only)."""
+    """The arguments a process the run starts is given to join it, in this run's world: the run, the robot, the
+    hub's endpoint, the settings, this process's pid (it exits when we do), the map and the path of its own
+    credentials file (never a password: arguments can be seen by other users)."""
     return [
-        "component",
-        name,
         "--run",
         run_id,
         "--robot",
@@ -38,9 +38,15 @@ def component_args(
         str(os.getpid()),
         "--map-json",
         json.dumps(env.to_json()),
-        "--credentials",
-        str(credentials),
+        *(["--credentials", str(credentials)] if credentials is not None else []),
     ]
+
+
+def component_args(
+    name: str, settings: ArcusSettings, run_id: str, endpoint: str, *, env: EnvMap, credentials: Path
+) -> list[str]:
+    """The arguments of ``arcus component NAME`` for this run."""
+    return ["component", name, *child_args(settings, run_id, endpoint, env, credentials)]
 
 
 async def start_component(hub: ZenohBus, name: str, args: list[str], log: IO[bytes]) -> asyncio.subprocess.Process:

@@ -23,7 +23,9 @@ __all__ = [
     "command_map",
     "command_settings",
     "credentials_path",
+    "joined_run",
     "network_args",
+    "orphaned",
     "run_main_task",
     "zenoh_settings",
 ]
@@ -144,3 +146,29 @@ def run_main_task(coro: Any) -> Any:
         return asyncio.run(wrapper())
     except (asyncio.CancelledError, KeyboardInterrupt):  # SIGTERM, SIGINT: cleanup has run
         return None
+
+
+def joined_run(args: argparse.Namespace, settings: Any) -> tuple[Any, Any]:
+    """A process that joins a run (``arcus sim``, ``arcus component``): its map (``--map-json``, handed down by the
+    run that started it, else ``--map``) and the run's keys (``--run`` required), bound to its log lines."""
+    import json
+
+    from arcus.runtime.logs import bind_log_context
+
+    if args.map_json:
+        from arcus.runtime.domain.envmap import parse_map
+
+        env = parse_map(json.loads(args.map_json), "--map-json")
+    else:
+        env = command_map(args.map)
+    keys = command_keys(args, settings, required=True)
+    bind_log_context(run=keys.run_id, robot=keys.robot)
+    return env, keys
+
+
+async def orphaned(parent: int) -> None:
+    """Return once the process that started us is gone (then getppid() changes)."""
+    import asyncio
+
+    while os.getppid() == parent:  # noqa: ASYNC110 - the OS offers no event for a parent's death
+        await asyncio.sleep(0.5)
