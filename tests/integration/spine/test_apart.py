@@ -60,6 +60,17 @@ def _decided(recording: Path) -> list[tuple[Any, ...]]:
     return sorted((e.source, e.seq, e.key, e.sim_time, json.dumps(_unwalled(e.payload))) for e in stream)
 
 
+def _run(name: str, apart: frozenset[str], out: Path, **options: Any) -> Any:
+    """The golden spec ``name`` run at its level with the components ``apart`` in processes of their own."""
+    spec = _spec(name)
+    settings = ArcusSettings()
+    return asyncio.run(
+        run_at_level(
+            spec, cp1.default_map(), level_inputs(spec, 0), settings, out_dir=out, seed=0, apart=apart, **options
+        )
+    )
+
+
 @pytest.mark.parametrize(
     ("name", "apart"),
     [
@@ -73,19 +84,7 @@ def test_components_apart_make_the_decisions_of_one_process(name: str, apart: fr
     """Levels c and d with the planner (and, in another run, the analysis and the model manager) in processes of
     their own: every decision equals the golden's (recorded in one process), frontiers aside, and the recording
     regresses with all components in one."""
-    spec = _spec(name)
-    summary = asyncio.run(
-        run_at_level(
-            spec,
-            cp1.default_map(),
-            level_inputs(spec, 0),
-            ArcusSettings(),
-            run_id=f"apart-{name}",
-            out_dir=tmp_path,
-            seed=0,
-            apart=apart,
-        )
-    )
+    summary = _run(name, apart, tmp_path)
     assert summary.outcome == "at-goal"
     recording = read_recording(summary.recording)
     keys = {k for k, _ in messages_of(recording)}
@@ -135,21 +134,8 @@ def _planner_child() -> int | None:
 def test_a_planner_that_dies_mid_mission_ends_it_with_the_reason(tmp_path: Path) -> None:
     """The planner process killed at sim 20 s: the mission ends other-outcome saying the planner went away, the
     robot's graph is cancelled, the recording holds the loss as a loop input and regresses."""
-    spec = _spec("c_battery_charge")
     killer = _KillPlannerAt(20.0)
-    summary = asyncio.run(
-        run_at_level(
-            spec,
-            cp1.default_map(),
-            level_inputs(spec, 0),
-            ArcusSettings(),
-            run_id="apart-killed",
-            out_dir=tmp_path,
-            seed=0,
-            apart=PLANNER,
-            observers=[killer],
-        )
-    )
+    summary = _run("c_battery_charge", PLANNER, tmp_path, observers=[killer])
     assert killer.killed is not None
     assert summary.outcome == "other-outcome"
     assert "the planner process went away" in summary.reason
