@@ -1,4 +1,4 @@
-"""``arcus component NAME``: one of the loop's components in a process of its own (docs/architecture.md).
+"""``arcus component NAME[,NAME...]``: loop components in a process of their own (docs/architecture.md).
 
 It joins a daemon started without it (``arcus daemon --without planner``) or a run that starts it itself
 (``arcus run --apart planner``); on a secured run it logs in with its own credentials file

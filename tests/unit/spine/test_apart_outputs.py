@@ -7,7 +7,9 @@ import asyncio
 
 import structlog
 
-from arcus.runtime.loop.apart import ApartOutputs
+from arcus.runtime.cli.component_command import APART_CHOICES
+from arcus.runtime.loop.apart import APART_KEYS, ApartOutputs
+from arcus.runtime.loop.dataflow import APART
 from arcus.runtime.loop.flow import Await
 from arcus.runtime.messages import Frontier, Message, PlanMessage, Problem, Produced
 from arcus.runtime.ports import LivelinessChange, Sample
@@ -119,3 +121,8 @@ def test_bad_samples_are_logged_with_key_and_source_and_dropped() -> None:
         raise AssertionError("a forged frontier was taken")
     except TimeoutError:
         pass
+
+
+def test_the_cli_the_loop_and_the_runner_name_the_same_components() -> None:
+    """`arcus component`'s choices (named without importing the loop) are the loop's and the runner's."""
+    assert set(APART_CHOICES) == set(APART) == set(APART_KEYS)
