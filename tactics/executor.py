@@ -294,17 +294,19 @@ class MissionExecutor:
     def component_lost(self, name: str, now: float) -> Flow[None]:
         """A component running in a process of its own went away (``arcus run --apart``): a running mission ends
         ``other-outcome`` with the reason, and the robot's graph is cancelled as at any outcome."""
-        mission = self._replica.mission
-        if mission.targets and not mission.outcome:
-            reason = f"the {name} process went away (its liveliness token was dropped)"
-            log.warning("component_lost", component=name, reason=reason)
-            yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=reason))
+        return self._gone(name, now, "component_lost", graph_gone=False, component=name)
 
     def robot_lost(self, now: float) -> Flow[None]:
-        """The robot's liveliness token went: a running mission ends ``other-outcome``."""
+        """The robot's liveliness token went: a running mission ends ``other-outcome`` (its graph went with it)."""
+        return self._gone("robot", now, "robot_lost", graph_gone=True)
+
+    def _gone(self, name: str, now: float, event: str, *, graph_gone: bool, **fields: str) -> Flow[None]:
+        """The process ``name`` went away: a running mission ends ``other-outcome`` saying so (``graph_gone``: the
+        robot's graph went with it, so there is nothing left to cancel)."""
         mission = self._replica.mission
         if mission.targets and not mission.outcome:
-            self._holding = None  # nothing left to cancel
-            reason = "the robot process went away (its liveliness token was dropped)"
-            log.warning("robot_lost", reason=reason)
+            if graph_gone:
+                self._holding = None
+            reason = f"the {name} process went away (its liveliness token was dropped)"
+            log.warning(event, **fields, reason=reason)
             yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=reason))

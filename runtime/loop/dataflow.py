@@ -216,10 +216,7 @@ class Loop:
     def robot_lost(self) -> Flow[None]:
         """The robot's liveliness token went."""
         record = LoopInput(sim_time=self.sim_time, kind="robot-lost", after=self.consumed)
-        yield self._publish("loop/inputs", record, DAEMON)
-        queue: deque[tuple[str, Message]] = deque()
-        yield from self._drive(self.executor.robot_lost(self.sim_time), queue)
-        yield from self._run(queue)
+        yield from self._lost(record, self.executor.robot_lost(self.sim_time))
 
     def component_lost(self, name: str) -> Flow[None]:
         """A component apart went away (its liveliness token, or it left a problem unanswered): a running mission
@@ -228,9 +225,13 @@ class Loop:
         if not mission.targets or mission.outcome:
             return
         record = LoopInput(sim_time=self.sim_time, kind="component-lost", after=self.consumed, component=name)
+        yield from self._lost(record, self.executor.component_lost(name, self.sim_time))
+
+    def _lost(self, record: LoopInput, lost: Flow[None]) -> Flow[None]:
+        """Record a loss among the loop's inputs, then run the executor's answer to it and all that follows."""
         yield self._publish("loop/inputs", record, DAEMON)
         queue: deque[tuple[str, Message]] = deque()
-        yield from self._drive(self.executor.component_lost(name, self.sim_time), queue)
+        yield from self._drive(lost, queue)
         yield from self._run(queue)
 
     def stop(self) -> Flow[None]:
