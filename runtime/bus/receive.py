@@ -15,7 +15,7 @@ from arcus.runtime.errors import InputError
 from arcus.runtime.messages import Message, decode
 from arcus.runtime.ports import Sample, Subscription
 
-__all__ = ["received", "sample_source"]
+__all__ = ["decoded", "received", "sample_source"]
 
 M = TypeVar("M", bound=Message)
 
@@ -28,6 +28,15 @@ def sample_source(payload: bytes) -> str:
         return ""
     source = data.get("source") if isinstance(data, dict) else None
     return source[:64] if isinstance(source, str) else ""
+
+
+def decoded(sample: Sample, cls: type[M], rejections: RejectionLog, now: float | None = None) -> M | None:
+    """``sample`` as ``cls``; None when it does not parse, the rejection logged with its key and claimed source."""
+    try:
+        return decode(cls, sample.payload, sample.key)
+    except InputError as exc:
+        rejections.rejected(sample.key, sample_source(sample.payload), str(exc), now=now)
+        return None
 
 
 async def received(

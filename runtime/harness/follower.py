@@ -16,8 +16,7 @@ import asyncio
 import structlog
 
 from arcus.runtime.bus.ratelimit import RejectionLog
-from arcus.runtime.bus.receive import sample_source
-from arcus.runtime.errors import InputError
+from arcus.runtime.bus.receive import decoded
 from arcus.runtime.messages import (
     Message,
     ModelChange,
@@ -27,7 +26,6 @@ from arcus.runtime.messages import (
     PlanMessage,
     Problem,
     Tick,
-    decode,
 )
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.model.replica import Replica
@@ -92,12 +90,9 @@ class RunFollower:
                     cls = _CONSUMES.get(key)
                     if cls is None:
                         continue
-                    try:
-                        message = decode(cls, sample.payload, sample.key)
-                    except InputError as exc:
-                        rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
-                        continue
-                    await self._on_message(key, message)
+                    message = decoded(sample, cls, rejections)
+                    if message is not None:
+                        await self._on_message(key, message)
         finally:
             rejections.flush()
 

@@ -27,7 +27,7 @@ import structlog
 
 from arcus.runtime import ports
 from arcus.runtime.bus.ratelimit import RejectionLog
-from arcus.runtime.bus.receive import sample_source
+from arcus.runtime.bus.receive import decoded, sample_source
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import BusError, InputError
 from arcus.runtime.loop.dataflow import OPS, build_analysis, build_planner
@@ -57,6 +57,11 @@ APART_KEYS: dict[str, tuple[tuple[str, ...], dict[str, type[Message]]]] = {
     "planner": (("analysis/problems",), {"plan/plans": PlanMessage}),
     "analysis": (("model/changes",), {"analysis/problems": Problem, "analysis/ops": ModelOp}),
     "model_manager": (OPS, {"model/changes": ModelChange}),
+}
+#: What a component apart consumes, by key (its inputs, and the changes the planner follows).
+_INPUT_TYPES: dict[str, type[Message]] = dict.fromkeys(OPS, ModelOp) | {
+    "model/changes": ModelChange,
+    "analysis/problems": Problem,
 }
 #: How long the daemon waits for a component apart that holds its token and does not answer (wall seconds): then it
 #: counts as gone. Only a hung process gets here; the decisions of a working one never depend on it.
@@ -347,10 +352,6 @@ async def run_component(
     inputs, _outputs = APART_KEYS[name]
     keys = bus.keys
     exprs = {*inputs, "model/changes"} if step.follows_changes else set(inputs)
-    types: dict[str, type[Message]] = dict.fromkeys(OPS, ModelOp) | {
-        "model/changes": ModelChange,
-        "analysis/problems": Problem,
-    }
     numbered = _Numbered(bus, name)
     rejections = RejectionLog(log, "input_rejected")
     async with contextlib.AsyncExitStack() as stack:
@@ -375,10 +376,8 @@ async def run_component(
             group.create_task(handle_inputs())
             async for sample in stream:
                 relative = keys.relative(sample.key)
-                try:
-                    message = decode(types[relative], sample.payload, sample.key)
-                except (InputError, KeyError) as exc:
-                    rejections.rejected(sample.key, sample_source(sample.payload), str(exc))
+                message = decoded(sample, _INPUT_TYPES[relative], rejections)  # only the keys subscribed come
+                if message is None:
                     continue
                 if step.follows_changes and isinstance(message, ModelChange):
                     step.follow(message)

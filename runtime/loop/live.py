@@ -14,7 +14,7 @@ from typing import Any
 
 from arcus.runtime import ports
 from arcus.runtime.bus.ratelimit import RejectionLog
-from arcus.runtime.bus.receive import sample_source
+from arcus.runtime.bus.receive import decoded, sample_source
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import BusError, InputError
 from arcus.runtime.loop.apart import ApartOutputs, follow_apart
@@ -182,10 +182,8 @@ async def _consume(
             cls = TELEMETRY.get(key)
             if cls is None:
                 continue
-            try:
-                message = decode(cls, sample.payload, sample.key)
-            except InputError as exc:
-                rejections.rejected(sample.key, sample_source(sample.payload), str(exc), now=loop.sim_time)
+            message = decoded(sample, cls, rejections, now=loop.sim_time)
+            if message is None:
                 continue
             if message.source != ROBOT:
                 rejections.rejected(sample.key, message.source, "not the robot's", now=loop.sim_time)
