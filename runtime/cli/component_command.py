@@ -75,8 +75,6 @@ def _networks(args: argparse.Namespace, settings: Any, names: list[str]) -> list
     """
     from pathlib import Path
 
-    from arcus.runtime.bus.security import RunCredentials
-    from arcus.runtime.bus.zenoh_bus import member_settings
     from arcus.runtime.cli.options import credentials_path
     from arcus.runtime.errors import InputError
 
@@ -84,8 +82,11 @@ def _networks(args: argparse.Namespace, settings: Any, names: list[str]) -> list
     if given is None:
         return [zenoh_settings(args, settings, client=True)]
     if Path(given).is_dir():
-        connect = args.connect if args.connect is not None else settings.zenoh.listen
-        return [member_settings(RunCredentials.read(str(Path(given) / f"{n}.credentials")), n, connect) for n in names]
+        folder = Path(given)
+        return [
+            zenoh_settings(args, settings, client=True, identity=n, credentials=str(folder / f"{n}.credentials"))
+            for n in names
+        ]
     if len(names) > 1:
         raise InputError("arguments", "--credentials", "several components: give the daemon's credentials folder")
     return [zenoh_settings(args, settings, client=True, identity=names[0])]

@@ -96,8 +96,11 @@ def command_map(path: str | None) -> Any:
     return load_map(Path(path)) if path else cp1.default_map()
 
 
-def zenoh_settings(args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "") -> Any:
-    """The session's settings; with ``identity`` and a credentials file, a member of a secured run."""
+def zenoh_settings(
+    args: argparse.Namespace, settings: Any, *, client: bool, identity: str = "", credentials: str | None = None
+) -> Any:
+    """The session's settings; with ``identity`` and a credentials file (``credentials``, else ``--credentials``
+    or ``$ARCUS_CREDENTIALS``), a member of a secured run."""
     from arcus.runtime.bus.security import RunCredentials
     from arcus.runtime.bus.zenoh_bus import ZenohSettings, member_settings
 
@@ -105,7 +108,7 @@ def zenoh_settings(args: argparse.Namespace, settings: Any, *, client: bool, ide
     connect = (
         args.connect if args.connect is not None else (settings.zenoh.listen if client else settings.zenoh.connect)
     )
-    path = credentials_path(args) if identity else None
+    path = (credentials or credentials_path(args)) if identity else None
     if path is None:
         insecure = bool(getattr(args, "insecure", False)) or settings.zenoh.insecure
         return ZenohSettings(

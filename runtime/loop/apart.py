@@ -45,8 +45,9 @@ from arcus.runtime.messages import (
     SnapshotRequest,
     decode,
 )
-from arcus.runtime.model.knowledge import Knowledge, apply, knowledge_from_json
+from arcus.runtime.model.knowledge import Knowledge, knowledge_from_json
 from arcus.runtime.model.manager import ModelManager
+from arcus.runtime.model.replica import Replica
 from arcus.runtime.ports import Bus, LivelinessChange, Sample
 from arcus.runtime.settings import ArcusSettings
 
@@ -93,7 +94,7 @@ class ApartOutputs:
         self._outputs: dict[tuple[str, int], tuple[str, Message]] = {}  # (source, seq) -> (key, message)
         self._frontiers: dict[str, dict[tuple[str, str, int], Frontier]] = {n: {} for n in names}
         self._alive: dict[str, bool] = dict.fromkeys(names, False)
-        self.lost_said: set[str] = set()  # gone, and the loop told (once per going)
+        self._lost_said: set[str] = set()  # gone, and the loop told (once per going)
         self._arrived = asyncio.Event()
         self.rejections = RejectionLog(log, "apart_rejected")
 
@@ -147,8 +148,8 @@ class ApartOutputs:
         """Component ``name``'s token came or went."""
         self._alive[name] = change.alive
         if change.alive:
-            self.lost_said.discard(name)
-        elif name not in self.lost_said:
+            self._lost_said.discard(name)
+        elif name not in self._lost_said:
             self._on_lost(name)
         self._arrived.set()
 
@@ -170,8 +171,15 @@ class ApartOutputs:
                     await self._arrived.wait()
         except TimeoutError:
             log.warning("apart_unanswered", component=name, key=request.key, seq=message.seq)
-        self.lost_said.add(name)
+        self._lost_said.add(name)
         return None
+
+    def claim_loss(self, name: str) -> bool:
+        """Whether the loop is still to be told that ``name`` went away (once per going; not if it is back)."""
+        if self._alive[name] or name in self._lost_said:
+            return False
+        self._lost_said.add(name)
+        return True
 
     def _has(self, produced: Produced) -> bool:
         got = self._outputs.get((produced.source, produced.seq))
@@ -220,7 +228,7 @@ class _Planner:
 
     def __init__(self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
         self._planner = build_planner(env, settings, clock)
-        self._model = Knowledge()
+        self._replica = Replica()
         self._waiting: dict[int, ModelChange] = {}
         self._advanced = asyncio.Event()
         self._answer: Driver[Any] = Driver(
@@ -228,22 +236,20 @@ class _Planner:
         )
 
     def start(self, model: Knowledge) -> None:
-        self._model = model
+        self._replica.model = model
         self._planner.track(model)
 
     def follow(self, change: ModelChange) -> None:
-        if change.version <= self._model.version:
+        if change.version <= self._replica.model.version:
             return  # already in the snapshot
         self._waiting[change.version] = change
-        while self._model.version + 1 in self._waiting:
-            change = self._waiting.pop(self._model.version + 1)
-            self._model = apply(self._model, change.operation, change.op_sim_time)
-            self._planner.track(self._model)
+        while self._replica.model.version + 1 in self._waiting:
+            self._planner.track(self._replica.apply(self._waiting.pop(self._replica.model.version + 1)))
         self._advanced.set()
 
     async def handle(self, key: str, message: Message) -> list[Emit]:
         assert isinstance(message, Problem)
-        while self._model.version < message.version:
+        while self._replica.model.version < message.version:
             self._advanced.clear()
             await self._advanced.wait()
         plan = await run_flow_async(self._planner.on_problem(message), self._answer)
@@ -257,22 +263,22 @@ class _Analysis:
 
     def __init__(self, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
         self._analysis = build_analysis(env, settings, clock)
-        self._model = Knowledge()
+        self._replica = Replica()
 
     def start(self, model: Knowledge) -> None:
-        self._model = model
+        self._replica.model = model
 
     def follow(self, change: ModelChange) -> None:
         pass
 
     async def handle(self, key: str, message: Message) -> list[Emit]:
         assert isinstance(message, ModelChange)
-        if message.version <= self._model.version:
+        now = self._replica.model.version
+        if message.version <= now:
             return []  # already in the snapshot it started from
-        if message.version != self._model.version + 1:
-            raise InputError(key, "version", f"{message.version} does not follow the model's {self._model.version}")
-        self._model = apply(self._model, message.operation, message.op_sim_time)
-        return self._analysis.on_change(self._model, message)
+        if message.version != now + 1:
+            raise InputError(key, "version", f"{message.version} does not follow the model's {now}")
+        return self._analysis.on_change(self._replica.apply(message), message)
 
 
 class _Manager:
@@ -316,11 +322,15 @@ class _Numbered:
     def __init__(self, bus: Bus, name: str) -> None:
         self._bus = bus
         self._name = name
-        self._seq: dict[str, int] = {}
+        self._seq: dict[str, int] = {}  # per source of its outputs
+        self._frontiers = 0
 
     async def frontier(self, consumed_key: str, consumed: Message, emits: list[Emit]) -> None:
         """Publish ``emits`` (the outputs for ``consumed``), then the frontier that lists them."""
-        outputs = [await self._send(e.key, e.message, e.source) for e in emits]
+        outputs = []
+        for e in emits:
+            self._seq[e.source] = self._seq.get(e.source, 0) + 1
+            outputs.append(await self._send(e.key, e.message, e.source, self._seq[e.source]))
         frontier = Frontier(
             sim_time=consumed.sim_time,
             consumed_key=consumed_key,
@@ -328,12 +338,10 @@ class _Numbered:
             consumed_seq=consumed.seq,
             outputs=outputs,
         )
-        await self._send(frontier_key(self._name), frontier, self._name, frontier=True)
+        self._frontiers += 1
+        await self._send(frontier_key(self._name), frontier, self._name, self._frontiers)
 
-    async def _send(self, key: str, message: Message, source: str, *, frontier: bool = False) -> Produced:
-        counter = f"{source}#frontier" if frontier else source
-        seq = self._seq.get(counter, 0) + 1
-        self._seq[counter] = seq
+    async def _send(self, key: str, message: Message, source: str, seq: int) -> Produced:
         out = message.model_copy(update={"seq": seq, "source": source})
         await self._bus.publish(self._bus.keys.key(*_rel(key)), out, source)
         return Produced(key=key, source=source, seq=seq)

@@ -173,8 +173,7 @@ async def _consume(
                 await driver.execute(loop.robot_lost())
                 continue
             if kind == "component-lost":
-                if driver.apart is not None and not driver.apart.alive(item) and item not in driver.apart.lost_said:
-                    driver.apart.lost_said.add(item)
+                if driver.apart is not None and driver.apart.claim_loss(item):
                     await driver.execute(loop.component_lost(item))
                 continue
             sample: Sample = item
