@@ -13,17 +13,18 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from sim_clock import until_sim_time
 
 from arcus.recordings.mcap_reader import read_recording
 from arcus.recordings.regress import decisions, messages_of, regress
 from arcus.runtime.bus.security import RunCredentials
-from arcus.runtime.bus.zenoh_bus import ZenohBus, free_endpoint, member_settings
+from arcus.runtime.bus.zenoh_bus import free_endpoint, member_settings
 from arcus.runtime.cli.app import run_at_level
 from arcus.runtime.cli.children import stop_children
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs
-from arcus.runtime.messages import Clock, Keys, decode
+from arcus.runtime.messages import Keys
 from arcus.runtime.settings import ArcusSettings
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -187,17 +188,6 @@ def _summary(mission: subprocess.Popen[str]) -> dict[str, Any]:
     return summary
 
 
-async def _until_sim_time(endpoint: str, credentials: Path, run: str, sim_time: float) -> None:
-    """Return once the robot's clock has passed ``sim_time``, watched as the harness identity."""
-    keys = Keys(run)
-    network = member_settings(RunCredentials.read(str(credentials / "harness.credentials")), "harness", [endpoint])
-    async with ZenohBus(keys, network) as bus, bus.subscribe(keys.key("sim", "clock")) as clock:
-        async with asyncio.timeout(60):
-            async for sample in clock:
-                if decode(Clock, sample.payload, sample.key).sim_time >= sim_time:
-                    return
-
-
 def test_a_daemon_without_its_planner_and_arcus_component_planner(tmp_path: Path) -> None:
     """A secured daemon started without its planner refuses a mission until `arcus component planner` (its own
     credentials file) joins; then a battery-drop mission adapts and ends at-goal; the planner SIGKILLed (by pid)
@@ -244,7 +234,8 @@ def test_a_daemon_without_its_planner_and_arcus_component_planner(tmp_path: Path
         assert first["outcome"] == "at-goal", first
         assert [a["trigger"] for a in first["adaptations"]] == ["new-mission", "energy"]
         second = _attach(run, endpoint, tmp_path, credentials, spec)
-        asyncio.run(_until_sim_time(endpoint, credentials, run, 10.0))
+        harness = member_settings(RunCredentials.read(str(credentials / "harness.credentials")), "harness", [endpoint])
+        asyncio.run(until_sim_time(harness, Keys(run), 10.0))
         os.kill(planner.pid, signal.SIGKILL)
         ended = _summary(second)
         assert ended["outcome"] == "other-outcome", ended

@@ -19,12 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from sim_clock import until_sim_time
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.runtime.bus.security import RunCredentials
-from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, member_settings
+from arcus.runtime.bus.zenoh_bus import ZenohSettings, free_endpoint, member_settings
 from arcus.runtime.cli.children import stop_children
-from arcus.runtime.messages import Clock, Keys, decode
+from arcus.runtime.messages import Keys
 
 pytestmark = pytest.mark.integration
 
@@ -92,15 +93,6 @@ def _attach_and_kill_daemon(
     return summary
 
 
-async def _until_sim_time(network: ZenohSettings, keys: Keys, sim_time: float, timeout: float = 60) -> None:
-    """Return once the robot's clock has passed ``sim_time`` (its mission is under way)."""
-    async with ZenohBus(keys, network) as bus, bus.subscribe(keys.key("sim", "clock")) as clock:
-        async with asyncio.timeout(timeout):
-            async for sample in clock:
-                if decode(Clock, sample.payload, sample.key).sim_time >= sim_time:
-                    return
-
-
 def test_an_attached_run_ends_when_its_daemon_is_killed(tmp_path: Path) -> None:
     """SIGKILL of the daemon 10 sim s into the mission: the attached run exits 0 within a bound, other-outcome with
     the reason, the task reached before still reached; its recording reads back whole, and holds the robot cancelling
@@ -114,7 +106,7 @@ def test_an_attached_run_ends_when_its_daemon_is_killed(tmp_path: Path) -> None:
             tmp_path,
             flags,
             daemon=daemon,
-            before=lambda: asyncio.run(_until_sim_time(ZenohSettings(connect=[endpoint]), keys, 15.0)),
+            before=lambda: asyncio.run(until_sim_time(ZenohSettings(connect=[endpoint]), keys, 15.0)),
         )
     assert summary["outcome"] == "other-outcome"
     assert "daemon went away" in summary["reason"]
@@ -141,7 +133,7 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
             watcher = member_settings(
                 RunCredentials.read(credentials / "perturber.credentials"), "perturber", [endpoint]
             )
-            asyncio.run(_until_sim_time(watcher, keys, 15.0))
+            asyncio.run(until_sim_time(watcher, keys, 15.0))
             perturb = subprocess.run(
                 [
                     *ARCUS,
@@ -161,7 +153,7 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
                 check=False,
             )
             assert perturb.returncode == 0, perturb.stderr
-            asyncio.run(_until_sim_time(watcher, keys, 25.0))  # the report left the robot well before
+            asyncio.run(until_sim_time(watcher, keys, 25.0))  # the report left the robot well before
 
         summary = _attach_and_kill_daemon("told", endpoint, tmp_path, flags, daemon=daemon, before=perturb_then_wait)
     assert summary["outcome"] == "other-outcome"

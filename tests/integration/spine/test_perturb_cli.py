@@ -9,10 +9,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from sim_clock import until_sim_time
 
 from arcus.recordings.mcap_recorder import read_recording
-from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
-from arcus.runtime.messages import Clock, Keys, decode
+from arcus.runtime.bus.zenoh_bus import ZenohSettings, free_endpoint
+from arcus.runtime.messages import Keys
 
 pytestmark = pytest.mark.integration
 
@@ -33,16 +34,7 @@ def _perturb(endpoint: str, *args: str) -> tuple[int, dict[str, object]]:
 def _wait_for_sim_time(endpoint: str, sim_time: float, timeout_s: float = 120.0) -> None:
     """Block until the robot's clock on the bus reaches ``sim_time`` (a sim-time condition, not a wall-clock sleep)."""
 
-    async def wait() -> None:
-        async with (
-            ZenohBus(Keys("pert", "bot"), ZenohSettings(connect=[endpoint])) as bus,
-            bus.subscribe(bus.keys.key("sim", "clock")) as inbox,
-        ):
-            async for sample in inbox:
-                if decode(Clock, sample.payload, sample.key).sim_time >= sim_time:
-                    return
-
-    asyncio.run(asyncio.wait_for(wait(), timeout_s))
+    asyncio.run(until_sim_time(ZenohSettings(connect=[endpoint]), Keys("pert", "bot"), sim_time, timeout_s))
 
 
 def test_perturbations_reach_a_running_mission(tmp_path: Path) -> None:
