@@ -13,7 +13,7 @@ __all__ = ["register"]
 #: The module that adds each ``arcus harness`` subcommand, in the order ``arcus harness --help`` lists them.
 SUBCOMMANDS = {
     "generate": "arcus.runtime.evaluation.generate",
-    "run": "arcus.runtime.evaluation.campaign",
+    "run": "arcus.runtime.evaluation.campaign_cli",
     "report": "arcus.runtime.evaluation.report_cli",
 }
 SUBCOMMAND_MODULES = tuple(SUBCOMMANDS.values())
