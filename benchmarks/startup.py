@@ -27,6 +27,7 @@ COMMANDS = [
     ["run"],
     ["daemon"],
     ["sim", "--run", "x"],
+    ["component", "planner", "--run", "x"],
     ["info", str(GOLDEN)],
     ["cat", str(GOLDEN)],
     ["layout"],

@@ -48,6 +48,9 @@ def register(sub: Any) -> None:
 
     p = sub.add_parser("layout", help="write the Foxglove layout for recordings and the live view")
     p.add_argument("-o", "--output", metavar="FILE", help="file to write (default: print it)")
+    p.add_argument(
+        "--robots", metavar="IDS", help="a fleet's recording: its robots (bot1,bot2,...), each shown on the one map"
+    )
     p.set_defaults(handler=_layout)
 
 
@@ -69,7 +72,7 @@ def _info(args: argparse.Namespace) -> int:
     arcus = info.metadata["arcus"]
     out = [
         f"file        {args.recording}  ({_size(info.size)})",
-        f"run         {arcus.get('run_id', '?')}  robot {arcus.get('robot', '?')}  seed {arcus.get('seed', '?')}"
+        f"run         {arcus.get('run_id', '?')}  {_robots(arcus)}  seed {arcus.get('seed', '?')}"
         f"  timing {arcus.get('timing', '?')}  schema version {arcus.get('schema_version', '?')}",
         f"messages    {info.message_count}",
         f"duration    {info.duration_s:.1f} sim s  ({info.start_ns / 1e9:.2f} to {info.end_ns / 1e9:.2f})",
@@ -183,6 +186,11 @@ def _layout(args: argparse.Namespace) -> int:
     from importlib import resources
 
     text = resources.files("arcus.runtime").joinpath("data", LAYOUT_NAME).read_text(encoding="utf-8")
+    if args.robots:
+        robots = [r.strip() for r in args.robots.split(",") if r.strip()]
+        if not robots or any("/" in r or "*" in r for r in robots):
+            raise InputError("arguments", "--robots", f"{args.robots!r}: give robot ids, comma-separated (bot1,bot2)")
+        text = json.dumps(fleet_layout(json.loads(text), robots), indent=2) + "\n"
     if args.output is None:
         sys.stdout.write(text)
         return 0
@@ -196,3 +204,25 @@ def _layout(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def _robots(arcus: dict[str, str]) -> str:
+    """``robot bot`` or, a fleet's, ``robots bot1, bot2, bot3``."""
+    fleet = arcus.get("robots")
+    return f"robots {', '.join(json.loads(fleet))}" if fleet else f"robot {arcus.get('robot', '?')}"
+
+
+def fleet_layout(layout: dict[str, Any], robots: list[str]) -> dict[str, Any]:
+    """The layout for a fleet's recording (topics ``/<robot>/...``): every robot on the one map in the 3D panel,
+    each one's battery in the plot and its state in the transitions, the first one's tasks."""
+    panels = layout["configById"]
+    scene = panels["3D!arcus-map"]
+    scene["topics"] = {f"/{robot}{topic}": config for robot in robots for topic, config in scene["topics"].items()}
+    for name in ("Plot!arcus-battery", "StateTransitions!arcus-state"):
+        panels[name]["paths"] = [
+            {**path, "value": f"/{robot}{path['value']}", "label": f"{robot} {path['label']}"}
+            for path in panels[name]["paths"]
+            for robot in robots
+        ]
+    panels["RawMessages!arcus-tasks"]["topicPath"] = f"/{robots[0]}{panels['RawMessages!arcus-tasks']['topicPath']}"
+    return layout

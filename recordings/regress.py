@@ -25,7 +25,7 @@ from arcus.recordings.mcap_recorder import Recording
 from arcus.runtime.clock import ManualClock
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import DamagedRecording, InputError
-from arcus.runtime.loop.dataflow import DAEMON, TELEMETRY, build_loop
+from arcus.runtime.loop.dataflow import DAEMON, STAGES, TELEMETRY, build_loop
 from arcus.runtime.loop.flow import Driver, Publish, Query, inline, run_flow
 from arcus.runtime.messages import (
     ROBOT,
@@ -53,19 +53,13 @@ __all__ = [
     "emitted",
     "messages_of",
     "regress",
+    "robots_of",
 ]
 
 #: Who publishes decisions: the loop's components, the daemon itself and the harness (perturbations, releases).
 DECISION_SOURCES = frozenset(
     {
-        "battery_probe",
-        "location_probe",
-        "ig_probe",
-        "scan_probe",
-        "battery_gauge",
-        "location_gauge",
-        "ig_gauge",
-        "obstacle_gauge",
+        *STAGES,
         "model_manager",
         "mission_analyzer",
         "energy_predictor",
@@ -185,17 +179,33 @@ def check_version(recording: Recording, source: str) -> None:
         )
 
 
-def messages_of(recording: Recording) -> list[tuple[str, Message]]:
-    """The recording's messages of its own run and robot, as (``layer/name``, message), in file order."""
+def robots_of(recording: Recording) -> list[str]:
+    """The robots a recording holds: a fleet's, in order, or its one robot."""
     meta = recording.metadata.get("arcus", {})
-    prefix = f"arcus/{meta.get('run_id', '')}/{meta.get('robot', 'bot')}/"
+    fleet = meta.get("robots")
+    return list(json.loads(fleet)) if fleet else [meta.get("robot", "bot")]
+
+
+def messages_of(recording: Recording, robot: str | None = None) -> list[tuple[str, Message]]:
+    """The recording's messages of its own run and of ``robot`` (default: its first), as (``layer/name``,
+    message), in file order; a fleet's facts (``fleet/*``) that robot's loop published among them."""
+    meta = recording.metadata.get("arcus", {})
+    robot = robot or robots_of(recording)[0]
+    root = f"arcus/{meta.get('run_id', '')}/"
+    prefix = f"{root}{robot}/"
     out = []
     for n, item in enumerate(recording.messages):
         cls = schema_class(item.schema)
-        if cls is None or not item.topic.startswith(prefix):
+        if cls is None or not item.topic.startswith(root):
+            continue
+        fleet = item.topic.startswith(f"{root}fleet/")
+        if not fleet and not item.topic.startswith(prefix):
             continue
         try:
-            out.append((item.topic[len(prefix) :], cls.model_validate_json(item.data)))
+            message = cls.model_validate_json(item.data)
+            if fleet and getattr(message, "robot", None) != robot:
+                continue
+            out.append((item.topic[len(root) :] if fleet else item.topic[len(prefix) :], message))
         except ValueError as exc:  # damage no CRC caught (a file written without them): say where, never a traceback
             first = exc.errors()[0]["msg"] if isinstance(exc, ValidationError) else str(exc)
             raise DamagedRecording(
@@ -215,7 +225,8 @@ def decisions(messages: list[tuple[str, Message]]) -> list[Emitted]:
     return [
         emitted(k, m)
         for k, m in messages
-        if m.source in DECISION_SOURCES and not k.startswith(("sim/", "frontier/"))  # a frontier is no decision
+        if m.source in DECISION_SOURCES
+        and not k.startswith(("sim/", "frontier/", "turn/"))  # a frontier or turn is no decision
     ]
 
 
@@ -280,9 +291,14 @@ def _earlier(a: Difference | None, b: Difference) -> Difference:
     return b if a is None or (b.sim_time, b.key, b.source) < (a.sim_time, a.key, a.source) else a
 
 
-def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, tolerance: float = 0.0) -> RegressionReport:
-    """Re-run the loop over ``recording``'s inputs and report the first decision that differs from the recorded."""
-    messages = messages_of(recording)
+def regress(
+    recording: Recording, env: EnvMap, settings: ArcusSettings, tolerance: float = 0.0, robot_id: str | None = None
+) -> RegressionReport:
+    """Re-run robot ``robot_id``'s loop (default: the recording's first) over its inputs in ``recording`` and
+    report the first decision that differs from the recorded."""
+    messages = messages_of(recording, robot_id)
+    if robot_id is not None:
+        settings = settings.model_copy(update={"robot": robot_id})
     robot = sorted(((k, m) for k, m in messages if k in TELEMETRY and m.source == ROBOT), key=lambda km: km[1].seq)
     inputs = sorted((m for k, m in messages if k == "loop/inputs" and isinstance(m, LoopInput)), key=lambda m: m.seq)
     effects = sorted(
@@ -318,6 +334,8 @@ def regress(recording: Recording, env: EnvMap, settings: ArcusSettings, toleranc
                 run_flow(loop.robot_lost(), answer)
             elif item.kind == "component-lost" and item.component is not None:
                 run_flow(loop.component_lost(item.component), answer)
+            elif item.kind == "fleet-fact" and item.fact is not None:
+                run_flow(loop.fleet_fact(item.fact), answer)
 
     for i, (key, message) in enumerate(robot):
         feed_inputs(i)

@@ -12,9 +12,12 @@ __all__ = ["key_of", "run_prefix", "topic_of"]
 
 
 def run_prefix(metadata: Mapping[str, str]) -> str:
-    """The key prefix a recording's topics leave out, ``arcus/<run>/<robot>/``; "" when the metadata names no run."""
+    """The key prefix a recording's topics leave out, ``arcus/<run>/<robot>/`` (a fleet's: ``arcus/<run>/``, so
+    its topics name their robot, ``/bot2/sim/pose``); "" when the metadata names no run."""
     run = metadata.get("run_id", "")
-    return f"arcus/{run}/{metadata.get('robot', 'bot')}/" if run else ""
+    if not run:
+        return ""
+    return f"arcus/{run}/" if metadata.get("robots") else f"arcus/{run}/{metadata.get('robot', 'bot')}/"
 
 
 def topic_of(key: str, prefix: str) -> str:

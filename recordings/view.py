@@ -54,6 +54,7 @@ class ViewDeriver:
     turn_rad: float = 0.25
     period_s: float = 5.0
     tf_period_s: float = 0.5
+    fleet: bool = False  # several robots: each one's frame is <robot>/base_link
     _tf: dict[str, float] = field(default_factory=dict)
     _track: dict[str, list[PoseValue]] = field(default_factory=dict)
     _head: dict[str, tuple[float, PoseValue]] = field(default_factory=dict)
@@ -82,6 +83,7 @@ class ViewDeriver:
         last_tf = self._tf.get(base)
         if last_tf is None or pose.sim_time - last_tf >= self.tf_period_s:
             self._tf[base] = pose.sim_time
+            child = f"{base.rsplit('/', 1)[1]}/base_link" if self.fleet else "base_link"
             tf = FrameTransform(
                 sim_time=pose.sim_time,
                 seq=self._next(),
@@ -89,6 +91,7 @@ class ViewDeriver:
                 timestamp=Time.of(pose.sim_time),  # the checked sim time, not the timestamp the pose claims
                 translation=Vector3(x=placed.position.x, y=placed.position.y, z=0.0),
                 rotation=placed.orientation,
+                child_frame_id=child,
             )
             out.append(Sample(f"{base}/view/tf", tf.to_bytes(), tf.SCHEMA, sample.wall_ns))
         track = self._track.setdefault(base, [])

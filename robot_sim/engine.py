@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, replace
 
 from arcus.robot_sim.battery import BatteryState
-from arcus.robot_sim.scene import scene_of
+from arcus.robot_sim.scene import ROBOT_FRAME, scene_of
 from arcus.robot_sim.world import World
 from arcus.runtime.domain.envmap import EnvMap, Waypoint
 from arcus.runtime.domain.options import DEFAULT_CONFIG
@@ -219,7 +219,8 @@ class SimEngine:
     def _scene(self) -> Output:
         size = self._s.obstacle_size_m
         obstacles = [(oid, x, y, size) for oid, (_, x, y) in sorted(self._obstacles.items())]
-        return ("sim/scene", scene_of(self._env, self.sim_time, obstacles))
+        frame = self._s.frame_prefix + ROBOT_FRAME
+        return ("sim/scene", scene_of(self._env, self.sim_time, obstacles, frame))
 
     def _scan(self) -> Output:
         """Cast the scan now (telemetry: Foxglove draws it; obstacle hits have intensity 1)."""

@@ -48,7 +48,7 @@ def _at_roll(x: float, y: float, z: float, roll: float) -> PoseValue:
     )
 
 
-def robot_entity(stamp: Time) -> SceneEntity:
+def robot_entity(stamp: Time, frame: str = ROBOT_FRAME) -> SceneEntity:
     """Return the robot's body in its own frame: a box, four wheels, and an arrow along its heading (+x)."""
     wheel = Vector3(x=_WHEEL_D, y=_WHEEL_D, z=0.1)
     wheels = [
@@ -67,7 +67,7 @@ def robot_entity(stamp: Time) -> SceneEntity:
     }
     return SceneEntity(
         timestamp=stamp,
-        frame_id=ROBOT_FRAME,
+        frame_id=frame,
         id="robot",
         frame_locked=True,
         cubes=[body],
@@ -76,8 +76,10 @@ def robot_entity(stamp: Time) -> SceneEntity:
     )
 
 
-def scene_of(env: EnvMap, sim_time: float, obstacles: Sequence[tuple[str, float, float, float]] = ()) -> Scene:
-    """Return the map and the obstacles ``(id, x, y, size)`` drawn as one SceneUpdate."""
+def scene_of(
+    env: EnvMap, sim_time: float, obstacles: Sequence[tuple[str, float, float, float]] = (), frame: str = ROBOT_FRAME
+) -> Scene:
+    """Return the map and the obstacles ``(id, x, y, size)`` drawn as one SceneUpdate, the robot in ``frame``."""
     stamp = Time.of(sim_time)
     markers, labels = [], []
     for wp in env.waypoints.values():
@@ -102,6 +104,6 @@ def scene_of(env: EnvMap, sim_time: float, obstacles: Sequence[tuple[str, float,
         SceneEntity(timestamp=stamp, id="waypoints", cylinders=markers, texts=labels),
         SceneEntity(timestamp=stamp, id="walls", cubes=walls),
         SceneEntity(timestamp=stamp, id="obstacles", cubes=boxes, texts=names),
-        robot_entity(stamp),
+        robot_entity(stamp, frame),
     ]
     return Scene(sim_time=sim_time, entities=entities)

@@ -22,6 +22,7 @@ from arcus.runtime.errors import InputError
 
 __all__ = [
     "ArcusSettings",
+    "FleetSettings",
     "MissionSettings",
     "PlannerSettings",
     "RecorderSettings",
@@ -57,6 +58,9 @@ class SimSettings(BaseModel):
     """Physics, telemetry rates and the battery. Times are sim seconds, charge mWh, speeds m/s."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    frame_prefix: str = Field(
+        default="", description="before the robot's frame (base_link): a fleet's robot's id and a slash (bot2/)"
+    )
 
     time_step_s: float = Field(default=0.02, gt=0.0, le=0.1, description="fixed physics step")
     real_time_factor: float = Field(
@@ -141,6 +145,25 @@ class TimingSettings(BaseModel):
     )
 
 
+class FleetSettings(BaseModel):
+    """Several robots in one run (``arcus run A.json B.json``; docs/fleet.md)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    members: list[str] = Field(
+        default_factory=list, description="the fleet's robot ids, in order (empty: one robot, no fleet)"
+    )
+    share: bool = Field(
+        default=True,
+        description="each loop tells the fleet the edges it finds blocked, and takes in what the others found",
+    )
+
+    @property
+    def sharing(self) -> bool:
+        """Whether the loops of this run share what they find (a fleet, with sharing on)."""
+        return self.share and len(self.members) > 1
+
+
 class RecorderSettings(BaseModel):
     """Where and how recordings are written."""
 
@@ -160,6 +183,7 @@ class ArcusSettings(BaseModel):
     planner: PlannerSettings = Field(default_factory=PlannerSettings)
     recorder: RecorderSettings = Field(default_factory=RecorderSettings)
     timing: TimingSettings = Field(default_factory=TimingSettings)
+    fleet: FleetSettings = Field(default_factory=FleetSettings)
 
 
 def load_settings(path: str | Path | None) -> ArcusSettings:

@@ -1,8 +1,9 @@
 """Re-record the golden recordings (``make golden``): one lockstep run per spec in ``tests/golden/specs/``.
 
 Each ``specs/NAME.json`` (RoboTest form, levels a-d) is run with the default settings and seed 0 on CP1's map and
-recorded as ``tests/golden/NAME.mcap``. A model file named in a spec is read beside the spec. Run it after an
-intended change of behaviour, and review what changed with ``arcus regress --json`` on the old files first.
+recorded as ``tests/golden/NAME.mcap``; a file ``{"fleet": [spec, spec, ...]}`` is one fleet run, a robot per spec
+(docs/fleet.md). A model file named in a spec is read beside the spec. Run it after an intended change of
+behaviour, and review what changed with ``arcus regress --json`` on the old files first.
 """
 
 from __future__ import annotations
@@ -57,6 +58,24 @@ def record(spec_path: Path, out_dir: Path) -> Path:
     return target
 
 
+def record_fleet(spec_path: Path, out_dir: Path) -> Path:
+    """Run one golden fleet (``{"fleet": [spec, ...]}``) and return its recording."""
+    from arcus.runtime.cli.fleet import run_fleet
+
+    members = json.loads(spec_path.read_text())["fleet"]
+    specs = [parse_spec(raw, f"{spec_path}: fleet[{n}]") for n, raw in enumerate(members)]
+    givens = [level_inputs(spec, SEED, str(spec_path)) for spec in specs]
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = asyncio.run(
+            run_fleet(specs, cp1.default_map(), givens, ArcusSettings(), run_id=f"golden-{spec_path.stem}", out_dir=tmp)
+        )
+        target = out_dir / f"{spec_path.stem}.mcap"
+        shutil.move(summary.recording, target)
+    outcomes = ", ".join(f"{r} {s.outcome}" for r, s in summary.robots.items())
+    print(f"{target.name:<24} fleet of {len(specs)}: {outcomes}  {target.stat().st_size / 1e6:.2f} MB")
+    return target
+
+
 def main() -> int:
     """Record every spec (or those named) into ``tests/golden/``."""
     parser = argparse.ArgumentParser(description=__doc__)
@@ -66,9 +85,12 @@ def main() -> int:
     specs = sorted((GOLDEN / "specs").glob("*.json"))
     if args.names:
         specs = [s for s in specs if s.stem in args.names]
-    specs = [s for s in specs if "test_configuration" in json.loads(s.read_text())]
     for spec in specs:
-        record(spec, GOLDEN)
+        raw = json.loads(spec.read_text())
+        if "fleet" in raw:
+            record_fleet(spec, GOLDEN)
+        elif "test_configuration" in raw:
+            record(spec, GOLDEN)
     total = sum(p.stat().st_size for p in GOLDEN.glob("*.mcap")) / 1e6
     print(f"{len(list(GOLDEN.glob('*.mcap')))} golden recordings, {total:.1f} MB")
     return 0

@@ -58,7 +58,7 @@ from arcus.runtime.ports import Clock
 from arcus.runtime.settings import MissionSettings, PlannerSettings
 from arcus.tactics.base import EXECUTOR, Outcome
 from arcus.tactics.charge import ChargeTactic, charge_stop
-from arcus.tactics.mission import MissionTracker, route_instructions, route_path
+from arcus.tactics.mission import MissionTracker, route_instructions, route_path, task_results
 from arcus.tactics.run_graph import RunGraphTactic
 
 __all__ = ["COMPONENT", "Enactment", "MissionExecutor"]
@@ -285,11 +285,7 @@ class MissionExecutor:
             self._holding = None
 
     def _tasks(self) -> list[TaskResult]:
-        mission = self._replica.mission
-        return [
-            TaskResult(target=t, reached_at=mission.reached_at[i] if i < len(mission.reached_at) else None)
-            for i, t in enumerate(mission.targets)
-        ]
+        return task_results(self._replica)
 
     def component_lost(self, name: str, now: float) -> Flow[None]:
         """A component running in a process of its own went away (``arcus run --apart``): a running mission ends

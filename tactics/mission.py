@@ -7,10 +7,19 @@ import math
 
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.domain.levels import ADAPTABLE, ADAPTIVE_LEVELS
-from arcus.runtime.messages import Instruction, Operation, OpInstruction, OpOutcome, OpTask
+from arcus.runtime.messages import Instruction, Operation, OpInstruction, OpOutcome, OpTask, TaskResult
 from arcus.runtime.model.knowledge import Knowledge
 
-__all__ = ["MissionTracker", "route_instructions", "route_path"]
+__all__ = ["MissionTracker", "route_instructions", "route_path", "task_results"]
+
+
+def task_results(model: Knowledge) -> list[TaskResult]:
+    """The mission's targets in order, each with when it was reached (None: not yet)."""
+    mission = model.mission
+    return [
+        TaskResult(target=t, reached_at=mission.reached_at[i] if i < len(mission.reached_at) else None)
+        for i, t in enumerate(mission.targets)
+    ]
 
 
 def route_path(env: EnvMap, start: str, targets: list[str]) -> list[str] | None:

@@ -34,6 +34,7 @@ from arcus.runtime.messages import Keys
 __all__ = [
     "ACTIONS",
     "COMMAND_OF",
+    "COMPONENTS",
     "CREDENTIALS_ENV",
     "GRANTS",
     "HUB",
@@ -44,7 +45,10 @@ __all__ = [
     "Certificate",
     "Grant",
     "RunCredentials",
+    "fleet_identities",
+    "fleet_identity",
     "grants_for",
+    "is_identity",
     "perturb_key",
     "private_folder",
     "remove_member_files",
@@ -58,8 +62,19 @@ HUB = "hub"
 #: Environment variable a child process may read the path of its credentials file from.
 CREDENTIALS_ENV = "ARCUS_CREDENTIALS"
 
+#: The loop's components that can run in processes of their own (``arcus component NAME``), each its own identity.
+#: Per component: what it publishes besides its frontier and logs, and what it asks besides the model's snapshot.
+_PROBES = {"battery_probe": "battery", "location_probe": "location", "ig_probe": "ig", "scan_probe": "obstacle"}
+COMPONENTS: Mapping[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    **{name: ((f"probe/{key}", "probe/heartbeat"), ()) for name, key in _PROBES.items()},
+    **{f"{kind}_gauge": (("gauge/ops", "gauge/heartbeat"), ()) for kind in ("battery", "location", "ig", "obstacle")},
+    "model_manager": (("model/changes",), ()),
+    "analysis": (("analysis/**",), ()),
+    "planner": (("plan/**",), ()),
+    "executor": (("tactic/**", "mission/status", "mission/done"), ("effect/**",)),
+}
 #: The identities of a run's sessions.
-IDENTITIES = ("robot", "daemon", "harness", "perturber", "planner", "analysis", "model_manager")
+IDENTITIES = ("robot", "daemon", "harness", "perturber", *COMPONENTS)
 
 Action = Literal["publish", "serve", "query", "token"]
 #: What a grant can allow: publish samples, answer queries (declare a queryable and reply), send queries, hold a
@@ -79,12 +94,13 @@ class Grant:
 
 
 #: Who owns what, relative to ``arcus/<run>/<robot>/``. Anything not granted here is refused by the hub.
-def _apart(name: str, outputs: str) -> tuple[Grant, ...]:
-    """What component ``name`` may do in a process of its own: publish ``outputs``, its frontier and its logs, ask
-    for the model's snapshot, hold its token."""
+def _apart(name: str) -> tuple[Grant, ...]:
+    """What component ``name`` may do in a process of its own: publish its outputs, its frontier and its logs, ask
+    for the model's snapshot (and, the executor, the robot's effects), hold its token."""
+    outputs, asks = COMPONENTS[name]
     return (
-        Grant(name, "publish", (outputs, f"frontier/{name}", "log/**")),
-        Grant(name, "query", ("model/snapshot",)),
+        Grant(name, "publish", (*outputs, f"frontier/{name}", "log/**")),
+        Grant(name, "query", ("model/snapshot", *asks)),
         Grant(name, "token", (f"alive/{name}",)),
     )
 
@@ -110,6 +126,7 @@ GRANTS: tuple[Grant, ...] = (
             "mission/**",
             "log/**",
             "loop/**",
+            "turn/**",
             "lockstep/consumed",
         ),
     ),
@@ -128,9 +145,7 @@ GRANTS: tuple[Grant, ...] = (
     Grant("perturber", "query", ("model/snapshot", "perturb/*/perturber")),
     # `arcus component NAME`: a component in a process of its own publishes its outputs and how far it has
     # consumed, starts from the daemon's model snapshot, and holds its own token (docs/architecture.md).
-    *_apart("planner", "plan/**"),
-    *_apart("analysis", "analysis/**"),
-    *_apart("model_manager", "model/changes"),
+    *(grant for name in COMPONENTS for grant in _apart(name)),
 )
 
 #: Liveliness tokens no identity but the owner may hold, even under a broader grant (``daemon: alive/*``).
@@ -144,9 +159,7 @@ MEMBER_FILES: Mapping[str, str] = {
     "robot": "robot.credentials",
     "harness": "harness.credentials",
     "perturber": "perturber.credentials",
-    "planner": "planner.credentials",
-    "analysis": "analysis.credentials",
-    "model_manager": "model_manager.credentials",
+    **{name: f"{name}.credentials" for name in COMPONENTS},
 }
 
 
@@ -155,9 +168,7 @@ COMMAND_OF: Mapping[str, str] = {
     "robot": "arcus sim",
     "harness": "arcus run --attach",
     "perturber": "arcus perturb",
-    "planner": "arcus component planner",
-    "analysis": "arcus component analysis",
-    "model_manager": "arcus component model_manager",
+    **{name: f"arcus component {name}" for name in COMPONENTS},
 }
 
 #: Who asks on the plain ``perturb/<name>`` key (the only identity granted it).
@@ -184,15 +195,48 @@ def requester_of(relative: str) -> str | None:
         return None
     if len(parts) == 2:
         return _PLAIN_REQUESTER
-    if len(parts) == 3 and parts[2] in IDENTITIES:
+    if len(parts) == 3 and is_identity(parts[2]):
         return parts[2]
     return None
 
 
-def grants_for(keys: Keys) -> list[Grant]:
-    """Return :data:`GRANTS` with absolute key expressions of ``keys``' run and robot."""
-    prefix = f"{keys.root}/{keys.robot}/"
-    return [Grant(g.identity, g.action, tuple(prefix + k for k in g.keys)) for g in GRANTS]
+#: The identities of one robot of a fleet (``robot@bot2``); the others serve the whole fleet.
+PER_ROBOT = ("robot", *COMPONENTS)
+
+
+def fleet_identity(identity: str, robot: str) -> str:
+    """Robot ``robot``'s own name for ``identity`` in a fleet (``robot@bot2``): an identity of one robot is
+    granted that robot's keys only; the daemon, the harness and the perturber serve every robot."""
+    return f"{identity}@{robot}" if identity in PER_ROBOT else identity
+
+
+def is_identity(name: str) -> bool:
+    """Whether ``name`` is an identity of some run: one of :data:`IDENTITIES`, or one robot's of a fleet."""
+    base, at, robot = name.partition("@")
+    return name in IDENTITIES or (bool(at) and base in PER_ROBOT and bool(robot) and "/" not in robot)
+
+
+def fleet_identities(robots: Sequence[str]) -> tuple[str, ...]:
+    """Every identity of a run of ``robots`` (plain names for one robot)."""
+    if len(robots) <= 1:
+        return IDENTITIES
+    shared = tuple(i for i in IDENTITIES if i not in PER_ROBOT)
+    return (*shared, *(fleet_identity(i, r) for r in robots for i in PER_ROBOT))
+
+
+def grants_for(keys: Keys, robots: Sequence[str] = ()) -> list[Grant]:
+    """Return :data:`GRANTS` with absolute key expressions of ``keys``' run, for its robot or each of a fleet's
+    ``robots`` (each robot's own identities on its own keys; the daemon also publishes the fleet's ``fleet/**``)."""
+    fleet = list(robots) if len(robots) > 1 else [keys.robot]
+    out = []
+    for robot in fleet:
+        prefix = f"{keys.root}/{robot}/"
+        for g in GRANTS:
+            identity = fleet_identity(g.identity, robot) if len(fleet) > 1 else g.identity
+            out.append(Grant(identity, g.action, tuple(prefix + k for k in g.keys)))
+    if len(fleet) > 1:
+        out.append(Grant("daemon", "publish", (f"{keys.root}/fleet/**",)))
+    return out
 
 
 @dataclass(frozen=True)
@@ -217,11 +261,21 @@ class RunCredentials:
     #: The run's CA certificate (PEM); empty when the run has no authority (loopback only).
     authority: str = field(default="", repr=False)
     certificates: Mapping[str, Certificate] = field(default_factory=dict, repr=False)
+    #: A fleet's robots, in order (empty: one robot, ``robot``); each has its own identities (``robot@bot2``).
+    fleet: tuple[str, ...] = ()
 
     @classmethod
-    def new(cls, keys: Keys) -> RunCredentials:
-        """Return fresh credentials for every identity of ``keys``' run (``secrets``, 256 bits each)."""
-        return cls(keys.run_id, keys.robot, {i: secrets.token_hex(_PASSWORD_BYTES) for i in IDENTITIES})
+    def new(cls, keys: Keys, fleet: Sequence[str] = ()) -> RunCredentials:
+        """Return fresh credentials for every identity of ``keys``' run, or of a fleet of robots ``fleet``
+        (``secrets``, 256 bits each)."""
+        robots = tuple(fleet) if len(fleet) > 1 else ()
+        passwords = {i: secrets.token_hex(_PASSWORD_BYTES) for i in fleet_identities(robots)}
+        return cls(keys.run_id, keys.robot, passwords, fleet=robots)
+
+    @property
+    def identities(self) -> tuple[str, ...]:
+        """The identities the run's hub admits."""
+        return fleet_identities(self.fleet)
 
     def with_authority(
         self, *, lifetime_s: float, hub_hosts: Sequence[str], now: datetime.datetime | None = None
@@ -234,7 +288,7 @@ class RunCredentials:
         when = now or datetime.datetime.now(datetime.UTC)
         ca, issued = issue(self.keys, self.passwords, lifetime_s=lifetime_s, hub_hosts=hub_hosts, now=when)
         certificates = {i: Certificate(cert, key) for i, (cert, key) in issued.items()}
-        return RunCredentials(self.run_id, self.robot, self.passwords, ca, certificates)
+        return RunCredentials(self.run_id, self.robot, self.passwords, ca, certificates, self.fleet)
 
     @property
     def keys(self) -> Keys:
@@ -275,10 +329,13 @@ class RunCredentials:
             raise InputError("credentials", identity, f"not in these credentials (they hold {held})") from None
 
     def only(self, *identities: str) -> RunCredentials:
-        """Return these credentials restricted to ``identities`` (what one child process needs)."""
+        """Return these credentials restricted to ``identities`` (what one child process needs); those of one
+        robot of a fleet (``robot@bot2``) are made out for that robot."""
         passwords = {i: self.password(i) for i in identities}
         certificates = {i: self.certificates[i] for i in identities if i in self.certificates}
-        return RunCredentials(self.run_id, self.robot, passwords, self.authority, certificates)
+        robots = {i.partition("@")[2] for i in identities if "@" in i}
+        robot = robots.pop() if len(robots) == 1 else self.robot
+        return RunCredentials(self.run_id, robot, passwords, self.authority, certificates)
 
     def write(self, path: str | Path) -> Path:
         """Write the credentials to a new file ``path``, readable by its owner only (mode 0600 from creation).
@@ -319,7 +376,8 @@ class RunCredentials:
         """
         path = Path(path)
         if path.is_dir():
-            files = ", ".join(f"{name} for {COMMAND_OF[i]}" for i, name in MEMBER_FILES.items())
+            files = ", ".join(f"{name} for {COMMAND_OF[i]}" for i, name in MEMBER_FILES.items() if i not in COMPONENTS)
+            files += ", <name>.credentials for arcus component <name>"
             raise InputError(
                 str(path), "", f"a folder, not a credentials file: give the file of your command ({files})"
             )
@@ -337,7 +395,7 @@ class RunCredentials:
             raise InputError(str(path), "", "not an arcus credentials file") from None
         if not (isinstance(passwords, dict) and all(isinstance(v, str) and v for v in passwords.values())):
             raise InputError(str(path), "passwords", "expected {identity: password}")
-        unknown = sorted(set(passwords) - set(IDENTITIES))
+        unknown = sorted(i for i in passwords if not is_identity(i))
         if unknown:
             raise InputError(str(path), "passwords", f"unknown identities {unknown}")
         keys = Keys(run, robot)  # refuse a run or robot id that is no key segment

@@ -20,6 +20,7 @@ TLS or all user/password on loopback, never both.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import contextlib
 import os
 import re
@@ -30,6 +31,7 @@ import time
 from collections.abc import AsyncIterator, Callable, Iterator, Sequence
 from typing import Any
 
+import structlog
 import zenoh
 
 from arcus.runtime.bus.inbox import Inbox, Subscription
@@ -59,6 +61,38 @@ __all__ = [
 ]
 
 _CLOSE_TIMEOUT_S = 5.0
+log = structlog.get_logger(component="bus")
+
+
+async def _in_own_thread(work: Callable[[], Any], name: str) -> Any:
+    """Return ``work()``, run in a daemon thread of its own: a Zenoh session's opening and closing.
+
+    Not asyncio's default pool: ``asyncio.run`` joins that pool's threads, without bound on Python 3.11, when it ends,
+    so one Zenoh call that never returned there (a close that hangs) would keep the process from ending, whatever
+    timeout its caller gave up after. A daemon thread is left behind instead, and the process ends.
+    """
+    loop = asyncio.get_running_loop()
+    done: asyncio.Future[Any] = loop.create_future()
+
+    def settle(result: Any, error: BaseException | None) -> None:
+        if done.done():  # the caller gave up waiting
+            return
+        if error is not None:
+            done.set_exception(error)
+        else:
+            done.set_result(result)
+
+    def run() -> None:
+        result, error = None, None
+        try:
+            result = work()
+        except BaseException as exc:  # handed to the waiting caller, as to_thread would
+            error = exc
+        with contextlib.suppress(RuntimeError):  # the event loop has closed: nobody waits for it
+            loop.call_soon_threadsafe(settle, result, error)
+
+    threading.Thread(target=run, name=name, daemon=True).start()
+    return await done
 
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
@@ -112,6 +146,26 @@ class _Sub(Subscription[Any]):
             self.handle = None
 
 
+#: The threads a query waits in for its replies, apart from asyncio's default pool: a fleet's harnesses and loops
+#: each wait on one (a mission start on the loop, the loop on the robot), and on the default pool (a few threads on a
+#: small machine) the waits that answer each other could find no thread free until one timed out.
+_QUERIES = concurrent.futures.ThreadPoolExecutor(max_workers=64, thread_name_prefix="arcus-query")
+
+
+class _Session:
+    """What one Zenoh session holds: the session, its publishers, its own subscribers, the event loop it serves."""
+
+    def __init__(self) -> None:
+        self.session: Any = None
+        self.closed = False
+        self.publishers: dict[str, Any] = {}
+        # This session's own subscribers, fed in Python by what this session publishes (see _deliver_here): a tuple
+        # replaced on change, so a publishing thread iterates a stable one.
+        self.here: tuple[tuple[str, Callable[[Sample], None]], ...] = ()
+        self.matches: dict[tuple[str, str], bool] = {}
+        self.loop: asyncio.AbstractEventLoop | None = None
+
+
 class ZenohBus:
     """A Zenoh peer session under one run's keys. Use as ``async with ZenohBus(keys, settings) as bus``."""
 
@@ -122,15 +176,21 @@ class ZenohBus:
             raise InputError("credentials", "run", f"made for run {held.run_id}/{held.robot}, not {keys.root}")
         self.keys = keys
         self._settings = settings
-        self._session: Any = None
-        self._closed = False
-        self._publishers: dict[str, Any] = {}
+        self._s = _Session()
         self._seq: dict[str, int] = {}
-        # This session's own subscribers, fed in Python by what this session publishes (see _deliver_here): a tuple
-        # replaced on change, so a publishing thread iterates a stable one.
-        self._here: tuple[tuple[str, Callable[[Sample], None]], ...] = ()
-        self._matches: dict[tuple[str, str], bool] = {}
-        self._loop: asyncio.AbstractEventLoop | None = None
+        self._view = False  # a robot's view of another bus's session (for_robot): that bus opens and closes it
+
+    def for_robot(self, robot: str) -> ZenohBus:
+        """This session under robot ``robot``'s keys (a fleet's loops and harnesses on the hub's one session): its
+        own keys and ``seq`` counts, the same session, subscribers and local delivery. The bus it came from opens
+        and closes the session; the view's ``aclose`` does nothing."""
+        view = object.__new__(ZenohBus)
+        view.keys = Keys(self.keys.run_id, robot)
+        view._settings = self._settings
+        view._s = self._s
+        view._seq = {}
+        view._view = True
+        return view
 
     @property
     def secured(self) -> bool:
@@ -139,15 +199,15 @@ class ZenohBus:
         return self._settings.credentials is not None
 
     async def __aenter__(self) -> ZenohBus:
-        if self._closed or self._session is not None:
+        if self._view or self._s.closed or self._s.session is not None:
             raise BusError("a ZenohBus cannot be reopened")
-        self._loop = asyncio.get_running_loop()
+        self._s.loop = asyncio.get_running_loop()
         settings = self._settings
         config = zenoh.Config()
         with tempfile.TemporaryDirectory(prefix="arcus-") as private:  # mode 0700: the hub's dictionary
             session_config(config, settings, private)
             try:
-                self._session = await asyncio.to_thread(zenoh.open, config)
+                self._s.session = await _in_own_thread(lambda: zenoh.open(config), "zenoh-open")
             except zenoh.ZError as exc:
                 # Zenoh's message names endpoints, never the password; a refused member reads "Unable to connect".
                 raise BusError(f"cannot open a zenoh session: {exc}") from None
@@ -158,24 +218,27 @@ class ZenohBus:
 
     async def aclose(self) -> None:
         """Close the session; gives up waiting after a few seconds so shutdown never hangs."""
-        if self._closed:
+        if self._s.closed or self._view:
             return
-        self._closed = True
-        session, self._session = self._session, None
+        self._s.closed = True
+        session, self._s.session = self._s.session, None
         if session is None:
             return
-        for pub in self._publishers.values():
+        for pub in self._s.publishers.values():
             with contextlib.suppress(zenoh.ZError):
                 pub.undeclare()
-        self._publishers.clear()
-        with contextlib.suppress(TimeoutError, zenoh.ZError):
-            async with asyncio.timeout(_CLOSE_TIMEOUT_S):
-                await asyncio.to_thread(session.close)
+        self._s.publishers.clear()
+        with contextlib.suppress(zenoh.ZError):
+            try:
+                async with asyncio.timeout(_CLOSE_TIMEOUT_S):
+                    await _in_own_thread(session.close, "zenoh-close")
+            except TimeoutError:  # left to its thread: this process goes on, and can end
+                log.warning("session_close_timeout", run=self.keys.run_id, timeout_s=_CLOSE_TIMEOUT_S)
 
     def _live(self) -> Any:
-        if self._session is None:
+        if self._s.session is None:
             raise BusError("the bus is not open")
-        return self._session
+        return self._s.session
 
     def _next_seq(self, source: str) -> int:
         seq = self._seq.get(source, 0) + 1
@@ -205,7 +268,7 @@ class ZenohBus:
 
     def _put(self, key: str, payload: bytes, schema: str) -> None:
         """Send to the other sessions through Zenoh, and to this session's own subscribers directly."""
-        pub = self._publishers.get(key)
+        pub = self._s.publishers.get(key)
         if pub is None:
             pub = self._live().declare_publisher(
                 key,
@@ -213,12 +276,12 @@ class ZenohBus:
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 allowed_destination=zenoh.Locality.REMOTE,
             )
-            self._publishers[key] = pub
+            self._s.publishers[key] = pub
         try:
             pub.put(payload)
         except zenoh.ZError as exc:
             raise BusError(f"cannot publish on {key}: {exc}") from exc
-        if self._here:
+        if self._s.here:
             self._deliver_here(Sample(key, payload, schema, time.time_ns()))
 
     def _deliver_here(self, sample: Sample) -> None:
@@ -230,10 +293,10 @@ class ZenohBus:
         So publishers send only to other sessions (``Locality.REMOTE``), subscribers take only other sessions'
         samples from Zenoh, and this fan-out gives the same samples, in publishing order, without the round trip.
         """
-        for expr, deliver in self._here:
-            hit = self._matches.get((expr, sample.key))
+        for expr, deliver in self._s.here:
+            hit = self._s.matches.get((expr, sample.key))
             if hit is None:
-                hit = self._matches[(expr, sample.key)] = zenoh.KeyExpr(expr).intersects(zenoh.KeyExpr(sample.key))
+                hit = self._s.matches[(expr, sample.key)] = zenoh.KeyExpr(expr).intersects(zenoh.KeyExpr(sample.key))
             if hit:
                 deliver(sample)
 
@@ -241,11 +304,11 @@ class ZenohBus:
     def _here_while(self, exprs: Sequence[str], deliver: Callable[[Sample], None]) -> Iterator[None]:
         """Feed ``deliver`` with this session's own samples on ``exprs`` while the block runs."""
         entries = tuple((expr, deliver) for expr in exprs)
-        self._here = (*self._here, *entries)
+        self._s.here = (*self._s.here, *entries)
         try:
             yield
         finally:
-            self._here = tuple(e for e in self._here if e not in entries)
+            self._s.here = tuple(e for e in self._s.here if e not in entries)
 
     async def has_subscribers(self, key: str, within_s: float) -> bool:
         """Whether any session subscribes to ``key`` (a concrete key), waiting up to ``within_s`` wall seconds for
@@ -269,8 +332,8 @@ class ZenohBus:
         One zenoh subscriber per expression, all putting into one inbox from zenoh's receiving thread, so samples
         from one publisher keep their order across the expressions.
         """
-        assert self._loop is not None
-        sub = _Sub(Inbox[Sample](self._loop))
+        assert self._s.loop is not None
+        sub = _Sub(Inbox[Sample](self._s.loop))
 
         def on_sample(sample: Any) -> None:
             sub.inbox.put(_received(sample))
@@ -329,7 +392,7 @@ class ZenohBus:
         def ask() -> list[Any]:
             return list(session.get(key, payload=payload, encoding=encoding, timeout=timeout))
 
-        replies = await asyncio.to_thread(ask)
+        replies = await asyncio.get_running_loop().run_in_executor(_QUERIES, ask)
         for reply in replies:
             if reply.ok is not None:
                 ok = reply.ok
@@ -340,7 +403,7 @@ class ZenohBus:
     @contextlib.asynccontextmanager
     async def serve(self, key: str, handler: QueryHandler) -> AsyncIterator[None]:
         """Answer queries on ``key``: each is handed to the loop and answered by ``handler``."""
-        loop = self._loop
+        loop = self._s.loop
         assert loop is not None
         tasks: set[asyncio.Task[None]] = set()
 
@@ -393,8 +456,8 @@ class ZenohBus:
     @contextlib.asynccontextmanager
     async def watch_alive(self, key_expr: str) -> AsyncIterator[_Sub]:
         """Receive liveliness changes under ``key_expr``, tokens already present first."""
-        assert self._loop is not None
-        sub = _Sub(Inbox[LivelinessChange](self._loop))
+        assert self._s.loop is not None
+        sub = _Sub(Inbox[LivelinessChange](self._s.loop))
 
         def on_sample(sample: Any) -> None:
             sub.inbox.put(LivelinessChange(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))

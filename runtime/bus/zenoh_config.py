@@ -17,7 +17,15 @@ from dataclasses import dataclass
 from typing import Any
 
 from arcus.runtime.bus.endpoints import check_endpoint
-from arcus.runtime.bus.security import HUB, IDENTITIES, RESERVED_TOKENS, RunCredentials, grants_for, write_secret
+from arcus.runtime.bus.security import (
+    HUB,
+    RESERVED_TOKENS,
+    RunCredentials,
+    fleet_identity,
+    grants_for,
+    is_identity,
+    write_secret,
+)
 from arcus.runtime.errors import InputError
 
 __all__ = [
@@ -104,12 +112,13 @@ class ZenohSettings:
             if self.identity == "hub":
                 if not self.listen or self.connect:
                     raise InputError("zenoh", "listen", "the hub of a run listens and connects to nobody")
-            elif self.identity in IDENTITIES:
+            elif is_identity(self.identity):
                 self.credentials.password(self.identity)
                 if self.listen or not self.connect:
                     raise InputError("zenoh", "connect", "a member of a run connects to its hub and listens on nothing")
             else:
-                raise InputError("zenoh", "identity", f"{self.identity!r} is not hub or one of {', '.join(IDENTITIES)}")
+                known = ", ".join(self.credentials.identities)
+                raise InputError("zenoh", "identity", f"{self.identity!r} is not hub or one of {known}")
             if tls:
                 self.credentials.certificate(HUB if self.identity == "hub" else self.identity)
                 for endpoint in self.listen:
@@ -196,8 +205,9 @@ def access_control(credentials: RunCredentials, *, tls: bool = False) -> dict[st
             "key_exprs": [keys.all()],
         },
     ]
-    policies: dict[str, list[str]] = {i: ["egress", "read"] for i in IDENTITIES}
-    for n, grant in enumerate(grants_for(keys)):
+    identities = credentials.identities
+    policies: dict[str, list[str]] = {i: ["egress", "read"] for i in identities}
+    for n, grant in enumerate(grants_for(keys, credentials.fleet)):
         rule_id = f"{grant.identity}-{grant.action}-{n}"
         rules.append(
             {
@@ -209,26 +219,28 @@ def access_control(credentials: RunCredentials, *, tls: bool = False) -> dict[st
             }
         )
         policies[grant.identity].append(rule_id)
-    prefix = f"{keys.root}/{keys.robot}/"
-    for relative, owner in RESERVED_TOKENS.items():
-        rule_id = f"reserved-{relative}"
-        rules.append(
-            {
-                "id": rule_id,
-                "permission": "deny",
-                "flows": ["ingress"],
-                "messages": ["liveliness_token"],
-                "key_exprs": [prefix + relative],
-            }
-        )
-        for identity in IDENTITIES:
-            if identity != owner:
-                policies[identity].append(rule_id)
+    for robot in credentials.fleet or (keys.robot,):
+        prefix = f"{keys.root}/{robot}/"
+        for relative, owner in RESERVED_TOKENS.items():
+            rule_id = f"reserved-{robot}-{relative}"
+            rules.append(
+                {
+                    "id": rule_id,
+                    "permission": "deny",
+                    "flows": ["ingress"],
+                    "messages": ["liveliness_token"],
+                    "key_exprs": [prefix + relative],
+                }
+            )
+            mine = fleet_identity(owner, robot) if credentials.fleet else owner
+            for identity in identities:
+                if identity != mine:
+                    policies[identity].append(rule_id)
     return {
         "enabled": True,
         "default_permission": "deny",
         "rules": rules,
-        "subjects": [{"id": i, ("cert_common_names" if tls else "usernames"): [i]} for i in IDENTITIES],
+        "subjects": [{"id": i, ("cert_common_names" if tls else "usernames"): [i]} for i in identities],
         "policies": [{"rules": r, "subjects": [i]} for i, r in policies.items()],
     }
 

@@ -33,6 +33,7 @@ import structlog
 
 from arcus.recordings.mcap_recorder import Attachment, McapRecorder, RecordObserver
 from arcus.recordings.record import record_run
+from arcus.recordings.view import ViewDeriver
 from arcus.robot_sim import COMPONENT as ROBOT
 from arcus.runtime.bus.security import RunCredentials
 from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
@@ -67,10 +68,18 @@ __all__ = [
     "HarnessFactory",
     "RobotPlacement",
     "RunSummary",
+    "Started",
     "new_run_id",
+    "quiesce",
+    "recorder_for",
     "reset_for",
     "run_at_level",
     "run_mission",
+    "start_loop_and_robot",
+    "started_task",
+    "stop_harness",
+    "stop_started",
+    "summary_of",
 ]
 
 #: Where a run's robot runs: its own process (``arcus run``), its own process from a spare left by the last run (a
@@ -118,7 +127,7 @@ async def _stop_process(process: RobotProcess | asyncio.subprocess.Process) -> N
             await process.wait()
 
 
-def _recorder(
+def recorder_for(
     path: Path,
     run_id: str,
     spec: MissionSpec,
@@ -129,6 +138,7 @@ def _recorder(
     seed: int,
     observers: Sequence[RecordObserver] = (),
     metadata: dict[str, str] | None = None,
+    views: bool | ViewDeriver = True,
 ) -> McapRecorder:
     return McapRecorder(
         path,
@@ -152,6 +162,7 @@ def _recorder(
         ],
         chunk_size=settings.recorder.chunk_size,
         observers=observers,
+        views=views,
     )
 
 
@@ -206,7 +217,7 @@ async def run_mission(
         settings = settings.model_copy(update={"timing": settings.timing.model_copy(update={"mode": "free"})})
     keys = Keys(run_id, settings.robot)
     path = Path(out_dir or settings.recorder.directory) / f"{run_id}.mcap"
-    recorder = _recorder(
+    recorder = recorder_for(
         path, run_id, spec, env, truth, settings=settings, seed=seed, observers=observers, metadata=metadata
     )
     schedule = schedule_of(spec) if spec.level != "a" else []
@@ -214,18 +225,18 @@ async def run_mission(
     credentials = RunCredentials.new(keys)  # the run's bus admits only the sessions this run starts
     with recorder:
         async with contextlib.AsyncExitStack() as stack:
-            started = _Started(stack, path, apart=apart)
+            started = Started(stack, path, apart=apart)
             hub = attach or hub_settings(credentials, [endpoint])
             harness = await stack.enter_async_context(ZenohBus(keys, hub))
-            record_task = await _started(lambda ready: record_run(harness, recorder, ready))
+            record_task = await started_task(lambda ready: record_run(harness, recorder, ready))
             gates = attach is None and settings.timing.mode == "lockstep"
             driver = _harness(harness, env, schedule, gates, harness_factory)
-            driver_task = await _started(driver.run)
+            driver_task = await started_task(driver.run)
             reports: list[PerturbReport] = []
-            reports_task = await _started(lambda ready: collect_reports(harness, reports, ready))
+            reports_task = await started_task(lambda ready: collect_reports(harness, reports, ready))
             try:
                 if attach is None:
-                    await _start_loop_and_robot(
+                    await start_loop_and_robot(
                         started, harness, env, settings, robot=robot, endpoint=endpoint, credentials=credentials
                     )
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
@@ -241,13 +252,13 @@ async def run_mission(
                 raise
             finally:
                 finishing = time.monotonic()
-                await _stop_started(started)
-                await _stop_harness(driver_task, reports_task, record_task, recorder)
+                await stop_started(started)
+                await stop_harness([driver_task], [reports_task], record_task, recorder)
     finish_wall = time.monotonic() - finishing
     if done is None:
         raise SimulatorError(missing or "the mission ended without an outcome")
     phases = {"startup": time.monotonic() - entered - wall - finish_wall, "mission": wall, "finish": finish_wall}
-    return _summary(
+    return summary_of(
         run_id, spec, path, recorder, done, phases=phases, perturbations=perturbations_of(driver.applied, reports)
     )
 
@@ -261,7 +272,7 @@ async def run_at_level(
 
 
 @dataclass
-class _Started:
+class Started:
     """What a run started beside the harness's sessions (``None``: not started), to stop in reverse order."""
 
     stack: contextlib.AsyncExitStack  # closes the robot's log and credentials with the run's sessions
@@ -284,7 +295,7 @@ class _Started:
         return self.recording.with_suffix(".robot.log")
 
 
-async def _started(run: Callable[[asyncio.Event], Coroutine[Any, Any, None]]) -> asyncio.Task[None]:
+async def started_task(run: Callable[[asyncio.Event], Coroutine[Any, Any, None]]) -> asyncio.Task[None]:
     """``run(ready)`` as a task, once it has set ``ready`` (it is subscribed)."""
     ready = asyncio.Event()
     task = asyncio.create_task(run(ready))
@@ -301,8 +312,8 @@ def _harness(
     return PerturbationDriver(bus, env, schedule, lockstep=gates)
 
 
-async def _start_loop_and_robot(
-    started: _Started,
+async def start_loop_and_robot(
+    started: Started,
     hub: ZenohBus,
     env: EnvMap,
     settings: ArcusSettings,
@@ -310,8 +321,10 @@ async def _start_loop_and_robot(
     robot: RobotPlacement,
     endpoint: str,
     credentials: RunCredentials,
+    identity: str = "robot",
 ) -> None:
-    """Start the daemon's loop on the hub's session and the robot where ``robot`` says; return once the loop is up.
+    """Start the daemon's loop on the hub's session and the robot where ``robot`` says (a process logs in as
+    ``identity``: ``robot@bot2`` in a fleet); return once the loop is up.
 
     The daemon's loop runs on the hub's own session: it is this process's code, as the recorder and the harness are,
     and the hub is the run's trust root (``arcus daemon`` is its run's hub too). A robot message then reaches the
@@ -320,7 +333,7 @@ async def _start_loop_and_robot(
     """
     stack = started.stack
     private = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="arcus-")))  # 0700
-    robot_credentials = credentials.only("robot").write(private / "robot.credentials")
+    robot_credentials = credentials.only(identity).write(private / "robot.credentials")
     loop_ready = asyncio.Event()
     loop = run_loop(hub, env, settings, loop_ready, clock=SystemClock(), apart=started.apart)
     started.loop_task = asyncio.create_task(loop)
@@ -340,7 +353,7 @@ async def _start_loop_and_robot(
         started.components.append(await start_component(hub, name, args, log_file))
 
 
-async def _start_failure(exc: ChildExited, started: _Started) -> ArcusError:
+async def _start_failure(exc: ChildExited, started: Started) -> ArcusError:
     """What to raise when the robot died while starting: what it said."""
     if started.in_process is not None:
         return SimulatorError(f"the robot failed while starting: {started.in_process.error}")
@@ -349,7 +362,7 @@ async def _start_failure(exc: ChildExited, started: _Started) -> ArcusError:
     return failure_of(exc, started.robot_log)
 
 
-async def _stop_started(started: _Started) -> None:
+async def stop_started(started: Started) -> None:
     """Stop the robot, relay its last lines (up to the end of its output), the components apart, then the loop."""
     if started.process is not None:
         await _stop_process(started.process)
@@ -368,24 +381,27 @@ async def _stop_started(started: _Started) -> None:
             await asyncio.wait_for(started.loop_task, STOP_TIMEOUT_S)
 
 
-async def _stop_harness(
-    driver_task: asyncio.Task[None],
-    reports_task: asyncio.Task[None],
+async def stop_harness(
+    drivers: Sequence[asyncio.Task[None]],
+    reports: Sequence[asyncio.Task[None]],
     record_task: asyncio.Task[None],
     recorder: McapRecorder,
 ) -> None:
-    """Stop the harness, and the recording once no sample has come for a moment (so it holds the run's last ones)."""
-    driver_task.cancel()
-    await asyncio.gather(driver_task, return_exceptions=True)
-    await _quiesce(recorder)
-    reports_task.cancel()
-    await asyncio.gather(reports_task, return_exceptions=True)
+    """Stop the harness (a fleet's: every robot's), and the recording once no sample has come for a moment (so it
+    holds the run's last ones)."""
+    for task in drivers:
+        task.cancel()
+    await asyncio.gather(*drivers, return_exceptions=True)
+    await quiesce(recorder)
+    for task in reports:
+        task.cancel()
+    await asyncio.gather(*reports, return_exceptions=True)
     record_task.cancel()
     with contextlib.suppress(asyncio.CancelledError):
         await record_task
 
 
-def _summary(
+def summary_of(
     run_id: str,
     spec: MissionSpec,
     recording: Path,
@@ -413,7 +429,7 @@ def _summary(
     )
 
 
-async def _quiesce(recorder: McapRecorder) -> None:
+async def quiesce(recorder: McapRecorder) -> None:
     """Wait until no sample has arrived for a moment, so the recording holds the run's last messages."""
     last = -1
     with contextlib.suppress(TimeoutError):

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
-import json
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -17,12 +15,15 @@ from arcus.runtime.cli.component_command import apart_names
 from arcus.runtime.cli.options import (
     INSECURE_HELP,
     LIVE_HELP,
+    checked_spec,
     command_keys,
     command_map,
     command_settings,
     credentials_path,
+    finish_run,
     joined_run,
     network_args,
+    open_live_view,
     orphaned,
     run_main_task,
     zenoh_settings,
@@ -33,7 +34,7 @@ from arcus.runtime.errors import InputError
 if TYPE_CHECKING:
     import asyncio
 
-__all__ = ["command_map", "command_settings", "register", "run_main_task"]
+__all__ = ["apart_channels", "command_map", "command_settings", "register", "run_main_task"]
 
 
 def register(sub: Any) -> None:
@@ -48,7 +49,12 @@ def register(sub: Any) -> None:
 
 def _add_run(sub: Any) -> None:
     p = sub.add_parser("run", help="run a mission: robot process, daemon and recorder; print its summary")
-    p.add_argument("spec", nargs="?", help="CP1/RoboTest spec (default: CP1's sample mission)")
+    p.add_argument(
+        "spec",
+        nargs="*",
+        metavar="SPEC",
+        help="CP1/RoboTest spec (default: CP1's sample mission); several: a fleet, a robot per spec (bot1, bot2, ...)",
+    )
     p.add_argument("--config", help="arcus.toml settings file")
     p.add_argument("--map", help="map file (default: CP1's map)")
     p.add_argument("--out", help="folder for the recording (default: runs/)")
@@ -82,8 +88,13 @@ def _add_run(sub: Any) -> None:
     p.add_argument(
         "--apart",
         metavar="NAMES",
-        help="run these components (planner, analysis, model_manager; comma-separated) in processes of their own, "
-        "joined over the bus: the same decisions",
+        help="run these components (comma-separated: a probe or gauge by name, probes, gauges, model_manager, "
+        "analysis, planner, executor) in processes of their own, joined over the bus: the same decisions",
+    )
+    p.add_argument(
+        "--no-share",
+        action="store_true",
+        help="a fleet: each robot's loop keeps what it finds to itself (fleet.share = false), for comparison",
     )
     p.set_defaults(handler=_run)
 
@@ -110,8 +121,8 @@ def _add_daemon(sub: Any) -> None:
     p.add_argument(
         "--without",
         metavar="NAMES",
-        help="leave these components (planner, analysis, model_manager) to arcus component NAME; no mission starts "
-        "while one is missing",
+        help="leave these components (as --apart of arcus run names them) to arcus component NAME; no mission "
+        "starts while one is missing",
     )
     p.set_defaults(handler=_daemon)
 
@@ -140,19 +151,18 @@ def _add_sim(sub: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from arcus.runtime.domain import cp1
     from arcus.runtime.domain.spec import load_spec
-    from arcus.runtime.harness.driver import schedule_of
     from arcus.runtime.harness.levels import level_inputs
 
     if args.live is not None and args.rtf is None:
         args.rtf = 1.0  # a run watched live goes at the robot's own pace, not over before a viewer is open
     settings = command_settings(args)
     env = command_map(args.map)
-    source = args.spec or "default spec"
-    spec = load_spec(args.spec) if args.spec else cp1.default_spec()
-    if args.level:
-        spec = dataclasses.replace(spec, level=args.level)
-    spec.check_against(env, source)
-    schedule_of(spec, source)  # refuse a malformed perturbation list before starting anything
+    if len(args.spec) > 1:
+        from arcus.runtime.cli.fleet import fleet_command
+
+        return fleet_command(args, settings, env)
+    source = args.spec[0] if args.spec else "default spec"
+    spec = checked_spec(load_spec(source) if args.spec else cp1.default_spec(), source, env, args.level)
     apart = apart_names(args.apart, "--apart")
     if apart and args.attach:
         raise InputError("arguments", "--apart", "with --attach the daemon's components are started by hand")
@@ -178,7 +188,7 @@ def _run(args: argparse.Namespace) -> int:
             attach = ZenohSettings(connect=connect, allow_remote=settings.zenoh.allow_remote, insecure=insecure)
         attach.check()
     run_id = args.attach or args.run_id
-    observers = _observers(args)
+    observers = _observers(args, apart)
     summary = run_main_task(
         run_at_level(
             spec,
@@ -193,31 +203,31 @@ def _run(args: argparse.Namespace) -> int:
             apart=apart,
         )
     )
-    if summary is None:
-        print("arcus: run interrupted; the recording was finished", file=sys.stderr)
-        return 130
-    print(json.dumps(summary.to_json(), indent=2) if args.json else summary.render())
-    if summary.recording_error:  # the disk filled up (or turned read-only) during the run: the mission went on
-        print(f"arcus: {summary.recording_error}; the recording is readable up to there", file=sys.stderr)
-        return 1
-    return 0
+    return finish_run(summary, args.json)
 
 
-def _observers(args: argparse.Namespace) -> list[Any]:
-    """What watches the run besides the recording: the live view (--live), a status line on a terminal."""
+def apart_channels(apart: frozenset[str]) -> dict[str, str]:
+    """The channels a run with the components ``apart`` writes (topic: schema): one robot's, and each component's
+    frontier and, for one taking turns, the loop's turns."""
+    from arcus.recordings.live import RUN_CHANNELS
+    from arcus.runtime.loop.apart import frontier_key
+    from arcus.runtime.loop.parts import TURNED, turn_key
+    from arcus.runtime.messages import Frontier, Turn
+
+    channels = dict(RUN_CHANNELS)
+    for name in sorted(apart):
+        channels[f"/{frontier_key(name)}"] = Frontier.SCHEMA
+        if name in TURNED:
+            channels[f"/{turn_key(name)}"] = Turn.SCHEMA
+    return channels
+
+
+def _observers(args: argparse.Namespace, apart: frozenset[str]) -> list[Any]:
+    """What watches the run besides the recording: the live view (--live; with the channels of the components
+    ``apart`` too), a status line on a terminal."""
     observers: list[Any] = []
     if args.live is not None:
-        from arcus.runtime.bus.endpoints import check_port_free
-
-        check_port_free([f"tcp/127.0.0.1:{args.live}"], "--live")
-        from arcus.recordings.live import FoxgloveLiveView
-        from arcus.runtime.errors import RecordingError
-
-        live = FoxgloveLiveView(args.live)
-        try:
-            live.open()  # now, so a port in use is refused before anything starts; the recorder finds it open
-        except RecordingError as exc:
-            raise InputError("--live", "", str(exc)) from None
+        live = open_live_view(args.live, apart_channels(apart) if apart else None)
         observers.append(live)
         print(
             f"arcus: live view on ws://127.0.0.1:{live.port} (Foxglove: Open connection, Foxglove WebSocket; "
@@ -253,8 +263,9 @@ def _daemon(args: argparse.Namespace) -> int:
     network, files = _daemon_network(args, settings, keys)
     first = f"arcus daemon: run {keys.run_id}, robot {keys.robot}, listening on {list(network.listen)}"
     if files:
-        given = ", ".join(f"{path} for {command}" for path, command in files)
-        first += f", credentials in {args.credentials} ({given})"
+        components = f"{args.credentials}/<name>.credentials for arcus component <name>, one per component"
+        given = [f"{path} for {command}" for path, command in files]
+        first += f", credentials in {args.credentials} ({', '.join([*given, components])})"
         until = network.credentials.valid_until()
         if network.tls and until is not None:
             first += f", mutual TLS (this run's authority, certificates valid until {until:%Y-%m-%d %H:%M} UTC)"
@@ -310,7 +321,8 @@ _OPEN_HINT = "give --credentials DIR to admit only the run's own sessions"
 
 
 def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple[Any, list[tuple[str, str]]]:
-    """The daemon's session settings, and with ``--credentials DIR`` the member files it wrote: (path, command).
+    """The daemon's session settings, and with ``--credentials DIR`` the member files it wrote (path, command), the
+    components' aside (one rule names theirs).
 
     Everything is checked before a file is written: the endpoints (a port beyond 65535, one already taken: exit 2).
     """
@@ -325,7 +337,7 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
     check_port_free(network.listen, "--listen")
     if not args.credentials:
         return network, []
-    from arcus.runtime.bus.security import COMMAND_OF, RunCredentials
+    from arcus.runtime.bus.security import COMMAND_OF, COMPONENTS, RunCredentials
     from arcus.runtime.bus.zenoh_bus import hub_settings, is_tls
 
     # The daemon is the hub: every password stays in this process, and the run's authority (its CA's key dropped
@@ -336,7 +348,8 @@ def _daemon_network(args: argparse.Namespace, settings: Any, keys: Any) -> tuple
     network = hub_settings(credentials, network.listen)
     network.check()
     written = credentials.only(*COMMAND_OF).write_members(args.credentials)
-    return network, [(str(path), COMMAND_OF[identity]) for identity, path in written.items()]
+    members = [(str(path), COMMAND_OF[i]) for i, path in written.items() if i not in COMPONENTS]  # one rule for those
+    return network, members
 
 
 async def _start_live(bus: Any, port: int) -> asyncio.Task[None]:

@@ -19,15 +19,19 @@ from arcus.runtime.cli.options import (
     zenoh_settings,
 )
 
-__all__ = ["APART_CHOICES", "apart_names", "register"]
+__all__ = ["APART_CHOICES", "GROUPS", "apart_names", "register"]
 
 #: The components that can run apart (``arcus.runtime.loop.dataflow.APART``, named here without importing the loop):
-#: the planner, the analysis (its analyzers) and the model manager.
-APART_CHOICES = ("planner", "analysis", "model_manager")
+#: the probes, the gauges, the model manager, the analysis (its analyzers), the planner and the executor.
+PROBES = ("battery_probe", "location_probe", "ig_probe", "scan_probe")
+GAUGES = ("battery_gauge", "location_gauge", "ig_gauge", "obstacle_gauge")
+APART_CHOICES = (*PROBES, *GAUGES, "model_manager", "analysis", "planner", "executor")
+#: Names for several at once (``analyzers``: the analysis, which holds them).
+GROUPS = {"probes": PROBES, "gauges": GAUGES, "analyzers": ("analysis",)}
 
 
 def apart_names(text: str | None, flag: str) -> frozenset[str]:
-    """The components a comma-separated ``--apart``/``--without`` names.
+    """The components a comma-separated ``--apart``/``--without`` names (``probes``, ``gauges``: all four).
 
     Raises:
         InputError: a name that is not a component that can run apart (exit 2, one line).
@@ -37,22 +41,28 @@ def apart_names(text: str | None, flag: str) -> frozenset[str]:
     if not text:
         return frozenset()
     names = [n.strip() for n in text.split(",") if n.strip()]
-    unknown = [n for n in names if n not in APART_CHOICES]
+    unknown = [n for n in names if n not in APART_CHOICES and n not in GROUPS]
     if unknown or not names:
-        raise InputError("arguments", flag, f"{unknown or text!r}: only {', '.join(APART_CHOICES)} can run apart")
-    return frozenset(names)
+        choices = ", ".join((*APART_CHOICES, *GROUPS))
+        raise InputError("arguments", flag, f"{unknown or text!r}: only {choices} can run apart")
+    return frozenset(m for n in names for m in GROUPS.get(n, (n,)))
 
 
 def register(sub: Any) -> None:
     """Add ``arcus component``."""
     p = sub.add_parser(
-        "component", help="one of the loop's components (planner, analysis, model_manager) in a process of its own"
+        "component",
+        help="one of the loop's components (a probe, a gauge, the model manager, the analysis, the "
+        "planner, the executor) in a process of its own",
     )
     p.add_argument(
         "names",
+        nargs="?",
         metavar="NAME[,NAME...]",
-        help=f"the component to run ({', '.join(APART_CHOICES)}), or several in this one process",
+        help=f"the component to run ({', '.join(APART_CHOICES)}), or several in this one process (probes, "
+        "gauges: all four)",
     )
+    p.add_argument("--components", metavar="NAMES", help="the same as NAME[,NAME...] (one or the other)")
     network_args(p, run_help="the run id of the daemon to join (required)")
     p.add_argument(
         "--credentials",
@@ -65,6 +75,19 @@ def register(sub: Any) -> None:
     p.add_argument("--map-json", help=argparse.SUPPRESS)
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     p.set_defaults(handler=_component)
+
+
+def _named(args: argparse.Namespace) -> frozenset[str]:
+    """The components to run, from NAME or --components.
+
+    Raises:
+        InputError: neither or both given, or a name that cannot run apart (exit 2, one line).
+    """
+    from arcus.runtime.errors import InputError
+
+    if bool(args.names) == bool(args.components):
+        raise InputError("arguments", "NAME", "name the components once: NAME[,NAME...] or --components NAMES")
+    return apart_names(args.names, "NAME") if args.names else apart_names(args.components, "--components")
 
 
 def _networks(args: argparse.Namespace, settings: Any, names: list[str]) -> list[Any]:
@@ -99,9 +122,9 @@ def _component(args: argparse.Namespace) -> int:
     from arcus.runtime.bus.zenoh_bus import ZenohBus
     from arcus.runtime.clock import SystemClock
     from arcus.runtime.logs import configure_logging
-    from arcus.runtime.loop.apart import run_component
+    from arcus.runtime.loop.member import run_component
 
-    names = sorted(apart_names(args.names, "NAME"))
+    names = sorted(_named(args))
     settings = command_settings(args)
     configure_logging(relay=bool(args.settings_json))  # started by a run, which relays its events
     env, keys = joined_run(args, settings)

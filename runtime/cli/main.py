@@ -9,8 +9,11 @@ the recording, 4 when a recording is cut short (``info``, ``replay``, ``regress`
 from __future__ import annotations
 
 import argparse
+import contextlib
+import faulthandler
 import importlib
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -204,6 +207,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extra)}")
     from arcus.runtime.verbosity import set_color, set_verbosity
 
+    # kill -USR1 PID: a running command writes every thread's stack to its stderr and goes on (what a stuck one does).
+    with contextlib.suppress(OSError, ValueError, RuntimeError):  # a stderr with no file under it (a test's capture)
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     set_verbosity(args.verbose - args.quiet)
     set_color(args.color)
     handler: Handler = args.handler

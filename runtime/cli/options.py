@@ -19,12 +19,15 @@ from arcus.runtime.errors import InputError
 __all__ = [
     "INSECURE_HELP",
     "LIVE_HELP",
+    "checked_spec",
     "command_keys",
     "command_map",
     "command_settings",
     "credentials_path",
+    "finish_run",
     "joined_run",
     "network_args",
+    "open_live_view",
     "orphaned",
     "run_main_task",
     "zenoh_settings",
@@ -114,7 +117,11 @@ def zenoh_settings(
         return ZenohSettings(
             listen=listen, connect=connect, allow_remote=settings.zenoh.allow_remote, insecure=insecure
         )
-    return member_settings(RunCredentials.read(path), identity, connect)
+    held = RunCredentials.read(path)
+    own = [i for i in held.passwords if i.partition("@")[0] == identity]
+    if identity not in held.passwords and len(own) == 1:  # one robot's of a fleet: robot@bot2
+        identity = own[0]
+    return member_settings(held, identity, connect)
 
 
 def command_keys(args: argparse.Namespace, settings: Any, *, required: bool) -> Any:
@@ -175,3 +182,49 @@ async def orphaned(parent: int) -> None:
 
     while os.getppid() == parent:  # noqa: ASYNC110 - the OS offers no event for a parent's death
         await asyncio.sleep(0.5)
+
+
+def open_live_view(port: int, advertise: dict[str, str] | None = None) -> Any:
+    """The live view on ``port`` (``--live``), opened now: a port in use is refused (exit 2, one line) before anything
+    starts, and the recorder finds it open. ``advertise``: the channels it advertises at once (default: one robot's)."""
+    from arcus.recordings.live import FoxgloveLiveView
+    from arcus.runtime.bus.endpoints import check_port_free
+    from arcus.runtime.errors import RecordingError
+
+    check_port_free([f"tcp/127.0.0.1:{port}"], "--live")
+    live = FoxgloveLiveView(port, advertise=advertise)
+    try:
+        live.open()
+    except RecordingError as exc:
+        raise InputError("--live", "", str(exc)) from None
+    return live
+
+
+def checked_spec(spec: Any, source: str, env: Any, level: str | None) -> Any:
+    """``spec`` at ``level`` (if given), checked against the map and its perturbation list parsed: what ``arcus run``
+    refuses with one line before anything starts (one spec or each of a fleet's)."""
+    import dataclasses
+
+    from arcus.runtime.harness.driver import schedule_of
+
+    if level:
+        spec = dataclasses.replace(spec, level=level)
+    spec.check_against(env, source)
+    schedule_of(spec, source)  # a malformed perturbation list, before starting anything
+    return spec
+
+
+def finish_run(summary: Any, as_json: bool) -> int:
+    """Print a run's summary (``--json``: as JSON) and return its exit code: 130 interrupted (``summary`` None), 1
+    when the recording could not be written whole (the disk filled up during the run: the mission went on), else 0."""
+    import json
+    import sys
+
+    if summary is None:
+        print("arcus: run interrupted; the recording was finished", file=sys.stderr)
+        return 130
+    print(json.dumps(summary.to_json(), indent=2) if as_json else summary.render())
+    if summary.recording_error:
+        print(f"arcus: {summary.recording_error}; the recording is readable up to there", file=sys.stderr)
+        return 1
+    return 0

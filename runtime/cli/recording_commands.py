@@ -52,6 +52,7 @@ def add_regress(sub: Any) -> None:
     p.add_argument(
         "--tolerance", type=finite_float, default=0.0, help="relative tolerance on floats (default 0: exact)"
     )
+    p.add_argument("--robot", help="a fleet's recording: this robot's decisions only (default: every robot's)")
     p.set_defaults(handler=_regress)
 
 
@@ -184,7 +185,7 @@ def cut_note(recording: Any, path: str) -> str:
 
 
 def _regress(args: argparse.Namespace) -> int:
-    from arcus.recordings.regress import regress
+    from arcus.recordings.regress import regress, robots_of
 
     if args.tolerance < 0:
         raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
@@ -192,33 +193,59 @@ def _regress(args: argparse.Namespace) -> int:
 
     configure_logging(quiet=True)
     recording, env, settings = _open_run(args.recording)
+    robots = robots_of(recording)
+    if args.robot is not None and args.robot not in robots:
+        raise InputError(args.recording, "--robot", f"{args.robot!r} is not in it (it holds {', '.join(robots)})")
+    fleet = len(robots) > 1
     with damage_explains(recording, args.recording):
-        report = regress(recording, env, settings, tolerance=args.tolerance)
+        reports = {
+            r: regress(recording, env, settings, tolerance=args.tolerance, robot_id=r if fleet else None)
+            for r in ([args.robot] if args.robot else robots)
+        }
     if args.json:
-        print(json.dumps(report.to_json(), indent=2))
+        print(
+            json.dumps(
+                {r: x.to_json() for r, x in reports.items()} if fleet else reports[robots[0]].to_json(), indent=2
+            )
+        )
     else:
-        for key, count in report.compared.items():
-            print(f"{count:>7}  {key}")
-        if report.cut_at_s is not None:
-            print(cut_note(recording, args.recording))
-        print(report.difference.render() if report.difference else "reproduced every recorded decision")
-    return _exit_code(recording, args.recording, differs=report.difference is not None, cut=report.cut_at_s is not None)
+        for robot, report in reports.items():
+            if fleet:
+                print(f"== {robot}")
+            for key, count in report.compared.items():
+                print(f"{count:>7}  {key}")
+            if report.cut_at_s is not None:
+                print(cut_note(recording, args.recording))
+            print(report.difference.render() if report.difference else "reproduced every recorded decision")
+    differs = any(r.difference is not None for r in reports.values())
+    return _exit_code(
+        recording, args.recording, differs=differs, cut=any(r.cut_at_s is not None for r in reports.values())
+    )
 
 
 def _rerun(args: argparse.Namespace) -> int:
+    from arcus.recordings.regress import robots_of
     from arcus.runtime.cli.rerun import rerun
     from arcus.runtime.logs import configure_logging
 
     if args.tolerance < 0:
         raise InputError("arguments", "--tolerance", "must be 0 (exact) or more")
     recording, env, settings = _open_run(args.recording)
+    fleet = len(robots_of(recording)) > 1  # a fleet's: the whole fleet again, each robot diffed (as regress tells)
     if not recording.complete:
         print(cut_note(recording, args.recording), file=sys.stderr)
-    if recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
+    if not fleet and recording.metadata["arcus"].get("timing", "lockstep") != "lockstep":
         print(f"{args.recording} was recorded in free timing: a lockstep rerun may decide otherwise", file=sys.stderr)
     configure_logging(quiet=True)
+    runs: Any
     with damage_explains(recording, args.recording):
-        result = run_main_task(rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance))
+        if fleet:
+            from arcus.runtime.cli.fleet_rerun import rerun_fleet
+
+            runs = rerun_fleet(recording, env, settings, out_dir=args.out, tolerance=args.tolerance)
+        else:
+            runs = rerun(recording, env, settings, out_dir=args.out, tolerance=args.tolerance)
+        result: Any = run_main_task(runs)
     if result is None:
         print("arcus: rerun interrupted", file=sys.stderr)
         return 130

@@ -31,7 +31,7 @@ from arcus.runtime.loop.dataflow import TELEMETRY
 from arcus.runtime.messages import LoopInput
 from arcus.runtime.settings import ArcusSettings
 
-__all__ = ["RerunResult", "rerun"]
+__all__ = ["RerunResult", "diff_runs", "recorded_start", "rerun", "settled", "telemetry"]
 
 
 @dataclass
@@ -79,11 +79,14 @@ def _inputs_of(recording: Recording, source: str) -> tuple[Any, Truth, int, list
         )
     except KeyError as exc:
         raise InputError(source, str(exc.args[0]), "missing: not a complete arcus run recording") from None
-    starts = [m for k, m in messages_of(recording) if k == "loop/inputs" and isinstance(m, LoopInput) and m.start]
-    start = starts[0].start if starts else None
-    front = list(start.front) if start is not None else []
-    learning = start.learning if start is not None else None
+    front, learning = recorded_start(messages_of(recording))
     return spec, truth, seed, front, learning
+
+
+def recorded_start(messages: list[Any]) -> tuple[list[Any], Any]:
+    """The learned front and level d's measurements the loop's first mission start recorded (none: [], None)."""
+    starts = [m.start for k, m in messages if k == "loop/inputs" and isinstance(m, LoopInput) and m.start]
+    return (list(starts[0].front), starts[0].learning) if starts else ([], None)
 
 
 async def rerun(
@@ -120,31 +123,40 @@ async def rerun(
         harness_factory=factory,
     )
     new = messages_of(read_recording(summary.recording))
-    # A recording cut short is compared up to where it stops, as regress does.
+    compared, difference = diff_runs(recording, old, new, tolerance)
+    return RerunResult(summary, compared, difference)
+
+
+def diff_runs(
+    recording: Recording, old: list[Any], new: list[Any], tolerance: float
+) -> tuple[dict[str, int], Difference | None]:
+    """What was compared of two runs' messages (decisions, and the robot's consumed telemetry within the stated
+    tolerance) and the earliest difference; a recording cut short is compared up to where it stops, as regress
+    does."""
     compared, difference = diff(
-        before_cut(recording, old, _settled(old)), before_cut(recording, old, _settled(new)), tolerance
+        before_cut(recording, old, settled(old)), before_cut(recording, old, settled(new)), tolerance
     )
     telemetry_compared, telemetry_difference = diff(
-        before_cut(recording, old, _telemetry(old)), before_cut(recording, old, _telemetry(new)), max(tolerance, 1e-9)
+        before_cut(recording, old, telemetry(old)), before_cut(recording, old, telemetry(new)), max(tolerance, 1e-9)
     )
     for key, count in telemetry_compared.items():
         compared[key] = count
     if difference is None or (telemetry_difference is not None and telemetry_difference.sim_time < difference.sim_time):
         difference = telemetry_difference or difference
-    return RerunResult(summary, dict(sorted(compared.items())), difference)
+    return dict(sorted(compared.items())), difference
 
 
 def _ended_at(messages: list[Any]) -> float:
     return min((m.sim_time for k, m in messages if k == "mission/done"), default=float("inf"))
 
 
-def _settled(messages: list[Any]) -> list[Any]:
+def settled(messages: list[Any]) -> list[Any]:
     """The decisions, less the lockstep markers once the mission has ended (shutdown cuts them anywhere)."""
     end = _ended_at(messages)
     return [e for e in decisions(messages) if not (e.key.startswith("lockstep/") and e.sim_time >= end)]
 
 
-def _telemetry(messages: list[Any]) -> list[Any]:
+def telemetry(messages: list[Any]) -> list[Any]:
     """The robot's messages the daemon consumed (what it published as it was being stopped may be cut anywhere)."""
     robot = sorted(((k, m) for k, m in messages if k in TELEMETRY and m.source == ROBOT), key=lambda km: km[1].seq)
     return [emitted(k, m) for k, m in robot[: consumed_upto(messages, robot)]]

@@ -19,7 +19,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import faulthandler
 import json
+import signal
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
@@ -28,6 +30,15 @@ from pathlib import Path
 from typing import Any
 
 from arcus.runtime.errors import InputError
+from arcus.runtime.evaluation.campaign_bound import (
+    ALLOWED_FAILURES,
+    RUN_TIMEOUT_S,
+    TRIES,
+    RunBound,
+    hung_folder,
+    hung_reports,
+    report_name,
+)
 from arcus.runtime.evaluation.campaign_measures import BatteryMeter, kind_and_severity, power_class
 from arcus.runtime.evaluation.campaign_plan import Pair, discover, open_results, plan_campaign
 from arcus.runtime.evaluation.campaign_progress import CampaignCounts
@@ -35,8 +46,6 @@ from arcus.runtime.evaluation.results import ResultRow, append_row, resume_rows
 
 __all__ = ["BatteryMeter", "Pair", "discover", "plan_campaign", "run_campaign", "run_pair"]
 
-#: A bound on one run's wall time (an infrastructure fault, not a decision): the run becomes an error row.
-RUN_TIMEOUT_S = 900.0
 #: How long to wait for ``--scheduler`` to answer.
 SCHEDULER_TIMEOUT_S = 10.0
 
@@ -76,48 +85,64 @@ def learning_key_of(pair: Pair, seed: int) -> str:
         return ""
 
 
-def learn_for(pair: Pair, seed: int, key: str) -> Learned | None:
-    """Learn what ``pair`` (and every pair of the same ``key``) is given: a Dask task of its own, run once per key.
+def learn_for(pair: Pair, seed: int, key: str, *, hung: str, bound_s: float = RUN_TIMEOUT_S) -> Learned | None:
+    """Learn what ``pair`` (and every pair of the same ``key``) is given: a Dask task of its own, run once per key,
+    under the runs' bound (``hung`` and ``bound_s`` as :func:`run_pair`'s).
 
-    None when it cannot (a bad budget, say): each run then learns itself, and its row says why, as without sharing.
+    None when it cannot (a bad budget, say; past its bound ``TRIES`` times): each run then learns itself, and its row
+    says why, as without sharing.
     """
-    from arcus.runtime.harness.levels import level_inputs
-
+    name = ("learning", key[:16])
+    if len(hung_reports(Path(hung), *name)) >= TRIES:
+        return None
     try:
-        spec = _pair_spec(pair)
-        spec.check_budget(pair.spec_name)
-        oracle = pair.level == "o"
-        # Levels c and d learn the same front; d's inputs also hold the measurements, so one learning serves both.
-        given = level_inputs(
-            spec if oracle else dataclasses.replace(spec, level="d"), seed, pair.spec_name, oracle=oracle
-        )
+        with RunBound(bound_s, " ".join(name), Path(hung), report_name(*name)):
+            given = _learn(pair, seed)
     except Exception:  # the pair's own run meets the same fault and reports it as its row
         return None
     return Learned(key, given)
 
 
+def _learn(pair: Pair, seed: int) -> Any:
+    from arcus.runtime.harness.levels import level_inputs
+
+    spec = _pair_spec(pair)
+    spec.check_budget(pair.spec_name)
+    oracle = pair.level == "o"
+    # Levels c and d learn the same front; d's inputs also hold the measurements, so one learning serves both.
+    return level_inputs(spec if oracle else dataclasses.replace(spec, level="d"), seed, pair.spec_name, oracle=oracle)
+
+
 def run_pair(
-    pair: Pair, seed: int, settings_json: str, learned: Learned | None = None, robot: str = "in-process"
+    pair: Pair,
+    seed: int,
+    settings_json: str,
+    learned: Learned | None = None,
+    *,
+    robot: str = "in-process",
+    hung: str,
+    bound_s: float = RUN_TIMEOUT_S,
 ) -> dict[str, Any]:
     """Run one pair to its end; return ``{"row": ..., "recording": bytes | None}``. Never raises for a bad spec
     or a broken run: those are error rows (the campaign goes on).
 
     ``learned`` is the campaign's shared learning for this pair's :func:`learning_key_of` (None: learn here).
     ``robot`` is where the run's robot runs (``arcus.runtime.cli.app.RobotPlacement``; a robot process of its own is
-    started from a spare, the worker's next run's robot left waiting).
+    started from a spare, the worker's next run's robot left waiting). A run that takes more than ``bound_s`` wall
+    seconds ends this worker's process, after writing every thread's stack in the folder ``hung``
+    (:class:`arcus.runtime.evaluation.campaign_bound.RunBound`); one that finds ``TRIES`` of its stack files there
+    already is an error row at once.
     """
-    from arcus.runtime.cli.main import version
-
-    base: dict[str, Any] = {
-        "test": pair.test,
-        "spec": pair.spec_name,
-        "level": pair.level,
-        "arcus_version": version(),
-        "seed": seed,
-    }
+    with contextlib.suppress(OSError, ValueError, RuntimeError):  # kill -USR1 WORKER: its stacks on stderr, as arcus's
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
+    base = _base(pair, seed)
     wall_start = time.monotonic()
+    tried = hung_reports(Path(hung), pair.test, pair.level)
+    if len(tried) >= TRIES:
+        return _hung_row(pair, seed, tried, bound_s)
     try:
-        return _run_pair(pair, seed, settings_json, base, wall_start, learned=learned, robot=robot)
+        with RunBound(bound_s, f"{pair.test} {pair.level}", Path(hung), report_name(pair.test, pair.level)) as bound:
+            return _run_pair(pair, seed, settings_json, base, wall_start, learned=learned, robot=robot, bound=bound)
     except InputError as exc:
         row = ResultRow(**base, status="error", error=str(exc), wall_seconds=time.monotonic() - wall_start)
     except Exception as exc:  # the run itself broke: reported apart, never a verdict
@@ -139,6 +164,7 @@ def _run_pair(
     *,
     learned: Learned | None,
     robot: str,
+    bound: RunBound,
 ) -> dict[str, Any]:
     from arcus.runtime.domain import cp1
     from arcus.runtime.harness.driver import schedule_of
@@ -165,8 +191,9 @@ def _run_pair(
     with tempfile.TemporaryDirectory(prefix="arcus-campaign-") as tmp:
 
         async def mission() -> Any:
-            return await asyncio.wait_for(
-                run_at_level(
+            watch = asyncio.create_task(bound.watch_tasks())  # what is awaited, should the run pass its bound
+            try:
+                return await run_at_level(
                     spec,
                     env,
                     given,
@@ -176,9 +203,9 @@ def _run_pair(
                     observers=[meter],
                     metadata={"learning_key": key, "learning": _learning_note(key, learned)} if key else None,
                     robot="in-process" if robot == "in-process" else "spare",
-                ),
-                RUN_TIMEOUT_S,
-            )
+                )
+            finally:
+                watch.cancel()
 
         summary = asyncio.run(mission())
         recording = Path(summary.recording).read_bytes()
@@ -289,14 +316,19 @@ def _client(jobs: int, scheduler: str | None, dashboard: int | None = None) -> I
         with client:
             yield client
         return
-    cluster = LocalCluster(
-        n_workers=jobs,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None if dashboard is None else f"127.0.0.1:{dashboard}",
-        silence_logs=logging.ERROR,
-    )
+    import dask
+
+    # A run that passes its bound ends its worker (campaign_bound.py) and the scheduler gives it to a fresh one; the
+    # run counts its own tries, this bounds what Dask will retry (the scheduler reads it when it starts).
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(
+            n_workers=jobs,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None if dashboard is None else f"127.0.0.1:{dashboard}",
+            silence_logs=logging.ERROR,
+        )
     with cluster, Client(cluster) as client:
         yield client
 
@@ -315,12 +347,14 @@ def run_campaign(
     dashboard: int | None = None,
     on_dashboard: Any = None,
     robot: str = "in-process",
+    bound_s: float = RUN_TIMEOUT_S,
 ) -> CampaignCounts:
     """Run what is left of a campaign; return its counts. ``progress`` gets ``update(counts, row | None)``.
 
     ``dashboard`` serves the local cluster's Dask dashboard on that loopback port; ``on_dashboard`` is called with
     its link (or the running scheduler's) once the cluster is up. ``robot`` is where each run's robot runs
-    (``in-process`` or ``process``: the same rows).
+    (``in-process`` or ``process``: the same rows). A run that takes more than ``bound_s`` wall seconds is given to a
+    fresh worker; one whose every worker ended is an error row (:func:`_lost_row`).
 
     Raises:
         InputError: for a specs path with no spec, a results directory of another campaign, a scheduler that does
@@ -337,34 +371,21 @@ def run_campaign(
     counts = CampaignCounts(total=len(pairs))
     if not pairs:
         return counts
+    hung = hung_folder(out)
     with _client(jobs, scheduler, dashboard) as client:
         if on_dashboard is not None and (dashboard is not None or scheduler):
             on_dashboard(client.dashboard_link or "")
-        # Learning once per content key (levels c, d and o of a test, and tests of the same model, budget and seed): a
-        # Dask task of its own, whose result every run of that key is handed, on whichever worker it runs.
-        learnings: dict[str, Any] = {}
-        futures = []
-        for p in pairs:
-            key = learning_key_of(p, seed)
-            if key and key not in learnings:
-                learnings[key] = client.submit(learn_for, p, seed, key, key=f"learn-{key}", pure=False)
-            futures.append(
-                client.submit(
-                    run_pair,
-                    p,
-                    seed,
-                    settings_json,
-                    learnings.get(key),
-                    robot,
-                    key=f"{p.test}-{p.level}-{seed}",
-                    pure=False,
-                )
-            )
+        pair_of = _submit(client, pairs, seed, settings_json, robot=robot, bound_s=bound_s, hung=hung)
+        futures = list(pair_of)
         counts.running = min(len(futures), _slots(client))
         if progress is not None:
             progress.update(counts, None)
         for future in as_completed(futures):
-            row = _store(out, future.result())
+            try:
+                result = future.result()
+            except Exception as exc:  # its workers ended (its bound, a crash): that run's error row, and go on
+                result = _lost_row(pair_of[future], seed, exc, hung, bound_s)
+            row = _store(out, result)
             counts.done += 1
             counts.failed += row.status == "error"
             counts.outcomes[row.outcome or "error"] += 1
@@ -372,7 +393,69 @@ def run_campaign(
             if progress is not None:
                 progress.update(counts, row)
             future.release()
+    for folder in (hung, hung.parent):  # kept only when a run left its stacks there
+        with contextlib.suppress(OSError):
+            folder.rmdir()
     return counts
+
+
+def _submit(
+    client: Any, pairs: Sequence[Pair], seed: int, settings_json: str, *, robot: str, bound_s: float, hung: Path
+) -> dict[Any, Pair]:
+    """Submit every pair's run; return each run's future with its pair.
+
+    Learning once per content key (levels c, d and o of a test, and tests of the same model, budget and seed): a Dask
+    task of its own, whose result every run of that key is handed, on whichever worker it runs.
+    """
+    learnings: dict[str, Any] = {}
+    pair_of: dict[Any, Pair] = {}
+    for p in pairs:
+        key = learning_key_of(p, seed)
+        if key and key not in learnings:
+            learnings[key] = client.submit(
+                learn_for, p, seed, key, hung=str(hung), bound_s=bound_s, key=f"learn-{key}", pure=False
+            )
+        future = client.submit(
+            run_pair,
+            p,
+            seed,
+            settings_json,
+            learnings.get(key),
+            robot=robot,
+            bound_s=bound_s,
+            hung=str(hung),
+            key=f"{p.test}-{p.level}-{seed}",
+            pure=False,
+        )
+        pair_of[future] = p
+    return pair_of
+
+
+def _hung_row(pair: Pair, seed: int, reports: list[Path], bound_s: float) -> dict[str, Any]:
+    """The error row of a run that passed its bound on each of its tries, naming the stacks they left."""
+    where = ", ".join(str(Path(*p.parts[-3:])) for p in reports)  # relative to the results directory
+    return _error_row(pair, seed, f"the run passed its {bound_s:g} s bound (--run-timeout) {len(reports)} times; "
+                      f"every thread's stack: {where}")  # fmt: skip
+
+
+def _lost_row(pair: Pair, seed: int, exc: Exception, hung: Path, bound_s: float) -> dict[str, Any]:
+    """The error row of a run whose workers all ended before it returned (Dask gave up on it)."""
+    reports = hung_reports(hung, pair.test, pair.level)
+    if len(reports) >= TRIES:
+        return _hung_row(pair, seed, reports, bound_s)
+    return _error_row(pair, seed, f"its workers ended while it ran ({type(exc).__name__}: {exc})")
+
+
+def _base(pair: Pair, seed: int) -> dict[str, Any]:
+    """What every row of ``pair`` says, whatever became of its run."""
+    from arcus.runtime.cli.main import version
+
+    return {"test": pair.test, "spec": pair.spec_name, "level": pair.level, "arcus_version": version(), "seed": seed}
+
+
+def _error_row(pair: Pair, seed: int, why: str) -> dict[str, Any]:
+    row = ResultRow(**_base(pair, seed), status="error", error=why)
+    return {"row": row.model_dump(), "recording": None}
 
 
 def _slots(client: Any) -> int:

@@ -8,8 +8,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from arcus.runtime.cli.argtypes import tcp_port
+from arcus.runtime.cli.argtypes import finite_float, tcp_port
 from arcus.runtime.errors import InputError
+from arcus.runtime.evaluation.campaign_bound import RUN_TIMEOUT_S
 
 __all__ = ["register"]
 
@@ -39,6 +40,15 @@ def register(kinds: Any) -> None:
         help="where each run's robot runs: in the worker's process on the run's hub session (default: one core per "
         "run), or in a robot process of its own, as arcus run does; the rows are the same",
     )
+    p.add_argument(
+        "--run-timeout",
+        type=finite_float,
+        default=RUN_TIMEOUT_S,
+        metavar="SECONDS",
+        help=f"the wall seconds one run may take (default {RUN_TIMEOUT_S:g}): past them its worker writes every "
+        "thread's stack under OUT/hung/ and ends, and the run is given to a fresh worker once; twice over, it is an "
+        "error row",
+    )
     p.add_argument("--json", action="store_true", help="print the campaign's counts as JSON at the end")
     p.add_argument(
         "--dashboard",
@@ -61,6 +71,8 @@ def _run(args: argparse.Namespace) -> int:
     levels = parse_levels(args.levels)
     if args.jobs < 1:
         raise InputError("arguments", "--jobs", "must be 1 or more")
+    if args.run_timeout <= 0:
+        raise InputError("arguments", "--run-timeout", f"must be more than 0 seconds, got {args.run_timeout:g}")
     settings = command_settings(args)
     with CampaignProgress() as progress:
         counts = run_campaign(
@@ -76,6 +88,7 @@ def _run(args: argparse.Namespace) -> int:
             dashboard=args.dashboard,
             on_dashboard=lambda link: print(f"dashboard  {link or 'none (the scheduler serves none)'}", flush=True),
             robot=args.robot,
+            bound_s=args.run_timeout,
         )
     if args.json:
         print(json.dumps(counts.to_json(), indent=2))

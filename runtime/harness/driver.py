@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Awaitable
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,8 +31,8 @@ import structlog
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.domain.spec import MissionSpec
 from arcus.runtime.errors import BusError, InputError
-from arcus.runtime.harness.effects import place_obstacle, set_battery
-from arcus.runtime.harness.follower import COMPONENT, RunFollower
+from arcus.runtime.harness.effects import place_obstacle, remove_obstacle, set_battery
+from arcus.runtime.harness.follower import COMPONENT, FleetGate, RunFollower
 from arcus.runtime.harness.perturbations import (
     BATTERY_FLOOR_MWH,
     MIN_PATH_LEFT_M,
@@ -41,12 +42,12 @@ from arcus.runtime.harness.perturbations import (
     obstacle_on_path,
     remaining_legs,
 )
-from arcus.runtime.messages import EffectReply, ModelChange, Perturbed, PlanMessage, Problem, RemoveObstacle, Tick
+from arcus.runtime.messages import EffectReply, ModelChange, Perturbed, PlanMessage, Problem, Tick
 from arcus.runtime.model.adaptation import OpenProblem
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.ports import Bus
 
-__all__ = ["COMPONENT", "Perturbation", "PerturbationDriver", "schedule_of"]
+__all__ = ["COMPONENT", "FleetWorld", "Perturbation", "PerturbationDriver", "schedule_of"]
 
 #: RoboTest's perturbation types: an obstacle (op) or a battery drop (bp) of a severity.
 _LABELS = tuple(f"{kind}_{severity}" for kind in ("op", "bp") for severity in ("easy", "medium", "hard"))
@@ -98,11 +99,77 @@ def schedule_of(spec: MissionSpec, source: str = "spec") -> list[Perturbation]:
     return sorted(out, key=lambda p: p.leg)  # stable: each leg keeps its listed order
 
 
-class PerturbationDriver(RunFollower):
-    """Follows the model and applies the schedule; ``applied`` lists what it did."""
+@dataclass(frozen=True)
+class _Placed:
+    """An obstacle placed in (or removed from) one robot's world, at that robot's tick."""
 
-    def __init__(self, bus: Bus, env: EnvMap, schedule: list[Perturbation], *, lockstep: bool = False) -> None:
-        super().__init__(bus)
+    origin: str
+    tick: int
+    n: int
+    obstacle_id: str
+    x: float = 0.0
+    y: float = 0.0
+    removed: bool = False
+
+
+class FleetWorld:
+    """A fleet's worlds kept in agreement (docs/fleet.md): each robot's PyBullet world is its own, and an obstacle
+    the harness places in (or removes from) one robot's world at its tick T is placed in (removed from) every other
+    robot's at that robot's first marker of tick T + 2 or later, which the fleet's gate guarantees comes after."""
+
+    #: Ticks between a change in one robot's world and the same change in the others'.
+    LAG_TICKS = 2
+
+    def __init__(self) -> None:
+        self._events: list[_Placed] = []
+        self._taken: dict[str, set[int]] = {}  # robot -> the others' events its world has taken
+
+    def placed(self, origin: str, tick: int, obstacle_id: str, x: float, y: float) -> None:
+        """``origin``'s harness placed an obstacle in its world at its ``tick``."""
+        self._events.append(_Placed(origin, tick, len(self._events), obstacle_id, x, y))
+
+    def removed(self, origin: str, tick: int, obstacle_id: str) -> None:
+        """``origin``'s harness removed one from its world at its ``tick``."""
+        self._events.append(_Placed(origin, tick, len(self._events), obstacle_id, removed=True))
+
+    def due(self, robot: str, tick: int) -> list[_Placed]:
+        """The other robots' changes ``robot``'s world is to take now, at its ``tick``, in the fleet's order (tick,
+        robot, and each robot's own order); each is handed out once."""
+        taken = self._taken.setdefault(robot, set())
+        ready = [e for e in self._events if e.origin != robot and e.n not in taken and e.tick + self.LAG_TICKS <= tick]
+        taken.update(e.n for e in ready)
+        return sorted(ready, key=lambda e: (e.tick, e.origin, e.n))
+
+
+async def _asked(request: Awaitable[EffectReply]) -> EffectReply:
+    """The robot's reply to a perturbation ``request``, or a not-applied one saying why none came (the harness goes
+    on)."""
+    try:
+        return await request
+    except (InputError, BusError) as exc:
+        return EffectReply(sim_time=0.0, ok=False, cause="not-applied", message=str(exc))
+
+
+class PerturbationDriver(RunFollower):
+    """Follows the model and applies the schedule; ``applied`` lists what it did.
+
+    In a fleet (``gate``, ``world``), each lockstep release waits for the fleet's tick, and the obstacles placed in
+    the other robots' worlds are mirrored into this robot's (:class:`FleetWorld`)."""
+
+    def __init__(
+        self,
+        bus: Bus,
+        env: EnvMap,
+        schedule: list[Perturbation],
+        *,
+        lockstep: bool = False,
+        gate: FleetGate | None = None,
+        world: FleetWorld | None = None,
+    ) -> None:
+        super().__init__(bus, gate)
+        self._world = world
+        self._tick = 0
+        self._mirrored: dict[tuple[str, str], str] = {}  # (origin, its obstacle id) -> ours
         self._lockstep = lockstep
         self._env = env
         self._pending = list(schedule)
@@ -129,9 +196,43 @@ class PerturbationDriver(RunFollower):
         self._open.answered(plan)
 
     async def at_marker(self, marker: Tick, model: Knowledge) -> None:
-        """Lockstep: decide on the model the marker names."""
+        """Lockstep: decide on the model the marker names (in a fleet, first take the others' obstacles)."""
+        self._tick = marker.tick
+        if self._world is not None:
+            for event in self._world.due(self._bus.keys.robot, marker.tick):
+                await self._mirror(model, event)
         if self._lockstep:
             await self._consider(model, adapting=marker.adapting)
+
+    async def _mirror(self, model: Knowledge, event: _Placed) -> None:
+        """Make this robot's world agree with ``event`` in another's, and record it on ``perturb/applied``."""
+        label = f"fleet:{event.origin}"
+        leg = max(0, model.mission.next_task)
+        base: dict[str, Any] = {
+            "sim_time": model.sim_time,
+            "label": label,
+            "kind": "obstacle",
+            "ratio": 0.0,
+            "leg": leg,
+        }
+        if event.removed:
+            ours = self._mirrored.pop((event.origin, event.obstacle_id), "")
+            if not ours:
+                return
+            reply = await _asked(remove_obstacle(self._bus, ours))  # as a placement that fails: recorded
+            why = f"removed, as from {event.origin}'s world at its tick {event.tick}"
+            await self.record(Perturbed(**base, ok=reply.ok, cause=reply.cause, message=why, obstacle_id=ours))
+            return
+        reply = await _asked(place_obstacle(self._bus, event.x, event.y))
+        if reply.ok:
+            self._mirrored[(event.origin, event.obstacle_id)] = reply.obstacle_id
+        why = f"as placed in {event.origin}'s world at its tick {event.tick}: {reply.message}".rstrip(": ")
+        log.info("obstacle_mirrored", origin=event.origin, x=round(event.x, 2), y=round(event.y, 2), ok=reply.ok)
+        await self.record(
+            Perturbed(
+                **base, ok=reply.ok, cause=reply.cause, message=why, x=event.x, y=event.y, obstacle_id=reply.obstacle_id
+            )
+        )
 
     async def _consider(self, model: Knowledge, *, adapting: bool) -> None:
         """Apply the next perturbation of the leg if it is due on ``model`` and RoboTest's rules allow it now."""
@@ -227,14 +328,12 @@ class PerturbationDriver(RunFollower):
         return {"sim_time": model.sim_time, "label": p.label, "kind": p.kind, "ratio": p.ratio, "leg": p.leg}
 
     async def _remove_obstacle(self) -> None:
-        keys = self._bus.keys
         obstacle, self._obstacle = self._obstacle, ""
-        try:
-            await self._bus.query(
-                keys.key("perturb", "remove_obstacle"), RemoveObstacle(sim_time=0.0, obstacle_id=obstacle)
-            )
-        except BusError as exc:
-            log.warning("obstacle_not_removed", obstacle_id=obstacle, error=str(exc))
+        if self._world is not None:
+            self._world.removed(self._bus.keys.robot, self._tick, obstacle)
+        reply = await _asked(remove_obstacle(self._bus, obstacle))
+        if not reply.ok:
+            log.warning("obstacle_not_removed", obstacle_id=obstacle, error=reply.message or reply.cause)
 
     async def _apply(
         self, model: Knowledge, p: Perturbation, legs: list[tuple[Point, Point, tuple[str, str]]]
@@ -262,6 +361,8 @@ class PerturbationDriver(RunFollower):
                     break
             if reply.ok:
                 self._obstacle, self._obstacle_leg = reply.obstacle_id, p.leg
+                if self._world is not None:
+                    self._world.placed(self._bus.keys.robot, self._tick, reply.obstacle_id, x, y)
             log.info("perturbed", label=p.label, x=round(x, 2), y=round(y, 2), ok=reply.ok, cause=reply.cause)
             return Perturbed(
                 **base, ok=reply.ok, cause=reply.cause, message=reply.message, x=x, y=y, obstacle_id=reply.obstacle_id

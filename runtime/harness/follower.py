@@ -31,7 +31,7 @@ from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.model.replica import Replica
 from arcus.runtime.ports import Bus
 
-__all__ = ["COMPONENT", "RunFollower"]
+__all__ = ["COMPONENT", "FleetGate", "RunFollower"]
 
 log = structlog.get_logger(component="harness")
 
@@ -45,11 +45,43 @@ _CONSUMES: dict[str, type[Message]] = {
 }
 
 
-class RunFollower:
-    """Follows a run's model; subclasses act in the hooks. ``applied``: what was published on ``perturb/applied``."""
+class FleetGate:
+    """One tick for a fleet (docs/fleet.md): a robot's marker at tick T is released only once every other robot of
+    the fleet has been consumed to tick T too (or has left: its mission ended). So no robot steps past a tick before
+    the others' loops have decided on it, and what one robot's loop or harness decides at tick T has reached every
+    other by a fixed later tick, whatever the wall clock did: an obstacle mirrored into their worlds by their tick
+    T + 2 (``FleetWorld``), a fleet fact by their tick T + 3 (``live.FACT_LAG_TICKS``; docs/fleet.md).
 
-    def __init__(self, bus: Bus) -> None:
+    Every robot is a member from the start, at tick -1: the first release waits until every robot has been placed.
+    A robot that does not move (no graph) holds the others back: a mission ends, or gives its robot a graph.
+    """
+
+    def __init__(self, robots: list[str]) -> None:
+        self._at: dict[str, float] = dict.fromkeys(robots, -1.0)
+        self._moved = asyncio.Condition()
+
+    async def reach(self, robot: str, tick: int) -> None:
+        """``robot``'s loop has consumed ``tick``: return once every other member has too (or left)."""
+        async with self._moved:
+            self._at[robot] = max(self._at[robot], tick)
+            self._moved.notify_all()
+            await self._moved.wait_for(lambda: all(t >= tick for r, t in self._at.items() if r != robot))
+
+    async def leave(self, robot: str) -> None:
+        """``robot`` takes no further part (its mission ended, or it never started): it holds no one back."""
+        async with self._moved:
+            self._at[robot] = float("inf")
+            self._moved.notify_all()
+
+
+class RunFollower:
+    """Follows a run's model; subclasses act in the hooks. ``applied``: what was published on ``perturb/applied``.
+
+    With a ``gate`` (a fleet), each lockstep release waits for the fleet's tick (:class:`FleetGate`)."""
+
+    def __init__(self, bus: Bus, gate: FleetGate | None = None) -> None:
         self._bus = bus
+        self._gate = gate
         self.replica = Replica()
         self._marker: Tick | None = None  # a consumed marker whose changes have not all arrived yet
         self.charge_at = 0.0  # op sim time of the change that last set the model's charge
@@ -112,6 +144,8 @@ class RunFollower:
         if marker is not None and self.replica.model.version >= marker.version:
             self._marker = None
             await self.at_marker(marker, self.replica.model)
+            if self._gate is not None:
+                await self._gate.reach(self._bus.keys.robot, marker.tick)
             release = Tick(sim_time=marker.sim_time, tick=marker.tick, round=marker.round)
             await self._bus.publish(self._bus.keys.key("lockstep", "release"), release, COMPONENT)
             self.release_sent.set()

@@ -18,9 +18,10 @@ from collections.abc import Awaitable, Callable, Generator
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-from arcus.runtime.messages import Message
+from arcus.runtime.messages import EffectExchange, EffectReply, Message
 
 __all__ = [
+    "Answered",
     "Await",
     "Done",
     "Driver",
@@ -31,6 +32,7 @@ __all__ = [
     "Query",
     "Request",
     "drive",
+    "exchange",
     "inline",
     "passed_out",
     "run_flow",
@@ -83,14 +85,24 @@ class Offload:
 class Await:
     """Wait for ``component``, running in a process of its own, to handle ``message`` (just published on ``key``).
 
-    The result is what the component published for it, in its order (``[(key, message), ...]``, possibly none), or
-    None when the component went away before it had handled it. The loop passes nothing further meanwhile: this is
-    how a component apart keeps the one order of the loop (docs/architecture.md, "Components apart").
+    The result is an :class:`Answered`: what the component published for it, in its order (possibly nothing), and
+    the executor's reply to a mission start; or None when the component went away before it had handled it. The
+    loop passes nothing further meanwhile: this is how a component apart keeps the one order of the loop
+    (docs/architecture.md, "Components apart").
     """
 
     component: str
     key: str
     message: Message
+
+
+@dataclass(frozen=True, slots=True)
+class Answered:
+    """What a component apart published for one input (``[(key, message), ...]`` in its order), and its reply
+    (the executor's to a mission start; None otherwise)."""
+
+    outputs: list[tuple[str, Message]]
+    reply: EffectReply | None = None
 
 
 Request = Emit | Publish | Query | Offload | Await
@@ -103,6 +115,16 @@ class Done(Generic[T]):
     """A flow that has finished, with its return value."""
 
     value: T
+
+
+def exchange(query: Query, reply: EffectReply) -> EffectExchange:
+    """The record of one query of the robot and its reply (``tactic/effects``: replay answers from it)."""
+    return EffectExchange(
+        sim_time=query.request.sim_time,
+        effect=query.key,
+        request=query.request.model_dump(exclude={"seq", "source", "schema_version"}),
+        reply=reply,
+    )
 
 
 def step(flow: Flow[T], result: Any = None) -> Any:

@@ -18,16 +18,20 @@ from arcus.runtime.bus.receive import decoded, sample_source
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.errors import BusError, InputError
 from arcus.runtime.loop.apart import ApartOutputs, follow_apart
-from arcus.runtime.loop.dataflow import DAEMON, START_KEY, TELEMETRY, Loop, build_loop, log
+from arcus.runtime.loop.dataflow import DAEMON, FLEET_KEY, START_KEY, TELEMETRY, Loop, build_loop, log
 from arcus.runtime.loop.flow import Driver, Flow, Publish, Query, run_flow_async
 from arcus.runtime.loop.order import TelemetryOrder
-from arcus.runtime.messages import ROBOT, EffectReply, Message, MissionStart, Tick, decode
+from arcus.runtime.messages import ROBOT, EffectReply, FleetFact, Message, MissionStart, Tick, decode
 from arcus.runtime.ports import Bus, Sample
 from arcus.runtime.settings import ArcusSettings
 from arcus.tactics.base import NO_ANSWER
 
-__all__ = ["JOIN_GRACE_S", "run_loop"]
+__all__ = ["JOIN_GRACE_S", "ask", "run_loop"]
 
+#: Ticks between a fleet fact and the loops that take it in (docs/fleet.md). A fact stamped tick T (the last marker
+#: its loop had fed) was published before that loop consumed tick T + 2; the fleet's gate releases no robot's tick
+#: T + 2 before then, so every other loop has heard it before its own tick T + 3, whatever the wall clock did.
+FACT_LAG_TICKS = 3
 #: How long a mission start waits for a component apart whose token has not reached the daemon yet (wall seconds):
 #: one that has just started may be up before its token is seen here. Only the refusal waits; no decision does.
 JOIN_GRACE_S = 3.0
@@ -51,15 +55,19 @@ class _LiveDriver:
         return await run_flow_async(flow, self._answer)
 
     async def _publish(self, request: Publish) -> None:
-        await self.bus.publish(self.bus.keys.key(*request.key.split("/", 1)), request.message, request.message.source)
+        await self.bus.publish(self.bus.keys.of(request.key), request.message, request.message.source)
 
     async def _query(self, request: Query) -> EffectReply:
-        keys = self.bus.keys
-        try:
-            sample = await self.bus.query(keys.key(*request.key.split("/", 1)), request.request, request.timeout_s)
-            return decode(EffectReply, sample.payload, sample.key)
-        except (BusError, InputError) as exc:
-            return EffectReply(sim_time=request.request.sim_time, ok=False, cause=NO_ANSWER, message=str(exc))
+        return await ask(self.bus, request)
+
+
+async def ask(bus: Bus, request: Query) -> EffectReply:
+    """Ask the robot ``request`` over ``bus``: its reply, or a failed one saying why none came (recorded as is)."""
+    try:
+        sample = await bus.query(bus.keys.of(request.key), request.request, request.timeout_s)
+        return decode(EffectReply, sample.payload, sample.key)
+    except (BusError, InputError) as exc:
+        return EffectReply(sim_time=request.request.sim_time, ok=False, cause=NO_ANSWER, message=str(exc))
 
 
 async def run_loop(
@@ -117,6 +125,8 @@ async def run_loop(
         robot = await stack.enter_async_context(bus.watch_alive(keys.alive(ROBOT)))
         await stack.enter_async_context(bus.serve(keys.key(*START_KEY.split("/")), start_handler))
         await stack.enter_async_context(bus.serve(keys.key("model", "snapshot"), snapshot_handler))
+        if settings.fleet.sharing:
+            await stack.enter_async_context(_hear_fleet(bus, settings.robot, inputs))
         group = await stack.enter_async_context(asyncio.TaskGroup())
         tasks = [group.create_task(forward(telemetry)), group.create_task(watch(robot))]
         if outputs is not None:
@@ -136,10 +146,24 @@ async def run_loop(
                 runner.rejections.flush()
             for task in tasks:
                 task.cancel()
-            if loop.executor.running_graph:
+            if loop.executor.running_graph or loop.executor.name in loop.apart:
                 with contextlib.suppress(TimeoutError, asyncio.CancelledError, BusError):
                     async with asyncio.timeout(3.0):
                         await driver.execute(loop.stop())
+
+
+def _hear_fleet(bus: Bus, robot: str, inputs: asyncio.Queue[Any]) -> contextlib.AbstractAsyncContextManager[None]:
+    """Put the other robots' fleet facts into ``inputs`` as they are heard (the publishing thread for this session's
+    own, Zenoh's for others': into the queue in the order heard); one that does not parse is logged and dropped."""
+    running = asyncio.get_running_loop()
+    rejections = RejectionLog(log, "fleet_fact_rejected")
+
+    def heard(sample: Sample) -> None:
+        fact = decoded(sample, FleetFact, rejections)
+        if fact is not None and fact.robot != robot:
+            running.call_soon_threadsafe(inputs.put_nowait, ("fleet", fact, None))
+
+    return bus.listen(bus.keys.of(FLEET_KEY), heard)
 
 
 async def _consume(
@@ -155,9 +179,15 @@ async def _consume(
     order = TelemetryOrder()
     lockstep = loop.settings.timing.mode == "lockstep"
     batch: list[tuple[str, Message]] = []
+    facts: list[FleetFact] = []  # heard from the fleet, not yet due
     while True:
         kind, item, done = await inputs.get()
         try:
+            if kind == "fleet":
+                facts.append(item)
+                if not lockstep:  # free timing: taken in as it comes (no tick to tie it to)
+                    facts = await _take_facts(driver, facts, None)
+                continue
             if kind == "start":
                 missing = await driver.apart.present(JOIN_GRACE_S) if driver.apart is not None else []
                 if missing:  # not recorded: the loop has not seen it
@@ -192,7 +222,10 @@ async def _consume(
             if not ends:
                 continue
             ready, batch = batch[: ends[-1] + 1], batch[ends[-1] + 1 :]
-            for in_order_key, in_order in ready:
+            for n, (in_order_key, in_order) in enumerate(ready):
+                if facts and lockstep and (n == 0 or isinstance(ready[n - 1][1], Tick)):  # a tick's first message
+                    tick = next(m.tick for _, m in ready[n:] if isinstance(m, Tick))
+                    facts = await _take_facts(driver, facts, tick)
                 try:
                     await driver.execute(loop.feed(in_order_key, in_order))
                 except Exception as exc:  # one input's failure, never the daemon's
@@ -201,3 +234,12 @@ async def _consume(
             log.exception("input_failed", key=getattr(item, "key", kind), error=f"{type(exc).__name__}: {exc}")
             if done is not None and not done.done():
                 done.set_exception(exc)
+
+
+async def _take_facts(driver: _LiveDriver, facts: list[FleetFact], tick: int | None) -> list[FleetFact]:
+    """Take in the fleet facts due before the robot's ``tick`` (all of them, None), in the fleet's order (tick,
+    robot, seq); return those not yet due."""
+    due = [f for f in facts if tick is None or f.tick + FACT_LAG_TICKS <= tick]
+    for fact in sorted(due, key=lambda f: (f.tick, f.robot, f.seq)):
+        await driver.execute(driver.loop.fleet_fact(fact))
+    return [f for f in facts if f not in due]

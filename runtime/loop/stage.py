@@ -94,7 +94,7 @@ class StageRunner:
 async def run_stage(bus: Bus, stage: Stage, ready: asyncio.Event | None = None) -> None:
     """Feed ``stage`` alone from ``bus`` until cancelled (the daemon runs stages inside the loop instead)."""
     runner = StageRunner(stage)
-    key_expr = bus.keys.key(*stage.input_key.split("/", 1))
+    key_expr = bus.keys.of(stage.input_key)
     async with bus.alive(stage.name), bus.subscribe(key_expr) as inbox:
         if ready is not None:
             ready.set()
@@ -106,4 +106,4 @@ async def run_stage(bus: Bus, stage: Stage, ready: asyncio.Event | None = None) 
                 runner.reject(sample.key, "", str(exc))
                 continue
             for relative, out in runner.step(message):
-                await bus.publish(bus.keys.key(*relative.split("/", 1)), out, stage.name)
+                await bus.publish(bus.keys.of(relative), out, stage.name)

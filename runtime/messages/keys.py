@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from arcus.runtime.errors import InputError
 
-__all__ = ["MAX_ID_CHARS", "ROBOT", "Keys"]
+__all__ = ["MAX_ID_CHARS", "ROBOT", "RUN_LAYERS", "Keys"]
 
 
 #: The longest run or robot id: a run id names the run's files (``<run>.robot.log``, a rerun's ``<run>-rerun-...``),
@@ -13,6 +13,8 @@ MAX_ID_CHARS = 128
 #: The robot process's component name: the source its telemetry is signed with and its liveliness token's name
 #: (``robot_sim.COMPONENT`` is the same; the loop and the recordings read it here, not from the simulator).
 ROBOT = "robot_sim"
+#: Layers that are the run's rather than one robot's: ``arcus/<run>/fleet/...``, a fleet's facts.
+RUN_LAYERS = ("fleet",)
 
 
 class Keys:
@@ -31,6 +33,12 @@ class Keys:
     def key(self, layer: str, name: str) -> str:
         """Return the key of ``layer/name`` for this run and robot."""
         return f"{self.root}/{self.robot}/{layer}/{name}"
+
+    def of(self, relative: str) -> str:
+        """Return the key of ``relative`` (``layer/name``): this robot's, or the run's for a layer of
+        :data:`RUN_LAYERS`."""
+        layer, _, name = relative.partition("/")
+        return f"{self.root}/{relative}" if layer in RUN_LAYERS else self.key(layer, name)
 
     def all(self) -> str:
         """Return the key expression matching every key of this run."""

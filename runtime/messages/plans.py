@@ -82,7 +82,7 @@ class LearningState(Frozen):
     speed_model: dict[str, Any] = Field(description="the learned speed model (Arcus JSON form)")
 
 
-ProblemKind = Literal["new-mission", "blocked-edge", "energy", "stuck", "drift"]
+ProblemKind = Literal["new-mission", "blocked-edge", "fleet-blocked-edge", "energy", "stuck", "drift"]
 
 
 class PlanMessage(Message):

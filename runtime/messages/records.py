@@ -11,7 +11,18 @@ from arcus.runtime.messages.effects import EffectReply
 from arcus.runtime.messages.foxglove import Time
 from arcus.runtime.messages.mission import MissionStart
 
-__all__ = ["EffectExchange", "Frontier", "Heartbeat", "LogRecord", "LoopInput", "Produced", "Tick"]
+__all__ = [
+    "FLEET_REASON",
+    "EffectExchange",
+    "FleetFact",
+    "Frontier",
+    "Heartbeat",
+    "LogRecord",
+    "LoopInput",
+    "Produced",
+    "Tick",
+    "Turn",
+]
 
 
 class Heartbeat(Message):
@@ -54,6 +65,26 @@ class Frontier(Message):
     consumed_source: str = Field(description="the input's source")
     consumed_seq: int = Field(ge=0, description="the input's seq")
     outputs: list[Produced] = Field(default_factory=list, description="what the component published for it")
+    reply: EffectReply | None = Field(
+        default=None, description="the executor's answer to a mission start (turn/executor, call start)"
+    )
+
+
+class Turn(Message):
+    """The loop's word to a component apart that takes its inputs in turns (a probe, a gauge, the executor):
+    handle the input ``input_seq`` of ``input_source`` on ``input_key`` now (``turn/<component>``). The loop gives
+    such a component only what it routes to it, in the loop's order, so one whose input the loop may drop (a
+    robot message after the mission's end) or must be told more of (the executor: the loop's time, which call)
+    decides as it would inside. Its frontier names the turn as what it consumed."""
+
+    SCHEMA: ClassVar[str] = "arcus.Turn"
+    call: Literal["step", "start", "lost", "change", "plan", "stop"] = Field(
+        description="step: a probe's or gauge's input; the executor's start, lost, change, plan, stop"
+    )
+    input_key: str = Field(default="", description="the input's key, relative (sim/battery); empty for stop")
+    input_source: str = ""
+    input_seq: int = Field(default=0, ge=0)
+    now: float = Field(description="the loop's sim time as it hands the input over (s)")
 
 
 class EffectExchange(Message):
@@ -65,14 +96,32 @@ class EffectExchange(Message):
     reply: EffectReply
 
 
+#: How a blocked edge another robot of the fleet found is named in the model (``OpBlockEdge.reason`` starts so).
+FLEET_REASON = "fleet:"
+
+
+class FleetFact(Message):
+    """What one robot's loop found that every other robot of its fleet should know (``arcus/<run>/fleet/blocked``):
+    an edge of the shared map it found blocked, and when (docs/fleet.md)."""
+
+    SCHEMA: ClassVar[str] = "arcus.FleetFact"
+    robot: str = Field(description="the robot whose loop found it")
+    tick: int = Field(ge=0, description="that robot's lockstep tick when it found it")
+    kind: Literal["blocked-edge"] = "blocked-edge"
+    a: str
+    b: str
+    reason: str = ""
+
+
 class LoopInput(Message):
     """An input the loop consumed that is not robot telemetry, and where in the telemetry it came (recorded)."""
 
     SCHEMA: ClassVar[str] = "arcus.LoopInput"
-    kind: Literal["mission-start", "robot-lost", "component-lost"]
+    kind: Literal["mission-start", "robot-lost", "component-lost", "fleet-fact"]
     after: int = Field(ge=0, description="robot messages the loop had consumed before this one")
     start: MissionStart | None = None
     component: str | None = Field(default=None, description="component-lost: the component apart that went away")
+    fact: FleetFact | None = Field(default=None, description="fleet-fact: what another robot's loop found")
 
 
 class LogRecord(Message):

@@ -32,10 +32,20 @@ __all__ = [
     "build_problem",
     "load_front",
     "parse_front",
+    "turn_time",
 ]
 
 #: mWh per joule: 1 W for 1 s is 1000/3600 mWh.
 MWH_PER_JOULE = 1000.0 / 3600.0
+
+
+def turn_time(heading: float, to: float, omega: float) -> float:
+    """Return the seconds needed to turn from one heading to another at ``omega`` rad/s, the short way round.
+
+    The turn of every move: the planners' (:meth:`PlanningProblem.turn_time`) and the replanner's lead-in.
+    """
+    angle = abs((to - heading + math.pi) % (2 * math.pi) - math.pi)
+    return angle / omega
 
 
 @dataclass(frozen=True, slots=True)
@@ -226,8 +236,7 @@ class PlanningProblem:
 
     def turn_time(self, heading: float, to: float) -> float:
         """Return the seconds needed to turn from one heading to another, the short way round."""
-        angle = abs((to - heading + math.pi) % (2 * math.pi) - math.pi)
-        return angle / self.omega
+        return turn_time(heading, to, self.omega)
 
     @property
     def is_station(self) -> frozenset[str]:

@@ -9,10 +9,11 @@ Pure. Given the model (a replica) and the problem an analyzer raised, it decides
 On ``drift`` (level d) it first re-learns the power model from the offline measurements and what the battery has
 shown (:func:`relearn`) and plans over the new front, which the plan carries to the model.
 
-A lead-in ``MoveAbsH`` takes the robot there first; its energy, at the current configuration's power, is taken off
-the charge the plan starts with. If the robot's configuration is not on the front (the default one, at the start of
-a level-c mission), the plan starts in the front's most energy-efficient configuration and the graph begins with
-that ``SetConfig``.
+A lead-in ``MoveAbsH`` takes the robot there first; its time and energy, costed as a planned Move (the turn from the
+robot's yaw onto its heading, then the drive, at the current configuration's power), are taken off the charge the
+plan starts with. If the robot's configuration is not on the front (the default one, at the start of a level-c
+mission), the plan starts in the front's most energy-efficient configuration and the graph begins with that
+``SetConfig``.
 
 When no plan keeps the floor and the robot is not at a station, it plans a rescue (docs/adaptation.md, "The
 rescue"): the way to the station it can reach losing the least charge below the floor (down to empty at the most;
@@ -49,6 +50,7 @@ from arcus.runtime.planning.problem import (
     PlanningProblem,
     PowerView,
     build_problem,
+    turn_time,
 )
 from arcus.runtime.planning.reactive import plan_reactive
 from arcus.runtime.planning.steps import plan_steps
@@ -163,11 +165,17 @@ def _starts(model: Knowledge, kind: str) -> tuple[str, str, tuple[str, str] | No
     where = progress(model)
     if kind == "new-mission" or where is None:
         return mission.start, mission.start, None
-    if kind == "blocked-edge":
+    if kind == "blocked-edge" or (kind == "fleet-blocked-edge" and _on_blocked(model, where.frm, where.to)):
         return where.frm, where.to, None  # back the way it came
     if model.last_instruction is not None and model.last_instruction.status == "succeeded":
         return where.frm, where.frm, None
     return where.to, where.frm, (where.frm, where.to)  # on to where it was going, or back where it came from
+
+
+def _on_blocked(model: Knowledge, frm: str, to: str) -> bool:
+    """Whether the edge the robot drives now is the one last found blocked (another robot found it: turn back)."""
+    blocked = model.mission.blocked
+    return bool(blocked) and blocked[-1] == (min(frm, to), max(frm, to))
 
 
 class Replanner:
@@ -303,18 +311,24 @@ class Replanner:
         )
 
     def _lead_in(self, model: Knowledge, start: str, behind: str, lead_cfg: FrontConfig) -> _Start:
-        """The lead-in move from the robot to ``start`` (none when it is there): heading, origin, charge left."""
+        """The lead-in move from the robot to ``start`` (none when it is there): heading, origin, charge left.
+
+        Costed as a planned Move is: the turn from the robot's yaw onto the lead-in's heading (a turn back is up to
+        pi / omega s), then the drive, both at the configuration's power.
+        """
         wp = self._env.waypoints[start]
-        x, y = model.robot.x, model.robot.y
+        x, y, yaw = model.robot.x, model.robot.y, model.robot.yaw
         lead = math.hypot(wp.x - x, wp.y - y)
         moving = lead > _AT_WAYPOINT_M
+        heading = math.atan2(wp.y - y, wp.x - x) if moving else yaw
+        seconds = turn_time(yaw, heading, self._ops.omega) + lead / lead_cfg.speed
         return _Start(
             wp=wp,
             lead=lead,
-            heading=math.atan2(wp.y - y, wp.x - x) if moving else model.robot.yaw,
+            heading=heading,
             origin=behind if moving else start,
-            charge=model.robot.charge_mwh - lead_cfg.power_w * lead / lead_cfg.speed * MWH_PER_JOULE,
-            lead_s=lead / lead_cfg.speed,
+            charge=model.robot.charge_mwh - lead_cfg.power_w * seconds * MWH_PER_JOULE,
+            lead_s=seconds,
         )
 
     def _plan_parts(self, rest: _Rest) -> tuple[list[tuple[PlanningProblem, Plan]], float | None] | str:

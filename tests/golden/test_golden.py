@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from arcus.recordings.mcap_recorder import read_recording
-from arcus.recordings.regress import regress
+from arcus.recordings.regress import regress, robots_of
 from arcus.runtime.domain import cp1
 from arcus.runtime.settings import ArcusSettings, PlannerSettings
 
@@ -31,10 +31,11 @@ def _settings(path: Path) -> ArcusSettings:
     return ArcusSettings.model_validate_json(read_recording(path).metadata["arcus"]["settings"])
 
 
-def test_there_are_six_golden_recordings_under_15_mb() -> None:
+def test_there_are_seven_golden_recordings_under_15_mb() -> None:
     """Every scenario the suite relies on is recorded, each under 2 MB and all under 15 MB."""
     names = {p.stem for p in RECORDINGS}
     assert names == {p.stem for p in (GOLDEN / "specs").glob("*.json") if p.stem != "interaction_model"}
+    assert "fleet_shared" in names  # the fleet's golden (docs/fleet.md)
     assert all(p.stat().st_size < 2_000_000 for p in RECORDINGS)
     assert sum(p.stat().st_size for p in RECORDINGS) < 15_000_000
 
@@ -43,13 +44,15 @@ def test_there_are_six_golden_recordings_under_15_mb() -> None:
 def test_golden_recording_regresses_with_no_difference(path: Path) -> None:
     """Today's loop, fed the recorded inputs, makes every recorded decision, field for field."""
     recording = read_recording(path)
-    report = regress(recording, cp1.default_map(), _settings(path))
-    assert report.ok, report.difference.render() if report.difference else ""
-    assert report.compared["model/changes"] > 50
-    assert (
-        report.outcome
-        == json.loads(next(m.data for m in recording.messages if m.topic.endswith("mission/done")))["outcome"]
-    )
+    fleet = len(robots_of(recording)) > 1
+    for robot in robots_of(recording):  # a fleet's: every robot's loop
+        report = regress(recording, cp1.default_map(), _settings(path), robot_id=robot if fleet else None)
+        assert report.ok, f"{robot}: " + (report.difference.render() if report.difference else "")
+        assert report.compared["model/changes"] > 50
+        done = next(
+            m.data for m in recording.messages if m.topic.endswith(f"{robot}/mission/done" if fleet else "mission/done")
+        )
+        assert report.outcome == json.loads(done)["outcome"]
 
 
 @pytest.mark.parametrize("path", RECORDINGS, ids=[p.stem for p in RECORDINGS])

@@ -35,6 +35,20 @@ def _chunk_offsets(path: Path) -> list[tuple[int, int]]:
     return [(c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes]
 
 
+def _without_data_crc(source: Path, into: Path) -> Path:
+    """A copy of ``source`` as the recorder wrote it before issue 22: its data end record's CRC 0 (not computed)."""
+    data = bytearray(source.read_bytes())
+    footer = len(data) - 8 - (1 + 8 + 8 + 8 + 4)  # the footer record, before the closing magic
+    assert data[footer] == 0x02
+    summary_start = int.from_bytes(data[footer + 9 : footer + 17], "little")
+    data_end = (summary_start or footer) - (1 + 8 + 4)  # the data end record ends where the summary (or footer) starts
+    assert data[data_end] == 0x0F
+    assert int.from_bytes(data[data_end + 1 : data_end + 9], "little") == 4
+    data[data_end + 9 : data_end + 13] = bytes(4)
+    into.write_bytes(bytes(data))
+    return into
+
+
 def _flipped(source: Path, at: int, into: Path) -> Path:
     data = bytearray(source.read_bytes())
     data[at] ^= 0x10
@@ -102,13 +116,15 @@ class TestCrcsAreWritten:
             ("data section", "CRC mismatch outside every chunk (header, metadata or indexes)")
         ]
 
-    def test_the_golden_recordings_read_as_before(self) -> None:
-        """Goldens made before this change (chunk CRCs, no data-section CRC) read whole and undamaged."""
+    def test_the_golden_recordings_read_as_before(self, tmp_path: Path) -> None:
+        """Every golden reads whole and undamaged, and so does each as recorded before this change (chunk CRCs, no
+        data-section CRC): a golden re-recorded since carries the CRC, so the old form is made from it."""
         for golden in sorted(GOLDEN.glob("*.mcap")):
-            recording = read_recording(golden)
-            assert recording.complete, golden
-            assert recording.damage == [], golden
-            assert recording.data_crc is False, golden
+            for path in (golden, _without_data_crc(golden, tmp_path / golden.name)):
+                recording = read_recording(path)
+                assert recording.complete, path
+                assert recording.damage == [], path
+            assert recording.data_crc is False, path
 
 
 class TestOddPaths:

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from stuck import run_or_dump
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.runtime.evaluation.results import read_rows
@@ -22,9 +23,8 @@ pytestmark = [pytest.mark.integration, pytest.mark.timeout(600)]
 
 
 def _arcus(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "arcus", *args], capture_output=True, text=True, timeout=540, check=False
-    )
+    """The command, which has 540 s; past them, every process of it is asked for its stacks, which the failure shows."""
+    return run_or_dump([sys.executable, "-m", "arcus", *args], timeout=540)
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +35,10 @@ def campaign(cp1_reference: Path, tmp_path_factory: pytest.TempPathFactory) -> t
     bad["test_configuration"]["target-locs"] = ["l99"]
     (specs / "Bad_c.json").write_text(json.dumps(bad))
     out = tmp_path_factory.mktemp("campaign") / "results"
-    done = _arcus("harness", "run", str(specs), "--levels", "a,b,c", "--jobs", "2", "-o", str(out))
+    # A run past 150 s (a run here takes a few) is given to a fresh worker: one stuck run is not the module's 540 s.
+    done = _arcus(
+        "harness", "run", str(specs), "--levels", "a,b,c", "--jobs", "2", "-o", str(out), "--run-timeout", "150"
+    )
     assert done.returncode == 0, done.stderr
     return specs, out, done.stderr
 

@@ -1,5 +1,5 @@
-"""The planner in a process of its own (``arcus run --apart planner``, ``arcus component planner``): the same
-decisions as the single process that recorded the goldens, and a mission that ends with the reason when it dies."""
+"""Components in processes of their own (``arcus run --apart``): the same decisions as the single process that
+recorded the goldens, and a mission that ends with the reason when one dies (joined by hand: test_apart_cli.py)."""
 
 from __future__ import annotations
 
@@ -13,18 +13,18 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from sim_clock import until_sim_time
 
+from arcus.recordings.live import MARKER_SCHEMA
+from arcus.recordings.mcap_inspect import summarize
 from arcus.recordings.mcap_reader import read_recording
 from arcus.recordings.regress import decisions, messages_of, regress
-from arcus.runtime.bus.security import RunCredentials
-from arcus.runtime.bus.zenoh_bus import free_endpoint, member_settings
 from arcus.runtime.cli.app import run_at_level
-from arcus.runtime.cli.children import stop_children
+from arcus.runtime.cli.commands import apart_channels
+from arcus.runtime.cli.component_command import apart_names
 from arcus.runtime.domain import cp1
 from arcus.runtime.domain.spec import parse_spec
 from arcus.runtime.harness.levels import level_inputs
-from arcus.runtime.messages import Keys
+from arcus.runtime.loop.dataflow import TURNED
 from arcus.runtime.settings import ArcusSettings
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -79,26 +79,46 @@ def _run(name: str, apart: frozenset[str], out: Path, **options: Any) -> Any:
         ("d_drift_relearn", PLANNER),
         ("c_battery_charge", frozenset({"analysis", "model_manager"})),
         ("d_drift_relearn", frozenset({"analysis", "model_manager"})),
+        ("c_battery_charge", frozenset(apart_names("probes,gauges", "--apart"))),
+        ("d_drift_relearn", frozenset({"executor"})),
     ],
 )
 def test_components_apart_make_the_decisions_of_one_process(name: str, apart: frozenset[str], tmp_path: Path) -> None:
-    """Levels c and d with the planner (and, in another run, the analysis and the model manager) in processes of
-    their own: every decision equals the golden's (recorded in one process), frontiers aside, and the recording
-    regresses with all components in one."""
+    """Levels c and d with the planner (and, in other runs, the analysis and the model manager; the probes and
+    gauges; the executor) in processes of their own: every decision equals the golden's (recorded in one process),
+    frontiers and turns aside, and the recording regresses with all components in one."""
     summary = _run(name, apart, tmp_path)
     assert summary.outcome == "at-goal"
     recording = read_recording(summary.recording)
     keys = {k for k, _ in messages_of(recording)}
-    assert {f"frontier/{n}" for n in apart} <= keys  # each did answer over the bus
+    answered = {k.split("/", 1)[1] for k in keys if k.startswith("frontier/")}
+    handed = {k.split("/", 1)[1] for k in keys if k.startswith("turn/")}
+    assert answered == handed | (apart - TURNED)  # each did answer over the bus, each turn taker what it was handed
+    assert apart - {"obstacle_gauge"} <= answered  # (no obstacle on these missions)
+    # A live view of such a run (arcus run --apart --live) advertises every channel it writes before its data flows.
+    channels = {c.topic: c.schema for c in summarize(summary.recording).channels if c.schema != MARKER_SCHEMA}
+    assert channels.items() <= apart_channels(apart).items()
     assert _decided(summary.recording) == _decided(GOLDEN / f"{name}.mcap")
     report = regress(recording, cp1.default_map(), ArcusSettings())
     assert report.ok, report.difference and report.difference.render()
+    if apart == PLANNER and name.startswith("c_"):  # rerun, all in one process, makes the same decisions
+        again = subprocess.run(
+            [*ARCUS, "rerun", str(summary.recording), "--out", str(tmp_path / "rerun")],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert again.returncode == 0, again.stdout + again.stderr
+        assert "the rerun made every recorded decision" in again.stdout
 
 
-class _KillPlannerAt:
-    """A recorder observer that kills the run's planner process (a child of this test) once sim time passes ``at``."""
+class _KillAt:
+    """A recorder observer that kills the run's component ``name`` (a child of this test) once sim time passes
+    ``at``."""
 
-    def __init__(self, at_s: float) -> None:
+    def __init__(self, name: str, at_s: float) -> None:
+        self.name = name.encode()
         self.at_ns = int(at_s * 1e9)
         self.killed: int | None = None
 
@@ -107,7 +127,7 @@ class _KillPlannerAt:
 
     def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
         if self.killed is None and log_ns >= self.at_ns:
-            pid = _planner_child()
+            pid = _component_child(self.name)
             if pid is not None:
                 os.kill(pid, signal.SIGKILL)
                 self.killed = pid
@@ -116,8 +136,8 @@ class _KillPlannerAt:
         pass
 
 
-def _planner_child() -> int | None:
-    """The pid of this process's ``arcus component planner`` child, if one runs."""
+def _component_child(name: bytes) -> int | None:
+    """The pid of this process's ``arcus component NAME`` child, if one runs."""
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
@@ -127,7 +147,7 @@ def _planner_child() -> int | None:
         except OSError:
             continue
         parent = int(stat.rsplit(")", 1)[1].split()[1])
-        if parent == os.getpid() and b"component" in cmdline and b"planner" in cmdline:
+        if parent == os.getpid() and b"component" in cmdline and name in cmdline:
             return int(entry.name)
     return None
 
@@ -135,7 +155,7 @@ def _planner_child() -> int | None:
 def test_a_planner_that_dies_mid_mission_ends_it_with_the_reason(tmp_path: Path) -> None:
     """The planner process killed at sim 20 s: the mission ends other-outcome saying the planner went away, the
     robot's graph is cancelled, the recording holds the loss as a loop input and regresses."""
-    killer = _KillPlannerAt(20.0)
+    killer = _KillAt("planner", 20.0)
     summary = _run("c_battery_charge", PLANNER, tmp_path, observers=[killer])
     assert killer.killed is not None
     assert summary.outcome == "other-outcome"
@@ -148,131 +168,17 @@ def test_a_planner_that_dies_mid_mission_ends_it_with_the_reason(tmp_path: Path)
     assert report.ok, report.difference and report.difference.render()
 
 
-@pytest.mark.parametrize(
-    ("argv", "said"),
-    [
-        (["run", "--apart", "analyzers"], "--apart"),
-        (["daemon", "--without", "planner,executor"], "--without"),
-    ],
-)
-def test_a_component_that_cannot_run_apart_is_one_line_and_exit_2(argv: list[str], said: str) -> None:
-    """Naming a component that cannot run apart: one line naming the flag, exit 2, nothing started."""
-    argv = [sys.executable, "-m", "arcus", *argv]
-    done = subprocess.run(argv, check=False, capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2, done.stderr
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1, done.stderr
-    assert said in lines[0]
-
-
-def _line(process: subprocess.Popen[str], starts: str) -> str:
-    assert process.stdout is not None
-    line = process.stdout.readline()
-    assert line.startswith(starts), line
-    return line
-
-
-def _attach(run: str, endpoint: str, out: Path, credentials: Path, spec: Path) -> subprocess.Popen[str]:
-    harness = ["--credentials", str(credentials / "harness.credentials")]
-    argv = [*ARCUS, "run", str(spec), "--attach", run, "--connect", endpoint, "--out", str(out), "--json", *harness]
-    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _summary(mission: subprocess.Popen[str]) -> dict[str, Any]:
-    try:
-        stdout, stderr = mission.communicate(timeout=120)
-    finally:
-        stop_children(mission)
-    assert mission.returncode == 0, stderr
-    summary: dict[str, Any] = json.loads(stdout)
-    return summary
-
-
-def test_a_daemon_without_its_planner_and_arcus_component_planner(tmp_path: Path) -> None:
-    """A secured daemon started without its planner refuses a mission until `arcus component planner` (its own
-    credentials file) joins; then a battery-drop mission adapts and ends at-goal; the planner SIGKILLed (by pid)
-    during the next mission ends that one other-outcome saying the planner went away."""
-    run, endpoint, credentials = "apart-cli", free_endpoint(), tmp_path / "credentials"
-    spec = tmp_path / "spec.json"
-    spec.write_text((GOLDEN / "specs" / "c_battery_charge.json").read_text())
-    daemon = subprocess.Popen(
-        [
-            *ARCUS,
-            "daemon",
-            "--run",
-            run,
-            "--listen",
-            endpoint,
-            "--credentials",
-            str(credentials),
-            "--without",
-            "planner",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    robot = planner = None
-    try:
-        assert "planner.credentials for arcus component planner" in _line(daemon, "arcus daemon")
-        own = ["--connect", endpoint, "--credentials"]
-        robot = subprocess.Popen(
-            [*ARCUS, "sim", "--run", run, *own, str(credentials / "robot.credentials"), "--rtf", "20"],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        refused = _attach(run, endpoint, tmp_path, credentials, spec)
-        _, said = refused.communicate(timeout=120)
-        assert refused.returncode != 0
-        assert "planner not running" in said, said
-        planner = subprocess.Popen(
-            [*ARCUS, "component", "planner", "--run", run, *own, str(credentials / "planner.credentials")],
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        _line(planner, "arcus component planner")
-        first = _summary(_attach(run, endpoint, tmp_path, credentials, spec))
-        assert first["outcome"] == "at-goal", first
-        assert [a["trigger"] for a in first["adaptations"]] == ["new-mission", "energy"]
-        second = _attach(run, endpoint, tmp_path, credentials, spec)
-        harness = member_settings(RunCredentials.read(str(credentials / "harness.credentials")), "harness", [endpoint])
-        asyncio.run(until_sim_time(harness, Keys(run), 10.0))
-        os.kill(planner.pid, signal.SIGKILL)
-        ended = _summary(second)
-        assert ended["outcome"] == "other-outcome", ended
-        assert "the planner process went away" in ended["reason"]
-    finally:
-        stop_children(planner, robot, daemon)
-
-
-def test_two_components_in_one_process_on_an_open_daemon(tmp_path: Path) -> None:
-    """`arcus component analysis,planner`: both in one process (one open session, a token each) join a daemon
-    started without them; a battery-drop mission adapts from the analysis's problem to the planner's plan."""
-    run, endpoint = "apart-group", free_endpoint()
-    spec = tmp_path / "spec.json"
-    spec.write_text((GOLDEN / "specs" / "c_battery_charge.json").read_text())
-    daemon = subprocess.Popen(
-        [*ARCUS, "daemon", "--run", run, "--listen", endpoint, "--without", "analysis,planner"],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    robot = group = None
-    try:
-        _line(daemon, "arcus daemon")
-        robot = subprocess.Popen(
-            [*ARCUS, "sim", "--run", run, "--connect", endpoint], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-        )
-        group = subprocess.Popen(
-            [*ARCUS, "component", "planner,analysis", "--run", run, "--connect", endpoint],
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        _line(group, "arcus component analysis,planner")
-        argv = [*ARCUS, "run", str(spec), "--attach", run, "--connect", endpoint, "--out", str(tmp_path), "--json"]
-        summary = _summary(subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-        assert summary["outcome"] == "at-goal", summary
-        assert [a["trigger"] for a in summary["adaptations"]] == ["new-mission", "energy"]
-        recording = read_recording(summary["recording"])
-        sources = {m.source for k, m in messages_of(recording) if k.startswith("frontier/")}
-        assert sources == {"analysis", "planner"}
-    finally:
-        stop_children(group, robot, daemon)
+def test_an_executor_that_dies_mid_mission_has_the_loop_end_it(tmp_path: Path) -> None:
+    """The executor process killed at sim 20 s: nobody is left to end the mission, so the loop ends it itself
+    other-outcome saying the executor went away, mission/done comes (the run does not hang), and the recording
+    regresses with every component in one process."""
+    killer = _KillAt("executor", 20.0)
+    summary = _run("c_battery_charge", frozenset({"executor"}), tmp_path, observers=[killer])
+    assert killer.killed is not None
+    assert summary.outcome == "other-outcome"
+    assert "the executor process went away" in summary.reason
+    recording = read_recording(summary.recording)
+    done = [m for k, m in messages_of(recording) if k == "mission/done"]
+    assert [m.source for m in done] == ["daemon"]
+    report = regress(recording, cp1.default_map(), ArcusSettings())
+    assert report.ok, report.difference and report.difference.render()

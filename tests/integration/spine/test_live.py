@@ -266,11 +266,14 @@ def test_live_view_is_complete_from_the_first_message(tmp_path: Path) -> None:
 
 
 def test_the_channels_advertised_up_front_are_every_golden_recordings() -> None:
-    """Every channel of every golden recording (lockstep's markers aside) is in RUN_CHANNELS with its schema, so
-    a viewer connected before a run of any level sees it advertised before its first message."""
+    """Every channel of every golden recording of one robot (lockstep's markers aside) is in RUN_CHANNELS with its
+    schema, so a viewer connected before a run of any level sees it advertised before its first message (a fleet's
+    run has no live view yet: docs/fleet.md)."""
     from arcus.recordings.live import MARKER_SCHEMA, RUN_CHANNELS
     from arcus.recordings.mcap_inspect import summarize
 
     for path in sorted((Path(__file__).parents[2] / "golden").glob("*.mcap")):
+        if path.stem.startswith("fleet_"):
+            continue
         channels = {c.topic: c.schema for c in summarize(path).channels if c.schema != MARKER_SCHEMA}
         assert channels.items() <= RUN_CHANNELS.items(), path.name

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from arcus.runtime.bus.security import COMPONENTS
 from arcus.runtime.bus.zenoh_bus import free_endpoint
 from arcus.runtime.cli.children import stop_children
 
@@ -33,7 +34,7 @@ def _perturb(endpoint: str, *args: str, env: dict[str, str] | None = None) -> su
 
 def _members(folder: Path) -> dict[str, dict[str, str]]:
     """identity -> the passwords its file holds."""
-    members = ("robot", "harness", "perturber", "planner", "analysis", "model_manager")
+    members = ("robot", "harness", "perturber", *COMPONENTS)  # and each component that can run apart
     return {i: json.loads((folder / f"{i}.credentials").read_text())["passwords"] for i in members}
 
 

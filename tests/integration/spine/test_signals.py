@@ -40,6 +40,18 @@ def _robot_running() -> bool:
 
 
 class TestSignals:
+    def test_sigusr1_writes_every_threads_stack_and_the_run_goes_on(self, tmp_path: Path) -> None:
+        """kill -USR1 mid-mission (what a user does to see where a command is stuck): every thread's stack on stderr,
+        and the run goes on to its end, recorded whole."""
+        process, path = _start(tmp_path)
+        process.send_signal(signal.SIGUSR1)
+        stdout, stderr = process.communicate(timeout=120)
+        assert process.returncode == 0, (stdout, stderr[-3000:])
+        assert "most recent call first" in stderr
+        assert "/arcus/" in stderr  # frames of its own code
+        assert "at-goal" in stdout
+        assert read_recording(path).complete
+
     @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
     def test_sigterm_and_sigint_finish_the_recording(self, tmp_path: Path, signum: int) -> None:
         """SIGTERM or SIGINT mid-mission: exit 130, the robot process stopped, and a complete, indexed file."""

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import subprocess
+import sys
+import textwrap
 
 import pytest
 
@@ -172,3 +175,33 @@ class TestLoopLiveliness:
         finally:
             await b.aclose()
             await a.aclose()
+
+
+def test_a_close_that_never_returns_does_not_keep_the_process() -> None:
+    """A session whose close never returns is given up on after the close timeout, and the program ends: asyncio.run
+    does not wait for the thread the close was left in (it would, forever, were that asyncio's default pool)."""
+    code = """
+        import asyncio, threading
+        from arcus.runtime.bus import zenoh_bus
+        from arcus.runtime.messages import Keys
+
+        class CloseNeverReturns:
+            def close(self):
+                threading.Event().wait()
+
+        async def main():
+            zenoh_bus._CLOSE_TIMEOUT_S = 0.3
+            bus = await zenoh_bus.ZenohBus(Keys("stuck"), zenoh_bus.ZenohSettings()).__aenter__()
+            real, bus._s.session = bus._s.session, CloseNeverReturns()
+            await bus.aclose()
+            real.close()
+
+        asyncio.run(main())
+        print("ended")
+    """
+    done = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    assert "ended" in done.stdout
+    assert "session_close_timeout" in done.stdout + done.stderr  # said, with its run

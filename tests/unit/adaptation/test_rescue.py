@@ -12,6 +12,8 @@ floor, a charge there, the rest with the floor; it gives up only when no station
 
 from __future__ import annotations
 
+import math
+
 import pytest
 from model_changes import model_change
 
@@ -29,6 +31,7 @@ from arcus.runtime.messages import (
     Problem,
 )
 from arcus.runtime.model.knowledge import Knowledge, apply
+from arcus.runtime.planning.problem import MWH_PER_JOULE
 from arcus.runtime.planning.replanner import Replanner
 from arcus.runtime.settings import PlannerSettings
 
@@ -47,8 +50,9 @@ def _driving(
     at: float,
     steps: list[PlanStep] | None = None,
     front: list[FrontEntry] | None = None,
+    yaw: float = 0.0,
 ) -> Knowledge:
-    """The robot on the edge path[0] -> path[1], ``at`` of the way along it, the charge as given."""
+    """The robot on the edge path[0] -> path[1], ``at`` of the way along it facing ``yaw``, the charge as given."""
     env = cp1.default_map()
     steps = steps or [PlanStep(kind="move", to=w, config=3) for w in path[1:]]
     model = apply(
@@ -64,7 +68,7 @@ def _driving(
         model, OpInstruction(graph_id="g", index=0, status="started", reason="", x=a.x, y=a.y, charge_mwh=charge), 1.0
     )
     x, y = a.x + at * (b.x - a.x), a.y + at * (b.y - a.y)
-    return apply(model, OpSetPose(x=x, y=y, yaw=0.0, nearest=path[1], distance_m=1.0), 2.0)
+    return apply(model, OpSetPose(x=x, y=y, yaw=yaw, nearest=path[1], distance_m=1.0), 2.0)
 
 
 def _replanner() -> Replanner:
@@ -201,6 +205,35 @@ class TestRescueAboveTheFloor:
         assert replan.rescue.station == "l3"
         l3 = cp1.default_map().waypoints["l3"]
         assert _moves(replan)[0] == (l3.x, l3.y)
+
+    @pytest.mark.parametrize(("yaw", "turn"), [(0.0, math.pi), (math.pi / 2, math.pi / 2), (math.pi, 0.0)])
+    def test_a_lead_in_that_turns_back_costs_the_turn(self, yaw: float, turn: float) -> None:
+        """Mid-edge l3 -> l4 (heading 0) facing ``yaw``, the rescue turns back to l3: the lead-in is costed as a
+        planned Move, the turn onto its heading (``turn`` rad at 0.3 rad/s; pi, 10.5 s, when facing l4) and then the
+        11.2 m at 0.5 m/s, both at 22 W (20 W x the margin). The rescue's lowest charge is what is left there."""
+        replan = _replanner().plan(
+            _driving(["l5", "l8"], ["l3", "l4"], charge=ISSUE_CHARGE, at=0.5, yaw=yaw), _problem()
+        )
+        assert replan.status == "ok", replan.reason
+        assert replan.rescue is not None
+        assert replan.rescue.station == "l3"
+        env = cp1.default_map()
+        l3, l4 = env.waypoints["l3"], env.waypoints["l4"]
+        seconds = turn / PlannerSettings().omega_rad_s + 0.5 * math.hypot(l4.x - l3.x, l4.y - l3.y) / 0.5
+        assert replan.rescue.lowest_mwh == pytest.approx(ISSUE_CHARGE - 22.0 * seconds * MWH_PER_JOULE, abs=1e-6)
+
+    def test_a_turn_back_whose_drive_alone_keeps_the_floor_is_a_rescue(self) -> None:
+        """Facing l4 mid-edge, the charge 30 mWh more than the 137 mWh drive back to l3 needs: the turn back (64 mWh)
+        takes it 34 mWh below the floor, so the plan is a rescue that says so, not one that keeps the floor."""
+        l3, l4 = cp1.default_map().waypoints["l3"], cp1.default_map().waypoints["l4"]
+        drive = 22.0 * 0.5 * math.hypot(l4.x - l3.x, l4.y - l3.y) / 0.5 * MWH_PER_JOULE  # 11.2 m at 0.5 m/s: 137.1 mWh
+        turn = 22.0 * math.pi / 0.3 * MWH_PER_JOULE  # pi at 0.3 rad/s and 22 W: 64.0 mWh
+        model = _driving(["l5", "l8"], ["l3", "l4"], charge=FLOOR + drive + 30.0, at=0.5)
+        replan = _replanner().plan(model, _problem())
+        assert replan.status == "ok", replan.reason
+        assert replan.rescue is not None
+        assert replan.rescue.station == "l3"
+        assert replan.rescue.below_floor_mwh == pytest.approx(turn - 30.0, abs=0.01)
 
     def test_just_past_a_station_below_the_floor_it_still_drives_on_to_the_last_target(self) -> None:
         """Below the floor a tenth of the way from l3 (a station) to l4, the last target: the robot drives on to l4,

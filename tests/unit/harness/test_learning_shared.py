@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import pytest
 
@@ -61,12 +62,12 @@ class TestSharedLearning:
     """The shared result carries the same models a run would have learned alone."""
 
     @pytest.mark.parametrize("level", ["c", "d"])
-    def test_the_shared_front_is_the_one_each_level_learns(self, level: str) -> None:
+    def test_the_shared_front_is_the_one_each_level_learns(self, level: str, tmp_path: Path) -> None:
         """c's front and d's front and measurements, from one learning, equal level_inputs' own for that level."""
         from arcus.runtime.domain.spec import parse_spec
 
         pair = _pair(level)
-        shared = learn_for(_pair("c"), 0, learning_key_of(pair, 0))
+        shared = learn_for(_pair("c"), 0, learning_key_of(pair, 0), hung=str(tmp_path))
         assert shared is not None
         spec = parse_spec(json.loads(pair.spec_bytes), "T_c.json")
         own = level_inputs(dataclasses.replace(spec, level=level), 0)
@@ -74,18 +75,27 @@ class TestSharedLearning:
         if level == "d":
             assert shared.inputs.learning == own.learning
 
-    def test_o_shares_the_true_front(self) -> None:
+    def test_o_shares_the_true_front(self, tmp_path: Path) -> None:
         """Level o's shared result is the true front and no measurements."""
         from arcus.runtime.domain.spec import parse_spec
 
         pair = _pair("o")
-        shared = learn_for(pair, 0, learning_key_of(pair, 0))
+        shared = learn_for(pair, 0, learning_key_of(pair, 0), hung=str(tmp_path))
         assert shared is not None
         spec = parse_spec(json.loads(pair.spec_bytes), "T_c.json")
         assert shared.inputs.front == level_inputs(spec, 0, oracle=True).front
         assert shared.inputs.learning is None
 
-    def test_learning_that_cannot_be_done_is_left_to_the_run(self) -> None:
+    def test_learning_that_cannot_be_done_is_left_to_the_run(self, tmp_path: Path) -> None:
         """A budget the learner refuses gives no shared result: each run then fails as it would have alone."""
         pair = _pair("c", budget=0)
-        assert learn_for(pair, 0, "k") is None
+        assert learn_for(pair, 0, "k", hung=str(tmp_path)) is None
+
+    def test_learning_past_its_bound_twice_is_left_to_the_runs(self, tmp_path: Path) -> None:
+        """Two tries of a learning that passed their bound (their stack files here): no third, each run learns itself
+        under its own bound."""
+        pair = _pair("c")
+        key = learning_key_of(pair, 0)
+        for pid in (11, 12):
+            (tmp_path / f"learning_{key[:16]}.{pid}.txt").write_text("run learning ...\nTimeout (0:00:01)!\n")
+        assert learn_for(pair, 0, key, hung=str(tmp_path)) is None

@@ -7,11 +7,13 @@ import asyncio
 
 import structlog
 
+from arcus.runtime.bus.security import COMPONENTS
 from arcus.runtime.cli.component_command import APART_CHOICES
 from arcus.runtime.loop.apart import APART_KEYS, ApartOutputs
 from arcus.runtime.loop.dataflow import APART
-from arcus.runtime.loop.flow import Await
-from arcus.runtime.messages import Frontier, Message, PlanMessage, Problem, Produced
+from arcus.runtime.loop.flow import Answered, Await
+from arcus.runtime.loop.member import Inbox
+from arcus.runtime.messages import Battery, Frontier, Message, PlanMessage, Problem, Produced, Turn
 from arcus.runtime.ports import LivelinessChange, Sample
 
 KEY = "arcus/r/bot/"
@@ -72,7 +74,7 @@ def test_the_outputs_come_once_the_frontier_and_each_listed_output_have() -> Non
         return await waiting
 
     outputs = asyncio.run(scenario())
-    assert outputs == [("plan/plans", plan)]
+    assert outputs == Answered([("plan/plans", plan)])
 
 
 def test_a_frontier_with_no_outputs_is_an_empty_answer() -> None:
@@ -80,7 +82,7 @@ def test_a_frontier_with_no_outputs_is_an_empty_answer() -> None:
     apart = _apart()
     problem = _problem(8)
     apart.take(_sample("frontier/planner", _frontier(problem)), "frontier/planner")
-    assert asyncio.run(apart.wait(Await("planner", "analysis/problems", problem))) == []
+    assert asyncio.run(apart.wait(Await("planner", "analysis/problems", problem))) == Answered([])
 
 
 def test_a_component_that_goes_away_is_said_once_and_ends_the_wait() -> None:
@@ -124,5 +126,48 @@ def test_bad_samples_are_logged_with_key_and_source_and_dropped() -> None:
 
 
 def test_the_cli_the_loop_and_the_runner_name_the_same_components() -> None:
-    """`arcus component`'s choices (named without importing the loop) are the loop's and the runner's."""
-    assert set(APART_CHOICES) == set(APART) == set(APART_KEYS)
+    """`arcus component`'s choices (named without importing the loop) are the loop's, the runner's and the
+    security table's (each its own identity and grants; the bus layer cannot import the loop's table)."""
+    assert set(APART_CHOICES) == set(APART) == set(APART_KEYS) == set(COMPONENTS)
+    for name, (_, outputs) in APART_KEYS.items():  # every key a component publishes apart is granted to it
+        granted = COMPONENTS[name][0]
+        assert all(any(g == k or (g.endswith("/**") and k.startswith(g[:-2])) for g in granted) for k in outputs)
+
+
+def _turn(key: str, source: str, seq: int) -> Turn:
+    return Turn(sim_time=1.0, call="step", input_key=key, input_source=source, input_seq=seq, now=1.0, seq=1)
+
+
+def test_a_turn_taker_handles_what_it_is_handed_and_drops_what_the_loop_passed_by() -> None:
+    """A probe apart holds the robot's messages: the one a turn names comes out (waiting for it if it is still on
+    its way), and those before it on the same key that the loop never handed over are dropped, not handled later."""
+    inbox = Inbox()
+
+    def battery(seq: int) -> Battery:
+        return Battery(
+            sim_time=float(seq),
+            seq=seq,
+            source="robot_sim",
+            charge_mwh=1.0,
+            capacity_mwh=2.0,
+            charging=False,
+            power_w=1.0,
+            config=0,
+        )
+
+    async def scenario() -> list[int]:
+        for seq in (1, 2, 3):
+            inbox.put("sim/battery", battery(seq))
+        got = [(await inbox.take(_turn("sim/battery", "robot_sim", 3))).seq]  # 1 and 2 were passed by
+        waiting = asyncio.create_task(inbox.take(_turn("sim/battery", "robot_sim", 4)))
+        await asyncio.sleep(0)
+        assert not waiting.done()  # not come yet
+        inbox.put("sim/battery", battery(4))
+        got.append((await waiting).seq)
+        late = asyncio.create_task(inbox.take(_turn("sim/battery", "robot_sim", 2)))
+        await asyncio.sleep(0)
+        assert not late.done()  # dropped: it never comes out
+        late.cancel()
+        return got
+
+    assert asyncio.run(scenario()) == [3, 4]
