@@ -44,7 +44,9 @@ def apart_names(text: str | None, flag: str) -> frozenset[str]:
     unknown = [n for n in names if n not in APART_CHOICES and n not in GROUPS]
     if unknown or not names:
         choices = ", ".join((*APART_CHOICES, *GROUPS))
-        raise InputError("arguments", flag, f"{unknown or text!r}: only {choices} can run apart")
+        said = ", ".join(unknown) + (" is not a component" if len(unknown) == 1 else " are not components")
+        said = said if unknown else "names no component"
+        raise InputError("arguments", flag, f"{said}; only {choices} can run apart")
     return frozenset(m for n in names for m in GROUPS.get(n, (n,)))
 
 

@@ -30,13 +30,14 @@ ARCUS = [sys.executable, "-m", "arcus"]
 @pytest.mark.parametrize(
     ("argv", "said"),
     [
-        (["run", "--apart", "analyser"], "--apart"),
+        (["run", "--apart", "analyser"], "--apart: analyser is not a component; only "),
         (["component", "planner", "--components", "planner", "--run", "r"], "NAME"),
-        (["daemon", "--without", "planner,monitor"], "--without"),
+        (["daemon", "--without", "planner,monitor"], "--without: monitor is not a component; only "),
+        (["run", "--apart", ","], "--apart: names no component"),
     ],
 )
 def test_a_component_that_cannot_run_apart_is_one_line_and_exit_2(argv: list[str], said: str) -> None:
-    """Naming a component that cannot run apart: one line naming the flag, exit 2, nothing started."""
+    """Naming a component that cannot run apart: one line naming the flag and the name, exit 2, nothing started."""
     argv = [sys.executable, "-m", "arcus", *argv]
     done = subprocess.run(argv, check=False, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2, done.stderr
