@@ -143,6 +143,12 @@ class TimingSettings(BaseModel):
         description="lockstep: the marker the robot waits for: the harness's release, or the daemon's consumed "
         "(when no harness takes part)",
     )
+    stall_wall_s: float = Field(
+        default=300.0,
+        ge=0.0,
+        description="wall seconds a run's mission may stand still in sim time (the robot or the loop wedged, both "
+        "holding their tokens) before the run fails saying where each thread stood; 0: no bound",
+    )
 
 
 class FleetSettings(BaseModel):

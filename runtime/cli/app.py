@@ -38,7 +38,14 @@ from arcus.robot_sim import COMPONENT as ROBOT
 from arcus.runtime.bus.security import RunCredentials
 from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint, hub_settings
 from arcus.runtime.cli.component_process import child_args, component_args, start_component
-from arcus.runtime.cli.drive import ROBOT_START_TIMEOUT_S, STOP_TIMEOUT_S, Harness, collect_reports, drive
+from arcus.runtime.cli.drive import (
+    ROBOT_START_TIMEOUT_S,
+    STOP_TIMEOUT_S,
+    Harness,
+    collect_reports,
+    drive,
+    stall_bound,
+)
 from arcus.runtime.cli.robot_process import RobotInProcess, RobotProcess, start_in_process, start_robot
 from arcus.runtime.cli.startup import ChildExited, failure_of
 from arcus.runtime.cli.summary import WIRE_FIELDS, RunSummary, perturbations_of
@@ -119,6 +126,7 @@ async def _stop_process(process: RobotProcess | asyncio.subprocess.Process) -> N
     if process.returncode is None:
         with contextlib.suppress(ProcessLookupError):
             process.send_signal(signal.SIGTERM)
+            process.send_signal(signal.SIGCONT)  # a stopped child (SIGSTOP, a stalled run) takes its SIGTERM now
         try:
             await asyncio.wait_for(process.wait(), STOP_TIMEOUT_S)
         except TimeoutError:
@@ -240,10 +248,10 @@ async def run_mission(
                         started, harness, env, settings, robot=robot, endpoint=endpoint, credentials=credentials
                     )
                 start = MissionStart(sim_time=0.0, spec=spec.to_json(), front=front or [], learning=learning)
-                reset = reset_for(spec, env, truth)
                 done, missing, wall = await drive(
-                    harness, start, reset, started.robot, driver=driver, lockstep=gates, before_start=before_start
-                )
+                    harness, start, reset_for(spec, env, truth), started.robot, driver=driver, lockstep=gates,
+                    before_start=before_start, stall_wall_s=stall_bound(settings),
+                )  # fmt: skip
             except ChildExited as exc:  # the robot died while starting: say what it said, at once
                 raise await _start_failure(exc, started) from None
             except asyncio.CancelledError:

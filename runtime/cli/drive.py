@@ -3,13 +3,19 @@
 :func:`drive` plays CP1's test harness once the run's sessions are up: it waits for the robot's liveliness token,
 places the robot (``effect/reset``), starts the mission and waits for ``mission/done``. If the daemon goes first, the
 mission ends ``other-outcome`` at what the harness last saw of it; if the run is interrupted (SIGINT, SIGTERM), that end
-is published before anything is stopped. :class:`Harness` is what gates the robot and perturbs it meanwhile.
+is published before anything is stopped. If sim time stands still for ``timing.stall_wall_s`` wall seconds while the
+robot and the daemon hold their tokens (one of them wedged), the run writes where every thread of it stood, ends the
+mission so, and fails (docs/time-and-determinism.md, "A run that stands still"). :class:`Harness` is what gates the
+robot and perturbs it meanwhile.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import faulthandler
+import signal
+import sys
 import time
 from collections.abc import Awaitable, Callable
 from typing import Any, Protocol
@@ -34,14 +40,17 @@ from arcus.runtime.messages import (
     TaskResult,
     decode,
 )
+from arcus.runtime.settings import ArcusSettings
 
 __all__ = [
     "INTERRUPTED_REASON",
     "ROBOT_START_TIMEOUT_S",
+    "STALLED_REASON",
     "STOP_TIMEOUT_S",
     "Harness",
     "collect_reports",
     "drive",
+    "stall_bound",
 ]
 
 log = structlog.get_logger(component="app")
@@ -78,14 +87,20 @@ async def drive(
     driver: Harness,
     lockstep: bool,
     before_start: Callable[[], Awaitable[None]] | None = None,
+    stall_wall_s: float = 0.0,
 ) -> tuple[MissionDone | None, str, float]:
     """Play CP1's test harness: wait for the robot, place it, start the mission, wait for its end.
 
     In lockstep the mission starts only once the daemon has consumed what the reset published (the robot's marker
     came back released), so the loop sees the placed robot before the mission, on every run alike. Then
     ``before_start``, if given, is awaited (``arcus serve-cp1`` waits there for the harness's ``/start``).
+    ``stall_wall_s`` (0: no bound) bounds how long the mission's sim time may stand still.
 
     Returns the mission/done message (None if the robot went away), why it is missing, and the wall seconds.
+
+    Raises:
+        SimulatorError: the mission did not start, or its sim time stood still for ``stall_wall_s`` (its end is
+            published first, saying so, so the recording holds it).
     """
     keys = harness.keys
     await _wait_alive(harness, ROBOT, robot_process)
@@ -111,7 +126,13 @@ async def drive(
             started = decode(EffectReply, sample.payload, sample.key)
             if not started.ok:
                 raise SimulatorError(f"the mission did not start: {started.cause}: {started.message}")
-            done, missing = await _wait_done(done_inbox, robot_alive, daemon_alive, progress)
+            watch = _Stall(progress, stall_wall_s, robot_process)
+            done, missing = await _wait_done(done_inbox, robot_alive, daemon_alive, progress, watch)
+            if watch.reason:
+                with contextlib.suppress(Exception):
+                    async with asyncio.timeout(STOP_TIMEOUT_S):
+                        await harness.publish(keys.key("mission", "done"), progress.lost(watch.reason), "harness")
+                raise SimulatorError(watch.reason)
         except asyncio.CancelledError:  # SIGINT or SIGTERM: say so in the recording before anything is stopped
             await _record_interrupted(harness, progress)
             raise
@@ -141,6 +162,7 @@ class _Progress:
         self.tasks = [TaskResult(target=str(t)) for t in targets] if isinstance(targets, list) else []
         self.charge_mwh = 0.0
         self.sim_time = 0.0
+        self.moved_at = time.monotonic()  # when sim time last moved on (wall)
 
     async def follow(self, inbox: Any) -> None:
         async for sample in inbox:
@@ -153,7 +175,8 @@ class _Progress:
                     self.charge_mwh, sim_time = battery.charge_mwh, battery.sim_time
             except InputError:
                 continue  # the harness only keeps what it can read; the recording keeps everything
-            self.sim_time = max(self.sim_time, sim_time)
+            if sim_time > self.sim_time:
+                self.sim_time, self.moved_at = sim_time, time.monotonic()
 
     def lost(self, reason: str) -> MissionDone:
         """The mission's end as the harness saw it when the daemon went."""
@@ -167,11 +190,55 @@ class _Progress:
         )
 
 
+#: How a run whose sim time stood still ends (a SimulatorError; the mission's end, other-outcome, says the same).
+STALLED_REASON = (
+    "stalled: sim time stood still at {sim:.1f} s for {wall:g} wall s while the robot and the daemon held their "
+    "tokens (one of them wedged; where each thread stood is on stderr; timing.stall_wall_s bounds it)"
+)
+
+
+def stall_bound(settings: ArcusSettings) -> float:
+    """The run's bound on standing still (``timing.stall_wall_s``), longer for a robot paced slower than real time."""
+    bound, rtf = settings.timing.stall_wall_s, settings.sim.real_time_factor
+    return bound / rtf if bound > 0 and 0 < rtf < 1 else bound
+
+
+class _Stall:
+    """Watches the mission's sim time: done once it has stood still ``bound_s`` wall seconds (never, 0)."""
+
+    def __init__(self, progress: _Progress, bound_s: float, robot: RobotProcess | RobotInProcess | None) -> None:
+        self.progress, self.bound_s, self.robot = progress, bound_s, robot
+        self.reason = ""
+        progress.moved_at = time.monotonic()  # from the mission's start (serve-cp1 may wait long for /start)
+
+    async def watch(self) -> None:
+        if self.bound_s <= 0:
+            await asyncio.Future()  # no bound: wait for ever (cancelled with the mission's end)
+        while True:  # progress.moved_at is moved by the harness's subscription, so polled, not awaited
+            left = self.bound_s - (time.monotonic() - self.progress.moved_at)
+            if left <= 0:
+                break
+            await asyncio.sleep(min(left, 5.0) + 0.01)
+        self.reason = STALLED_REASON.format(sim=self.progress.sim_time, wall=self.bound_s)
+        log.error("run_stalled", sim_time=self.progress.sim_time, wall_s=self.bound_s)
+        _dump_stacks(self.robot)
+
+
+def _dump_stacks(robot: RobotProcess | RobotInProcess | None) -> None:
+    """Write every thread's stack of this process to stderr, and have the robot's process (its own) do the same."""
+    with contextlib.suppress(ValueError, OSError, AttributeError):  # a stderr with no file descriptor
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    if isinstance(robot, RobotProcess):
+        with contextlib.suppress(ProcessLookupError):
+            robot.send_signal(signal.SIGUSR1)  # every arcus command writes its stacks on SIGUSR1 and goes on
+
+
 async def _wait_done(
-    done_inbox: Any, robot_alive: Any, daemon_alive: Any, progress: _Progress
+    done_inbox: Any, robot_alive: Any, daemon_alive: Any, progress: _Progress, stall: _Stall
 ) -> tuple[MissionDone | None, str]:
     """Wait for mission/done. If the robot's token goes first, give the daemon a moment to end the mission; if the
-    daemon's token goes before mission/done comes, the mission ends other-outcome at what was last seen of it."""
+    daemon's token goes before mission/done comes, the mission ends other-outcome at what was last seen of it. If
+    ``stall`` ends first, return (None, "") with its reason set."""
 
     async def next_done() -> MissionDone:
         async for sample in done_inbox:
@@ -186,8 +253,11 @@ async def _wait_done(
     done_task = asyncio.create_task(next_done())
     robot_task = asyncio.create_task(gone(robot_alive))
     daemon_task = asyncio.create_task(gone(daemon_alive))
+    stall_task = asyncio.create_task(stall.watch())
     try:
-        await asyncio.wait({done_task, robot_task, daemon_task}, return_when=asyncio.FIRST_COMPLETED)
+        await asyncio.wait({done_task, robot_task, daemon_task, stall_task}, return_when=asyncio.FIRST_COMPLETED)
+        if stall_task.done() and not done_task.done():
+            return None, ""
         if not done_task.done() and not daemon_task.done():  # the robot went: the daemon should end the mission
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(STOP_TIMEOUT_S):
@@ -200,7 +270,7 @@ async def _wait_done(
             return progress.lost(reason), ""
         return None, "the robot process went away and the daemon did not end the mission"
     finally:
-        for task in (done_task, robot_task, daemon_task):
+        for task in (done_task, robot_task, daemon_task, stall_task):
             task.cancel()
 
 

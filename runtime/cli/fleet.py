@@ -39,7 +39,7 @@ from arcus.runtime.cli.app import (
     stop_started,
     summary_of,
 )
-from arcus.runtime.cli.drive import collect_reports, drive
+from arcus.runtime.cli.drive import collect_reports, drive, stall_bound
 from arcus.runtime.cli.summary import RunSummary, perturbations_of
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.domain.spec import MissionSpec
@@ -176,7 +176,7 @@ async def run_fleet(
                             credentials=credentials, identity=identity,
                         )  # fmt: skip
                 mission_started = time.monotonic()
-                done = await asyncio.gather(*(_drive(m, env, gate) for m in members))
+                done = await asyncio.gather(*(_drive(m, env, gate, stall_bound(settings)) for m in members))
                 wall = time.monotonic() - mission_started
             finally:
                 finishing = time.monotonic()
@@ -260,7 +260,7 @@ async def _join(
     return member
 
 
-async def _drive(member: _Member, env: EnvMap, gate: FleetGate) -> tuple[Any, str]:
+async def _drive(member: _Member, env: EnvMap, gate: FleetGate, stall_wall_s: float) -> tuple[Any, str]:
     """Place one robot, start its mission, wait for its end; it leaves the fleet's tick then, whatever happened."""
     bind_contextvars(robot=member.robot)  # this task's log lines name its robot
     given = member.given
@@ -268,7 +268,13 @@ async def _drive(member: _Member, env: EnvMap, gate: FleetGate) -> tuple[Any, st
     reset = reset_for(member.spec, env, given.truth)
     try:
         done, missing, _wall = await drive(
-            member.bus, start, reset, member.started.robot, driver=member.driver, lockstep=True
+            member.bus,
+            start,
+            reset,
+            member.started.robot,
+            driver=member.driver,
+            lockstep=True,
+            stall_wall_s=stall_wall_s,
         )
     finally:
         await gate.leave(member.robot)

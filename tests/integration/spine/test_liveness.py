@@ -1,8 +1,10 @@
 """Liveness both ways, and every perturbation recorded: daemon, robot and `arcus run --attach` as real processes.
 
 The daemon is SIGKILLed (by pid) mid-mission: the robot cancels its graph, the attached run ends other-outcome with
-the reason and a finished recording. A perturbation from `arcus perturb` during an attached run is reported by the
-robot with its requester, and reaches the recording and the run's summary.
+the reason and a finished recording. The robot is stopped (SIGSTOP, by pid) mid-mission while it holds its token: the
+attached run fails within its stall bound saying so and where it stood, its recording finished. A perturbation from
+`arcus perturb` during an attached run is reported by the robot with its requester, and reaches the recording and
+the run's summary.
 """
 
 from __future__ import annotations
@@ -172,3 +174,53 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
     ]
     applied = [json.loads(m.data) for m in recording.messages if m.topic == keys.key("perturb", "applied")]
     assert [(a["source"], a["label"]) for a in applied] == [("perturber", "cli_battery")]
+
+
+def _our_robot() -> int:
+    """The pid of this test's ``arcus sim`` child (started by :func:`_daemon_and_robot`)."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if parent == os.getpid() and argv[1:4] == [b"-m", b"arcus", b"sim"]:
+            return int(entry.name)
+    raise AssertionError("no arcus sim child")
+
+
+def test_an_attached_run_whose_robot_stands_still_fails_saying_so(tmp_path: Path) -> None:
+    """The robot process stopped (SIGSTOP, by pid) 10 sim s into the mission, holding its token: with
+    ``timing.stall_wall_s = 3`` the attached run exits 1 within a bound, one line saying it stalled and at what sim
+    time, every thread's stack of it on stderr; its recording is finished and ends with the harness's mission/done
+    saying the same."""
+    endpoint, keys = free_endpoint(), Keys("still")
+    config = tmp_path / "arcus.toml"
+    config.write_text("[timing]\nstall_wall_s = 3\n")
+    argv = [*ARCUS, "run", "--attach", "still", "--connect", endpoint, "--out", str(tmp_path), "--config", str(config)]
+    with _daemon_and_robot("still", endpoint, None):
+        robot = _our_robot()
+        mission = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            asyncio.run(until_sim_time(ZenohSettings(connect=[endpoint]), keys, 10.0))
+            os.kill(robot, signal.SIGSTOP)
+            _, stderr = mission.communicate(timeout=_ENDS_WITHIN_S)
+        finally:
+            os.kill(robot, signal.SIGCONT)  # ours: stopped children end with the daemon
+            if mission.poll() is None:
+                mission.kill()
+                mission.wait()
+    assert mission.returncode == 1, stderr
+    said = [line for line in stderr.splitlines() if line.startswith("arcus: ")]
+    assert len(said) == 1, stderr
+    assert "stalled: sim time stood still at " in said[0]
+    assert "for 3 wall s" in said[0]
+    assert "Thread 0x" in stderr or "Current thread 0x" in stderr  # where each thread stood
+    recording = read_recording(tmp_path / "still.mcap")
+    assert recording.complete
+    (done,) = [json.loads(m.data) for m in recording.messages if m.topic == keys.key("mission", "done")]
+    assert (done["source"], done["outcome"]) == ("harness", "other-outcome")
+    assert done["reason"].startswith("stalled: ")
+    assert done["sim_time"] >= 10.0
