@@ -49,19 +49,14 @@ def test_sparse_learns_signed_speed() -> None:
     assert mape(space_values(truth), space_values(model)) < 1e-6
 
 
-@pytest.mark.parametrize("name", sorted(LEARNERS))
+@pytest.mark.parametrize("name", sorted(set(LEARNERS) - {"ensemble"}))
 def test_deterministic_for_a_seed(name: str) -> None:
-    """Two runs with the same seed learn identical models."""
+    """Two runs with the same seed learn identical models. (The ensemble's determinism is tested on its own, on
+    30 measurements rather than 40: test_learning_ensemble.py::test_same_seed_same_model.)"""
     runs = []
     for _ in range(2):
         oracle = ModelOracle(power_model(8), shipped_speed_model(8), 40, noise=0.02, seed=1)
-        if name == "ensemble":
-            # About 10 families over 5 folds a fit (15-40 s): the power target alone, fitted twice.
-            configs = sample(learner(name).sampler, 20, 40, 1)
-            y = oracle.measure(configs)["power"]
-            runs.append({"power": learner(name).fit(configs, y, CP1_OPTIONS, 1)})
-        else:
-            runs.append(learn(oracle, name, seed=1).models)
+        runs.append(learn(oracle, name, seed=1).models)
     a, b = runs
     ids = np.arange(0, 2**20, 997)
     for target in a:
