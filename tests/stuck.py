@@ -1,5 +1,6 @@
-"""Running a command a test started, and when it does not end in time, asking it and every process under it for
-their stacks before killing them (each by pid: only the processes the test started)."""
+"""The processes a test started, found and ended by pid (never by name, which matches others' processes): its own
+children by their command line, whether one still runs, and running a command that, when it does not end in time,
+is asked (it and every process under it) for its stacks before it is killed."""
 
 from __future__ import annotations
 
@@ -8,6 +9,30 @@ import os
 import signal
 import subprocess
 from pathlib import Path
+
+
+def children(parent: int, *words: bytes) -> list[int]:
+    """The pids of ``parent``'s own children whose command line holds each of ``words`` as one of its arguments."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):  # it ended meanwhile
+            continue
+        if ppid == parent and all(word in argv for word in words):
+            found.append(int(entry.name))
+    return found
+
+
+def running(pid: int) -> bool:
+    """Whether process ``pid`` still runs (a zombie, ended but not yet reaped, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
 
 
 def _tree(pid: int) -> list[int]:

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from stuck import children
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.recordings.regress import regress
@@ -24,22 +25,6 @@ from arcus.runtime.settings import ArcusSettings
 pytestmark = pytest.mark.integration
 
 DATA = Path(__file__).parent / "data"
-
-
-def _children_running(module: str) -> list[int]:
-    """Pids of this test process's own children whose command line names ``module``."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            command = (entry / "cmdline").read_bytes()
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid == os.getpid() and module.encode() in command:
-            pids.append(int(entry.name))
-    return pids
 
 
 def _spec(name: str, level: str) -> MissionSpec:
@@ -195,7 +180,7 @@ class TestHealth:
                 )
             )  # fmt: skip
             await asyncio.wait_for(driving.event.wait(), 120)
-            (pid,) = _children_running("robot_sim")  # ours alone: never pkill -f, which matches others' processes
+            (pid,) = children(os.getpid(), b"arcus.robot_sim")  # ours alone, by pid
             os.kill(pid, signal.SIGKILL)
             return await run
 

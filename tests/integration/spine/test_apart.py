@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from stuck import children
 
 from arcus.recordings.live import MARKER_SCHEMA
 from arcus.recordings.mcap_inspect import summarize
@@ -127,29 +128,13 @@ class _KillAt:
 
     def publish(self, topic: str, schema: str, document: bytes, payload: bytes, log_ns: int) -> None:
         if self.killed is None and log_ns >= self.at_ns:
-            pid = _component_child(self.name)
-            if pid is not None:
-                os.kill(pid, signal.SIGKILL)
-                self.killed = pid
+            found = children(os.getpid(), b"component", self.name)  # this run's `arcus component NAME`
+            if found:
+                os.kill(found[0], signal.SIGKILL)
+                self.killed = found[0]
 
     def close(self) -> None:
         pass
-
-
-def _component_child(name: bytes) -> int | None:
-    """The pid of this process's ``arcus component NAME`` child, if one runs."""
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        parent = int(stat.rsplit(")", 1)[1].split()[1])
-        if parent == os.getpid() and b"component" in cmdline and name in cmdline:
-            return int(entry.name)
-    return None
 
 
 def test_a_planner_that_dies_mid_mission_ends_it_with_the_reason(tmp_path: Path) -> None:

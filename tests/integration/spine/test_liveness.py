@@ -22,6 +22,7 @@ from typing import Any
 
 import pytest
 from sim_clock import until_sim_time
+from stuck import children
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.runtime.bus.security import RunCredentials
@@ -176,21 +177,6 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
     assert [(a["source"], a["label"]) for a in applied] == [("perturber", "cli_battery")]
 
 
-def _our_robot() -> int:
-    """The pid of this test's ``arcus sim`` child (started by :func:`_daemon_and_robot`)."""
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            argv = (entry / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if parent == os.getpid() and argv[1:4] == [b"-m", b"arcus", b"sim"]:
-            return int(entry.name)
-    raise AssertionError("no arcus sim child")
-
-
 def test_an_attached_run_whose_robot_stands_still_fails_saying_so(tmp_path: Path) -> None:
     """The robot process stopped (SIGSTOP, by pid) 10 sim s into the mission, holding its token: with
     ``timing.stall_wall_s = 3`` the attached run exits 1 within a bound, one line saying it stalled and at what sim
@@ -201,7 +187,7 @@ def test_an_attached_run_whose_robot_stands_still_fails_saying_so(tmp_path: Path
     config.write_text("[timing]\nstall_wall_s = 3\n")
     argv = [*ARCUS, "run", "--attach", "still", "--connect", endpoint, "--out", str(tmp_path), "--config", str(config)]
     with _daemon_and_robot("still", endpoint, None):
-        robot = _our_robot()
+        (robot,) = children(os.getpid(), b"sim")  # the arcus sim this test started
         mission = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             asyncio.run(until_sim_time(ZenohSettings(connect=[endpoint]), keys, 10.0))

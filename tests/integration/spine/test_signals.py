@@ -10,13 +10,14 @@ import time
 from pathlib import Path
 
 import pytest
+from stuck import children, running
 
 from arcus.recordings.mcap_recorder import read_recording
 
 pytestmark = pytest.mark.integration
 
 
-def _start(tmp_path: Path) -> tuple[subprocess.Popen[str], Path]:
+def _start(tmp_path: Path) -> tuple[subprocess.Popen[str], Path, list[int]]:
     spec = tmp_path / "spec.json"
     spec.write_text(json.dumps({"start-loc": "l1", "target-locs": ["l8", "l4", "l8"]}))
     out = tmp_path / "runs"
@@ -32,18 +33,16 @@ def _start(tmp_path: Path) -> tuple[subprocess.Popen[str], Path]:
     while time.monotonic() < deadline and (not path.exists() or path.stat().st_size < 60_000):
         time.sleep(0.1)
     assert process.poll() is None, process.communicate()
-    return process, path
-
-
-def _robot_running() -> bool:
-    return subprocess.run(["pgrep", "-f", "robot_sim --run sig"], capture_output=True, check=False).returncode == 0
+    robots = children(process.pid, b"arcus.robot_sim")  # the run's robot process, by pid
+    assert robots, "the run has no robot process"
+    return process, path, robots
 
 
 class TestSignals:
     def test_sigusr1_writes_every_threads_stack_and_the_run_goes_on(self, tmp_path: Path) -> None:
         """kill -USR1 mid-mission (what a user does to see where a command is stuck): every thread's stack on stderr,
         and the run goes on to its end, recorded whole."""
-        process, path = _start(tmp_path)
+        process, path, _ = _start(tmp_path)
         process.send_signal(signal.SIGUSR1)
         stdout, stderr = process.communicate(timeout=120)
         assert process.returncode == 0, (stdout, stderr[-3000:])
@@ -55,7 +54,7 @@ class TestSignals:
     @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
     def test_sigterm_and_sigint_finish_the_recording(self, tmp_path: Path, signum: int) -> None:
         """SIGTERM or SIGINT mid-mission: exit 130, the robot process stopped, and a complete, indexed file."""
-        process, path = _start(tmp_path)
+        process, path, robots = _start(tmp_path)
         process.send_signal(signum)
         stdout, stderr = process.communicate(timeout=30)
         assert process.returncode == 130, (stdout, stderr[-3000:])
@@ -63,7 +62,7 @@ class TestSignals:
         recording = read_recording(path)
         assert recording.complete
         assert any(m.topic.endswith("sim/pose") for m in recording.messages)
-        assert not _robot_running(), "the robot process outlived the run"
+        assert not any(running(pid) for pid in robots), "the robot process outlived the run"
         ends = [json.loads(m.data) for m in recording.messages if m.topic.endswith("mission/done")]
         assert [(d["outcome"], d["reason"].split(":")[0]) for d in ends] == [("other-outcome", "interrupted")]
         logged = [json.loads(m.data)["message"] for m in recording.messages if m.topic.endswith("log/daemon")]
@@ -72,14 +71,14 @@ class TestSignals:
 
     def test_sigkill_leaves_complete_chunks_readable(self, tmp_path: Path) -> None:
         """SIGKILL mid-mission: the file has no summary but its complete chunks read back; the robot exits too."""
-        process, path = _start(tmp_path)
+        process, path, robots = _start(tmp_path)
         time.sleep(1.2)  # at least one more timed chunk flush
         process.kill()
         process.communicate(timeout=10)
         deadline = time.monotonic() + 10
-        while _robot_running() and time.monotonic() < deadline:
+        while any(running(pid) for pid in robots) and time.monotonic() < deadline:
             time.sleep(0.2)
-        assert not _robot_running(), "the orphaned robot process did not exit"
+        assert not any(running(pid) for pid in robots), "the orphaned robot process did not exit"
         recording = read_recording(path)
         assert not recording.complete
         assert len(recording.messages) > 100
