@@ -61,10 +61,15 @@ from arcus.tactics.charge import ChargeTactic, charge_stop
 from arcus.tactics.mission import MissionTracker, route_instructions, route_path, task_results
 from arcus.tactics.run_graph import RunGraphTactic
 
-__all__ = ["COMPONENT", "Enactment", "MissionExecutor"]
+__all__ = ["COMPONENT", "Enactment", "MissionExecutor", "gone_reason"]
 
 COMPONENT = EXECUTOR
 log = structlog.get_logger(component=COMPONENT)
+
+
+def gone_reason(name: str) -> str:
+    """Why a mission ended when the process ``name`` (the robot's, a component's apart) went away."""
+    return f"the {name} process went away (its liveliness token was dropped)"
 
 
 @dataclass(frozen=True)
@@ -303,6 +308,6 @@ class MissionExecutor:
         if mission.targets and not mission.outcome:
             if graph_gone:
                 self._holding = None
-            reason = f"the {name} process went away (its liveliness token was dropped)"
+            reason = gone_reason(name)
             log.warning(event, **fields, reason=reason)
             yield self._emit(self._at(now), OpOutcome(outcome="other-outcome", reason=reason))

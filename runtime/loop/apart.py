@@ -88,10 +88,7 @@ APART_KEYS: dict[str, tuple[tuple[str, ...], dict[str, type[Message]]]] = {
 #: What a component apart consumes, by key (its inputs, its turns, and the changes the planner follows).
 INPUT_TYPES: dict[str, type[Message]] = {
     **{key: cls for _, outputs in APART_KEYS.values() for key, cls in outputs.items()},
-    "sim/battery": TELEMETRY["sim/battery"],
-    "sim/pose": TELEMETRY["sim/pose"],
-    "sim/ig": TELEMETRY["sim/ig"],
-    "sim/scan": TELEMETRY["sim/scan"],
+    **{key: TELEMETRY[key] for held, _ in APART_KEYS.values() for key in held if key in TELEMETRY},  # the probes'
     "loop/inputs": LoopInput,
     **dict.fromkeys(OPS, ModelOp),
     **{turn_key(name): Turn for name in TURNED},

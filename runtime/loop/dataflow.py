@@ -40,6 +40,7 @@ from arcus.runtime.loop.parts import (
     TURNED,
     TurnCall,
     build_analysis,
+    build_executor,
     build_planner,
     build_stages,
     turn_key,
@@ -67,7 +68,8 @@ from arcus.runtime.model.adaptation import OpenProblem
 from arcus.runtime.model.knowledge import Knowledge
 from arcus.runtime.model.manager import ModelManager
 from arcus.runtime.settings import ArcusSettings
-from arcus.tactics.executor import MissionExecutor
+from arcus.tactics.base import EXECUTOR
+from arcus.tactics.executor import gone_reason
 from arcus.tactics.mission import task_results
 
 __all__ = [
@@ -93,7 +95,7 @@ __all__ = [
 #: The loop's own source (its lockstep markers and input records).
 DAEMON = "daemon"
 #: Why a mission ends when its executor goes away (the loop ends it itself: docs/architecture.md).
-EXECUTOR_GONE = "the executor process went away (its liveliness token was dropped)"
+EXECUTOR_GONE = gone_reason(EXECUTOR)
 log = structlog.get_logger(component=DAEMON)
 
 
@@ -115,7 +117,7 @@ class Loop:
         self.manager = ModelManager()
         self.analysis = build_analysis(env, settings, clock)
         self.planner = build_planner(env, settings, clock)
-        self.executor = MissionExecutor(env, settings.mission, settings.planner, settings.sim.capacity_mwh, clock)
+        self.executor = build_executor(env, settings, clock)
         self.consumed = 0  # robot messages fed so far
         self.sim_time = 0.0
         self._seq: dict[str, int] = {}
@@ -375,10 +377,10 @@ class Loop:
         return reply
 
     def _turn(
-        self, name: str, call: TurnCall, message: Message | None, queue: deque[tuple[str, Message]], key: str = ""
+        self, name: str, call: TurnCall, message: Message | None, queue: deque[tuple[str, Message]], key: str
     ) -> Flow[EffectReply | None]:
-        """Hand ``message`` (on ``key``, or the key it was routed on) to the component ``name`` apart, which takes
-        its inputs in turns; queue what it published for it. Returns its reply (the executor's to a start)."""
+        """Hand ``message`` (on ``key``; empty for none) to the component ``name`` apart, which takes its inputs in
+        turns; queue what it published for it. Returns its reply (the executor's to a start)."""
         seq = self._turns.get(name, 0) + 1
         self._turns[name] = seq
         turn = Turn(

@@ -123,7 +123,7 @@ async def run_loop(
             await stack.enter_async_context(bus.alive(name))
         telemetry = await stack.enter_async_context(bus.subscribe(keys.key("sim", "*")))
         robot = await stack.enter_async_context(bus.watch_alive(keys.alive(ROBOT)))
-        await stack.enter_async_context(bus.serve(keys.key(*START_KEY.split("/")), start_handler))
+        await stack.enter_async_context(bus.serve(keys.of(START_KEY), start_handler))
         await stack.enter_async_context(bus.serve(keys.key("model", "snapshot"), snapshot_handler))
         if settings.fleet.sharing:
             await stack.enter_async_context(_hear_fleet(bus, settings.robot, inputs))

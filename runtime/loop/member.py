@@ -33,7 +33,7 @@ from arcus.runtime.errors import BusError, InputError
 from arcus.runtime.loop.apart import APART_KEYS, INPUT_TYPES, frontier_key
 from arcus.runtime.loop.flow import Driver, Emit, Flow, Offload, Publish, Query, drive, exchange, run_flow_async
 from arcus.runtime.loop.live import ask
-from arcus.runtime.loop.parts import TURNED, build_analysis, build_planner, build_stages, turn_key
+from arcus.runtime.loop.parts import TURNED, build_analysis, build_executor, build_planner, build_stages, turn_key
 from arcus.runtime.loop.stage import StageRunner
 from arcus.runtime.messages import (
     EffectReply,
@@ -55,7 +55,6 @@ from arcus.runtime.model.manager import ModelManager
 from arcus.runtime.model.replica import Replica
 from arcus.runtime.ports import Bus
 from arcus.runtime.settings import ArcusSettings
-from arcus.tactics.executor import MissionExecutor
 
 __all__ = ["run_component"]
 
@@ -69,6 +68,7 @@ class _Step:
     from nothing of the snapshot and follows no changes besides its inputs."""
 
     follows_changes = False  # it also reads model/changes, not as an input (the planner)
+    inbox: Inbox | None = None  # a turn taker's: what came on its input keys, until the loop hands it over
 
     def start(self, model: Knowledge) -> None:
         """Start from the daemon's model."""
@@ -184,6 +184,8 @@ class Inbox:
 class _Stage(_Step):
     """A probe or a gauge: the input of each turn stepped as in the loop."""
 
+    inbox: Inbox  # a turn taker's, always
+
     def __init__(self, name: str, bus: Bus, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
         (stage,) = (s for s in build_stages(env) if s.name == name)
         self._runner = StageRunner(stage)
@@ -198,11 +200,13 @@ class _Stage(_Step):
 class _Executor(_Step):
     """The executor: in each turn, the handler it names, at the loop's time; it asks the robot itself."""
 
+    inbox: Inbox  # a turn taker's, always
+
     def __init__(self, bus: Bus, env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> None:
         self._answer: Driver[Any] = Driver(
             publish=_no_publish, query=lambda request: ask(bus, request), offload=_no_offload
         )
-        self._executor = MissionExecutor(env, settings.mission, settings.planner, settings.sim.capacity_mwh, clock)
+        self._executor = build_executor(env, settings, clock)
         self._replica = Replica()
         self.inbox = Inbox()
 
@@ -315,9 +319,9 @@ async def run_component(
     """
     step = _STEPS[name](bus, env, settings, clock)
     held, _outputs = APART_KEYS[name]
-    inbox: Inbox | None = getattr(step, "inbox", None)
+    inbox = step.inbox
     inputs = (turn_key(name),) if inbox is not None else held
-    exprs = {*inputs, *(held if inbox is not None else ()), *(("model/changes",) if step.follows_changes else ())}
+    exprs = {*inputs, *held, *(("model/changes",) if step.follows_changes else ())}
     numbered = _Numbered(bus, name)
     rejections = RejectionLog(log, "input_rejected")
     keys = bus.keys

@@ -6,8 +6,6 @@ their components here, so a component is the same code wherever it runs.
 
 from __future__ import annotations
 
-from typing import Literal
-
 from arcus.analyzers.base import Analyzer
 from arcus.analyzers.component import AnalysisComponent
 from arcus.analyzers.drift import DriftAnalyzer
@@ -24,10 +22,11 @@ from arcus.probes.scan import ScanProbe
 from arcus.runtime import ports
 from arcus.runtime.domain.envmap import EnvMap
 from arcus.runtime.loop.stage import Stage
-from arcus.runtime.messages import Battery, Clock, IgEvent, Message, Pose, Scan, Scene, Tick
+from arcus.runtime.messages import Battery, Clock, IgEvent, Message, Pose, Scan, Scene, Tick, TurnCall
 from arcus.runtime.planning.component import PlannerComponent
 from arcus.runtime.planning.replanner import Replanner
 from arcus.runtime.settings import ArcusSettings
+from arcus.tactics.executor import MissionExecutor
 
 __all__ = [
     "APART",
@@ -41,6 +40,7 @@ __all__ = [
     "TURNED",
     "TurnCall",
     "build_analysis",
+    "build_executor",
     "build_planner",
     "build_stages",
     "turn_key",
@@ -82,8 +82,7 @@ STAGES = (
 TURNED = frozenset({*STAGES, "executor"})
 #: The components that can run in a process of their own (``arcus component``).
 APART = frozenset({"planner", "analysis", "model_manager", *TURNED})
-#: What a turn asks (:class:`~arcus.runtime.messages.Turn`), and where the executor's input for each call is.
-TurnCall = Literal["step", "start", "lost", "change", "plan", "stop"]
+#: Where the executor's input for each call of a turn (:data:`~arcus.runtime.messages.TurnCall`) is.
 EXECUTOR_INPUTS: dict[str, str] = {
     "start": "loop/inputs",
     "lost": "loop/inputs",
@@ -121,6 +120,11 @@ def build_analysis(env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> 
         DriftAnalyzer(),
     ]
     return AnalysisComponent(analyzers, clock)
+
+
+def build_executor(env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> MissionExecutor:
+    """The tactic executor (the loop's, or one apart)."""
+    return MissionExecutor(env, settings.mission, settings.planner, settings.sim.capacity_mwh, clock)
 
 
 def build_planner(env: EnvMap, settings: ArcusSettings, clock: ports.Clock) -> PlannerComponent:

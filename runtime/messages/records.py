@@ -22,6 +22,7 @@ __all__ = [
     "Produced",
     "Tick",
     "Turn",
+    "TurnCall",
 ]
 
 
@@ -70,6 +71,10 @@ class Frontier(Message):
     )
 
 
+#: What a turn asks (:class:`Turn`): a probe's or gauge's step, or one of the executor's handlers.
+TurnCall = Literal["step", "start", "lost", "change", "plan", "stop"]
+
+
 class Turn(Message):
     """The loop's word to a component apart that takes its inputs in turns (a probe, a gauge, the executor):
     handle the input ``input_seq`` of ``input_source`` on ``input_key`` now (``turn/<component>``). The loop gives
@@ -78,7 +83,7 @@ class Turn(Message):
     decides as it would inside. Its frontier names the turn as what it consumed."""
 
     SCHEMA: ClassVar[str] = "arcus.Turn"
-    call: Literal["step", "start", "lost", "change", "plan", "stop"] = Field(
+    call: TurnCall = Field(
         description="step: a probe's or gauge's input; the executor's start, lost, change, plan, stop"
     )
     input_key: str = Field(default="", description="the input's key, relative (sim/battery); empty for stop")
