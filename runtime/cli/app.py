@@ -77,7 +77,6 @@ __all__ = [
     "RunSummary",
     "Started",
     "new_run_id",
-    "quiesce",
     "recorder_for",
     "reset_for",
     "run_at_level",
@@ -400,7 +399,7 @@ async def stop_harness(
     for task in drivers:
         task.cancel()
     await asyncio.gather(*drivers, return_exceptions=True)
-    await quiesce(recorder)
+    await _quiesce(recorder)
     for task in reports:
         task.cancel()
     await asyncio.gather(*reports, return_exceptions=True)
@@ -437,7 +436,7 @@ def summary_of(
     )
 
 
-async def quiesce(recorder: McapRecorder) -> None:
+async def _quiesce(recorder: McapRecorder) -> None:
     """Wait until no sample has arrived for a moment, so the recording holds the run's last messages."""
     last = -1
     with contextlib.suppress(TimeoutError):

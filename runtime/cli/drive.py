@@ -129,9 +129,7 @@ async def drive(
             watch = _Stall(progress, stall_wall_s, robot_process)
             done, missing = await _wait_done(done_inbox, robot_alive, daemon_alive, progress, watch)
             if watch.reason:
-                with contextlib.suppress(Exception):
-                    async with asyncio.timeout(STOP_TIMEOUT_S):
-                        await harness.publish(keys.key("mission", "done"), progress.lost(watch.reason), "harness")
+                await _publish_end(harness, progress, watch.reason)
                 raise SimulatorError(watch.reason)
         except asyncio.CancelledError:  # SIGINT or SIGTERM: say so in the recording before anything is stopped
             await _record_interrupted(harness, progress)
@@ -149,9 +147,15 @@ INTERRUPTED_REASON = "interrupted: the run was stopped (SIGINT or SIGTERM) befor
 async def _record_interrupted(harness: ZenohBus, progress: _Progress) -> None:
     """Publish the interrupted mission's end (what the harness last saw of it) and log it; within a deadline."""
     log.warning("run_interrupted", sim_time=progress.sim_time)
+    await _publish_end(harness, progress, INTERRUPTED_REASON)
+
+
+async def _publish_end(harness: ZenohBus, progress: _Progress, reason: str) -> None:
+    """Publish the mission's end as the harness last saw it, for ``reason``, within a deadline (best effort: the
+    run is ending)."""
     with contextlib.suppress(Exception):
         async with asyncio.timeout(STOP_TIMEOUT_S):
-            await harness.publish(harness.keys.key("mission", "done"), progress.lost(INTERRUPTED_REASON), "harness")
+            await harness.publish(harness.keys.key("mission", "done"), progress.lost(reason), "harness")
 
 
 class _Progress:

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from stuck import run_or_dump
 
 from arcus.runtime.evaluation.results import read_rows
 
@@ -16,9 +17,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.timeout(300)]
 
 
 def _arcus(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "arcus", *args], capture_output=True, text=True, timeout=240, check=False
-    )
+    return run_or_dump([sys.executable, "-m", "arcus", *args], timeout=240)
 
 
 def test_a_run_past_its_bound_twice_is_an_error_row_with_its_stacks(cp1_reference: Path, tmp_path: Path) -> None:

@@ -22,7 +22,6 @@ from typing import Any
 
 import pytest
 from sim_clock import until_sim_time
-from stuck import children
 
 from arcus.recordings.mcap_recorder import read_recording
 from arcus.runtime.bus.security import RunCredentials
@@ -40,9 +39,10 @@ _ENDS_WITHIN_S = 20
 @contextlib.contextmanager
 def _daemon_and_robot(
     run: str, endpoint: str, secured: Path | None
-) -> Iterator[tuple[subprocess.Popen[str], dict[str, list[str]]]]:
-    """`arcus daemon` and `arcus sim` (at 10x real time) on ``endpoint``; yields the daemon and the credential flags
-    of each member identity (the file of its own that the daemon wrote into the folder ``secured``)."""
+) -> Iterator[tuple[subprocess.Popen[str], subprocess.Popen[str], dict[str, list[str]]]]:
+    """`arcus daemon` and `arcus sim` (at 10x real time) on ``endpoint``; yields the daemon, the robot and the
+    credential flags of each member identity (the file of its own that the daemon wrote into the folder
+    ``secured``)."""
     flags = {
         identity: ["--credentials", str(secured / f"{identity}.credentials")] if secured is not None else []
         for identity in ("robot", "harness", "perturber")
@@ -61,7 +61,7 @@ def _daemon_and_robot(
             stderr=subprocess.DEVNULL,
             text=True,
         )
-        yield daemon, flags
+        yield daemon, robot, flags
     finally:
         stop_children(robot, daemon)
 
@@ -102,7 +102,7 @@ def test_an_attached_run_ends_when_its_daemon_is_killed(tmp_path: Path) -> None:
     its graph because the daemon went (it does not drive on unsupervised)."""
     endpoint = free_endpoint()
     keys = Keys("lost")
-    with _daemon_and_robot("lost", endpoint, None) as (daemon, flags):
+    with _daemon_and_robot("lost", endpoint, None) as (daemon, _robot, flags):
         summary = _attach_and_kill_daemon(
             "lost",
             endpoint,
@@ -130,7 +130,7 @@ def test_a_cli_perturbation_is_recorded_and_summarised_with_its_requester(tmp_pa
     endpoint = free_endpoint()
     keys = Keys("told")
     credentials = tmp_path / "told.credentials"
-    with _daemon_and_robot("told", endpoint, credentials) as (daemon, flags):
+    with _daemon_and_robot("told", endpoint, credentials) as (daemon, _robot, flags):
 
         def perturb_then_wait() -> None:
             watcher = member_settings(
@@ -186,15 +186,14 @@ def test_an_attached_run_whose_robot_stands_still_fails_saying_so(tmp_path: Path
     config = tmp_path / "arcus.toml"
     config.write_text("[timing]\nstall_wall_s = 3\n")
     argv = [*ARCUS, "run", "--attach", "still", "--connect", endpoint, "--out", str(tmp_path), "--config", str(config)]
-    with _daemon_and_robot("still", endpoint, None):
-        (robot,) = children(os.getpid(), b"sim")  # the arcus sim this test started
+    with _daemon_and_robot("still", endpoint, None) as (_daemon, robot, _flags):
         mission = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             asyncio.run(until_sim_time(ZenohSettings(connect=[endpoint]), keys, 10.0))
-            os.kill(robot, signal.SIGSTOP)
+            os.kill(robot.pid, signal.SIGSTOP)
             _, stderr = mission.communicate(timeout=_ENDS_WITHIN_S)
         finally:
-            os.kill(robot, signal.SIGCONT)  # ours: stopped children end with the daemon
+            os.kill(robot.pid, signal.SIGCONT)  # ours: stopped children end with the daemon
             if mission.poll() is None:
                 mission.kill()
                 mission.wait()

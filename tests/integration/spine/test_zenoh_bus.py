@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import asyncio
-import subprocess
 import sys
 import textwrap
 
 import pytest
+from stuck import run_or_dump
 
 from arcus.runtime.bus.zenoh_bus import ZenohBus, ZenohSettings, free_endpoint
 from arcus.runtime.errors import BusError, InputError
@@ -199,9 +199,7 @@ def test_a_close_that_never_returns_does_not_keep_the_process() -> None:
         asyncio.run(main())
         print("ended")
     """
-    done = subprocess.run(
-        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=60, check=False
-    )
+    done = run_or_dump([sys.executable, "-c", textwrap.dedent(code)], timeout=60)
     assert done.returncode == 0, done.stderr
     assert "ended" in done.stdout
     assert "session_close_timeout" in done.stdout + done.stderr  # said, with its run

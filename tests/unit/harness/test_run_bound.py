@@ -7,13 +7,13 @@ import sys
 import textwrap
 from pathlib import Path
 
+from stuck import run_or_dump
+
 from arcus.runtime.evaluation.campaign_bound import TIMEOUT_MARK, RunBound, hung_reports
 
 
 def _python(code: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=60, check=False
-    )
+    return run_or_dump([sys.executable, "-c", textwrap.dedent(code)], timeout=60)
 
 
 def test_a_stuck_run_ends_its_process_with_every_threads_stack(tmp_path: Path) -> None:
