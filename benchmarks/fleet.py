@@ -150,7 +150,7 @@ def _one(summary: dict[str, Any]) -> dict[str, Any]:
     return {
         "robots": 1,
         "at_goal": int(summary["outcome"] == "at-goal"),
-        "tasks_reached": sum(1 for t in summary["tasks"] if t["reached_at"] is not None),
+        "tasks_reached": summary["tasks_reached"],
         "tasks": len(summary["tasks"]),
         "sim_seconds": summary["sim_seconds"],
         "wall_seconds": summary["wall_seconds"],

@@ -85,22 +85,26 @@ class FleetSummary:
         """How many robots ended at-goal."""
         return sum(1 for s in self.robots.values() if s.outcome == "at-goal")
 
+    def totals(self) -> dict[str, Any]:
+        """The fleet's figures: robots, at-goal, tasks reached of all, its last sim second, wall seconds."""
+        tasks = [t for s in self.robots.values() for t in s.tasks]
+        return {
+            "robots": len(self.robots),
+            "at_goal": self.at_goal,
+            "tasks_reached": sum(1 for t in tasks if t["reached_at"] is not None),
+            "tasks": len(tasks),
+            "sim_seconds": max((s.sim_seconds for s in self.robots.values()), default=0.0),
+            "wall_seconds": self.wall_seconds,
+        }
+
     def to_json(self) -> dict[str, Any]:
         """The summary as JSON (``--json``): the fleet's figures and each robot's summary."""
-        tasks = [t for s in self.robots.values() for t in s.tasks]
         return {
             "run_id": self.run_id,
             "recording": self.recording,
             "share": self.share,
             "robots": {r: s.to_json() for r, s in self.robots.items()},
-            "fleet": {
-                "robots": len(self.robots),
-                "at_goal": self.at_goal,
-                "tasks_reached": sum(1 for t in tasks if t["reached_at"] is not None),
-                "tasks": len(tasks),
-                "sim_seconds": max((s.sim_seconds for s in self.robots.values()), default=0.0),
-                "wall_seconds": self.wall_seconds,
-            },
+            "fleet": self.totals(),
             "messages_recorded": self.messages_recorded,
             "phases_wall_s": self.phases_wall_s,
         }
@@ -108,7 +112,7 @@ class FleetSummary:
     def render(self) -> str:
         """The summary for a person: a block per robot, then the fleet's line."""
         blocks = [f"== {robot}\n{summary.render()}" for robot, summary in self.robots.items()]
-        fleet = self.to_json()["fleet"]
+        fleet = self.totals()
         line = (
             f"fleet      {fleet['at_goal']} of {fleet['robots']} robots at-goal, {fleet['tasks_reached']} of "
             f"{fleet['tasks']} tasks, done at {fleet['sim_seconds']:.1f} sim s in {self.wall_seconds:.1f} wall s "

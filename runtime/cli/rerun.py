@@ -68,7 +68,7 @@ class RerunResult:
         return "\n".join(lines)
 
 
-def _inputs_of(recording: Recording, source: str) -> tuple[Any, Truth, int, list[Any], Any]:
+def _inputs_of(recording: Recording, source: str) -> tuple[Any, Truth, int]:
     meta = recording.metadata.get("arcus", {})
     try:
         spec = parse_spec(json.loads(meta["spec"]), f"{source}: metadata.spec")
@@ -79,8 +79,7 @@ def _inputs_of(recording: Recording, source: str) -> tuple[Any, Truth, int, list
         )
     except KeyError as exc:
         raise InputError(source, str(exc.args[0]), "missing: not a complete arcus run recording") from None
-    front, learning = recorded_start(messages_of(recording))
-    return spec, truth, seed, front, learning
+    return spec, truth, seed
 
 
 def recorded_start(messages: list[Any]) -> tuple[list[Any], Any]:
@@ -94,7 +93,7 @@ async def rerun(
 ) -> RerunResult:
     """Run the recorded run again in lockstep and diff the new recording against ``recording``."""
     meta = recording.metadata.get("arcus", {})
-    spec, truth, seed, front, learning = _inputs_of(recording, meta.get("run_id", "recording"))
+    spec, truth, seed = _inputs_of(recording, meta.get("run_id", "recording"))
     lockstep = settings.model_copy(
         update={
             "timing": settings.timing.model_copy(update={"mode": "lockstep"}),
@@ -103,6 +102,7 @@ async def rerun(
     )
     run_id = f"{meta.get('run_id', 'run')}-rerun-{uuid.uuid4().hex[:4]}"
     old = messages_of(recording)
+    front, learning = recorded_start(old)
     requests = recorded_requests(old)
     factory = None
     if requests:  # an external harness perturbed it (arcus serve-cp1): the same requests at the same ticks
